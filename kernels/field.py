@@ -1,0 +1,538 @@
+"""Laplacian potential field (paper §1.3, eqs 4-5; SPEC §2), batched over scenes.
+
+Layout: scenes are packed in groups of `nlane` lanes (8 for float64, 16 for float32), and a
+field cell holds one small vector with the value of that cell in each lane's scene:
+`phi[groupid, i, j][lane]`. One Warp thread relaxes one group, so the compiler turns every
+stencil update into SIMD work across scenes; on these CPUs this ran about 5x faster than one
+scalar thread per scene (tools/bench_field.py). Lanes never mix: lane k of a group does the
+same arithmetic whatever the other lanes hold, so a scene's field is bit-identical whatever
+batch it is solved in.
+
+Stages, each a public host function:
+- `rasterize`: Dirichlet cells (envelope edge, inside ellipses, walls and sub-cell-thin
+  ellipses that a grid edge would otherwise cross) held at 0, the goal cell at -2^126.
+- `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
+  alternate +x+y, -x-y, +x-y, -x+y (SPEC §2: a value crosses the grid within one sweep).
+- `relax_converge`: red-black SOR for the bulk, then alternating Gauss-Seidel sweeps, which
+  clear the sign-flipping noise floor that SOR leaves deep in corridors, each lane until
+  the CONTRACT.md criterion holds.
+- `sample`: bilinear value and the gradient of the same interpolant at arbitrary points.
+"""
+
+# No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+import functools
+from types import SimpleNamespace
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+NLANE = {"float64": 8, "float32": 16}
+"""Scenes per group (SIMD lanes) for each field dtype."""
+
+SCALAR = {"float64": wp.float64, "float32": wp.float32}
+
+
+@wp.func
+def _to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    d = p - center
+    c = wp.cos(angle)
+    s = wp.sin(angle)
+    return wp.vec2d((c * d[0] + s * d[1]) / radii[0], (-s * d[0] + c * d[1]) / radii[1])
+
+
+@wp.func
+def _point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    q = _to_unit_disk(p, center, radii, angle)
+    return wp.dot(q, q) <= wp.float64(1.0)
+
+
+@wp.func
+def _segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    a = _to_unit_disk(p, center, radii, angle)
+    d = _to_unit_disk(e, center, radii, angle) - a
+    dd = wp.dot(d, d)
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = wp.clamp(-wp.dot(a, d) / dd, wp.float64(0.0), wp.float64(1.0))
+    c = a + t * d
+    return wp.dot(c, c) <= wp.float64(1.0)
+
+
+@wp.func
+def _orient(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+
+@wp.func
+def _in_box(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (
+        wp.min(a[0], b[0]) <= c[0]
+        and c[0] <= wp.max(a[0], b[0])
+        and wp.min(a[1], b[1]) <= c[1]
+        and c[1] <= wp.max(a[1], b[1])
+    )
+
+
+@wp.func
+def _segment_hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    zero = wp.float64(0.0)
+    d1 = _orient(a, b, p)
+    d2 = _orient(a, b, q)
+    d3 = _orient(p, q, a)
+    d4 = _orient(p, q, b)
+    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
+        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
+    ):
+        return True
+    if d1 == zero and _in_box(a, b, p):
+        return True
+    if d2 == zero and _in_box(a, b, q):
+        return True
+    if d3 == zero and _in_box(p, q, a):
+        return True
+    if d4 == zero and _in_box(p, q, b):
+        return True
+    return False
+
+
+@wp.func
+def _grid_edge(k: int, h: wp.float64):
+    """The k-th of a node's four grid edges, as an offset."""
+    if k == 0:
+        return wp.vec2d(h, wp.float64(0.0))
+    if k == 1:
+        return wp.vec2d(-h, wp.float64(0.0))
+    if k == 2:
+        return wp.vec2d(wp.float64(0.0), h)
+    return wp.vec2d(wp.float64(0.0), -h)
+
+
+@wp.func
+def _node_held(
+    p: wp.vec2d,
+    h: wp.float64,
+    size: wp.vec2d,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    nobstacle: int,
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: int,
+    sceneid: int,
+):
+    zero = wp.float64(0.0)
+    if p[0] <= zero or p[0] >= size[0] or p[1] <= zero or p[1] >= size[1]:
+        return True
+    for obstacleid in range(nobstacle):
+        c = obstacle_center[sceneid, obstacleid]
+        r = obstacle_radii[sceneid, obstacleid]
+        reach = wp.max(r[0], r[1]) + h
+        if wp.abs(p[0] - c[0]) > reach or wp.abs(p[1] - c[1]) > reach:
+            continue
+        ang = obstacle_angle[sceneid, obstacleid]
+        if _point_in_ellipse(p, c, r, ang):
+            return True
+        # An ellipse thinner than a cell: a grid edge with both ends outside still crosses it.
+        for k in range(4):
+            e = p + _grid_edge(k, h)
+            if not _point_in_ellipse(e, c, r, ang):
+                if _segment_hits_ellipse(p, e, c, r, ang):
+                    return True
+    # A zero-thickness wall blocks the stencil by holding both ends of every grid edge it cuts.
+    for wallid in range(nwall):
+        a = wall_start[sceneid, wallid]
+        b = wall_end[sceneid, wallid]
+        for k in range(4):
+            if _segment_hits_segment(p, p + _grid_edge(k, h), a, b):
+                return True
+    return False
+
+
+def _lane_vector(scalar, nlane):
+    return wp.types.vector(length=nlane, dtype=scalar)
+
+
+@functools.cache
+def _relax_kernels(dtype: str):
+    """Relaxation and sampling kernels for one field dtype (Warp instantiates per closure)."""
+    scalar = SCALAR[dtype]
+    nlane = NLANE[dtype]
+    vec = _lane_vector(scalar, nlane)
+
+    @wp.kernel(module="unique")
+    def rasterize(
+        # Scene:
+        nscene: int,
+        nlane: int,
+        envelope_size: wp.array(dtype=wp.vec2d),
+        goal: wp.array(dtype=wp.vec2d),
+        grid_spacing: wp.array(dtype=wp.float64),
+        grid_shape: wp.array(dtype=wp.vec2i),
+        obstacle_center: wp.array2d(dtype=wp.vec2d),
+        obstacle_radii: wp.array2d(dtype=wp.vec2d),
+        obstacle_angle: wp.array2d(dtype=wp.float64),
+        nobstacle: wp.array(dtype=wp.int32),
+        wall_start: wp.array2d(dtype=wp.vec2d),
+        wall_end: wp.array2d(dtype=wp.vec2d),
+        nwall: wp.array(dtype=wp.int32),
+        goal_value: wp.float64,
+        # Field out, lane view (ngroup, nx_max, ny_max, nlane):
+        phi_out: wp.array4d(dtype=scalar),
+        free_out: wp.array4d(dtype=scalar),
+    ):
+        groupid, lane, i = wp.tid()
+        sceneid = groupid * nlane + lane
+        ny_max = phi_out.shape[2]
+        if sceneid >= nscene:
+            for j in range(ny_max):
+                phi_out[groupid, i, j, lane] = scalar(0.0)
+                free_out[groupid, i, j, lane] = scalar(0.0)
+            return
+        h = grid_spacing[sceneid]
+        shape = grid_shape[sceneid]
+        g = goal[sceneid]
+        gi = wp.clamp(int(wp.floor(g[0] / h + wp.float64(0.5))), 1, shape[0] - 2)
+        gj = wp.clamp(int(wp.floor(g[1] / h + wp.float64(0.5))), 1, shape[1] - 2)
+        for j in range(ny_max):
+            value = wp.float64(0.0)
+            free = wp.float64(0.0)
+            if i < shape[0] and j < shape[1]:
+                p = wp.vec2d(wp.float64(i) * h, wp.float64(j) * h)
+                held = _node_held(
+                    p,
+                    h,
+                    envelope_size[sceneid],
+                    obstacle_center,
+                    obstacle_radii,
+                    obstacle_angle,
+                    nobstacle[sceneid],
+                    wall_start,
+                    wall_end,
+                    nwall[sceneid],
+                    sceneid,
+                )
+                if not held:
+                    free = wp.float64(1.0)
+            if i == gi and j == gj:
+                value = goal_value
+                free = wp.float64(0.0)
+            phi_out[groupid, i, j, lane] = scalar(value)
+            free_out[groupid, i, j, lane] = scalar(free)
+
+    @wp.func
+    def stencil(phi: wp.array3d(dtype=vec), groupid: int, i: int, j: int):
+        return scalar(0.25) * (
+            phi[groupid, i + 1, j] + phi[groupid, i - 1, j] + phi[groupid, i, j + 1] + phi[groupid, i, j - 1]
+        )
+
+    @wp.func
+    def gauss_seidel(
+        phi: wp.array3d(dtype=vec),
+        free: wp.array3d(dtype=vec),
+        groupid: int,
+        nx: int,
+        ny: int,
+        direction: int,
+        weight: vec,
+    ):
+        # direction 0..3: +x+y, -x-y, +x-y, -x+y
+        for ii in range(1, nx - 1):
+            i = ii
+            if direction == 1 or direction == 3:
+                i = nx - 1 - ii
+            for jj in range(1, ny - 1):
+                j = jj
+                if direction == 1 or direction == 2:
+                    j = ny - 1 - jj
+                p = phi[groupid, i, j]
+                phi[groupid, i, j] = p + wp.cw_mul(
+                    weight, wp.cw_mul(free[groupid, i, j], stencil(phi, groupid, i, j) - p)
+                )
+
+    @wp.func
+    def red_black(
+        phi: wp.array3d(dtype=vec),
+        free: wp.array3d(dtype=vec),
+        groupid: int,
+        nx: int,
+        ny: int,
+        weight: vec,
+    ):
+        for color in range(2):
+            for i in range(1, nx - 1):
+                for j in range(1 + (i + 1 + color) % 2, ny - 1, 2):
+                    p = phi[groupid, i, j]
+                    phi[groupid, i, j] = p + wp.cw_mul(
+                        weight, wp.cw_mul(free[groupid, i, j], stencil(phi, groupid, i, j) - p)
+                    )
+
+    @wp.func
+    def violation(
+        phi: wp.array3d(dtype=vec),
+        free: wp.array3d(dtype=vec),
+        groupid: int,
+        nx: int,
+        ny: int,
+        tolerance: scalar,
+    ):
+        # Per lane, the largest |residual| - tolerance |phi| over free cells: > 0 means not
+        # converged. Cells at exactly 0 with a non-zero neighbour count too (stricter than
+        # the contract, which skips zeros), so a field still spreading is never "converged".
+        worst = vec(scalar(-1.0))
+        for i in range(1, nx - 1):
+            for j in range(1, ny - 1):
+                p = phi[groupid, i, j]
+                r = wp.abs(stencil(phi, groupid, i, j) - p) - tolerance * wp.abs(p)
+                worst = wp.max(worst, wp.cw_mul(free[groupid, i, j], r))
+        return worst
+
+    @wp.kernel(module="unique")
+    def relax_fixed(
+        # Field:
+        phi: wp.array3d(dtype=vec),
+        free: wp.array3d(dtype=vec),
+        group_shape: wp.array(dtype=wp.vec2i),
+        # Settings:
+        lane_sweeps: wp.array2d(dtype=wp.int32),
+        groupid_start: int,
+    ):
+        groupid = wp.tid() + groupid_start
+        shape = group_shape[groupid]
+        nsweep = int(0)
+        for lane in range(nlane):
+            nsweep = wp.max(nsweep, lane_sweeps[groupid, lane])
+        for sweep in range(nsweep):
+            weight = vec(scalar(0.0))
+            for lane in range(nlane):
+                if sweep < lane_sweeps[groupid, lane]:
+                    weight[lane] = scalar(1.0)
+            gauss_seidel(phi, free, groupid, shape[0], shape[1], sweep % 4, weight)
+
+    @wp.kernel(module="unique")
+    def relax_converge(
+        # Field:
+        phi: wp.array3d(dtype=vec),
+        free: wp.array3d(dtype=vec),
+        group_shape: wp.array(dtype=wp.vec2i),
+        lane_used: wp.array(dtype=vec),
+        # Settings:
+        omega: scalar,
+        tolerance: scalar,
+        nsor: int,
+        nmax: int,
+        ncheck: int,
+        groupid_start: int,
+        # Out:
+        iterations_out: wp.array2d(dtype=wp.int32),
+        converged_out: wp.array2d(dtype=wp.int32),
+    ):
+        groupid = wp.tid() + groupid_start
+        shape = group_shape[groupid]
+        active = lane_used[groupid]
+        nactive = int(0)
+        for lane in range(nlane):
+            iterations_out[groupid, lane] = 0
+            converged_out[groupid, lane] = 0
+            if active[lane] > scalar(0.0):
+                nactive += 1
+        it = int(0)
+        while nactive > 0 and it < nmax:
+            if it < nsor:
+                red_black(phi, free, groupid, shape[0], shape[1], omega * active)
+            else:
+                gauss_seidel(phi, free, groupid, shape[0], shape[1], (it - nsor) % 4, active)
+            it += 1
+            if it % ncheck == 0 or it == nmax:
+                worst = violation(phi, free, groupid, shape[0], shape[1], tolerance)
+                for lane in range(nlane):
+                    if active[lane] > scalar(0.0):
+                        iterations_out[groupid, lane] = it
+                        if worst[lane] <= scalar(0.0):
+                            active[lane] = scalar(0.0)
+                            converged_out[groupid, lane] = 1
+                            nactive -= 1
+
+    @wp.kernel(module="unique")
+    def sample(
+        # Field, lane view (ngroup, nx_max, ny_max, nlane):
+        phi: wp.array4d(dtype=scalar),
+        nlane_: int,
+        grid_spacing: wp.array(dtype=wp.float64),
+        grid_shape: wp.array(dtype=wp.vec2i),
+        # Points in:
+        point: wp.array2d(dtype=wp.vec2d),
+        # Out:
+        value_out: wp.array2d(dtype=wp.float64),
+        gradient_out: wp.array2d(dtype=wp.vec2d),
+    ):
+        sceneid, pointid = wp.tid()
+        groupid = sceneid // nlane_
+        lane = sceneid % nlane_
+        h = grid_spacing[sceneid]
+        shape = grid_shape[sceneid]
+        p = point[sceneid, pointid]
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        if not (wp.isfinite(p[0]) and wp.isfinite(p[1])):
+            value_out[sceneid, pointid] = zero
+            gradient_out[sceneid, pointid] = wp.vec2d(zero, zero)
+            return
+        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
+        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
+        i = wp.min(int(wp.floor(x)), shape[0] - 2)
+        j = wp.min(int(wp.floor(y)), shape[1] - 2)
+        fx = x - wp.float64(i)
+        fy = y - wp.float64(j)
+        p00 = wp.float64(phi[groupid, i, j, lane])
+        p10 = wp.float64(phi[groupid, i + 1, j, lane])
+        p01 = wp.float64(phi[groupid, i, j + 1, lane])
+        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
+        value_out[sceneid, pointid] = (
+            (one - fx) * (one - fy) * p00 + fx * (one - fy) * p10 + (one - fx) * fy * p01 + fx * fy * p11
+        )
+        gradient_out[sceneid, pointid] = wp.vec2d(
+            ((one - fy) * (p10 - p00) + fy * (p11 - p01)) / h,
+            ((one - fx) * (p01 - p00) + fx * (p11 - p10)) / h,
+        )
+
+    return SimpleNamespace(
+        vec=vec,
+        scalar=scalar,
+        nlane=nlane,
+        rasterize=rasterize,
+        relax_fixed=relax_fixed,
+        relax_converge=relax_converge,
+        sample=sample,
+    )
+
+
+def lane_vector(dtype: str):
+    """The per-cell vector type of a field of this dtype."""
+    return _relax_kernels(dtype).vec
+
+
+def _split(count: int, nthread: int):
+    """Contiguous (start, count) chunks, one per thread."""
+    nthread = max(1, min(nthread, count))
+    base, extra = divmod(count, nthread)
+    start = 0
+    for k in range(nthread):
+        n = base + (1 if k < extra else 0)
+        yield start, n
+        start += n
+
+
+def _launch_split(kernel, count: int, inputs_for, executor, device):
+    """Launch `kernel` over `count` groups, split across the executor's threads on CPU.
+
+    Warp runs one CPU launch on one core and releases the GIL, so two Python threads that
+    launch half the groups each use both cores. On CUDA it is one launch.
+    """
+    if count == 0:
+        return
+    if executor is None or not wp.get_device(device).is_cpu:
+        wp.launch(kernel, dim=count, inputs=inputs_for(0), device=device)
+        return
+    futures = [
+        executor.submit(wp.launch, kernel, dim=n, inputs=inputs_for(start), device=device)
+        for start, n in _split(count, executor._max_workers)
+    ]
+    for f in futures:
+        f.result()
+
+
+def rasterize(dtype, batch, phi_lane, free_lane, device) -> None:
+    """Write Dirichlet data and free-cell flags for every scene of the batch.
+
+    phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
+    """
+    ngroup, nx_max = phi_lane.shape[0], phi_lane.shape[1]
+    wp.launch(
+        _relax_kernels(dtype).rasterize,
+        dim=(ngroup, phi_lane.shape[3], nx_max),
+        inputs=[
+            batch.nscene,
+            phi_lane.shape[3],
+            batch.envelope_size,
+            batch.goal,
+            batch.grid_spacing,
+            batch.grid_shape,
+            batch.obstacle_center,
+            batch.obstacle_radii,
+            batch.obstacle_angle,
+            batch.nobstacle,
+            batch.wall_start,
+            batch.wall_end,
+            batch.nwall,
+            wp.float64(-(2.0**126)),
+        ],
+        outputs=[phi_lane, free_lane],
+        device=device,
+    )
+
+
+def relax_fixed(dtype, phi, free, group_shape, lane_sweeps, executor, device) -> None:
+    """lane_sweeps[groupid, lane] alternating-direction Gauss-Seidel sweeps, in place."""
+    k = _relax_kernels(dtype)
+    _launch_split(
+        k.relax_fixed,
+        phi.shape[0],
+        lambda start: [phi, free, group_shape, lane_sweeps, start],
+        executor,
+        device,
+    )
+
+
+def relax_converge(
+    dtype,
+    phi,
+    free,
+    group_shape,
+    lane_used,
+    omega,
+    tolerance,
+    nsor,
+    nmax,
+    ncheck,
+    iterations_out,
+    converged_out,
+    executor,
+    device,
+) -> None:
+    """Relax every lane until its own convergence (or `nmax` iterations); counts per lane."""
+    k = _relax_kernels(dtype)
+    _launch_split(
+        k.relax_converge,
+        phi.shape[0],
+        lambda start: [
+            phi,
+            free,
+            group_shape,
+            lane_used,
+            k.scalar(omega),
+            k.scalar(tolerance),
+            nsor,
+            nmax,
+            ncheck,
+            start,
+            iterations_out,
+            converged_out,
+        ],
+        executor,
+        device,
+    )
+
+
+def sample(dtype, phi_lane, nlane, grid_spacing, grid_shape, point, value_out, gradient_out, device):
+    """Bilinear value and gradient at point[sceneid, pointid] (clamped to each scene's grid)."""
+    k = _relax_kernels(dtype)
+    wp.launch(
+        k.sample,
+        dim=point.shape,
+        inputs=[phi_lane, nlane, grid_spacing, grid_shape, point],
+        outputs=[value_out, gradient_out],
+        device=device,
+    )

@@ -1,0 +1,5 @@
+import sys
+
+from manip.cli import main
+
+sys.exit(main())

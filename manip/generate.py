@@ -1,0 +1,131 @@
+"""Scene generators: the hairpin benchmark (paper §4.2, Fig. 13; SPEC §6).
+
+Generators write TOML text and read it back through the scene loader, so a generated scene
+is validated exactly like a file and its record carries a file that reproduces it.
+"""
+
+from __future__ import annotations
+
+import math
+
+from manip.scene import Scene, parse_scene
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def _pair(p) -> str:
+    return f"[{_fmt(p[0])}, {_fmt(p[1])}]"
+
+
+def hairpin_toml(width: float = 50.0, link_length: float = 35.0) -> str:
+    """The hairpin at corridor `width`, its arm ceil(750 s / L) links of `link_length` L.
+
+    At width 50: envelope 100 x 350, a zero-thickness divider from (50, 0) to (50, 300),
+    so two corridors of width 50 joined by a 100 x 50 bay at the top; base (25, 10) at the
+    bottom of the left corridor, goal (75, 25) at the bottom of the right one. Every length
+    scales by s = width / 50. Field and control settings are Example 1's (paper §3).
+    """
+    if not (width > 0 and math.isfinite(width)):
+        raise ValueError(f"hairpin width must be positive and finite, got {width}")
+    if not (link_length > 0 and math.isfinite(link_length)):
+        raise ValueError(f"hairpin link length must be positive and finite, got {link_length}")
+    s = width / 50.0
+    nlink = math.ceil(750.0 * s / link_length - 1e-9)
+    links = ", ".join([_fmt(link_length)] * nlink)
+    return f"""name = "hairpin_w{width:g}_l{link_length:g}"
+note = "Hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): width {width:g}, {nlink} links of {link_length:g}"
+
+[envelope]
+size = {_pair((100 * s, 350 * s))}
+
+[arm]
+base = {_pair((25 * s, 10 * s))}
+links = [{links}]
+
+[goal]
+position = {_pair((75 * s, 25 * s))}
+
+[[wall]]
+points = [{_pair((50 * s, 0.0))}, {_pair((50 * s, 300 * s))}]
+
+[field]
+grid = 100
+iterations = 7
+
+[control]
+step = 0.005
+margin = [1.5, 2.5]
+control_points = 14
+"""
+
+
+def hairpin(width: float = 50.0, link_length: float = 35.0) -> Scene:
+    """The hairpin as a validated Scene (see `hairpin_toml`)."""
+    text = hairpin_toml(width, link_length)
+    return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}>", "hairpin")
+
+
+def random_scene_toml(
+    seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
+) -> str:
+    """A seeded random obstacle field (a first distribution; the batch issue refines it).
+
+    Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
+    uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
+    base and goal uniform in the envelope, redrawn until both are free and at least
+    0.3 x max(W, H) apart; 6-12 equal links whose total is 1.5 x the base-goal distance.
+    The same seed gives the same scene everywhere (NumPy's PCG64).
+    """
+    import numpy as np
+
+    from manip import geometry
+
+    rng = np.random.default_rng(seed)
+    w, h = rng.uniform(400.0, 1000.0, 2)
+    if size is not None:
+        w, h = (float(x) for x in size)
+    longest = max(w, h)
+    k = int(rng.integers(0, nobstacle_max + 1))
+    center = rng.uniform([0, 0], [w, h], (k, 2))
+    radii = rng.uniform(0.02, 0.15, (k, 2)) * longest
+    angle = rng.uniform(0, math.pi, k)
+    for _ in range(10_000):
+        base, goal = rng.uniform([0.02 * w, 0.02 * h], [0.98 * w, 0.98 * h], (2, 2))
+        clear = not any(geometry.point_in_ellipse(p, center, radii * 1.05, angle).any() for p in (base, goal))
+        if clear and np.linalg.norm(goal - base) >= 0.3 * longest:
+            break
+    else:
+        raise RuntimeError(f"seed {seed}: no free base and goal found")
+    nlink = int(rng.integers(6, 13))
+    link = 1.5 * float(np.linalg.norm(goal - base)) / nlink
+    obstacles = "".join(
+        f"\n[[obstacle]]\ncenter = {_pair(c)}\nradii = {_pair(r)}\nangle = {_fmt(a)}\n"
+        for c, r, a in zip(center, radii, angle, strict=True)
+    )
+    return f"""name = "random_{seed:05d}"
+note = "random obstacle field, seed {seed} (manip.generate.random_scene_toml)"
+
+[envelope]
+size = {_pair((w, h))}
+
+[arm]
+base = {_pair(base)}
+links = [{", ".join([_fmt(link)] * nlink)}]
+
+[goal]
+position = {_pair(goal)}
+{obstacles}
+[field]
+grid = {grid}
+iterations = 7
+"""
+
+
+def random_scene(
+    seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
+) -> Scene:
+    """`random_scene_toml` as a validated Scene."""
+    text = random_scene_toml(seed, grid, nobstacle_max, size)
+    return parse_scene(text, f"<random seed={seed}>", "random")

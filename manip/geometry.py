@@ -1,0 +1,120 @@
+"""Exact planar geometry on the host, in NumPy: the verifier's ground truth.
+
+Links are segments (paper §2). Ellipses are tested in their own unit-disk frame, where a
+segment against an ellipse becomes a segment against the unit circle: exact for every
+orientation, vertical links included (the paper's eq 9 divides by x_p - x_e; this never does).
+Walls are segments (the paper's "line-line" case). Everything here is vectorised over
+leading axes and knows nothing of grids, fields or files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def chain_joints(base: np.ndarray, link_length: np.ndarray, link_angle: np.ndarray) -> np.ndarray:
+    """Joint positions of a planar chain, base first and tip last.
+
+    base: (..., 2); link_length: (nlink,) or (..., nlink); link_angle: absolute angles
+    (..., nlink) [rad]. Returns (..., nlink + 1, 2).
+    """
+    step = np.stack([np.cos(link_angle), np.sin(link_angle)], axis=-1) * link_length[..., None]
+    joints = np.concatenate([np.zeros_like(step[..., :1, :]), np.cumsum(step, axis=-2)], axis=-2)
+    return joints + np.asarray(base)[..., None, :]
+
+
+def to_ellipse_frame(point, center, radii, angle):
+    """Map points into the frame where the ellipse is the unit disk. Broadcasts."""
+    d = np.asarray(point, float) - center
+    c, s = np.cos(angle), np.sin(angle)
+    x = (c * d[..., 0] + s * d[..., 1]) / radii[..., 0]
+    y = (-s * d[..., 0] + c * d[..., 1]) / radii[..., 1]
+    return np.stack([x, y], axis=-1)
+
+
+def point_in_ellipse(point, center, radii, angle) -> np.ndarray:
+    """True where a point lies inside or on the ellipse (closed set)."""
+    q = to_ellipse_frame(point, center, radii, angle)
+    return np.sum(q * q, axis=-1) <= 1.0
+
+
+def segment_hits_ellipse(p, q, center, radii, angle) -> np.ndarray:
+    """True where the closed segment pq meets the closed ellipse (touching counts)."""
+    a = to_ellipse_frame(p, center, radii, angle)
+    b = to_ellipse_frame(q, center, radii, angle)
+    d = b - a
+    dd = np.sum(d * d, axis=-1)
+    t = np.where(dd > 0.0, -np.sum(a * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    closest = a + t[..., None] * d
+    return np.sum(closest * closest, axis=-1) <= 1.0
+
+
+def _orient(a, b, c):
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
+        c[..., 0] - a[..., 0]
+    )
+
+
+def _on_segment(a, b, c):
+    """c, known collinear with ab, lies within ab's bounding box."""
+    return (
+        (np.minimum(a[..., 0], b[..., 0]) <= c[..., 0])
+        & (c[..., 0] <= np.maximum(a[..., 0], b[..., 0]))
+        & (np.minimum(a[..., 1], b[..., 1]) <= c[..., 1])
+        & (c[..., 1] <= np.maximum(a[..., 1], b[..., 1]))
+    )
+
+
+def segment_hits_segment(p, q, a, b) -> np.ndarray:
+    """True where closed segments pq and ab share a point (touching and collinear overlap)."""
+    p, q, a, b = (np.asarray(x, float) for x in (p, q, a, b))
+    d1, d2 = _orient(a, b, p), _orient(a, b, q)
+    d3, d4 = _orient(p, q, a), _orient(p, q, b)
+    proper = (((d1 > 0) & (d2 < 0)) | ((d1 < 0) & (d2 > 0))) & (((d3 > 0) & (d4 < 0)) | ((d3 < 0) & (d4 > 0)))
+    touch = (
+        ((d1 == 0) & _on_segment(a, b, p))
+        | ((d2 == 0) & _on_segment(a, b, q))
+        | ((d3 == 0) & _on_segment(p, q, a))
+        | ((d4 == 0) & _on_segment(p, q, b))
+    )
+    return proper | touch
+
+
+def point_segment_distance(point, a, b) -> np.ndarray:
+    """Euclidean distance from points to closed segments ab. Broadcasts."""
+    point, a, b = (np.asarray(x, float) for x in (point, a, b))
+    d = b - a
+    dd = np.sum(d * d, axis=-1)
+    t = np.where(dd > 0.0, np.sum((point - a) * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(point - (a + t[..., None] * d), axis=-1)
+
+
+def chain_collision(scene, link_angle: np.ndarray) -> str | None:
+    """Why a configuration of the scene's arm touches something, or None if it is clear.
+
+    Exact: every link against every true ellipse and wall segment, every joint against the
+    envelope (the envelope is convex, so joints inside it keep whole links inside).
+    """
+    joints = chain_joints(scene.base, scene.link_length, np.asarray(link_angle, float))
+    p, q = joints[:-1], joints[1:]
+    w, h = scene.envelope_size
+    outside = (joints[:, 0] <= 0) | (joints[:, 0] >= w) | (joints[:, 1] <= 0) | (joints[:, 1] >= h)
+    if outside.any():
+        return f"joint {int(np.argmax(outside))} is on or outside the envelope"
+    for obstacleid in range(len(scene.obstacle_center)):
+        hit = segment_hits_ellipse(
+            p,
+            q,
+            scene.obstacle_center[obstacleid],
+            scene.obstacle_radii[obstacleid],
+            scene.obstacle_angle[obstacleid],
+        )
+        if hit.any():
+            return f"link {int(np.argmax(hit))} touches obstacle {obstacleid}"
+    for wallid in range(len(scene.wall_start)):
+        hit = segment_hits_segment(p, q, scene.wall_start[wallid], scene.wall_end[wallid])
+        if hit.any():
+            return f"link {int(np.argmax(hit))} touches wall segment {wallid}"
+    return None

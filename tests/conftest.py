@@ -1,0 +1,14 @@
+"""Shared fixtures: every device Warp sees (CPU always; CUDA too where a GPU is present)."""
+
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+wp.init()
+
+DEVICES = ["cpu"] + [str(d) for d in wp.get_cuda_devices()]
+
+
+@pytest.fixture(params=DEVICES)
+def device(request):
+    return request.param
