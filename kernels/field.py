@@ -179,11 +179,13 @@ def _relax_kernels(dtype: str):
         wall_end: wp.array2d(dtype=wp.vec2d),
         nwall: wp.array(dtype=wp.int32),
         goal_value: wp.float64,
+        groupid_start: int,
         # Field out, lane view (ngroup, nx_max, ny_max, nlane):
         phi_out: wp.array4d(dtype=scalar),
         free_out: wp.array4d(dtype=scalar),
     ):
         groupid, lane, i = wp.tid()
+        groupid += groupid_start
         sceneid = groupid * nlane + lane
         ny_max = phi_out.shape[2]
         if sceneid >= nscene:
@@ -425,7 +427,7 @@ def _split(count: int, nthread: int):
         start += n
 
 
-def _launch_split(kernel, count: int, inputs_for, executor, device):
+def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
     """Launch `kernel` over `count` groups, split across the executor's threads on CPU.
 
     Warp runs one CPU launch on one core and releases the GIL, so two Python threads that
@@ -434,28 +436,28 @@ def _launch_split(kernel, count: int, inputs_for, executor, device):
     if count == 0:
         return
     if executor is None or not wp.get_device(device).is_cpu:
-        wp.launch(kernel, dim=count, inputs=inputs_for(0), device=device)
+        wp.launch(kernel, dim=(count, *dim_tail), inputs=inputs_for(0), device=device)
         return
     futures = [
-        executor.submit(wp.launch, kernel, dim=n, inputs=inputs_for(start), device=device)
+        executor.submit(wp.launch, kernel, dim=(n, *dim_tail), inputs=inputs_for(start), device=device)
         for start, n in _split(count, executor._max_workers)
     ]
     for f in futures:
         f.result()
 
 
-def rasterize(dtype, batch, phi_lane, free_lane, device) -> None:
+def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
     """Write Dirichlet data and free-cell flags for every scene of the batch.
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
-    ngroup, nx_max = phi_lane.shape[0], phi_lane.shape[1]
-    wp.launch(
+    ngroup, nx_max, _, nlane = phi_lane.shape
+    _launch_split(
         _relax_kernels(dtype).rasterize,
-        dim=(ngroup, phi_lane.shape[3], nx_max),
-        inputs=[
+        ngroup,
+        lambda start: [
             batch.nscene,
-            phi_lane.shape[3],
+            nlane,
             batch.envelope_size,
             batch.goal,
             batch.grid_spacing,
@@ -468,9 +470,13 @@ def rasterize(dtype, batch, phi_lane, free_lane, device) -> None:
             batch.wall_end,
             batch.nwall,
             wp.float64(-(2.0**126)),
+            start,
+            phi_lane,
+            free_lane,
         ],
-        outputs=[phi_lane, free_lane],
-        device=device,
+        executor,
+        device,
+        dim_tail=(nlane, nx_max),
     )
 
 

@@ -159,7 +159,10 @@ class Field:
 
 def rasterize_field(field: Field) -> None:
     """Dirichlet cells and values of every scene (kernels/field.py `rasterize`)."""
-    field_kernels.rasterize(field.dtype, field.batch, field.phi_lane, field.free_lane, field.batch.device)
+    executor = _executor(field.settings.threads)
+    field_kernels.rasterize(
+        field.dtype, field.batch, field.phi_lane, field.free_lane, executor, field.batch.device
+    )
 
 
 def relax_field(field: Field) -> None:
