@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import warp as wp
@@ -76,6 +77,67 @@ def _time(fn, repeat: int = 3) -> float:
     return best
 
 
+def bench_batch(scenes_all, nscene, niter, omega, ncell, numpy_max_cells):
+    """One batch size: the table rows of every solver."""
+    batch = SceneBatch(scenes_all[:nscene])
+    rows = {}
+
+    def warp_sor(threads):
+        settings = FieldSettings(
+            converge=True,
+            omega=omega,
+            sor_iterations=niter,
+            max_iterations=niter,
+            check_every=niter,
+            tolerance=1e-300,
+            threads=threads,
+        )
+        field = Field(batch, settings)
+        rasterize_field(field)
+        start_phi = field.phi_lane.numpy().copy()
+
+        def run():
+            field.phi_lane.assign(start_phi)
+            relax_field(field)
+
+        return run, field
+
+    run2, field = warp_sor(None)
+    rows["warp lanes, 2 threads"] = _time(run2)
+    run1, _ = warp_sor(1)
+    rows["warp lanes, 1 thread"] = _time(run1)
+
+    phi0 = np.stack([field.phi_scene(k) for k in range(nscene)])
+    free0 = np.stack([~field.fixed_scene(k) for k in range(nscene)]).astype(np.float64)
+    wphi = wp.array(phi0, dtype=wp.float64)
+    wfree = wp.array(free0, dtype=wp.float64)
+
+    def scalar():
+        wphi.assign(phi0)
+        half = nscene // 2
+
+        with ThreadPoolExecutor(2) as ex:
+            futs = [
+                ex.submit(
+                    wp.launch, _scalar_red_black, dim=n, inputs=[wphi, wfree, wp.float64(omega), niter, s]
+                )
+                for s, n in ((0, half), (half, nscene - half))
+                if n > 0
+            ]
+            [f.result() for f in futs]
+
+    rows["warp scalar per scene, 2 threads"] = _time(scalar, repeat=1 if nscene > 100 else 3)
+
+    np_iter = max(1, min(niter, int(numpy_max_cells / (nscene * ncell))))
+    t_np = _time(lambda: numpy_red_black(phi0, free0, omega, np_iter), repeat=1) * niter / np_iter
+    rows[f"numpy red-black ({np_iter} it, scaled)"] = t_np
+    for name, t in rows.items():
+        print(
+            f"| {nscene} | {name} | {nscene / t:,.0f} | {nscene * ncell * niter / t / 1e9:.2f} "
+            f"| {t_np / t:.1f}x |"
+        )
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 100, 1000])
@@ -92,64 +154,7 @@ def main(argv=None) -> None:
     print("| batch | solver | scenes/s | Gcell-updates/s | vs NumPy |")
     print("|---|---|---|---|---|")
     for nscene in args.batches:
-        batch = SceneBatch(scenes_all[:nscene])
-        rows = {}
-
-        def warp_sor(threads):
-            settings = FieldSettings(
-                converge=True,
-                omega=omega,
-                sor_iterations=niter,
-                max_iterations=niter,
-                check_every=niter,
-                tolerance=1e-300,
-                threads=threads,
-            )
-            field = Field(batch, settings)
-            rasterize_field(field)
-            start_phi = field.phi_lane.numpy().copy()
-
-            def run():
-                field.phi_lane.assign(start_phi)
-                relax_field(field)
-
-            return run, field
-
-        run2, field = warp_sor(None)
-        rows["warp lanes, 2 threads"] = _time(run2)
-        run1, _ = warp_sor(1)
-        rows["warp lanes, 1 thread"] = _time(run1)
-
-        phi0 = np.stack([field.phi_scene(k) for k in range(nscene)])
-        free0 = np.stack([~field.fixed_scene(k) for k in range(nscene)]).astype(np.float64)
-        wphi = wp.array(phi0, dtype=wp.float64)
-        wfree = wp.array(free0, dtype=wp.float64)
-
-        def scalar():
-            wphi.assign(phi0)
-            half = nscene // 2
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(2) as ex:
-                futs = [
-                    ex.submit(
-                        wp.launch, _scalar_red_black, dim=n, inputs=[wphi, wfree, wp.float64(omega), niter, s]
-                    )
-                    for s, n in ((0, half), (half, nscene - half))
-                    if n > 0
-                ]
-                [f.result() for f in futs]
-
-        rows["warp scalar per scene, 2 threads"] = _time(scalar, repeat=1 if nscene > 100 else 3)
-
-        np_iter = max(1, min(niter, int(args.numpy_max_cells / (nscene * ncell))))
-        t_np = _time(lambda: numpy_red_black(phi0, free0, omega, np_iter), repeat=1) * niter / np_iter
-        rows[f"numpy red-black ({np_iter} it, scaled)"] = t_np
-        for name, t in rows.items():
-            print(
-                f"| {nscene} | {name} | {nscene / t:,.0f} | {nscene * ncell * niter / t / 1e9:.2f} "
-                f"| {t_np / t:.1f}x |"
-            )
+        bench_batch(scenes_all, nscene, niter, omega, ncell, args.numpy_max_cells)
 
 
 if __name__ == "__main__":

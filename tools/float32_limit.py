@@ -67,13 +67,14 @@ def main(argv=None) -> None:
             row[dtype] = (phi, field.converged[0], path[-1] == goal)
         phi64, _, ok64 = row["float64"]
         phi32, conv32, ok32 = row["float32"]
-        depth64 = np.log(2.0**126 / np.maximum(np.abs(phi64[:, jc]), 1e-300))
+        depth64 = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi64[:, jc]), 1e-300))
         base_i = scene.node(scene.base)[0]
         line32 = np.abs(phi32[1:-1, jc])
         bad = np.nonzero(line32 < TINY32)[0]
         first = f"{depth64[1 + bad[0]]:.0f}" if len(bad) else "none"
         print(
-            f"| {ratio:g} | {np.pi * ratio:.0f} | {depth64[base_i]:.0f} | {first} | {conv32} | {ok32} | {ok64} |"
+            f"| {ratio:g} | {np.pi * ratio:.0f} | {depth64[base_i]:.0f} | {first} "
+            f"| {conv32} | {ok32} | {ok64} |"
         )
 
 
