@@ -240,7 +240,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
     step = _check_step(source, "control.step", control.get("step", DEFAULTS["control"]["step"]))
     margin = _vector(source, "control.margin", control.get("margin", DEFAULTS["control"]["margin"]), 2)
     if margin[0] < 0 or margin[1] < margin[0]:
-        raise SceneError(source, "control.margin", f"needs 0 <= minimum <= maximum, got {list(margin)}")
+        raise SceneError(source, "control.margin", f"needs 0 <= minimum <= maximum, got {margin.tolist()}")
     control_points = _check_int(
         source,
         "control.control_points",
@@ -296,18 +296,18 @@ def _check_point_free(scene: Scene, key: str, point: np.ndarray) -> None:
     w, h = scene.envelope_size
     if not (0 < point[0] < w and 0 < point[1] < h):
         raise SceneError(
-            scene.source, key, f"{list(point)} is not strictly inside the envelope [0, {w}] x [0, {h}]"
+            scene.source, key, f"{point.tolist()} is not strictly inside the envelope [0, {w}] x [0, {h}]"
         )
     inside = geometry.point_in_ellipse(
         point, scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle
     )
     if inside.any():
-        raise SceneError(scene.source, key, f"{list(point)} is inside obstacle {int(np.argmax(inside))}")
+        raise SceneError(scene.source, key, f"{point.tolist()} is inside obstacle {int(np.argmax(inside))}")
     if scene.nwall:
         dist = geometry.point_segment_distance(point, scene.wall_start, scene.wall_end)
         if (dist == 0).any():
             raise SceneError(
-                scene.source, key, f"{list(point)} lies on wall segment {int(np.argmax(dist == 0))}"
+                scene.source, key, f"{point.tolist()} lies on wall segment {int(np.argmax(dist == 0))}"
             )
 
 
