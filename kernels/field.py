@@ -440,7 +440,7 @@ def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=())
         return
     futures = [
         executor.submit(wp.launch, kernel, dim=(n, *dim_tail), inputs=inputs_for(start), device=device)
-        for start, n in _split(count, executor._max_workers)
+        for start, n in _split(count, executor.nthread)
     ]
     for f in futures:
         f.result()

@@ -58,6 +58,19 @@ class FieldSettings:
         if self.max_iterations < 1 or self.check_every < 1:
             raise ValueError("max_iterations and check_every must be >= 1")
 
+    @classmethod
+    def red_black(cls, iterations: int, omega: float = 1.9, **changes) -> FieldSettings:
+        """Exactly `iterations` red-black SOR iterations (no early stop): benchmarks, oracles."""
+        return cls(
+            converge=True,
+            omega=omega,
+            sor_iterations=iterations,
+            max_iterations=iterations,
+            check_every=iterations,
+            tolerance=1e-300,
+            **changes,
+        )
+
 
 _executors: dict[int, ThreadPoolExecutor] = {}
 
@@ -68,6 +81,7 @@ def _executor(threads: int | None) -> ThreadPoolExecutor | None:
         return None
     if n not in _executors:
         _executors[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="manip-warp")
+        _executors[n].nthread = n  # how many chunks kernels/field.py splits a launch into
     return _executors[n]
 
 

@@ -166,15 +166,7 @@ def test_fixed_sweeps_match_numpy_reference(device):
 def test_red_black_sor_matches_numpy_reference(device):
     scene = PACKAGED[1]
     niter, omega = 60, 1.9
-    settings = FieldSettings(
-        converge=True,
-        omega=omega,
-        sor_iterations=niter,
-        max_iterations=niter,
-        check_every=niter,
-        tolerance=1e-300,
-    )
-    field = Field(SceneBatch([scene], device), settings)
+    field = Field(SceneBatch([scene], device), FieldSettings.red_black(niter, omega))
     rasterize_field(field)
     start, fixed = field.phi_scene(0), field.fixed_scene(0)
     relax_field(field)

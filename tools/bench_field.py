@@ -83,16 +83,7 @@ def bench_batch(scenes_all, nscene, niter, omega, ncell, numpy_max_cells):
     rows = {}
 
     def warp_sor(threads):
-        settings = FieldSettings(
-            converge=True,
-            omega=omega,
-            sor_iterations=niter,
-            max_iterations=niter,
-            check_every=niter,
-            tolerance=1e-300,
-            threads=threads,
-        )
-        field = Field(batch, settings)
+        field = Field(batch, FieldSettings.red_black(niter, omega, threads=threads))
         rasterize_field(field)
         start_phi = field.phi_lane.numpy().copy()
 
