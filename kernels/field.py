@@ -13,9 +13,9 @@ Stages, each a public host function:
   ellipses that a grid edge would otherwise cross) held at 0, the goal cell at -2^126.
 - `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
   alternate +x+y, -x-y, +x-y, -x+y (SPEC §2: a value crosses the grid within one sweep).
-- `relax_converge`: red-black SOR for the bulk, then alternating Gauss-Seidel sweeps, which
-  clear the sign-flipping noise floor that SOR leaves deep in corridors, each lane until
-  the CONTRACT.md criterion holds.
+- `relax_converge`: red-black SOR for the bulk until a lane's worst residual stops halving
+  between checks, then alternating Gauss-Seidel sweeps, which clear the sign-flipping noise
+  floor that SOR leaves deep in corridors, each lane until the CONTRACT.md criterion holds.
 - `sample`: bilinear value and the gradient of the same interpolant at arbitrary points.
 """
 
@@ -280,15 +280,25 @@ def _relax_kernels(dtype: str):
         ny: int,
         tolerance: scalar,
     ):
-        # Per lane, the largest |residual| - tolerance |phi| over free cells: > 0 means not
-        # converged. Cells at exactly 0 with a non-zero neighbour count too (stricter than
-        # the contract, which skips zeros), so a field still spreading is never "converged".
+        # Per lane, > 0 means not converged: the largest |residual| - tolerance |phi| over
+        # free cells (CONTRACT.md). Stricter than the contract in two ways: a cell at exactly
+        # 0 beside a non-zero one counts (a field still spreading is never "converged"), and
+        # so does a free non-zero cell with no strictly lower neighbour (a flat or a false
+        # minimum), so steepest descent from any reached cell ends at the goal.
         worst = vec(scalar(-1.0))
         for i in range(1, nx - 1):
             for j in range(1, ny - 1):
                 p = phi[groupid, i, j]
+                f = free[groupid, i, j]
                 r = wp.abs(stencil(phi, groupid, i, j) - p) - tolerance * wp.abs(p)
-                worst = wp.max(worst, wp.cw_mul(free[groupid, i, j], r))
+                worst = wp.max(worst, wp.cw_mul(f, r))
+                lowest = wp.min(
+                    wp.min(phi[groupid, i + 1, j], phi[groupid, i - 1, j]),
+                    wp.min(phi[groupid, i, j + 1], phi[groupid, i, j - 1]),
+                )
+                for lane in range(nlane):
+                    if f[lane] > scalar(0.0) and p[lane] < scalar(0.0) and lowest[lane] >= p[lane]:
+                        worst[lane] = wp.max(worst[lane], scalar(1.0))
         return worst
 
     @wp.kernel(module="unique")
@@ -321,9 +331,9 @@ def _relax_kernels(dtype: str):
         group_shape: wp.array(dtype=wp.vec2i),
         lane_used: wp.array(dtype=vec),
         # Settings:
+        lane_nsor: wp.array2d(dtype=wp.int32),
         omega: scalar,
         tolerance: scalar,
-        nsor: int,
         nmax: int,
         ncheck: int,
         groupid_start: int,
@@ -341,15 +351,34 @@ def _relax_kernels(dtype: str):
             if active[lane] > scalar(0.0):
                 nactive += 1
         it = int(0)
+        stalled = vec(scalar(0.0))  # 1 once a lane's SOR stops gaining (its noise floor)
+        previous = vec(scalar(-1.0))
         while nactive > 0 and it < nmax:
-            if it < nsor:
-                red_black(phi, free, groupid, shape[0], shape[1], omega * active)
-            else:
-                gauss_seidel(phi, free, groupid, shape[0], shape[1], (it - nsor) % 4, active)
+            # Each lane is in its own stage (SOR before its lane_nsor, Gauss-Seidel after); a
+            # pass weighted 0 leaves a lane's values exactly as they are.
+            sor = vec(scalar(0.0))
+            gs = vec(scalar(0.0))
+            nsor_lanes = int(0)
+            ngs_lanes = int(0)
+            for lane in range(nlane):
+                if active[lane] > scalar(0.0):
+                    if it < lane_nsor[groupid, lane] and stalled[lane] == scalar(0.0):
+                        sor[lane] = omega
+                        nsor_lanes += 1
+                    else:
+                        gs[lane] = scalar(1.0)
+                        ngs_lanes += 1
+            if nsor_lanes > 0:
+                red_black(phi, free, groupid, shape[0], shape[1], sor)
+            if ngs_lanes > 0:
+                gauss_seidel(phi, free, groupid, shape[0], shape[1], it % 4, gs)
             it += 1
             if it % ncheck == 0 or it == nmax:
                 worst = violation(phi, free, groupid, shape[0], shape[1], tolerance)
                 for lane in range(nlane):
+                    if worst[lane] > scalar(0.5) * previous[lane] and previous[lane] > scalar(0.0):
+                        stalled[lane] = scalar(1.0)
+                    previous[lane] = worst[lane]
                     if active[lane] > scalar(0.0):
                         iterations_out[groupid, lane] = it
                         if worst[lane] <= scalar(0.0):
@@ -498,9 +527,9 @@ def relax_converge(
     free,
     group_shape,
     lane_used,
+    lane_nsor,
     omega,
     tolerance,
-    nsor,
     nmax,
     ncheck,
     iterations_out,
@@ -518,9 +547,9 @@ def relax_converge(
             free,
             group_shape,
             lane_used,
+            lane_nsor,
             k.scalar(omega),
             k.scalar(tolerance),
-            nsor,
             nmax,
             ncheck,
             start,

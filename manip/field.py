@@ -4,8 +4,10 @@
 kernels and returns a `Field`. Two modes:
 - fixed (default): each scene's own `iterations` in-place Gauss-Seidel sweeps alternating
   +x+y, -x-y, +x-y, -x+y, the reading of the paper's "7 iterations" (SPEC §2);
-- converge: red-black SOR then alternating Gauss-Seidel sweeps until, on every free cell,
-  |5-point residual| <= tolerance * |phi| (CONTRACT.md, tolerance 1e-2), per scene.
+- converge: red-black SOR until a scene's residual stops halving between checks (the
+  sign-flipping noise floor SOR leaves deep in corridors), then alternating Gauss-Seidel
+  sweeps, until on every free cell |5-point residual| <= tolerance * |phi| (CONTRACT.md,
+  tolerance 1e-2), each scene on its own count.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ class FieldSettings:
     omega: float = 1.9
     """converge mode: SOR over-relaxation for the bulk"""
     sor_iterations: int | None = None
-    """converge mode: red-black SOR iterations before Gauss-Seidel; None: 2 x the longer grid side"""
+    """converge mode: cap on red-black SOR iterations; each scene also leaves SOR for Gauss-Seidel
+    as soon as its worst residual stops halving between checks (SOR's noise floor); None: no cap"""
     max_iterations: int = 200_000
     """converge mode: give up (and report not converged) after this many iterations"""
     check_every: int = 10
@@ -202,9 +205,11 @@ def relax_field(field: Field) -> None:
     lane_used = wp.array(
         used.reshape(field.ngroup, field.nlane), dtype=field_kernels.lane_vector(settings.dtype), device=d
     )
-    nsor = settings.sor_iterations
-    if nsor is None:
-        nsor = 2 * int(batch.grid_shape_np.max())
+    nsor = np.zeros(nslot, np.int32)
+    nsor[: batch.nscene] = (
+        settings.max_iterations if settings.sor_iterations is None else settings.sor_iterations
+    )
+    lane_nsor = wp.array(nsor.reshape(field.ngroup, field.nlane), dtype=wp.int32, device=d)
     iterations = wp.zeros((field.ngroup, field.nlane), dtype=wp.int32, device=d)
     converged = wp.zeros((field.ngroup, field.nlane), dtype=wp.int32, device=d)
     field_kernels.relax_converge(
@@ -213,9 +218,9 @@ def relax_field(field: Field) -> None:
         field.free,
         field.group_shape,
         lane_used,
+        lane_nsor,
         settings.omega,
         settings.tolerance,
-        nsor,
         settings.max_iterations,
         settings.check_every,
         iterations,
