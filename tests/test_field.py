@@ -182,7 +182,7 @@ def _solve_each(scenes, settings, device="cpu"):
 @pytest.mark.parametrize("converge", [False, True])
 def test_batch_equals_each_alone(converge, device):
     """Mixed sizes, counts and grids in one batch, in two orders: bit-identical to alone."""
-    scenes = PACKAGED + [random_scene(s) for s in range(13)] + [hairpin(60, 40)]
+    scenes = PACKAGED + [random_scene(s) for s in range(13)] + [hairpin(60, 40), corridor_scene()]
     settings = FieldSettings(converge=converge)
     alone = _solve_each(scenes, settings, device)
     batch = solve_field(SceneBatch(scenes, device), settings)
