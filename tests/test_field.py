@@ -126,9 +126,7 @@ def test_hairpin_divider_does_not_leak(width):
     y = np.arange(free.shape[1]) * h
     xw, ytop = scene.wall_start[0][0], scene.wall_end[0][1]
     crossing = free[:-1, :] & free[1:, :] & ((x[:-1] <= xw) & (x[1:] >= xw))[:, None] & (y <= ytop)[None, :]
-    assert not crossing.any()
-    # and it is thinner than a cell: spacing 3.5 x width/50 against a zero-thickness wall
-    assert h > 0
+    assert crossing.shape[0] > 0 and not crossing.any()
 
 
 # --- relaxation --------------------------------------------------------------------------------
