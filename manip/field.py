@@ -75,16 +75,23 @@ class FieldSettings:
         )
 
 
-_executors: dict[int, ThreadPoolExecutor] = {}
+class _LaunchPool(ThreadPoolExecutor):
+    """Threads that launch Warp kernels; `nthread` is how many chunks a launch is split into."""
+
+    def __init__(self, nthread: int):
+        super().__init__(max_workers=nthread, thread_name_prefix="manip-warp")
+        self.nthread = nthread
 
 
-def _executor(threads: int | None) -> ThreadPoolExecutor | None:
+_executors: dict[int, _LaunchPool] = {}
+
+
+def _executor(threads: int | None) -> _LaunchPool | None:
     n = threads or os.cpu_count() or 1
     if n <= 1:
         return None
     if n not in _executors:
-        _executors[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="manip-warp")
-        _executors[n].nthread = n  # how many chunks kernels/field.py splits a launch into
+        _executors[n] = _LaunchPool(n)
     return _executors[n]
 
 

@@ -236,9 +236,10 @@ def test_converge_reports_iterations_per_scene():
     scenes = [PACKAGED[1], hairpin(50, 35), corridor_scene()]
     field = solve_field(SceneBatch(scenes), FieldSettings(converge=True))
     assert field.converged.all()
-    assert len(set(field.iterations.tolist())) == 3  # each scene stops at its own count
-    alone = solve_field(SceneBatch([scenes[2]]), FieldSettings(converge=True))
-    assert field.iterations[2] == alone.iterations[0]
+    for k, scene in enumerate(scenes):  # each scene stops at its own count, as if alone
+        alone = solve_field(SceneBatch([scene]), FieldSettings(converge=True))
+        assert field.iterations[k] == alone.iterations[0]
+    assert field.iterations[2] > field.iterations[0]  # the long corridor needs more
 
 
 def test_converge_gives_up_and_says_so():
