@@ -1,0 +1,880 @@
+"""Path following and soft contact, batched over scenes (paper §1.4, §2; SPEC §3-4, §8).
+
+One Warp thread advances one scene by `nstep` increments; a host loop (manip/control.py)
+launches chunks of increments and turns the history into frames. Per increment:
+
+- settling (eq 6): n_c control points along each link; tau = sum_i sin(beta_i) i / n_c with
+  beta_i the angle from the link to the field's descent direction; link k turns by d_theta in
+  the sense of tau, proximal link first; distal links are carried (translated, or swung
+  rigidly, a setting) and then settle in turn.
+- geometry 1, the paper as read: after link k moves, the link is tested against the margin
+  around every obstacle, wall and the envelope edge; on a hit ELLIPSE turns it the other way
+  (toward the side of the chord with less ellipse, eq 12 and §2.2), then BACK checks links
+  n; n-1, n; ...; k+1..n and turns any that meet a margin by eq 14 as SPEC §4 reads it,
+  bounded by a counter (§4.1.2). Dynamic margin (eq 13): m_k = clamp(d_theta l_t, m_min,
+  m_max), and where d_theta l_t exceeds m_max link k turns by m_max / l_t instead ("slows
+  down as the device extends").
+- geometry 2, "slide" (issue 8): settling proposes a turn for every link; each link whose
+  true clearance to something is under the activation distance contributes a linear
+  constraint "this clearance may shrink at most to m_min"; the proposal is projected onto
+  those half-spaces (cyclic projections, clipped to a per-link cap), so a link meeting an
+  obstacle slides along it and proximal links move too (the paper's moving pivot, §4.2).
+- geometry 0: settling alone (paper Fig. 9d), no geometric layer, no net.
+
+Safety net (geometry 1 and 2): a whole increment moves every point of link j by at most
+D_j = sum_{i<j} l_i |dtheta_i| + l_j |dtheta_j| along the straight joint-space path; where
+D_j exceeds half of link j's exact clearance, the increment is scaled down. So no motion
+between two states can reach a true obstacle (a proof, checked again by kernels/verify.py).
+
+Clearances are exact Euclidean distances: segment to ellipse through the support point and
+Eberly's robust point-ellipse distance, segment to segment, joints to the envelope edges.
+"""
+
+# No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+import functools
+from types import SimpleNamespace
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION = 0, 1, 2, 3, 4, 5
+"""Scene status codes (manip/control.py names them)."""
+
+NCONTACT_MAX = 64
+"""Soft contacts kept per scene per increment in slide mode (the nearest are not preferred:
+the first found are kept; the count of dropped ones is reported)."""
+
+_BIG = 1.0e300
+
+
+@wp.func
+def _rot(p: wp.vec2d, c: wp.float64, s: wp.float64):
+    """Rotate by -angle (c, s = cos, sin of angle): world to ellipse axes."""
+    return wp.vec2d(c * p[0] + s * p[1], -s * p[0] + c * p[1])
+
+
+@wp.func
+def _unrot(p: wp.vec2d, c: wp.float64, s: wp.float64):
+    return wp.vec2d(c * p[0] - s * p[1], s * p[0] + c * p[1])
+
+
+@wp.func
+def _hits_unit_disk(a: wp.vec2d, b: wp.vec2d):
+    d = b - a
+    dd = wp.dot(d, d)
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = wp.clamp(-wp.dot(a, d) / dd, wp.float64(0.0), wp.float64(1.0))
+    c = a + t * d
+    return wp.dot(c, c) <= wp.float64(1.0)
+
+
+@wp.func
+def _ellipse_root(r0: wp.float64, z0: wp.float64, z1: wp.float64, g: wp.float64):
+    """Eberly's bisection for the point-ellipse distance (z = y / e, r0 = (e0 / e1)^2)."""
+    n0 = r0 * z0
+    s0 = z1 - wp.float64(1.0)
+    s1 = wp.float64(0.0)
+    if g >= wp.float64(0.0):
+        s1 = wp.sqrt(n0 * n0 + z1 * z1) - wp.float64(1.0)
+    s = wp.float64(0.0)
+    for _ in range(200):
+        s = wp.float64(0.5) * (s0 + s1)
+        if s == s0 or s == s1:
+            break
+        ratio0 = n0 / (s + r0)
+        ratio1 = z1 / (s + wp.float64(1.0))
+        gs = ratio0 * ratio0 + ratio1 * ratio1 - wp.float64(1.0)
+        if gs > wp.float64(0.0):
+            s0 = s
+        elif gs < wp.float64(0.0):
+            s1 = s
+        else:
+            break
+    return s
+
+
+@wp.func
+def _nearest_on_axis_ellipse(y: wp.vec2d, e0: wp.float64, e1: wp.float64):
+    """Nearest point of the axis-aligned ellipse (semi-axes e0 >= e1) to y, first quadrant."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    y0 = y[0]
+    y1 = y[1]
+    x0 = zero
+    x1 = zero
+    if y1 > zero:
+        if y0 > zero:
+            z0 = y0 / e0
+            z1 = y1 / e1
+            g = z0 * z0 + z1 * z1 - one
+            if g != zero:
+                r0 = (e0 / e1) * (e0 / e1)
+                sbar = _ellipse_root(r0, z0, z1, g)
+                x0 = r0 * y0 / (sbar + r0)
+                x1 = y1 / (sbar + one)
+            else:
+                x0 = y0
+                x1 = y1
+        else:
+            x0 = zero
+            x1 = e1
+    else:
+        numer0 = e0 * y0
+        denom0 = e0 * e0 - e1 * e1
+        if numer0 < denom0:
+            xde0 = numer0 / denom0
+            x0 = e0 * xde0
+            x1 = e1 * wp.sqrt(wp.max(one - xde0 * xde0, zero))
+        else:
+            x0 = e0
+            x1 = zero
+    return wp.vec2d(x0, x1)
+
+
+@wp.func
+def _nearest_on_ellipse(y: wp.vec2d, radii: wp.vec2d):
+    """Nearest point of the centred axis-aligned ellipse to y (any quadrant, any axis order)."""
+    ay = wp.vec2d(wp.abs(y[0]), wp.abs(y[1]))
+    x = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    if radii[0] >= radii[1]:
+        x = _nearest_on_axis_ellipse(ay, radii[0], radii[1])
+    else:
+        xs = _nearest_on_axis_ellipse(wp.vec2d(ay[1], ay[0]), radii[1], radii[0])
+        x = wp.vec2d(xs[1], xs[0])
+    if y[0] < wp.float64(0.0):
+        x = wp.vec2d(-x[0], x[1])
+    if y[1] < wp.float64(0.0):
+        x = wp.vec2d(x[0], -x[1])
+    return x
+
+
+@wp.func
+def segment_ellipse_clearance(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    """Exact distance from segment pq to the ellipse, with where it is attained.
+
+    Returns vec4d(distance, t, nx, ny): t in [0, 1] the closest point's place along pq, n the
+    unit normal from the ellipse toward it. distance 0 where the segment meets the ellipse
+    (then t and n describe the chord's midpoint and the way out toward the thinner side).
+    """
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    c = wp.cos(angle)
+    s = wp.sin(angle)
+    a = _rot(p - center, c, s)
+    b = _rot(q - center, c, s)
+    ua = wp.vec2d(a[0] / radii[0], a[1] / radii[1])
+    ub = wp.vec2d(b[0] / radii[0], b[1] / radii[1])
+    d = b - a
+    dd = wp.dot(d, d)
+    if _hits_unit_disk(ua, ub):
+        # Chord midpoint on the segment, and the side of the line away from the centre.
+        du = ub - ua
+        duu = wp.dot(du, du)
+        tm = wp.float64(0.0)
+        if duu > zero:
+            tm = wp.clamp(-wp.dot(ua, du) / duu, zero, one)
+        perp = wp.vec2d(-d[1], d[0])
+        side = wp.dot(a + tm * d, perp)
+        nrm = perp
+        if side < zero:
+            nrm = -perp
+        ln = wp.length(nrm)
+        if ln > zero:
+            nrm = nrm / ln
+        else:
+            nrm = wp.vec2d(one, zero)
+        w = _unrot(nrm, c, s)
+        return wp.vec4d(zero, tm, w[0], w[1])
+    best = wp.float64(_BIG)
+    bt = wp.float64(0.0)
+    bn = wp.vec2d(one, zero)
+    # Interior minimum: the support point whose tangent is parallel to the segment. Only
+    # where the whole line misses the ellipse; else the nearest point is an endpoint.
+    du = ub - ua
+    duu = wp.dot(du, du)
+    line_cuts = False
+    if duu > zero:
+        cr = ua[0] * du[1] - ua[1] * du[0]
+        line_cuts = cr * cr < duu
+    if dd > zero and not line_cuts:
+        # tangent (-e0 sin t, e1 cos t) parallel to d: tan t = -e1 dx / (e0 dy)
+        th = wp.atan2(-radii[1] * d[0], radii[0] * d[1])
+        x1 = wp.vec2d(radii[0] * wp.cos(th), radii[1] * wp.sin(th))
+        x2 = -x1
+        # The nearer of the two to the line is the support point on the line's side.
+        perp = wp.vec2d(-d[1], d[0]) / wp.sqrt(dd)
+        s1 = wp.dot(x1 - a, perp)
+        s2 = wp.dot(x2 - a, perp)
+        x = x1
+        if wp.abs(s2) < wp.abs(s1):
+            x = x2
+        t = wp.dot(x - a, d) / dd
+        if t > zero and t < one:
+            foot = a + t * d
+            gap = foot - x
+            dist = wp.length(gap)
+            best = dist
+            bt = t
+            if dist > zero:
+                bn = gap / dist
+    if best == wp.float64(_BIG):
+        for e in range(2):
+            y = a
+            te = zero
+            if e == 1:
+                y = b
+                te = one
+            x = _nearest_on_ellipse(y, radii)
+            gap = y - x
+            dist = wp.length(gap)
+            if dist < best:
+                best = dist
+                bt = te
+                if dist > zero:
+                    bn = gap / dist
+    w = _unrot(bn, c, s)
+    return wp.vec4d(best, bt, w[0], w[1])
+
+
+@wp.func
+def _point_segment(pt: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """Closest point of segment ab to pt."""
+    d = b - a
+    dd = wp.dot(d, d)
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = wp.clamp(wp.dot(pt - a, d) / dd, wp.float64(0.0), wp.float64(1.0))
+    return a + t * d
+
+
+@wp.func
+def _orient(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+
+@wp.func
+def segment_segment_clearance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """Exact distance from link pq to wall ab: vec4d(distance, t along pq, normal wall->link)."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    d1 = _orient(a, b, p)
+    d2 = _orient(a, b, q)
+    d3 = _orient(p, q, a)
+    d4 = _orient(p, q, b)
+    if (d1 * d2 < zero) and (d3 * d4 < zero):
+        # Crossing: leave toward the side of the wall that the link's start is on.
+        w = b - a
+        nrm = wp.vec2d(-w[1], w[0])
+        if d1 < zero:
+            nrm = -nrm
+        ln = wp.length(nrm)
+        if ln > zero:
+            nrm = nrm / ln
+        t = d1 / (d1 - d2)
+        return wp.vec4d(zero, t, nrm[0], nrm[1])
+    best = wp.float64(_BIG)
+    bt = wp.float64(0.0)
+    bn = wp.vec2d(one, zero)
+    pq = q - p
+    lpq = wp.dot(pq, pq)
+    for e in range(4):
+        on_link = wp.vec2d(zero, zero)
+        on_wall = wp.vec2d(zero, zero)
+        if e == 0:
+            on_link = p
+            on_wall = _point_segment(p, a, b)
+        elif e == 1:
+            on_link = q
+            on_wall = _point_segment(q, a, b)
+        elif e == 2:
+            on_wall = a
+            on_link = _point_segment(a, p, q)
+        else:
+            on_wall = b
+            on_link = _point_segment(b, p, q)
+        gap = on_link - on_wall
+        dist = wp.length(gap)
+        if dist < best:
+            best = dist
+            bt = wp.float64(0.0)
+            if lpq > zero:
+                bt = wp.clamp(wp.dot(on_link - p, pq) / lpq, zero, one)
+            if dist > zero:
+                bn = gap / dist
+    return wp.vec4d(best, bt, bn[0], bn[1])
+
+
+@wp.func
+def envelope_clearance(pt: wp.vec2d, size: wp.vec2d):
+    """Signed distance from a joint to the nearest envelope edge (negative outside), and the
+    inward normal of that edge: vec3d(distance, nx, ny)."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    best = pt[0]
+    n = wp.vec2d(one, zero)
+    if size[0] - pt[0] < best:
+        best = size[0] - pt[0]
+        n = wp.vec2d(-one, zero)
+    if pt[1] < best:
+        best = pt[1]
+        n = wp.vec2d(zero, one)
+    if size[1] - pt[1] < best:
+        best = size[1] - pt[1]
+        n = wp.vec2d(zero, -one)
+    return wp.vec3d(best, n[0], n[1])
+
+
+@wp.func
+def _ellipse_side(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    """The paper's ELLIPSE rule (§2.2, Fig. 5) for a link pq whose line cuts the ellipse:
+    from the chord's midpoint h (eq 12) the perpendicular meets the ellipse at m (left of the
+    link) and n (right); +1 (turn counter-clockwise, toward m) when |hm| < |hn|, else -1."""
+    c = wp.cos(angle)
+    s = wp.sin(angle)
+    a = _rot(p - center, c, s)
+    b = _rot(q - center, c, s)
+    a = wp.vec2d(a[0] / radii[0], a[1] / radii[1])
+    b = wp.vec2d(b[0] / radii[0], b[1] / radii[1])
+    d = b - a
+    # Chord of the line with the unit circle: a + t d, |.| = 1.
+    dd = wp.dot(d, d)
+    tmid = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        tmid = -wp.dot(a, d) / dd
+    h = a + tmid * d
+    # Perpendicular of the link in world space, mapped into the unit-disk frame.
+    dw = q - p
+    left = _rot(wp.vec2d(-dw[1], dw[0]), c, s)
+    left = wp.vec2d(left[0] / radii[0], left[1] / radii[1])
+    # h + tau left on the unit circle: tau^2 |left|^2 + 2 tau h.left + |h|^2 - 1 = 0
+    aa = wp.dot(left, left)
+    bb = wp.dot(h, left)
+    cc = wp.dot(h, h) - wp.float64(1.0)
+    disc = wp.max(bb * bb - aa * cc, wp.float64(0.0))
+    tau_m = (-bb + wp.sqrt(disc)) / aa  # toward the left: |hm| in world units * const
+    tau_n = (bb + wp.sqrt(disc)) / aa  # toward the right
+    if tau_m < tau_n:
+        return 1.0
+    return -1.0
+
+
+@functools.cache
+def control_kernels(scalar_name: str):
+    """The increment kernel for one field dtype."""
+    scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
+
+    @wp.func
+    def descent(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+    ):
+        """Unit descent direction -grad(phi) of the bilinear interpolant at p (0 where flat).
+        Scaled before normalising: deep-tail gradients are far below 1e-300."""
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
+        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
+        i = wp.min(int(wp.floor(x)), shape[0] - 2)
+        j = wp.min(int(wp.floor(y)), shape[1] - 2)
+        fx = x - wp.float64(i)
+        fy = y - wp.float64(j)
+        p00 = wp.float64(phi[groupid, i, j, lane])
+        p10 = wp.float64(phi[groupid, i + 1, j, lane])
+        p01 = wp.float64(phi[groupid, i, j + 1, lane])
+        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
+        gx = (one - fy) * (p10 - p00) + fy * (p11 - p01)
+        gy = (one - fx) * (p01 - p00) + fx * (p11 - p10)
+        m = wp.max(wp.abs(gx), wp.abs(gy))
+        if not (m > zero) or not wp.isfinite(m):
+            return wp.vec2d(zero, zero)
+        gx = gx / m
+        gy = gy / m
+        n = wp.sqrt(gx * gx + gy * gy)
+        return wp.vec2d(-gx / n, -gy / n)
+
+    @wp.func
+    def torque(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+        u: wp.vec2d,
+        length: wp.float64,
+        ncontrol: int,
+    ):
+        """Eq 6: tau = sum_i sin(beta_i) i / n_c over the link's control points i = 1..n_c."""
+        tau = wp.float64(0.0)
+        nc = wp.float64(ncontrol)
+        for i in range(1, ncontrol + 1):
+            f = wp.float64(i) / nc
+            g = descent(phi, groupid, lane, h, shape, p + (f * length) * u)
+            tau += (u[0] * g[1] - u[1] * g[0]) * f
+        return tau
+
+    @wp.kernel(module="unique")
+    def increment(
+        # Scene:
+        base: wp.array(dtype=wp.vec2d),
+        link_length: wp.array2d(dtype=wp.float64),
+        nlink: wp.array(dtype=wp.int32),
+        envelope_size: wp.array(dtype=wp.vec2d),
+        goal: wp.array(dtype=wp.vec2d),
+        goal_tolerance: wp.array(dtype=wp.float64),
+        obstacle_center: wp.array2d(dtype=wp.vec2d),
+        obstacle_radii: wp.array2d(dtype=wp.vec2d),
+        obstacle_angle: wp.array2d(dtype=wp.float64),
+        nobstacle: wp.array(dtype=wp.int32),
+        wall_start: wp.array2d(dtype=wp.vec2d),
+        wall_end: wp.array2d(dtype=wp.vec2d),
+        nwall: wp.array(dtype=wp.int32),
+        grid_spacing: wp.array(dtype=wp.float64),
+        grid_shape: wp.array(dtype=wp.vec2i),
+        # Field, lane view (ngroup, nx_max, ny_max, nlane):
+        phi: wp.array4d(dtype=scalar),
+        nlane: int,
+        # Control, per scene:
+        step: wp.array(dtype=wp.float64),
+        margin: wp.array(dtype=wp.vec2d),
+        control_points: wp.array(dtype=wp.int32),
+        approach_radius: wp.array(dtype=wp.float64),
+        reach: wp.array(dtype=wp.float64),
+        # Control, per batch:
+        geometry: int,
+        margin_shape: int,
+        carry: int,
+        net: int,
+        cap: wp.float64,  # per-link turn cap, in steps
+        back_limit: int,
+        nsweep: int,
+        stall_window: int,
+        budget: int,
+        nstep: int,
+        scene_offset: int,
+        # State in / out (nscene, ...):
+        angle: wp.array2d(dtype=wp.float64),
+        status: wp.array(dtype=wp.int32),
+        increments: wp.array(dtype=wp.int32),
+        best_distance: wp.array(dtype=wp.float64),
+        best_at: wp.array(dtype=wp.int32),
+        # Scratch (nscene, ...):
+        joint: wp.array2d(dtype=wp.vec2d),
+        delta: wp.array2d(dtype=wp.float64),
+        link_clearance: wp.array2d(dtype=wp.float64),
+        contact_link: wp.array2d(dtype=wp.int32),
+        contact_geom: wp.array2d(dtype=wp.vec4d),
+        # Out, per increment of this chunk (nstep, nscene, ...):
+        angle_out: wp.array3d(dtype=wp.float64),
+        clearance_out: wp.array2d(dtype=wp.float64),
+        corrections_out: wp.array2d(dtype=wp.int32),
+        scale_out: wp.array2d(dtype=wp.float64),
+        done_out: wp.array(dtype=wp.int32),
+    ):
+        sceneid = wp.tid() + scene_offset
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        half = wp.float64(0.5)
+        n = int(nlink[sceneid])
+        groupid = sceneid // nlane
+        lane = sceneid % nlane
+        h = grid_spacing[sceneid]
+        shape = grid_shape[sceneid]
+        size = envelope_size[sceneid]
+        g = goal[sceneid]
+        dtheta = step[sceneid]
+        m_min = margin[sceneid][0]
+        m_max = margin[sceneid][1]
+        ncontrol = int(control_points[sceneid])
+        capr = cap * dtheta
+        nobs = int(nobstacle[sceneid])
+        nw = int(nwall[sceneid])
+        done = int(0)
+        for it in range(nstep):
+            if status[sceneid] != RUNNING:
+                for k in range(n):
+                    angle_out[it, sceneid, k] = angle[sceneid, k]
+                clearance_out[it, sceneid] = clearance_out[wp.max(it - 1, 0), sceneid]
+                corrections_out[it, sceneid] = 0
+                scale_out[it, sceneid] = one
+                continue
+            # Joints and the start of the increment.
+            joint[sceneid, 0] = base[sceneid]
+            for k in range(n):
+                a = angle[sceneid, k]
+                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
+                    wp.cos(a), wp.sin(a)
+                )
+                delta[sceneid, k] = zero
+            corrections = int(0)
+            moved = int(0)
+            tip = joint[sceneid, n]
+            approach = wp.length(tip - g) < approach_radius[sceneid]
+
+            if geometry == 2:
+                # ---- slide: proposal for every link, projected onto the contact half-spaces.
+                if approach:
+                    # Final approach: minimum-norm joint step moving the tip straight to the goal.
+                    v = g - tip
+                    jj00 = zero
+                    jj01 = zero
+                    jj11 = zero
+                    for k in range(n):
+                        a = angle[sceneid, k]
+                        lk = link_length[sceneid, k]
+                        col = wp.vec2d(-lk * wp.sin(a), lk * wp.cos(a))
+                        jj00 += col[0] * col[0]
+                        jj01 += col[0] * col[1]
+                        jj11 += col[1] * col[1]
+                    det = jj00 * jj11 - jj01 * jj01
+                    if det > wp.float64(1e-12) * (jj00 * jj11 + one):
+                        w0 = (jj11 * v[0] - jj01 * v[1]) / det
+                        w1 = (-jj01 * v[0] + jj00 * v[1]) / det
+                        big = zero
+                        for k in range(n):
+                            a = angle[sceneid, k]
+                            lk = link_length[sceneid, k]
+                            dk = -lk * wp.sin(a) * w0 + lk * wp.cos(a) * w1
+                            delta[sceneid, k] = dk
+                            big = wp.max(big, wp.abs(dk))
+                        if big > dtheta:
+                            for k in range(n):
+                                delta[sceneid, k] = delta[sceneid, k] * dtheta / big
+                else:
+                    # Settling, proximal first, each link from where the ones before put it.
+                    pk = base[sceneid]
+                    for k in range(n):
+                        a = angle[sceneid, k]
+                        lk = link_length[sceneid, k]
+                        u = wp.vec2d(wp.cos(a), wp.sin(a))
+                        tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
+                        dk = zero
+                        if tau > wp.float64(1e-12):
+                            dk = dtheta
+                        elif tau < wp.float64(-1e-12):
+                            dk = -dtheta
+                        delta[sceneid, k] = dk
+                        a2 = a + dk
+                        pk = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
+            else:
+                # ---- settling (and, for geometry 1, the paper's ELLIPSE and BACK), link by link.
+                for k in range(n):
+                    pk = joint[sceneid, k]
+                    a = angle[sceneid, k] + delta[sceneid, k]
+                    lk = link_length[sceneid, k]
+                    u = wp.vec2d(wp.cos(a), wp.sin(a))
+                    tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
+                    lt = wp.length(joint[sceneid, n] - pk)
+                    dk = dtheta
+                    m = m_min
+                    if geometry == 1:
+                        # Eq 13: margin from the largest displacement this link's turn can cause.
+                        if lt * dtheta > m_max:
+                            dk = m_max / lt
+                        m = wp.clamp(lt * dtheta, m_min, m_max)
+                    sgn = zero
+                    if tau > wp.float64(1e-12):
+                        sgn = one
+                    elif tau < wp.float64(-1e-12):
+                        sgn = -one
+                    turn = sgn * dk
+                    if geometry == 1:
+                        # Detect on the settled position; ELLIPSE turns the link the other way.
+                        a2 = a + turn
+                        q = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
+                        hit = int(0)
+                        side = zero
+                        for o in range(nobs):
+                            r = obstacle_radii[sceneid, o]
+                            c = obstacle_center[sceneid, o]
+                            ang = obstacle_angle[sceneid, o]
+                            if margin_shape == 0:
+                                rm = wp.vec2d(r[0] + m, r[1] + m)
+                                cs = wp.cos(ang)
+                                sn = wp.sin(ang)
+                                ua = _rot(pk - c, cs, sn)
+                                ub = _rot(q - c, cs, sn)
+                                if _hits_unit_disk(
+                                    wp.vec2d(ua[0] / rm[0], ua[1] / rm[1]),
+                                    wp.vec2d(ub[0] / rm[0], ub[1] / rm[1]),
+                                ):
+                                    hit = 1
+                                    side = wp.float64(_ellipse_side(pk, q, c, rm, ang))
+                                    break
+                            else:
+                                cl = segment_ellipse_clearance(pk, q, c, r, ang)
+                                if cl[0] < m:
+                                    hit = 1
+                                    side = one
+                                    if (-u[1] * cl[2] + u[0] * cl[3]) < zero:
+                                        side = -one
+                                    break
+                        if hit == 0:
+                            for wid in range(nw):
+                                cl = segment_segment_clearance(
+                                    pk, q, wall_start[sceneid, wid], wall_end[sceneid, wid]
+                                )
+                                if cl[0] < m:
+                                    hit = 1
+                                    side = one
+                                    if (-u[1] * cl[2] + u[0] * cl[3]) < zero:
+                                        side = -one
+                                    break
+                        if hit == 0:
+                            ce = envelope_clearance(q, size)
+                            if ce[0] < m:
+                                hit = 1
+                                side = one
+                                if (-u[1] * ce[1] + u[0] * ce[2]) < zero:
+                                    side = -one
+                        if hit == 1:
+                            repulse = side * dk
+                            corrections += 1
+                            # BACK (eq 14 as SPEC §4 reads it): the tip moved by the
+                            # correction (repulse - turn) about the lever of the carried chain.
+                            lever = lk
+                            if carry == 1:
+                                lever = lt
+                            corr = repulse - turn
+                            turn = repulse
+                            delta[sceneid, k] = delta[sceneid, k] + turn
+                            if carry == 1:
+                                for j in range(k + 1, n):
+                                    delta[sceneid, j] = delta[sceneid, j] + turn
+                            # recompute distal joints
+                            for j in range(k, n):
+                                aj = angle[sceneid, j] + delta[sceneid, j]
+                                joint[sceneid, j + 1] = joint[sceneid, j] + link_length[
+                                    sceneid, j
+                                ] * wp.vec2d(wp.cos(aj), wp.sin(aj))
+                            if k + 1 < n:
+                                # the most distal link turns back to restore the tip
+                                ln = link_length[sceneid, n - 1]
+                                dn = wp.min(wp.abs(corr) * lever / ln, capr)
+                                if corr > zero:
+                                    dn = -dn
+                                delta[sceneid, n - 1] = delta[sceneid, n - 1] + dn
+                            count = int(0)
+                            for start in range(n - 1, k, -1):
+                                for j in range(start, n):
+                                    if count >= back_limit:
+                                        continue
+                                    pj = joint[sceneid, j]
+                                    aj = angle[sceneid, j] + delta[sceneid, j]
+                                    lj = link_length[sceneid, j]
+                                    uj = wp.vec2d(wp.cos(aj), wp.sin(aj))
+                                    qj = pj + lj * uj
+                                    jhit = int(0)
+                                    jside = zero
+                                    for o in range(nobs):
+                                        r = obstacle_radii[sceneid, o]
+                                        c = obstacle_center[sceneid, o]
+                                        ang = obstacle_angle[sceneid, o]
+                                        if margin_shape == 0:
+                                            rm = wp.vec2d(r[0] + m, r[1] + m)
+                                            cs = wp.cos(ang)
+                                            sn = wp.sin(ang)
+                                            ua = _rot(pj - c, cs, sn)
+                                            ub = _rot(qj - c, cs, sn)
+                                            if _hits_unit_disk(
+                                                wp.vec2d(ua[0] / rm[0], ua[1] / rm[1]),
+                                                wp.vec2d(ub[0] / rm[0], ub[1] / rm[1]),
+                                            ):
+                                                jhit = 1
+                                                jside = wp.float64(_ellipse_side(pj, qj, c, rm, ang))
+                                                break
+                                        else:
+                                            cl = segment_ellipse_clearance(pj, qj, c, r, ang)
+                                            if cl[0] < m:
+                                                jhit = 1
+                                                jside = one
+                                                if (-uj[1] * cl[2] + uj[0] * cl[3]) < zero:
+                                                    jside = -one
+                                                break
+                                    if jhit == 0:
+                                        for wid in range(nw):
+                                            cl = segment_segment_clearance(
+                                                pj, qj, wall_start[sceneid, wid], wall_end[sceneid, wid]
+                                            )
+                                            if cl[0] < m:
+                                                jhit = 1
+                                                jside = one
+                                                if (-uj[1] * cl[2] + uj[0] * cl[3]) < zero:
+                                                    jside = -one
+                                                break
+                                    if jhit == 0:
+                                        ce = envelope_clearance(qj, size)
+                                        if ce[0] < m:
+                                            jhit = 1
+                                            jside = one
+                                            if (-uj[1] * ce[1] + uj[0] * ce[2]) < zero:
+                                                jside = -one
+                                    if jhit == 1:
+                                        count += 1
+                                        corrections += 1
+                                        dj = wp.min(dk * lever / lj, capr)
+                                        delta[sceneid, j] = delta[sceneid, j] + jside * dj
+                                        if carry == 1:
+                                            for i2 in range(j + 1, n):
+                                                delta[sceneid, i2] = delta[sceneid, i2] + jside * dj
+                                        for i2 in range(j, n):
+                                            ai = angle[sceneid, i2] + delta[sceneid, i2]
+                                            joint[sceneid, i2 + 1] = joint[sceneid, i2] + link_length[
+                                                sceneid, i2
+                                            ] * wp.vec2d(wp.cos(ai), wp.sin(ai))
+                            continue
+                    delta[sceneid, k] = delta[sceneid, k] + turn
+                    if carry == 1:
+                        for j in range(k + 1, n):
+                            delta[sceneid, j] = delta[sceneid, j] + turn
+                    for j in range(k, n):
+                        aj = angle[sceneid, j] + delta[sceneid, j]
+                        joint[sceneid, j + 1] = joint[sceneid, j] + link_length[sceneid, j] * wp.vec2d(
+                            wp.cos(aj), wp.sin(aj)
+                        )
+                # restore the start-of-increment joints for the clearance pass below
+                joint[sceneid, 0] = base[sceneid]
+                for k in range(n):
+                    a = angle[sceneid, k]
+                    joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
+                        wp.cos(a), wp.sin(a)
+                    )
+
+            # ---- exact clearance of every link at the start of the increment (and contacts).
+            rch = reach[sceneid]
+            ncontact = int(0)
+            worst = wp.float64(_BIG)
+            if True:
+                for k in range(n):
+                    pk = joint[sceneid, k]
+                    qk = joint[sceneid, k + 1]
+                    lk = link_length[sceneid, k]
+                    best = wp.float64(_BIG)
+                    for o in range(nobs):
+                        r = obstacle_radii[sceneid, o]
+                        c = obstacle_center[sceneid, o]
+                        ang = obstacle_angle[sceneid, o]
+                        # Cheap bound: (1 + reach / min radius) E holds every point within reach.
+                        sc = one + rch / wp.min(r[0], r[1])
+                        cs = wp.cos(ang)
+                        sn = wp.sin(ang)
+                        ua = _rot(pk - c, cs, sn)
+                        ub = _rot(qk - c, cs, sn)
+                        if not _hits_unit_disk(
+                            wp.vec2d(ua[0] / (sc * r[0]), ua[1] / (sc * r[1])),
+                            wp.vec2d(ub[0] / (sc * r[0]), ub[1] / (sc * r[1])),
+                        ):
+                            best = wp.min(best, rch)
+                            continue
+                        cl = segment_ellipse_clearance(pk, qk, c, r, ang)
+                        best = wp.min(best, cl[0])
+                        if geometry == 2 and cl[0] < rch and ncontact < NCONTACT_MAX:
+                            contact_link[sceneid, ncontact] = k
+                            contact_geom[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
+                            ncontact += 1
+                    for wid in range(nw):
+                        cl = segment_segment_clearance(
+                            pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid]
+                        )
+                        best = wp.min(best, cl[0])
+                        if geometry == 2 and cl[0] < rch and ncontact < NCONTACT_MAX:
+                            contact_link[sceneid, ncontact] = k
+                            contact_geom[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
+                            ncontact += 1
+                    for e in range(2):
+                        pe = pk
+                        se = zero
+                        if e == 1:
+                            pe = qk
+                            se = lk
+                        ce = envelope_clearance(pe, size)
+                        best = wp.min(best, ce[0])
+                        if geometry == 2 and e == 1 and ce[0] < rch and ncontact < NCONTACT_MAX:
+                            contact_link[sceneid, ncontact] = k
+                            contact_geom[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
+                            ncontact += 1
+                    link_clearance[sceneid, k] = best
+                    worst = wp.min(worst, best)
+
+            if geometry == 2:
+                # ---- project the proposal onto {g . delta >= -(c - m_min)} for every contact.
+                for _sweep in range(nsweep):
+                    for ci in range(ncontact):
+                        j = contact_link[sceneid, ci]
+                        cg = contact_geom[sceneid, ci]
+                        nrm = wp.vec2d(cg[1], cg[2])
+                        bound = -(cg[3] - m_min)
+                        dot = zero
+                        gg = zero
+                        for i in range(j + 1):
+                            a = angle[sceneid, i]
+                            arm = link_length[sceneid, i]
+                            if i == j:
+                                arm = cg[0]
+                            gi = arm * (-wp.sin(a) * nrm[0] + wp.cos(a) * nrm[1])
+                            dot += gi * delta[sceneid, i]
+                            gg += gi * gi
+                        if dot < bound and gg > zero:
+                            f = (bound - dot) / gg
+                            corrections += 1
+                            for i in range(j + 1):
+                                a = angle[sceneid, i]
+                                arm = link_length[sceneid, i]
+                                if i == j:
+                                    arm = cg[0]
+                                gi = arm * (-wp.sin(a) * nrm[0] + wp.cos(a) * nrm[1])
+                                delta[sceneid, i] = delta[sceneid, i] + f * gi
+                    for i in range(n):
+                        delta[sceneid, i] = wp.clamp(delta[sceneid, i], -capr, capr)
+
+            # ---- safety net: scale the increment so no point moves past half its clearance.
+            scale = one
+            if net != 0 and geometry != 0:
+                reachd = zero
+                for k in range(n):
+                    lk = link_length[sceneid, k]
+                    dj = reachd + lk * wp.abs(delta[sceneid, k])
+                    reachd += lk * wp.abs(delta[sceneid, k])
+                    if dj > zero:
+                        scale = wp.min(scale, half * wp.max(link_clearance[sceneid, k], zero) / dj)
+            for k in range(n):
+                dk = scale * delta[sceneid, k]
+                if dk != zero:
+                    moved = 1
+                angle[sceneid, k] = angle[sceneid, k] + dk
+                angle_out[it, sceneid, k] = angle[sceneid, k]
+            clearance_out[it, sceneid] = worst
+            corrections_out[it, sceneid] = corrections
+            scale_out[it, sceneid] = scale
+
+            # ---- stop conditions.
+            t = increments[sceneid] + 1
+            increments[sceneid] = t
+            tip = base[sceneid]
+            for k in range(n):
+                a = angle[sceneid, k]
+                tip = tip + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
+            dist = wp.length(tip - g)
+            if dist <= goal_tolerance[sceneid]:
+                status[sceneid] = REACHED
+            elif moved == 0 and geometry != 2:
+                status[sceneid] = NO_DIRECTION
+            elif t >= budget:
+                status[sceneid] = BUDGET
+            else:
+                if dist < best_distance[sceneid] - wp.float64(1e-3) * h:
+                    best_distance[sceneid] = dist
+                    best_at[sceneid] = t
+                elif t - best_at[sceneid] >= stall_window:
+                    status[sceneid] = STALLED
+            done += 1
+        done_out[sceneid] = done
+
+    return SimpleNamespace(increment=increment, descent=descent, torque=torque)

@@ -1,0 +1,163 @@
+"""The exact collision verifier, batched over scenes: a code path apart from the controller.
+
+A run's `collided` flag comes from here, never from the field or the margin logic. For every
+increment of a chunk it tests the state and `nsub - 1` states in between (absolute angles
+interpolated linearly, the motion model of a run record) for: any link meeting a true
+ellipse (segment against the unit disk in the ellipse's own frame: exact at every
+orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
+on or outside the envelope (the envelope is convex, so joints inside keep links inside).
+It shares no code with kernels/control.py on purpose.
+"""
+
+# No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def _in_unit_disk_frame(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    d = p - center
+    c = wp.cos(angle)
+    s = wp.sin(angle)
+    return wp.vec2d((c * d[0] + s * d[1]) / radii[0], (-s * d[0] + c * d[1]) / radii[1])
+
+
+@wp.func
+def _touches_ellipse(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    a = _in_unit_disk_frame(p, center, radii, angle)
+    d = _in_unit_disk_frame(q, center, radii, angle) - a
+    dd = wp.dot(d, d)
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = wp.clamp(-wp.dot(a, d) / dd, wp.float64(0.0), wp.float64(1.0))
+    c = a + t * d
+    return wp.dot(c, c) <= wp.float64(1.0)
+
+
+@wp.func
+def _side(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+
+@wp.func
+def _within(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (
+        wp.min(a[0], b[0]) <= c[0]
+        and c[0] <= wp.max(a[0], b[0])
+        and wp.min(a[1], b[1]) <= c[1]
+        and c[1] <= wp.max(a[1], b[1])
+    )
+
+
+@wp.func
+def _touches_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    zero = wp.float64(0.0)
+    d1 = _side(a, b, p)
+    d2 = _side(a, b, q)
+    d3 = _side(p, q, a)
+    d4 = _side(p, q, b)
+    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
+        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
+    ):
+        return True
+    if d1 == zero and _within(a, b, p):
+        return True
+    if d2 == zero and _within(a, b, q):
+        return True
+    if d3 == zero and _within(p, q, a):
+        return True
+    if d4 == zero and _within(p, q, b):
+        return True
+    return False
+
+
+@wp.kernel
+def _verify(
+    # Scene:
+    base: wp.array(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    nlink: wp.array(dtype=wp.int32),
+    envelope_size: wp.array(dtype=wp.vec2d),
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    # Motion in: the state before the chunk, the chunk's states, how many are real:
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    count: wp.array(dtype=wp.int32),
+    nsub: int,
+    first_increment: wp.array(dtype=wp.int32),
+    scene_offset: int,
+    # Out (nscene,): the first increment whose motion touched, -1 while none
+    collided_at_out: wp.array(dtype=wp.int32),
+):
+    sceneid = wp.tid() + scene_offset
+    if collided_at_out[sceneid] >= 0:
+        return
+    n = int(nlink[sceneid])
+    size = envelope_size[sceneid]
+    zero = wp.float64(0.0)
+    for t in range(count[sceneid]):
+        for sub in range(1, nsub + 1):
+            f = wp.float64(sub) / wp.float64(nsub)
+            p = base[sceneid]
+            bad = int(0)
+            for k in range(n):
+                a0 = angle_before[sceneid, k]
+                if t > 0:
+                    a0 = angle_chunk[t - 1, sceneid, k]
+                a = a0 + f * (angle_chunk[t, sceneid, k] - a0)
+                q = p + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
+                if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
+                    bad = int(1)
+                for o in range(nobstacle[sceneid]):
+                    if _touches_ellipse(
+                        p,
+                        q,
+                        obstacle_center[sceneid, o],
+                        obstacle_radii[sceneid, o],
+                        obstacle_angle[sceneid, o],
+                    ):
+                        bad = int(1)
+                for w in range(nwall[sceneid]):
+                    if _touches_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
+                        bad = int(1)
+                p = q
+            if bad != 0:
+                collided_at_out[sceneid] = first_increment[sceneid] + t + 1
+                return
+
+
+def verify(batch, angle_before, angle_chunk, count, nsub, first_increment, collided_at_out, start, nscene):
+    """Check the chunk of scenes [start, start + nscene); updates collided_at_out in place."""
+    wp.launch(
+        _verify,
+        dim=nscene,
+        inputs=[
+            batch.base,
+            batch.link_length,
+            batch.nlink,
+            batch.envelope_size,
+            batch.obstacle_center,
+            batch.obstacle_radii,
+            batch.obstacle_angle,
+            batch.nobstacle,
+            batch.wall_start,
+            batch.wall_end,
+            batch.nwall,
+            angle_before,
+            angle_chunk,
+            count,
+            nsub,
+            first_increment,
+            start,
+        ],
+        outputs=[collided_at_out],
+        device=batch.device,
+    )

@@ -1,0 +1,539 @@
+"""The controller: the paper's Fig. 8 loop over a batch, increment by increment.
+
+`Controller(batch, field, settings)` holds the state of every scene on the batch's device and
+advances all of them in chunks of increments (kernels/control.py), checks every chunk's motion
+with the exact verifier (kernels/verify.py), and yields `Frame`s for the scenes being watched.
+It knows nothing of files or viewers. `run_scenes` is the one-call form: scenes in, results
+(and optionally histories) out.
+
+Modes (ControlSettings.mode; SPEC §3-4, §8):
+- "settle": Graham's settling alone (paper Fig. 9d): no geometric layer, no safety net;
+- "paper": the paper's method as read: settling, margin ellipses (u + m, v + m), ELLIPSE,
+  BACK (eq 14 as SPEC §4 reads it), dynamic margins (eq 13), and an exact safety net;
+- "slide": issue 8's soft contact that keeps the arm moving (see kernels/control.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+import warp as wp
+
+from manip import geometry
+from manip.batch import SceneBatch
+from manip.field import Field, FieldSettings, _executor, solve_field
+from manip.kernels import control as control_kernels
+from manip.kernels import verify as verify_kernels
+from manip.kernels.field import _split
+from manip.scene import Scene
+
+STATUS = {
+    control_kernels.RUNNING: "running",
+    control_kernels.REACHED: "reached",
+    control_kernels.STALLED: "stalled",
+    control_kernels.BUDGET: "budget",
+    control_kernels.UNREACHABLE: "unreachable",
+    control_kernels.NO_DIRECTION: "no direction",
+}
+"""Why a scene stopped."""
+
+GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
+MARGIN_SHAPES = ("grown", "offset")
+CARRIES = ("translate", "swing")
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlSettings:
+    """How the arm is driven. Every default is stated here and recorded with a run."""
+
+    mode: str = "paper"
+    """'settle' (settling alone), 'paper' (the method as read) or 'slide' (issue 8)"""
+    margin_shape: str = "grown"
+    """'grown': margin ellipse with semi-axes (u + m, v + m), the paper's; 'offset': every
+    point closer than m to the true ellipse (a true gap m, also at the ends of thin ellipses)"""
+    carry: str = "translate"
+    """how distal links follow when link k turns: 'translate' (their absolute angles stay) or
+    'swing' (the distal chain turns rigidly with link k)"""
+    net: bool = True
+    """exact safety net (not in settle mode): scale an increment that could move any point of a
+    link past half its exact clearance"""
+    approach: float = 0.0
+    """final approach: within this many grid cells of the goal, the tip steps straight to the
+    goal (minimum-norm joint step); 0 = off. Slide mode only"""
+    cap: float = 2.0
+    """largest turn of one link in one increment from BACK or the slide projection [steps]"""
+    back_limit: int = 50
+    """BACK's double-intersection counter (§4.1.2): corrections allowed per link turn"""
+    sweeps: int = 8
+    """slide mode: cyclic projection sweeps per increment"""
+    stall: int = 2000
+    """stop as stalled after this many increments without the tip getting closer"""
+    budget: int = 50_000
+    """stop after this many increments"""
+    substeps: int = 4
+    """verifier states per increment (the end state and substeps - 1 between)"""
+    chunk: int = 256
+    """increments per kernel launch"""
+    threads: int | None = None
+    """CPU threads launching kernels; None: one per core"""
+
+    def __post_init__(self):
+        problems = []
+        if self.mode not in GEOMETRY:
+            problems.append(f"mode must be one of {tuple(GEOMETRY)}, got {self.mode!r}")
+        if self.margin_shape not in MARGIN_SHAPES:
+            problems.append(f"margin_shape must be one of {MARGIN_SHAPES}, got {self.margin_shape!r}")
+        if self.carry not in CARRIES:
+            problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
+        for name in ("back_limit", "sweeps", "stall", "budget", "substeps", "chunk"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        for name in ("approach", "cap"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                problems.append(f"{name} must be a finite number >= 0, got {v!r}")
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+MODES = {
+    "settle": ControlSettings(mode="settle", net=False),
+    "paper": ControlSettings(mode="paper"),
+    "slide": ControlSettings(mode="slide", margin_shape="offset", approach=3.0),
+}
+"""Named presets: the paper's two readings and the improved soft contact."""
+
+
+@dataclasses.dataclass
+class Frame:
+    """One watched scene after one increment."""
+
+    sceneid: int
+    increment: int
+    angle: np.ndarray
+    """absolute link angles (nlink,) [rad]"""
+    joint: np.ndarray
+    """joint positions, base first (nlink + 1, 2) [units]"""
+    clearance: float
+    """smallest exact link clearance at the start of the increment [units]"""
+    corrections: int
+    """soft-contact corrections in the increment (ELLIPSE, BACK or projection)"""
+    scale: float
+    """safety-net factor applied to the increment (1: untouched)"""
+    status: str
+
+
+@dataclasses.dataclass
+class RunResult:
+    """How one scene's run ended."""
+
+    scene: Scene
+    status: str
+    reached: bool
+    collided: bool
+    """from the exact verifier (kernels/verify.py), at every increment and between"""
+    collided_at: int
+    """first increment whose motion touched something, -1 if none"""
+    increments: int
+    tip_error: float
+    """final tip-to-goal distance [units]"""
+    min_clearance: float
+    """smallest exact clearance of any link over the run [units]; 0 after a collision"""
+    corrections: int
+    net_scaled: int
+    """increments the safety net scaled down"""
+    initial: np.ndarray
+    angles: np.ndarray | None = None
+    """(T + 1, nlink) history when kept"""
+    clearance: np.ndarray | None = None
+    corrections_per_increment: np.ndarray | None = None
+
+
+def default_start(scene: Scene, descent: np.ndarray | None = None) -> np.ndarray:
+    """The controller's start where a scene gives none (SPEC §5, §8 item 2).
+
+    An "accordion" folded at the base: link 0 along a direction psi, odd links back along
+    psi + pi -/+ alpha (alternating, so the fold does not drift sideways), even links forward
+    again. psi starts at the field's descent direction at the base and turns away from it in
+    15-degree steps; alpha tries 0.3, 0.5, 0.2, 0.8 rad. The first fold whose links keep a gap
+    of twice the largest margin from every obstacle, wall and the envelope is taken; failing
+    that, the first that touches nothing.
+    """
+    psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
+    m = 2.0 * scene.margin[1]
+    grown = dataclasses.replace(
+        scene,
+        obstacle_radii=scene.obstacle_radii + m,
+        envelope_size=scene.envelope_size,
+    )
+    fallback = None
+    for turn in range(13):
+        for sign in (1, -1) if 0 < turn < 12 else (1,):
+            psi = psi0 + sign * turn * math.pi / 12
+            for alpha in (0.3, 0.5, 0.2, 0.8):
+                angles = np.full(scene.nlink, psi)
+                odd = np.arange(scene.nlink) % 2 == 1
+                alt = np.where(np.arange(scene.nlink) % 4 == 1, -1.0, 1.0)
+                angles[odd] = psi + math.pi + alt[odd] * alpha
+                if geometry.chain_collision(scene, angles) is not None:
+                    continue
+                if fallback is None:
+                    fallback = angles
+                joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+                w, h = scene.envelope_size
+                if joints.min() < m or (joints[:, 0] > w - m).any() or (joints[:, 1] > h - m).any():
+                    continue
+                if geometry.chain_collision(grown, angles) is None and _walls_clear(scene, joints, m):
+                    return angles
+    if fallback is None:
+        raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
+    return fallback
+
+
+def _walls_clear(scene: Scene, joints: np.ndarray, gap: float) -> bool:
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        for p, q in zip(joints[:-1], joints[1:], strict=True):
+            d = min(
+                geometry.point_segment_distance(p, a, b),
+                geometry.point_segment_distance(q, a, b),
+                geometry.point_segment_distance(a, p, q),
+                geometry.point_segment_distance(b, p, q),
+            )
+            if d < gap or geometry.segment_hits_segment(p, q, a, b):
+                return False
+    return True
+
+
+class StartError(ValueError):
+    """No usable start configuration (a scene problem: exit 2 in the CLI)."""
+
+
+class Controller:
+    """Every scene of a batch, advanced together (paper Fig. 8)."""
+
+    def __init__(
+        self,
+        batch: SceneBatch,
+        field: Field,
+        settings: ControlSettings,
+        initial: Sequence[np.ndarray | None] | None = None,
+    ):
+        self.batch = batch
+        self.field = field
+        self.settings = settings
+        s = settings
+        n = batch.nscene
+        d = batch.device
+        self.kernels = control_kernels.control_kernels(field.dtype)
+        nl = batch.nlink_max
+        scenes = batch.scenes
+
+        # Start: the scene's own, the caller's, or the default accordion.
+        starts = []
+        base_points = np.array([[sc.base + 1e-9] for sc in scenes])
+        _, grad = field.sample(base_points)
+        for sceneid, sc in enumerate(scenes):
+            given = initial[sceneid] if initial is not None else None
+            if given is None:
+                given = sc.initial
+            if given is None:
+                given = default_start(sc, -grad[sceneid, 0])
+            starts.append(np.asarray(given, np.float64))
+        self.initial = starts
+        angle = np.zeros((n, nl))
+        for sceneid, a in enumerate(starts):
+            angle[sceneid, : len(a)] = a
+        self.angle = wp.array(angle, dtype=wp.float64, device=d)
+        """absolute link angles (nscene, nlink_max) [rad]"""
+
+        status = np.zeros(n, np.int32)
+        tip = np.array(
+            [
+                geometry.chain_joints(sc.base, sc.link_length, a)[-1]
+                for sc, a in zip(scenes, starts, strict=True)
+            ]
+        )
+        dist = np.linalg.norm(tip - np.array([sc.goal for sc in scenes]), axis=1)
+        reach = np.array([sc.link_length.sum() for sc in scenes])
+        base_goal = np.array([np.linalg.norm(sc.goal - sc.base) for sc in scenes])
+        tol = np.array([sc.goal_tolerance for sc in scenes])
+        status[dist <= tol] = control_kernels.REACHED
+        status[(status == 0) & (reach + tol < base_goal)] = control_kernels.UNREACHABLE
+        self.status = wp.array(status, dtype=wp.int32, device=d)
+        self.increments = wp.zeros(n, dtype=wp.int32, device=d)
+        self.best_distance = wp.array(dist, dtype=wp.float64, device=d)
+        self.best_at = wp.zeros(n, dtype=wp.int32, device=d)
+
+        self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
+        self.margin = wp.array(np.array([sc.margin for sc in scenes]), dtype=wp.vec2d, device=d)
+        self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
+        approach = s.approach * batch.grid_spacing_np if s.mode == "slide" else np.zeros(n)
+        self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
+        biggest_turn = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        self.reach = wp.array(
+            3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
+            dtype=wp.float64,
+            device=d,
+        )
+        """distance within which clearances are computed exactly [units]; beyond it a bound"""
+
+        self.joint = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
+        self.delta = wp.zeros((n, nl), dtype=wp.float64, device=d)
+        self.link_clearance = wp.zeros((n, nl), dtype=wp.float64, device=d)
+        self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
+        self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
+        c = s.chunk
+        self.angle_out = wp.zeros((c, n, nl), dtype=wp.float64, device=d)
+        self.clearance_out = wp.zeros((c, n), dtype=wp.float64, device=d)
+        self.corrections_out = wp.zeros((c, n), dtype=wp.int32, device=d)
+        self.scale_out = wp.zeros((c, n), dtype=wp.float64, device=d)
+        self.done = wp.zeros(n, dtype=wp.int32, device=d)
+        self.angle_before = wp.zeros_like(self.angle)
+        self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
+        self.executor = _executor(s.threads)
+
+    def _split_launch(self, launch_for):
+        n = self.batch.nscene
+        if self.executor is None or not self.batch.device.is_cpu:
+            launch_for(0, n)
+            return
+        futures = [
+            self.executor.submit(launch_for, start, count)
+            for start, count in _split(n, self.executor.nthread)
+        ]
+        for f in futures:
+            f.result()
+
+    def _launch(self, first: wp.array):
+        b, s, k = self.batch, self.settings, self.kernels
+
+        def launch(start, count):
+            wp.launch(
+                k.increment,
+                dim=count,
+                inputs=[
+                    b.base,
+                    b.link_length,
+                    b.nlink,
+                    b.envelope_size,
+                    b.goal,
+                    b.goal_tolerance,
+                    b.obstacle_center,
+                    b.obstacle_radii,
+                    b.obstacle_angle,
+                    b.nobstacle,
+                    b.wall_start,
+                    b.wall_end,
+                    b.nwall,
+                    b.grid_spacing,
+                    b.grid_shape,
+                    self.field.phi_lane,
+                    self.field.nlane,
+                    self.step,
+                    self.margin,
+                    self.control_points,
+                    self.approach_radius,
+                    self.reach,
+                    GEOMETRY[s.mode],
+                    MARGIN_SHAPES.index(s.margin_shape),
+                    CARRIES.index(s.carry),
+                    int(s.net),
+                    float(s.cap),
+                    s.back_limit,
+                    s.sweeps,
+                    s.stall,
+                    s.budget,
+                    s.chunk,
+                    start,
+                    self.angle,
+                    self.status,
+                    self.increments,
+                    self.best_distance,
+                    self.best_at,
+                    self.joint,
+                    self.delta,
+                    self.link_clearance,
+                    self.contact_link,
+                    self.contact_geom,
+                ],
+                outputs=[self.angle_out, self.clearance_out, self.corrections_out, self.scale_out, self.done],
+                device=b.device,
+            )
+            verify_kernels.verify(
+                b,
+                self.angle_before,
+                self.angle_out,
+                self.done,
+                s.substeps,
+                first,
+                self.collided_at,
+                start,
+                count,
+            )
+
+        self._split_launch(launch)
+
+    def advance(self) -> tuple[np.ndarray, np.ndarray]:
+        """One chunk of increments for every running scene, then the exact check of its motion.
+
+        Returns (increments before the chunk, increments done in it), both (nscene,).
+        """
+        before = self.increments.numpy()
+        wp.copy(self.angle_before, self.angle)
+        self._launch(wp.array(before, dtype=wp.int32, device=self.batch.device))
+        return before, self.done.numpy().copy()
+
+    @property
+    def running(self) -> bool:
+        return bool((self.status.numpy() == control_kernels.RUNNING).any())
+
+    def run(self, watch: Sequence[int] = (), keep: bool | Sequence[int] = False) -> Iterator[Frame]:
+        """Advance until every scene has stopped; yield a Frame per increment of each watched
+        scene. `keep`: True (all) or scene ids whose history `results()` returns."""
+        n = self.batch.nscene
+        keep_ids = set(range(n)) if keep is True else set(keep or ())
+        watch = list(watch)
+        track = keep_ids | set(watch)
+        self._history = {i: [self.initial[i].copy()] for i in track}
+        self._clear_hist = {i: [] for i in track}
+        self._corr_hist = {i: [] for i in track}
+        self._keep = keep_ids
+        self._min_clearance = np.full(n, np.inf)
+        self._corrections = np.zeros(n, np.int64)
+        self._net_scaled = np.zeros(n, np.int64)
+        self._started = time.perf_counter()
+        nlink = [sc.nlink for sc in self.batch.scenes]
+        for sceneid in watch:
+            yield self._frame(sceneid, 0, self.initial[sceneid], np.nan, 0, 1.0)
+        while self.running:
+            before, done = self.advance()
+            clear = self.clearance_out.numpy()
+            corr = self.corrections_out.numpy()
+            scale = self.scale_out.numpy()
+            steps = np.arange(clear.shape[0])[:, None] < done[None, :]
+            self._min_clearance = np.minimum(self._min_clearance, np.where(steps, clear, np.inf).min(axis=0))
+            self._corrections += np.where(steps, corr, 0).sum(axis=0)
+            self._net_scaled += (steps & (scale < 1.0)).sum(axis=0)
+            if track:
+                angles = self.angle_out.numpy()
+                for sceneid in track:
+                    m = int(done[sceneid])
+                    a = angles[:m, sceneid, : nlink[sceneid]].copy()  # .numpy() is a view on CPU
+                    self._history[sceneid].extend(a)
+                    self._clear_hist[sceneid].extend(clear[:m, sceneid])
+                    self._corr_hist[sceneid].extend(corr[:m, sceneid])
+                    if sceneid in watch:
+                        for t in range(m):
+                            yield self._frame(
+                                sceneid,
+                                int(before[sceneid]) + t + 1,
+                                a[t],
+                                float(clear[t, sceneid]),
+                                int(corr[t, sceneid]),
+                                float(scale[t, sceneid]),
+                            )
+        self.wall_s = time.perf_counter() - self._started
+
+    def _frame(self, sceneid, increment, angle, clearance, corrections, scale) -> Frame:
+        sc = self.batch.scenes[sceneid]
+        return Frame(
+            sceneid=sceneid,
+            increment=increment,
+            angle=np.array(angle),
+            joint=geometry.chain_joints(sc.base, sc.link_length, np.asarray(angle)),
+            clearance=clearance,
+            corrections=corrections,
+            scale=scale,
+            status=STATUS[int(self.status.numpy()[sceneid])] if increment else "running",
+        )
+
+    def results(self) -> list[RunResult]:
+        """How each scene ended (call after `run` is exhausted)."""
+        status = self.status.numpy()
+        increments = self.increments.numpy()
+        collided_at = self.collided_at.numpy()
+        angle = self.angle.numpy()
+        out = []
+        for sceneid, sc in enumerate(self.batch.scenes):
+            a = angle[sceneid, : sc.nlink]
+            tip = geometry.chain_joints(sc.base, sc.link_length, a)[-1]
+            hist = self._history.get(sceneid) if sceneid in self._keep else None
+            collided = bool(collided_at[sceneid] >= 0)
+            min_clear = float(self._min_clearance[sceneid])
+            if collided or not math.isfinite(min_clear):
+                min_clear = 0.0 if collided else min_clear
+            out.append(
+                RunResult(
+                    scene=sc,
+                    status=STATUS[int(status[sceneid])],
+                    reached=bool(status[sceneid] == control_kernels.REACHED),
+                    collided=collided,
+                    collided_at=int(collided_at[sceneid]),
+                    increments=int(increments[sceneid]),
+                    tip_error=float(np.linalg.norm(tip - sc.goal)),
+                    min_clearance=min_clear,
+                    corrections=int(self._corrections[sceneid]),
+                    net_scaled=int(self._net_scaled[sceneid]),
+                    initial=self.initial[sceneid],
+                    angles=np.array(hist) if hist is not None else None,
+                    clearance=np.array(self._clear_hist[sceneid]) if hist is not None else None,
+                    corrections_per_increment=(
+                        np.array(self._corr_hist[sceneid], np.int32) if hist is not None else None
+                    ),
+                )
+            )
+        return out
+
+
+@dataclasses.dataclass
+class BatchRun:
+    """Results of `run_scenes`, with timings."""
+
+    results: list[RunResult]
+    field: Field
+    field_s: float
+    run_s: float
+    field_settings: FieldSettings
+    control: ControlSettings
+
+    def settings_json(self) -> str:
+        return json.dumps(
+            {"field": dataclasses.asdict(self.field_settings), "control": self.control.to_json()},
+            sort_keys=True,
+        )
+
+
+def run_scenes(
+    scenes: Sequence[Scene],
+    control: ControlSettings | None = None,
+    field_settings: FieldSettings | None = None,
+    device: str | None = None,
+    keep: bool | Sequence[int] = False,
+    watch: Sequence[int] = (),
+    on_frame=None,
+    on_start=None,
+) -> BatchRun:
+    """Solve the fields and run every scene to its end, in one batch."""
+    control = control or MODES["paper"]
+    field_settings = field_settings or FieldSettings()
+    batch = SceneBatch(scenes, device)
+    t0 = time.perf_counter()
+    field = solve_field(batch, field_settings)
+    wp.synchronize_device(batch.device)
+    t1 = time.perf_counter()
+    ctl = Controller(batch, field, control)
+    if on_start is not None:
+        on_start(ctl, watch)
+    for frame in ctl.run(watch=watch, keep=keep):
+        if on_frame is not None:
+            on_frame(frame)
+    t2 = time.perf_counter()
+    return BatchRun(ctl.results(), field, t1 - t0, t2 - t1, field_settings, control)

@@ -1,0 +1,77 @@
+"""Run records (CONTRACT.md `RUN.npz`): one scene's run, standing alone.
+
+Contract keys: angles (T+1, n), joints (T+1, n+1, 2), reached, collided, scene (TOML text),
+settings (JSON). Extra keys: status, increments, tip_error, min_clearance, collided_at,
+clearance (T,) and corrections (T,) per increment, corrections_total, net_scaled,
+field_iterations, field_s, run_s. Motion between two recorded states is the straight line in
+absolute link angles; that is what the verifier checked.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from manip import geometry
+
+if TYPE_CHECKING:
+    from manip.control import RunResult
+
+
+def record_arrays(
+    result: RunResult, settings_json: str, field_iterations: int, field_s: float, run_s: float
+) -> dict:
+    """The arrays of a run record. The result must have kept its history."""
+    if result.angles is None:
+        raise ValueError("the run kept no history; run with keep=True")
+    sc = result.scene
+    return {
+        "angles": np.asarray(result.angles, np.float64),
+        "joints": geometry.chain_joints(sc.base, sc.link_length, result.angles),
+        "reached": np.bool_(result.reached),
+        "collided": np.bool_(result.collided),
+        "scene": np.str_(sc.text),
+        "settings": np.str_(settings_json),
+        "status": np.str_(result.status),
+        "increments": np.int64(result.increments),
+        "tip_error": np.float64(result.tip_error),
+        "min_clearance": np.float64(result.min_clearance),
+        "collided_at": np.int64(result.collided_at),
+        "clearance": np.asarray(result.clearance, np.float64),
+        "corrections": np.asarray(result.corrections_per_increment, np.int32),
+        "corrections_total": np.int64(result.corrections),
+        "net_scaled": np.int64(result.net_scaled),
+        "field_iterations": np.int64(field_iterations),
+        "field_s": np.float64(field_s),
+        "run_s": np.float64(run_s),
+    }
+
+
+def save_npz_atomic(path: Path, **arrays) -> None:
+    """Write an .npz next to its destination, then rename: never a half-written file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_record(path) -> dict:
+    """A run record as a dict of arrays (strings as str, scalars as Python values)."""
+    with np.load(path, allow_pickle=False) as z:
+        out = {}
+        for k in z.files:
+            v = z[k]
+            out[k] = v.item() if v.shape == () else v
+        return out

@@ -1,0 +1,164 @@
+"""The one module that speaks to Rerun: a run's frames become entities.
+
+Entity paths, per watched scene under `scenes/<name>/`:
+- `world/...` (static): envelope, true obstacles as closed strips, walls, goal, and the
+  margin ellipses at the scene's minimum and maximum margin;
+- `arm/links`, `arm/joints`, `arm/tip` on the `step` sequence timeline (one per increment);
+- `field` (static): the field's depth ln(2^126 / |phi|) as an image, held cells black;
+- `scalars/tip_distance`, `scalars/clearance`, `scalars/corrections` per increment;
+- `result` (text): reached / stalled / budget and collided or not.
+The controller yields frames and never imports this module; an unwatched run pays nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from manip import geometry
+
+
+def _ellipse(center, radii, angle, n=96) -> np.ndarray:
+    t = np.linspace(0, 2 * np.pi, n + 1)
+    x, y = radii[0] * np.cos(t), radii[1] * np.sin(t)
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([center[0] + c * x - s * y, center[1] + s * x + c * y], axis=1)
+
+
+def _flip(points: np.ndarray, height: float) -> np.ndarray:
+    """Rerun's 2D view has y down; flip so the envelope shows as in the paper's figures."""
+    p = np.array(points, np.float64)
+    p[..., 1] = height - p[..., 1]
+    return p
+
+
+def entity(scene_name: str) -> str:
+    return f"scenes/{scene_name}"
+
+
+class RunViewer:
+    """A Rerun recording of one or more watched scenes."""
+
+    def __init__(self, application: str, path: Path | str | None = None, spawn: bool = False):
+        self.rec = rr.RecordingStream("manip", recording_id=None)
+        self.path = Path(path) if path else None
+        self.spawn = spawn
+        self.scenes = {}
+        self.tmp = None
+        if spawn:
+            self.rec.spawn()
+        if self.path is not None:
+            self.tmp = self.path.with_name(f".{self.path.name}.tmp")
+            self.rec.save(self.tmp)
+        self.rec.log("description", rr.TextDocument(application), static=True)
+
+    def log_batch(self, controller, watch) -> None:
+        """Static entities for every watched scene (called once the controller exists)."""
+        field = controller.field
+        names = [sc.name for sc in controller.batch.scenes]
+        views = []
+        for sceneid in watch:
+            sc = controller.batch.scenes[sceneid]
+            name = sc.name if names.count(sc.name) == 1 else f"{sc.name}_{sceneid}"
+            root = entity(name)
+            self.scenes[sceneid] = (root, sc)
+            hh = float(sc.envelope_size[1])
+            w = float(sc.envelope_size[0])
+            log = self.rec.log
+            log(
+                f"{root}/world/envelope",
+                rr.LineStrips2D([_flip([[0, 0], [w, 0], [w, hh], [0, hh], [0, 0]], hh)], colors=[0, 0, 0]),
+                static=True,
+            )
+            strips = [
+                _flip(_ellipse(c, r, a), hh)
+                for c, r, a in zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True)
+            ]
+            if strips:
+                log(
+                    f"{root}/world/obstacles",
+                    rr.LineStrips2D(strips, colors=[80, 80, 80], radii=1.0),
+                    static=True,
+                )
+                for label, m in (("margin_min", sc.margin[0]), ("margin_max", sc.margin[1])):
+                    grown = [
+                        _flip(_ellipse(c, r + m, a), hh)
+                        for c, r, a in zip(
+                            sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True
+                        )
+                    ]
+                    log(
+                        f"{root}/world/{label}",
+                        rr.LineStrips2D(grown, colors=[160, 160, 220], radii=0.3),
+                        static=True,
+                    )
+            if sc.nwall:
+                walls = [_flip([a, b], hh) for a, b in zip(sc.wall_start, sc.wall_end, strict=True)]
+                log(
+                    f"{root}/world/walls", rr.LineStrips2D(walls, colors=[40, 40, 40], radii=1.0), static=True
+                )
+            log(
+                f"{root}/world/goal",
+                rr.Points2D(_flip([sc.goal], hh), colors=[230, 180, 0], radii=6.0),
+                static=True,
+            )
+            phi, fixed = field.phi_scene(sceneid), field.fixed_scene(sceneid)
+            depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+            depth = np.where(fixed | (phi == 0), np.nan, depth)
+            finite = np.isfinite(depth)
+            img = np.zeros(depth.shape, np.uint8)
+            if finite.any():
+                lo, hi = np.nanmin(depth), np.nanmax(depth)
+                img[finite] = (255 - 200 * (depth[finite] - lo) / max(hi - lo, 1e-12)).astype(np.uint8)
+            log(f"{root}/field", rr.Image(np.flipud(img.T)), static=True)
+            views.append(
+                rrb.Spatial2DView(origin=root, contents=[f"{root}/world/**", f"{root}/arm/**"], name=name)
+            )
+            views.append(rrb.TimeSeriesView(origin=f"{root}/scalars", name=f"{name} scalars"))
+        if views:
+            self.rec.send_blueprint(rrb.Blueprint(rrb.Grid(*views)))
+
+    def log_frame(self, frame) -> None:
+        if frame.sceneid not in self.scenes:
+            return
+        root, sc = self.scenes[frame.sceneid]
+        hh = float(sc.envelope_size[1])
+        self.rec.set_time("step", sequence=frame.increment)
+        j = _flip(frame.joint, hh)
+        self.rec.log(f"{root}/arm/links", rr.LineStrips2D([j], colors=[200, 30, 30], radii=1.2))
+        self.rec.log(f"{root}/arm/joints", rr.Points2D(j, colors=[120, 0, 0], radii=2.0))
+        self.rec.log(f"{root}/arm/tip", rr.Points2D(j[-1:], colors=[255, 140, 0], radii=2.0))
+        tip = frame.joint[-1]
+        self.rec.log(f"{root}/scalars/tip_distance", rr.Scalars(float(np.linalg.norm(tip - sc.goal))))
+        if np.isfinite(frame.clearance):
+            self.rec.log(f"{root}/scalars/clearance", rr.Scalars(min(float(frame.clearance), 1e6)))
+        self.rec.log(f"{root}/scalars/corrections", rr.Scalars(float(frame.corrections)))
+
+    def log_end(self, result) -> None:
+        for root, sc in self.scenes.values():
+            if result.scene is not sc:
+                continue
+            hh = float(sc.envelope_size[1])
+            touched = f"COLLIDED at increment {result.collided_at}" if result.collided else "no collision"
+            text = (
+                f"{result.status}; {touched}; "
+                f"{result.increments} increments; tip {result.tip_error:.2f} from goal; "
+                f"min clearance {result.min_clearance:.3f}"
+            )
+            self.rec.log(f"{root}/result", rr.TextDocument(text), static=True)
+            if result.angles is not None:
+                tips = geometry.chain_joints(sc.base, sc.link_length, result.angles)[:, -1]
+                self.rec.log(
+                    f"{root}/world/tip_path",
+                    rr.LineStrips2D([_flip(tips, hh)], colors=[255, 140, 0]),
+                    static=True,
+                )
+
+    def close(self) -> None:
+        self.rec.flush()
+        if self.path is not None:
+            self.rec.disconnect()
+            self.tmp.replace(self.path)

@@ -1,0 +1,94 @@
+"""Render runs to PNG: the field's depth, the true obstacles, a few arm poses and the tip path.
+
+    pip install matplotlib
+    python tools/plot_run.py example2 hairpin --mode slide --out tools/figures/runs.png
+
+One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
+their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
+path, and the final state in the title (reached / stalled, collided or not, from the verifier).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import warp as wp  # noqa: E402
+
+from manip import geometry  # noqa: E402
+from manip.control import MODES, run_scenes  # noqa: E402
+from manip.field import FieldSettings  # noqa: E402
+from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
+
+wp.config.quiet = True
+
+
+def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None) -> None:
+    """Draw one scene of a `BatchRun` whose history was kept."""
+    res = run.results[sceneid]
+    scene = res.scene
+    phi, fixed = run.field.phi_scene(sceneid), run.field.fixed_scene(sceneid)
+    h = scene.grid_spacing
+    depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+    depth = np.ma.masked_where(fixed | (phi == 0), depth)
+    nx, ny = phi.shape
+    extent = (-h / 2, (nx - 0.5) * h, -h / 2, (ny - 0.5) * h)
+    ax.imshow(depth.T, origin="lower", extent=extent, cmap="viridis_r", interpolation="nearest", alpha=0.6)
+    t = np.linspace(0, 2 * np.pi, 400)
+    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        x, y = r[0] * np.cos(t), r[1] * np.sin(t)
+        ax.fill(c[0] + np.cos(a) * x - np.sin(a) * y, c[1] + np.sin(a) * x + np.cos(a) * y, color="0.35")
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="0.2", lw=2)
+    w, hh = scene.envelope_size
+    ax.plot([0, w, w, 0, 0], [0, 0, hh, hh, 0], "k-", lw=1)
+    angles = res.angles
+    joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+    ax.plot(joints[:, -1, 0], joints[:, -1, 1], "-", color="orange", lw=1, label="tip path")
+    idx = np.unique(np.linspace(0, len(angles) - 1, poses).astype(int))
+    for n, i in enumerate(idx):
+        shade = plt.cm.Reds(0.3 + 0.7 * n / max(1, len(idx) - 1))
+        ax.plot(joints[i, :, 0], joints[i, :, 1], "-o", color=shade, lw=1.5, ms=2)
+    ax.plot(*scene.base, "ks", ms=5)
+    ax.plot(*scene.goal, "y*", ms=14, mec="k")
+    state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
+    ax.set_title(f"{title or scene.name} ({run.control.mode})\n{state}", fontsize=9)
+    ax.set_xlim(-0.02 * w, 1.02 * w)
+    ax.set_ylim(-0.02 * hh, 1.02 * hh)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="+", help=f"scene files or packaged names {packaged_names()}")
+    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="repeat for several rows")
+    ap.add_argument("--converge", action="store_true")
+    ap.add_argument("--out", default="tools/figures/runs.png")
+    args = ap.parse_args(argv)
+    modes = args.mode or ["paper"]
+    scenes = [load_scene(packaged_scene_path(s) if s in packaged_names() else s) for s in args.scenes]
+    fig, axes = plt.subplots(
+        len(modes), len(scenes), figsize=(3.6 * len(scenes), 4.2 * len(modes)), squeeze=False
+    )
+    for row, mode in enumerate(modes):
+        run = run_scenes(scenes, MODES[mode], FieldSettings(converge=args.converge), keep=True)
+        for col in range(len(scenes)):
+            draw_run(axes[row, col], run, col)
+    fig.tight_layout()
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
