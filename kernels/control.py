@@ -21,9 +21,12 @@ launches chunks of increments and turns the history into frames. Per increment:
   obstacle slides along it and proximal links move too (the paper's moving pivot, §4.2).
 - geometry 0: settling alone (paper Fig. 9d), no geometric layer, no net.
 
-Safety net (geometry 1 and 2): a whole increment moves every point of link j by at most
-D_j = sum_{i<j} l_i |dtheta_i| + l_j |dtheta_j| along the straight joint-space path; where
-D_j exceeds half of link j's exact clearance, the increment is scaled down. So no motion
+Safety net (geometry 1 and 2), conservative advancement: a whole increment moves every point
+of link j by at most D_j = sum_{i<j} l_i |dtheta_i| + l_j |dtheta_j| along the straight
+joint-space path. From t (start 0) the increment may advance to t + a with a D_j <= c_j(t) / 2
+for every link, c_j(t) link j's exact clearance at t less a floor of m_min / 2 (so the
+gap never shrinks to rounding: a Zeno approach would); clearances are recomputed there, up to
+`nadvance` times; the increment stops where t got to (1 when the way is clear). So no motion
 between two states can reach a true obstacle (a proof, checked again by kernels/verify.py).
 
 Clearances are exact Euclidean distances: segment to ellipse through the support point and
@@ -360,6 +363,95 @@ def _ellipse_side(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, a
         return 1.0
     return -1.0
 
+@wp.func
+def chain_clearance(
+    base: wp.array(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    envelope_size: wp.array(dtype=wp.vec2d),
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    sceneid: int,
+    n: int,
+    angle: wp.array2d(dtype=wp.float64),
+    delta: wp.array2d(dtype=wp.float64),
+    t: wp.float64,
+    rch: wp.float64,
+    gather: int,
+    # Out:
+    joint_out: wp.array2d(dtype=wp.vec2d),
+    link_clearance_out: wp.array2d(dtype=wp.float64),
+    contact_link_out: wp.array2d(dtype=wp.int32),
+    contact_geom_out: wp.array2d(dtype=wp.vec4d),
+):
+    """Exact clearance of every link at angles + t * delta; where `gather`, also the soft
+    contacts (link, place along it, normal, clearance) closer than rch. Obstacles farther
+    than rch are bounded by rch, never computed: (1 + rch / min radius) E holds every point
+    within rch of E. Returns the number of contacts."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    size = envelope_size[sceneid]
+    nobs = int(nobstacle[sceneid])
+    nw = int(nwall[sceneid])
+    joint_out[sceneid, 0] = base[sceneid]
+    for k in range(n):
+        a = angle[sceneid, k] + t * delta[sceneid, k]
+        joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
+            wp.cos(a), wp.sin(a)
+        )
+    ncontact = int(0)
+    for k in range(n):
+        pk = joint_out[sceneid, k]
+        qk = joint_out[sceneid, k + 1]
+        lk = link_length[sceneid, k]
+        best = wp.float64(_BIG)
+        for o in range(nobs):
+            r = obstacle_radii[sceneid, o]
+            c = obstacle_center[sceneid, o]
+            ang = obstacle_angle[sceneid, o]
+            sc = one + rch / wp.min(r[0], r[1])
+            cs = wp.cos(ang)
+            sn = wp.sin(ang)
+            ua = _rot(pk - c, cs, sn)
+            ub = _rot(qk - c, cs, sn)
+            if not _hits_unit_disk(
+                wp.vec2d(ua[0] / (sc * r[0]), ua[1] / (sc * r[1])),
+                wp.vec2d(ub[0] / (sc * r[0]), ub[1] / (sc * r[1])),
+            ):
+                best = wp.min(best, rch)
+                continue
+            cl = segment_ellipse_clearance(pk, qk, c, r, ang)
+            best = wp.min(best, cl[0])
+            if gather != 0 and cl[0] < rch and ncontact < NCONTACT_MAX:
+                contact_link_out[sceneid, ncontact] = k
+                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
+                ncontact += 1
+        for wid in range(nw):
+            cl = segment_segment_clearance(pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid])
+            best = wp.min(best, cl[0])
+            if gather != 0 and cl[0] < rch and ncontact < NCONTACT_MAX:
+                contact_link_out[sceneid, ncontact] = k
+                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
+                ncontact += 1
+        for e in range(2):
+            pe = pk
+            se = zero
+            if e == 1:
+                pe = qk
+                se = lk
+            ce = envelope_clearance(pe, size)
+            best = wp.min(best, ce[0])
+            if gather != 0 and e == 1 and ce[0] < rch and ncontact < NCONTACT_MAX:
+                contact_link_out[sceneid, ncontact] = k
+                contact_geom_out[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
+                ncontact += 1
+        link_clearance_out[sceneid, k] = best
+    return ncontact
+
 
 @functools.cache
 def control_kernels(scalar_name: str):
@@ -455,6 +547,7 @@ def control_kernels(scalar_name: str):
         cap: wp.float64,  # per-link turn cap, in steps
         back_limit: int,
         nsweep: int,
+        nadvance: int,
         stall_window: int,
         budget: int,
         nstep: int,
@@ -515,6 +608,7 @@ def control_kernels(scalar_name: str):
                 delta[sceneid, k] = zero
             corrections = int(0)
             moved = int(0)
+            pulled = int(0)
             tip = joint[sceneid, n]
             approach = wp.length(tip - g) < approach_radius[sceneid]
 
@@ -558,8 +652,10 @@ def control_kernels(scalar_name: str):
                         dk = zero
                         if tau > wp.float64(1e-12):
                             dk = dtheta
+                            pulled = 1
                         elif tau < wp.float64(-1e-12):
                             dk = -dtheta
+                            pulled = 1
                         delta[sceneid, k] = dk
                         a2 = a + dk
                         pk = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
@@ -582,8 +678,10 @@ def control_kernels(scalar_name: str):
                     sgn = zero
                     if tau > wp.float64(1e-12):
                         sgn = one
+                        pulled = 1
                     elif tau < wp.float64(-1e-12):
                         sgn = -one
+                        pulled = 1
                     turn = sgn * dk
                     if geometry == 1:
                         # Detect on the settled position; ELLIPSE turns the link the other way.
@@ -739,69 +837,17 @@ def control_kernels(scalar_name: str):
                         joint[sceneid, j + 1] = joint[sceneid, j] + link_length[sceneid, j] * wp.vec2d(
                             wp.cos(aj), wp.sin(aj)
                         )
-                # restore the start-of-increment joints for the clearance pass below
-                joint[sceneid, 0] = base[sceneid]
-                for k in range(n):
-                    a = angle[sceneid, k]
-                    joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
-                        wp.cos(a), wp.sin(a)
-                    )
 
             # ---- exact clearance of every link at the start of the increment (and contacts).
             rch = reach[sceneid]
-            ncontact = int(0)
+            ncontact = chain_clearance(
+                base, link_length, envelope_size, obstacle_center, obstacle_radii, obstacle_angle,
+                nobstacle, wall_start, wall_end, nwall, sceneid, n, angle, delta, zero, rch,
+                int(geometry == 2), joint, link_clearance, contact_link, contact_geom,
+            )
             worst = wp.float64(_BIG)
-            if True:
-                for k in range(n):
-                    pk = joint[sceneid, k]
-                    qk = joint[sceneid, k + 1]
-                    lk = link_length[sceneid, k]
-                    best = wp.float64(_BIG)
-                    for o in range(nobs):
-                        r = obstacle_radii[sceneid, o]
-                        c = obstacle_center[sceneid, o]
-                        ang = obstacle_angle[sceneid, o]
-                        # Cheap bound: (1 + reach / min radius) E holds every point within reach.
-                        sc = one + rch / wp.min(r[0], r[1])
-                        cs = wp.cos(ang)
-                        sn = wp.sin(ang)
-                        ua = _rot(pk - c, cs, sn)
-                        ub = _rot(qk - c, cs, sn)
-                        if not _hits_unit_disk(
-                            wp.vec2d(ua[0] / (sc * r[0]), ua[1] / (sc * r[1])),
-                            wp.vec2d(ub[0] / (sc * r[0]), ub[1] / (sc * r[1])),
-                        ):
-                            best = wp.min(best, rch)
-                            continue
-                        cl = segment_ellipse_clearance(pk, qk, c, r, ang)
-                        best = wp.min(best, cl[0])
-                        if geometry == 2 and cl[0] < rch and ncontact < NCONTACT_MAX:
-                            contact_link[sceneid, ncontact] = k
-                            contact_geom[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                            ncontact += 1
-                    for wid in range(nw):
-                        cl = segment_segment_clearance(
-                            pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid]
-                        )
-                        best = wp.min(best, cl[0])
-                        if geometry == 2 and cl[0] < rch and ncontact < NCONTACT_MAX:
-                            contact_link[sceneid, ncontact] = k
-                            contact_geom[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                            ncontact += 1
-                    for e in range(2):
-                        pe = pk
-                        se = zero
-                        if e == 1:
-                            pe = qk
-                            se = lk
-                        ce = envelope_clearance(pe, size)
-                        best = wp.min(best, ce[0])
-                        if geometry == 2 and e == 1 and ce[0] < rch and ncontact < NCONTACT_MAX:
-                            contact_link[sceneid, ncontact] = k
-                            contact_geom[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
-                            ncontact += 1
-                    link_clearance[sceneid, k] = best
-                    worst = wp.min(worst, best)
+            for k in range(n):
+                worst = wp.min(worst, link_clearance[sceneid, k])
 
             if geometry == 2:
                 # ---- project the proposal onto {g . delta >= -(c - m_min)} for every contact.
@@ -834,16 +880,34 @@ def control_kernels(scalar_name: str):
                     for i in range(n):
                         delta[sceneid, i] = wp.clamp(delta[sceneid, i], -capr, capr)
 
-            # ---- safety net: scale the increment so no point moves past half its clearance.
+            # ---- safety net, by conservative advancement along the increment's straight path:
+            # from t, advance to t + a with a * D_j <= c_j(t) / 2 for every link j, where D_j
+            # bounds how far the whole increment moves any point of link j; recompute the exact
+            # clearances at the new t; stop at t = 1 or after nadvance steps.
             scale = one
             if net != 0 and geometry != 0:
-                reachd = zero
-                for k in range(n):
-                    lk = link_length[sceneid, k]
-                    dj = reachd + lk * wp.abs(delta[sceneid, k])
-                    reachd += lk * wp.abs(delta[sceneid, k])
-                    if dj > zero:
-                        scale = wp.min(scale, half * wp.max(link_clearance[sceneid, k], zero) / dj)
+                t = wp.float64(0.0)
+                floor = half * m_min
+                for adv in range(nadvance):
+                    if adv > 0:
+                        chain_clearance(
+                            base, link_length, envelope_size, obstacle_center, obstacle_radii,
+                            obstacle_angle, nobstacle, wall_start, wall_end, nwall, sceneid, n, angle,
+                            delta, t, rch, 0, joint, link_clearance, contact_link, contact_geom,
+                        )
+                    step_t = one - t
+                    reachd = zero
+                    for k in range(n):
+                        lk = link_length[sceneid, k]
+                        dj = reachd + lk * wp.abs(delta[sceneid, k])
+                        reachd += lk * wp.abs(delta[sceneid, k])
+                        if dj > zero:
+                            step_t = wp.min(step_t, half * wp.max(link_clearance[sceneid, k] - floor, zero) / dj)
+                    t = t + step_t
+                    if t >= one:
+                        t = one
+                        break
+                scale = t
             for k in range(n):
                 dk = scale * delta[sceneid, k]
                 if dk != zero:
@@ -855,8 +919,8 @@ def control_kernels(scalar_name: str):
             scale_out[it, sceneid] = scale
 
             # ---- stop conditions.
-            t = increments[sceneid] + 1
-            increments[sceneid] = t
+            tcount = increments[sceneid] + 1
+            increments[sceneid] = tcount
             tip = base[sceneid]
             for k in range(n):
                 a = angle[sceneid, k]
@@ -864,15 +928,15 @@ def control_kernels(scalar_name: str):
             dist = wp.length(tip - g)
             if dist <= goal_tolerance[sceneid]:
                 status[sceneid] = REACHED
-            elif moved == 0 and geometry != 2:
+            elif pulled == 0 and not approach:
                 status[sceneid] = NO_DIRECTION
-            elif t >= budget:
+            elif tcount >= budget:
                 status[sceneid] = BUDGET
             else:
                 if dist < best_distance[sceneid] - wp.float64(1e-3) * h:
                     best_distance[sceneid] = dist
-                    best_at[sceneid] = t
-                elif t - best_at[sceneid] >= stall_window:
+                    best_at[sceneid] = tcount
+                elif tcount - best_at[sceneid] >= stall_window:
                     status[sceneid] = STALLED
             done += 1
         done_out[sceneid] = done

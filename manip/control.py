@@ -45,6 +45,11 @@ STATUS = {
 GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
 MARGIN_SHAPES = ("grown", "offset")
 CARRIES = ("translate", "swing")
+FOLDS = {
+    "across": (0.97, 1.0, 0.9, 0.75, 0.5, 0.3),
+    "along": (0.3, 0.5, 0.2, 0.8),
+}
+"""Start shapes and the openings tried, in order (`default_start`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,12 +76,16 @@ class ControlSettings:
     """BACK's double-intersection counter (§4.1.2): corrections allowed per link turn"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
+    advance: int = 16
+    """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
     stall: int = 2000
     """stop as stalled after this many increments without the tip getting closer"""
     budget: int = 50_000
     """stop after this many increments"""
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
+    start: str = "across"
+    """default start where a scene gives none: 'across' or 'along' (see `default_start`)"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -88,9 +97,11 @@ class ControlSettings:
             problems.append(f"mode must be one of {tuple(GEOMETRY)}, got {self.mode!r}")
         if self.margin_shape not in MARGIN_SHAPES:
             problems.append(f"margin_shape must be one of {MARGIN_SHAPES}, got {self.margin_shape!r}")
+        if self.start not in FOLDS:
+            problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
         if self.carry not in CARRIES:
             problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
-        for name in ("back_limit", "sweeps", "stall", "budget", "substeps", "chunk"):
+        for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
         for name in ("approach", "cap"):
@@ -157,42 +168,61 @@ class RunResult:
     corrections_per_increment: np.ndarray | None = None
 
 
-def default_start(scene: Scene, descent: np.ndarray | None = None) -> np.ndarray:
+def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
+    """Absolute angles of a folded arm along direction psi (see `default_start`)."""
+    k = np.arange(nlink)
+    if shape == "along":
+        alt = np.where(k % 4 == 1, -1.0, 1.0)
+        return np.where(k % 2 == 1, psi + math.pi + alt * opening, psi)
+    # across: joints alternate between the lines at +a and -a beside the line through the base
+    # along psi, a = opening * l_0 / 2; link 0 reaches +a, every later link crosses over.
+    a = 0.5 * opening * link_length[0]
+    first = math.asin(min(1.0, a / link_length[0]))
+    out = np.empty(nlink)
+    out[0] = psi - first
+    for i in range(1, nlink):
+        gam = math.asin(min(1.0, 2 * a / link_length[i]))
+        out[i] = psi + gam if i % 2 == 1 else psi - gam
+    return out
+
+
+def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "across") -> np.ndarray:
     """The controller's start where a scene gives none (SPEC §5, §8 item 2).
 
-    An "accordion" folded at the base: link 0 along a direction psi, odd links back along
-    psi + pi -/+ alpha (alternating, so the fold does not drift sideways), even links forward
-    again. psi starts at the field's descent direction at the base and turns away from it in
-    15-degree steps; alpha tries 0.3, 0.5, 0.2, 0.8 rad. The first fold whose links keep a gap
-    of twice the largest margin from every obstacle, wall and the envelope is taken; failing
-    that, the first that touches nothing.
+    A fold at the base along a direction psi, which starts at the field's descent direction at
+    the base and turns away from it in 15-degree steps:
+    - "across" (default): a zigzag across psi whose joints alternate between two lines beside
+      the base's line, a = opening * l / 2 either side; every link lies nearly across the
+      field, so settling opens the fold forward, toward the goal;
+    - "along": an accordion, link 0 along psi, odd links back along psi + pi -/+ alpha.
+    The first fold whose links keep a gap of twice the largest margin from every obstacle,
+    wall and the envelope is taken (the asked-for shape first, then the other); failing that,
+    the first that touches nothing.
     """
     psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
     m = 2.0 * scene.margin[1]
-    grown = dataclasses.replace(
-        scene,
-        obstacle_radii=scene.obstacle_radii + m,
-        envelope_size=scene.envelope_size,
-    )
+    grown = dataclasses.replace(scene, obstacle_radii=scene.obstacle_radii + m)
     fallback = None
-    for turn in range(13):
-        for sign in (1, -1) if 0 < turn < 12 else (1,):
-            psi = psi0 + sign * turn * math.pi / 12
-            for alpha in (0.3, 0.5, 0.2, 0.8):
-                angles = np.full(scene.nlink, psi)
-                odd = np.arange(scene.nlink) % 2 == 1
-                alt = np.where(np.arange(scene.nlink) % 4 == 1, -1.0, 1.0)
-                angles[odd] = psi + math.pi + alt[odd] * alpha
-                if geometry.chain_collision(scene, angles) is not None:
-                    continue
-                if fallback is None:
-                    fallback = angles
-                joints = geometry.chain_joints(scene.base, scene.link_length, angles)
-                w, h = scene.envelope_size
-                if joints.min() < m or (joints[:, 0] > w - m).any() or (joints[:, 1] > h - m).any():
-                    continue
-                if geometry.chain_collision(grown, angles) is None and _walls_clear(scene, joints, m):
-                    return angles
+    shapes = [shape] + [other for other in FOLDS if other != shape]
+    candidates = [
+        (psi0 + sign * turn * math.pi / 12, fold, opening)
+        for fold in shapes
+        for turn in range(13)
+        for sign in ((1, -1) if 0 < turn < 12 else (1,))
+        for opening in FOLDS[fold]
+    ]
+    for psi, fold, opening in candidates:
+        angles = _fold(scene.nlink, psi, fold, opening, scene.link_length)
+        if geometry.chain_collision(scene, angles) is not None:
+            continue
+        if fallback is None:
+            fallback = angles
+        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+        w, h = scene.envelope_size
+        if joints.min() < m or (joints[:, 0] > w - m).any() or (joints[:, 1] > h - m).any():
+            continue
+        if geometry.chain_collision(grown, angles) is None and _walls_clear(scene, joints, m):
+            return angles
     if fallback is None:
         raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
     return fallback
@@ -245,7 +275,7 @@ class Controller:
             if given is None:
                 given = sc.initial
             if given is None:
-                given = default_start(sc, -grad[sceneid, 0])
+                given = default_start(sc, -grad[sceneid, 0], s.start)
             starts.append(np.asarray(given, np.float64))
         self.initial = starts
         angle = np.zeros((n, nl))
@@ -349,6 +379,7 @@ class Controller:
                     float(s.cap),
                     s.back_limit,
                     s.sweeps,
+                    s.advance,
                     s.stall,
                     s.budget,
                     s.chunk,
