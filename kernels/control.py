@@ -363,6 +363,7 @@ def _ellipse_side(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, a
         return 1.0
     return -1.0
 
+
 @wp.func
 def chain_clearance(
     base: wp.array(dtype=wp.vec2d),
@@ -545,6 +546,7 @@ def control_kernels(scalar_name: str):
         carry: int,
         net: int,
         cap: wp.float64,  # per-link turn cap, in steps
+        back: int,
         back_limit: int,
         nsweep: int,
         nadvance: int,
@@ -607,7 +609,6 @@ def control_kernels(scalar_name: str):
                 )
                 delta[sceneid, k] = zero
             corrections = int(0)
-            moved = int(0)
             pulled = int(0)
             tip = joint[sceneid, n]
             approach = wp.length(tip - g) < approach_radius[sceneid]
@@ -752,14 +753,24 @@ def control_kernels(scalar_name: str):
                                 joint[sceneid, j + 1] = joint[sceneid, j] + link_length[
                                     sceneid, j
                                 ] * wp.vec2d(wp.cos(aj), wp.sin(aj))
-                            if k + 1 < n:
-                                # the most distal link turns back to restore the tip
+                            if back != 0 and k + 1 < n:
+                                # The most distal link turns back so the tip moves back by the
+                                # displacement the correction gave it: eq 14's dtheta_k l_t / l_n
+                                # where link n is parallel to that displacement's normal, and in
+                                # general its projection (least tip error with link n alone).
                                 ln = link_length[sceneid, n - 1]
-                                dn = wp.min(wp.abs(corr) * lever / ln, capr)
-                                if corr > zero:
-                                    dn = -dn
+                                lever_dir = u
+                                if carry == 1:
+                                    lever_dir = joint[sceneid, n] - pk
+                                    lever_dir = lever_dir / wp.max(wp.length(lever_dir), wp.float64(1e-300))
+                                shift = (corr * lever) * wp.vec2d(-lever_dir[1], lever_dir[0])
+                                an = angle[sceneid, n - 1] + delta[sceneid, n - 1]
+                                dn = -wp.dot(shift, wp.vec2d(-wp.sin(an), wp.cos(an))) / ln
+                                dn = wp.clamp(dn, -capr, capr)
                                 delta[sceneid, n - 1] = delta[sceneid, n - 1] + dn
                             count = int(0)
+                            if back == 0:
+                                count = back_limit
                             for start in range(n - 1, k, -1):
                                 for j in range(start, n):
                                     if count >= back_limit:
@@ -841,9 +852,27 @@ def control_kernels(scalar_name: str):
             # ---- exact clearance of every link at the start of the increment (and contacts).
             rch = reach[sceneid]
             ncontact = chain_clearance(
-                base, link_length, envelope_size, obstacle_center, obstacle_radii, obstacle_angle,
-                nobstacle, wall_start, wall_end, nwall, sceneid, n, angle, delta, zero, rch,
-                int(geometry == 2), joint, link_clearance, contact_link, contact_geom,
+                base,
+                link_length,
+                envelope_size,
+                obstacle_center,
+                obstacle_radii,
+                obstacle_angle,
+                nobstacle,
+                wall_start,
+                wall_end,
+                nwall,
+                sceneid,
+                n,
+                angle,
+                delta,
+                zero,
+                rch,
+                int(geometry == 2),
+                joint,
+                link_clearance,
+                contact_link,
+                contact_geom,
             )
             worst = wp.float64(_BIG)
             for k in range(n):
@@ -891,9 +920,27 @@ def control_kernels(scalar_name: str):
                 for adv in range(nadvance):
                     if adv > 0:
                         chain_clearance(
-                            base, link_length, envelope_size, obstacle_center, obstacle_radii,
-                            obstacle_angle, nobstacle, wall_start, wall_end, nwall, sceneid, n, angle,
-                            delta, t, rch, 0, joint, link_clearance, contact_link, contact_geom,
+                            base,
+                            link_length,
+                            envelope_size,
+                            obstacle_center,
+                            obstacle_radii,
+                            obstacle_angle,
+                            nobstacle,
+                            wall_start,
+                            wall_end,
+                            nwall,
+                            sceneid,
+                            n,
+                            angle,
+                            delta,
+                            t,
+                            rch,
+                            0,
+                            joint,
+                            link_clearance,
+                            contact_link,
+                            contact_geom,
                         )
                     step_t = one - t
                     reachd = zero
@@ -902,7 +949,8 @@ def control_kernels(scalar_name: str):
                         dj = reachd + lk * wp.abs(delta[sceneid, k])
                         reachd += lk * wp.abs(delta[sceneid, k])
                         if dj > zero:
-                            step_t = wp.min(step_t, half * wp.max(link_clearance[sceneid, k] - floor, zero) / dj)
+                            room = wp.max(link_clearance[sceneid, k] - floor, zero)
+                            step_t = wp.min(step_t, half * room / dj)
                     t = t + step_t
                     if t >= one:
                         t = one
@@ -910,8 +958,6 @@ def control_kernels(scalar_name: str):
                 scale = t
             for k in range(n):
                 dk = scale * delta[sceneid, k]
-                if dk != zero:
-                    moved = 1
                 angle[sceneid, k] = angle[sceneid, k] + dk
                 angle_out[it, sceneid, k] = angle[sceneid, k]
             clearance_out[it, sceneid] = worst

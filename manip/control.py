@@ -72,6 +72,8 @@ class ControlSettings:
     goal (minimum-norm joint step); 0 = off. Slide mode only"""
     cap: float = 2.0
     """largest turn of one link in one increment from BACK or the slide projection [steps]"""
+    back: bool = True
+    """paper mode: BACK after ELLIPSE (off: the repulsed link's distal links are left alone)"""
     back_limit: int = 50
     """BACK's double-intersection counter (§4.1.2): corrections allowed per link turn"""
     sweeps: int = 8
@@ -377,6 +379,7 @@ class Controller:
                     CARRIES.index(s.carry),
                     int(s.net),
                     float(s.cap),
+                    int(s.back),
                     s.back_limit,
                     s.sweeps,
                     s.advance,

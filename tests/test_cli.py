@@ -1,5 +1,6 @@
-"""The command line (CONTRACT.md): `manip field`, and bad input's one message and exit 2."""
+"""The command line (CONTRACT.md): `manip run`, `manip field`, and bad input's one message and exit 2."""
 
+import json
 import subprocess
 import sys
 
@@ -53,6 +54,16 @@ def test_field_overrides_and_float32(tmp_path):
         (["field", "--device", "cuda:9", "--out", "{tmp}/f.npz"], "--device cuda:9"),
         (["field", "--out", "{tmp}/f.npz", "--frobnicate"], "unrecognized arguments"),
         (["launch"], "invalid choice"),
+        (["run", "--step", "-1"], "--step: must be a finite number > 0"),
+        (["run", "--step", "nan"], "--step"),
+        (["run", "--budget", "x"], "--budget"),
+        (["run", "--budget", "0"], "--budget and --stall must be >= 1"),
+        (["run", "--mode", "fly"], "--mode"),
+        (["run", "--out", "{tmp}/r.csv"], "must end in .npz"),
+        (["run", "--out", "{tmp}/no/r.npz"], "does not exist"),
+        (["run", "--rerun", "{tmp}/r.npz"], "r.npz: must end in .rrd"),
+        (["run", "missing.toml"], "missing.toml: no such file"),
+        (["run", "--control-points", "0"], "control.control_points"),
     ],
 )
 def test_bad_command_line(tmp_path, capsys, args, needle):
@@ -76,3 +87,55 @@ def test_bad_scene_file_from_the_shell(tmp_path):
     errors = [line for line in proc.stderr.splitlines() if line.startswith("manip")]
     assert errors == [f"manip: error: {bad}: envelope.size: must be positive, got [600.0, -950.0]"]
     assert "Traceback" not in proc.stderr and not out.exists()
+
+
+CONTRACT_RECORD = {
+    "angles": (np.float64, 2),
+    "joints": (np.float64, 3),
+    "reached": (np.bool_, 0),
+    "collided": (np.bool_, 0),
+    "scene": (np.str_, 0),
+    "settings": (np.str_, 0),
+}
+
+
+def test_run_default_scene_writes_a_contract_record(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    assert main(["run", "--out", str(out), "--budget", "300"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("example2: paper: ") and "-> " in line
+    with np.load(out) as d:
+        for key, (dtype, ndim) in CONTRACT_RECORD.items():
+            assert d[key].ndim == ndim and d[key].dtype.type == dtype, key
+        t1, n = d["angles"].shape
+        assert n == 6 and t1 == int(d["increments"]) + 1 <= 301
+        assert d["joints"].shape == (t1, 7, 2)
+        np.testing.assert_allclose(d["joints"][:, 0], np.broadcast_to([400.0, 50.0], (t1, 2)))
+        assert "[[obstacle]]" in str(d["scene"])
+        settings = json.loads(str(d["settings"]))
+        assert settings["control"]["mode"] == "paper" and settings["field"]["converge"] is False
+        assert not bool(d["collided"])
+    assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
+
+
+def test_run_settle_only_and_overrides(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    args = ["run", "--settle-only", "--iterations", "100", "--step", "0.01", "--budget", "200"]
+    args += ["--out", str(out)]
+    assert main(args) == 0
+    assert ": settle: " in capsys.readouterr().out
+    with np.load(out) as d:
+        text = str(d["scene"])
+        assert "iterations = 7" in text  # the file as given; what ran is in settings
+        assert json.loads(str(d["settings"]))["control"]["mode"] == "settle"
+        assert int(d["field_iterations"]) == 100
+        steps = np.abs(np.diff(d["angles"], axis=0))
+        assert steps.max() == pytest.approx(0.01)
+
+
+def test_run_rerun_recording_verifies(tmp_path, capsys):
+    rrd = tmp_path / "r.rrd"
+    assert main(["run", "--rerun", str(rrd), "--budget", "50"]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
+    proc = subprocess.run(["rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr

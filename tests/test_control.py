@@ -1,0 +1,350 @@
+"""The controller (kernels/control.py, kernels/verify.py, manip/control.py) against oracles.
+
+- Exact clearances (segment to ellipse, segment to segment) against a dense NumPy sampling.
+- ELLIPSE's direction rule and detection in a case table: hit, miss, tangent, vertical,
+  horizontal, rotated, and a segment that misses although its line cuts the ellipse.
+- The Warp verifier against manip.geometry on random motions.
+- Properties: no increment of any example touches a true obstacle, re-checked here in NumPy
+  at 8 sub-steps between increments; BACK keeps the tip near where settling put it; scenes in
+  one batch equal each run alone; the thread count does not change a bit.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+from manip.kernels import control as ck
+from manip.kernels import verify as vk
+
+from manip import geometry
+from manip.batch import SceneBatch
+from manip.control import MODES, Controller, ControlSettings, default_start, run_scenes
+from manip.field import FieldSettings, solve_field
+from manip.generate import hairpin
+from manip.scene import load_scene, packaged_scene_path
+
+EXAMPLES = ["example1", "example2", "example3"]
+CLEARANCE_TOL = 1e-6  # relative, against a 400,000-point sampling of the ellipse
+
+
+@wp.kernel
+def _clearance_kernel(
+    p: wp.array(dtype=wp.vec2d),
+    q: wp.array(dtype=wp.vec2d),
+    center: wp.array(dtype=wp.vec2d),
+    radii: wp.array(dtype=wp.vec2d),
+    angle: wp.array(dtype=wp.float64),
+    out: wp.array(dtype=wp.vec4d),
+):
+    i = wp.tid()
+    out[i] = ck.segment_ellipse_clearance(p[i], q[i], center[i], radii[i], angle[i])
+
+
+@wp.kernel
+def _wall_kernel(
+    p: wp.array(dtype=wp.vec2d),
+    q: wp.array(dtype=wp.vec2d),
+    a: wp.array(dtype=wp.vec2d),
+    b: wp.array(dtype=wp.vec2d),
+    out: wp.array(dtype=wp.vec4d),
+):
+    i = wp.tid()
+    out[i] = ck.segment_segment_clearance(p[i], q[i], a[i], b[i])
+
+
+@wp.kernel
+def _side_kernel(
+    p: wp.array(dtype=wp.vec2d),
+    q: wp.array(dtype=wp.vec2d),
+    center: wp.array(dtype=wp.vec2d),
+    radii: wp.array(dtype=wp.vec2d),
+    angle: wp.array(dtype=wp.float64),
+    out: wp.array(dtype=wp.float32),
+):
+    i = wp.tid()
+    out[i] = ck._ellipse_side(p[i], q[i], center[i], radii[i], angle[i])
+
+
+def _v(a):
+    return wp.array(np.asarray(a, np.float64), dtype=wp.vec2d)
+
+
+def _clearance(p, q, c, r, a):
+    out = wp.zeros(len(p), dtype=wp.vec4d)
+    wp.launch(
+        _clearance_kernel,
+        len(p),
+        inputs=[_v(p), _v(q), _v(c), _v(r), wp.array(np.asarray(a, float), dtype=wp.float64)],
+        outputs=[out],
+    )
+    return out.numpy()
+
+
+def _ellipse_points(c, r, a, n=400_000):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    x, y = r[0] * np.cos(t), r[1] * np.sin(t)
+    return np.stack([c[0] + np.cos(a) * x - np.sin(a) * y, c[1] + np.sin(a) * x + np.cos(a) * y], axis=1)
+
+
+def _reference_clearance(p, q, c, r, a):
+    if geometry.segment_hits_ellipse(p, q, c, r, a):
+        return 0.0
+    return float(geometry.point_segment_distance(_ellipse_points(c, r, a), p, q).min())
+
+
+# (p, q, center, radii, angle, what)
+CASES = [
+    ((-5, 0), (5, 0), (0, 0), (2, 1), 0.0, "hit, through the centre"),
+    ((-5, 3), (5, 3), (0, 0), (2, 1), 0.0, "horizontal miss above"),
+    ((-5, 1), (5, 1), (0, 0), (2, 1), 0.0, "horizontal tangent"),
+    ((3, -5), (3, 5), (0, 0), (2, 1), 0.0, "vertical miss (eq 9 would divide by zero)"),
+    ((2, -5), (2, 5), (0, 0), (2, 1), 0.0, "vertical tangent"),
+    ((1, -5), (1, 5), (0, 0), (2, 1), 0.0, "vertical hit"),
+    ((3, 0), (6, 0), (0, 0), (2, 1), 0.0, "miss although its line cuts the ellipse"),
+    ((-1, 3), (1, 2.5), (0, 0), (2, 1), math.pi / 4, "rotated, miss"),
+    ((-3, -3), (3, 3), (0, 0), (2, 0.01), math.pi / 4, "rotated thin ellipse along the link: hit"),
+    ((0.5, 0.1), (0.6, 0.2), (0, 0), (2, 1), 0.0, "wholly inside"),
+    (
+        (198.0 + 1.5, 5.0),
+        (250.0, 40.0),
+        (0, 0),
+        (198.0, 16.0),
+        0.0,
+        "near the sharp end of Table II's 198 x 16",
+    ),
+    ((-10, 4), (10, 4.5), (0, 0), (20, 3), 0.3, "rotated, line cuts, segment end near"),
+]
+
+
+@pytest.mark.parametrize("p, q, c, r, a, what", CASES, ids=[c[-1] for c in CASES])
+def test_segment_ellipse_clearance_cases(p, q, c, r, a, what):
+    got = _clearance([p], [q], [c], [r], [a])[0]
+    want = _reference_clearance(
+        np.array(p, float), np.array(q, float), np.array(c, float), np.array(r, float), a
+    )
+    np.testing.assert_allclose(got[0], want, rtol=CLEARANCE_TOL, atol=1e-6)
+    assert 0.0 <= got[1] <= 1.0 and abs(np.hypot(got[2], got[3]) - 1) < 1e-9
+
+
+def test_segment_ellipse_clearance_random():
+    rng = np.random.default_rng(7)
+    n = 200
+    p = rng.uniform(-300, 300, (n, 2))
+    q = p + rng.uniform(-200, 200, (n, 2))
+    c = rng.uniform(-50, 50, (n, 2))
+    r = rng.uniform(1, 150, (n, 2))
+    r[:40, 1] = rng.uniform(0.05, 3, 40)  # thin ones
+    a = rng.uniform(-3.2, 3.2, n)
+    got = _clearance(p, q, c, r, a)
+    for i in range(n):
+        want = _reference_clearance(p[i], q[i], c[i], r[i], a[i])
+        np.testing.assert_allclose(got[i, 0], want, rtol=CLEARANCE_TOL, atol=1e-6, err_msg=f"case {i}")
+        if want > 0:  # the reported place and normal reproduce the distance
+            on_link = p[i] + got[i, 1] * (q[i] - p[i])
+            foot = on_link - got[i, 0] * got[i, 2:]
+            assert geometry.point_in_ellipse(foot + 1e-7 * got[i, 2:], c[i], r[i], a[i]) == False  # noqa: E712
+            assert geometry.point_in_ellipse(foot - 1e-6 * got[i, 2:] * max(1, got[i, 0]), c[i], r[i], a[i])
+
+
+def test_segment_segment_clearance_random():
+    rng = np.random.default_rng(3)
+    n = 300
+    p, q, a, b = (rng.uniform(-10, 10, (n, 2)) for _ in range(4))
+    q[:20, 0] = p[:20, 0]  # vertical links
+    b[20:40, 1] = a[20:40, 1]  # horizontal walls
+    out = wp.zeros(n, dtype=wp.vec4d)
+    wp.launch(_wall_kernel, n, inputs=[_v(p), _v(q), _v(a), _v(b)], outputs=[out])
+    got = out.numpy()
+    s = np.linspace(0, 1, 2001)
+    for i in range(n):
+        if geometry.segment_hits_segment(p[i], q[i], a[i], b[i]):
+            want = 0.0
+        else:
+            pts = a[i] + s[:, None] * (b[i] - a[i])
+            want = geometry.point_segment_distance(pts, p[i], q[i]).min()
+            want = min(
+                want,
+                geometry.point_segment_distance(p[i], a[i], b[i]),
+                geometry.point_segment_distance(q[i], a[i], b[i]),
+            )
+        np.testing.assert_allclose(got[i, 0], want, rtol=1e-6, atol=1e-9, err_msg=f"case {i}")
+
+
+# ELLIPSE (§2.2): a link whose line cuts the margin ellipse turns toward the side with less of it.
+SIDES = [
+    ((-5, 0.5), (5, 0.5), (0, 0), (2, 1), 0.0, +1, "horizontal link above the centre: turn left (ccw)"),
+    ((-5, -0.5), (5, -0.5), (0, 0), (2, 1), 0.0, -1, "horizontal link below the centre: turn right (cw)"),
+    ((5, -0.5), (-5, -0.5), (0, 0), (2, 1), 0.0, +1, "the same link pointing the other way"),
+    ((0.5, -5), (0.5, 5), (0, 0), (2, 1), 0.0, -1, "vertical link right of the centre"),
+    ((-0.5, -5), (-0.5, 5), (0, 0), (2, 1), 0.0, +1, "vertical link left of the centre"),
+    ((-5, -4), (5, 6), (0, 0), (3, 0.5), math.pi / 4, +1, "rotated ellipse, link above its axis"),
+]
+
+
+@pytest.mark.parametrize("p, q, c, r, a, want, what", SIDES, ids=[s[-1] for s in SIDES])
+def test_ellipse_direction_rule(p, q, c, r, a, want, what):
+    out = wp.zeros(1, dtype=wp.float32)
+    wp.launch(
+        _side_kernel,
+        1,
+        inputs=[_v([p]), _v([q]), _v([c]), _v([r]), wp.array([a], dtype=wp.float64)],
+        outputs=[out],
+    )
+    assert out.numpy()[0] == want
+
+
+def test_verifier_matches_numpy_geometry():
+    """kernels/verify.py against manip.geometry on random states of Example 2 and a hairpin."""
+    rng = np.random.default_rng(11)
+    scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
+    batch = SceneBatch(scenes)
+    nl = batch.nlink_max
+    nstate = 300
+    for trial in range(nstate):
+        before = np.zeros((2, nl))
+        chunk = np.zeros((1, 2, nl))
+        for sceneid, sc in enumerate(scenes):
+            a = (
+                rng.uniform(-np.pi, np.pi, sc.nlink)
+                if trial % 2
+                else np.full(sc.nlink, rng.uniform(0, np.pi))
+            )
+            before[sceneid, : sc.nlink] = a
+            chunk[0, sceneid, : sc.nlink] = a  # a still motion: the state itself is checked
+        collided = wp.full(2, -1, dtype=wp.int32)
+        vk.verify(
+            batch,
+            wp.array(before, dtype=wp.float64),
+            wp.array(chunk, dtype=wp.float64),
+            wp.array([1, 1], dtype=wp.int32),
+            1,
+            wp.zeros(2, dtype=wp.int32),
+            collided,
+            0,
+            2,
+        )
+        got = collided.numpy() >= 0
+        for sceneid, sc in enumerate(scenes):
+            want = geometry.chain_collision(sc, before[sceneid, : sc.nlink]) is not None
+            assert got[sceneid] == want, (trial, sceneid)
+
+
+def _numpy_substep_collision(scene, angles, nsub=8):
+    """First increment whose straight joint-space motion touches anything, at nsub sub-steps."""
+    for t in range(1, len(angles)):
+        for f in np.arange(1, nsub + 1) / nsub:
+            a = angles[t - 1] + f * (angles[t] - angles[t - 1])
+            if geometry.chain_collision(scene, a) is not None:
+                return t
+    return -1
+
+
+@pytest.fixture(scope="module")
+def example_runs():
+    scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] + [hairpin(50, 35)]
+    return {
+        mode: run_scenes(scenes, dataclasses.replace(MODES[mode], budget=3000), keep=True)
+        for mode in ("settle", "paper", "slide")
+    }
+
+
+@pytest.mark.parametrize("mode", ["paper", "slide"])
+def test_no_increment_of_any_example_touches(example_runs, mode):
+    """The property the margins and the safety net exist for, re-checked here independently."""
+    for res in example_runs[mode].results:
+        assert not res.collided, res.scene.name
+        assert _numpy_substep_collision(res.scene, res.angles) == -1, res.scene.name
+        assert res.min_clearance > 0.5 * res.scene.margin[0] * (1 - 1e-9), res.scene.name
+
+
+def test_settling_alone_collides_and_the_verifier_sees_it(example_runs):
+    """Fig. 9d's contrast: settling alone passes through obstacles. The controller's flag and
+    an independent NumPy re-check agree on the first touching increment's existence."""
+    collided = 0
+    for res in example_runs["settle"].results:
+        first = _numpy_substep_collision(res.scene, res.angles, nsub=4)
+        assert res.collided == (first >= 0), res.scene.name
+        if res.collided:
+            assert res.collided_at == first
+        collided += res.collided
+    assert collided >= 3
+
+
+def test_batch_equals_each_alone():
+    scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES]
+    control = dataclasses.replace(MODES["slide"], budget=600)
+    together = run_scenes(scenes, control, keep=True).results
+    for sceneid, sc in enumerate(scenes):
+        alone = run_scenes([sc], control, keep=True).results[0]
+        np.testing.assert_array_equal(together[sceneid].angles, alone.angles)
+        assert together[sceneid].status == alone.status
+
+
+def test_thread_count_changes_nothing():
+    scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] * 3
+    runs = [
+        run_scenes(scenes, dataclasses.replace(MODES["paper"], budget=400, threads=t), keep=True).results
+        for t in (1, 2)
+    ]
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a.angles, b.angles)
+
+
+def _one_increment(scene, settings):
+    batch = SceneBatch([scene])
+    field = solve_field(batch, FieldSettings())
+    ctl = Controller(batch, field, dataclasses.replace(settings, chunk=1))
+    ctl.advance()
+    a = ctl.angle.numpy()[0, : scene.nlink]
+    tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
+    return a, tip, int(ctl.corrections_out.numpy()[0, 0])
+
+
+def test_back_keeps_the_tip_near_where_settling_put_it():
+    """A link repulsed by ELLIPSE moves the distal chain; BACK turns distal links back so the
+    tip ends nearer where settling alone would have put it than without BACK."""
+    sc = load_scene(packaged_scene_path("example2"))
+    start = default_start(sc, np.array([0.0, 1.0]))
+    free = dataclasses.replace(
+        sc,
+        initial=start,
+        obstacle_center=np.zeros((0, 2)),
+        obstacle_radii=np.zeros((0, 2)),
+        obstacle_angle=np.zeros(0),
+    )
+    settled, tip_settle, _ = _one_increment(free, MODES["settle"])
+    # An obstacle beside link 0's far half, on the side settling turns it toward.
+    joints = geometry.chain_joints(sc.base, sc.link_length, start)
+    u = (joints[1] - joints[0]) / sc.link_length[0]
+    side = np.sign(settled[0] - start[0]) * np.array([-u[1], u[0]])
+    spot = joints[0] + 0.8 * (joints[1] - joints[0]) + side * 12.0
+    near = dataclasses.replace(
+        free,
+        obstacle_center=np.array([spot]),
+        obstacle_radii=np.array([[10.0, 10.0]]),
+        obstacle_angle=np.zeros(1),
+    )
+    assert geometry.chain_collision(near, start) is None
+    paper = dataclasses.replace(MODES["paper"], net=False)
+    _, tip_back, corrections = _one_increment(near, paper)
+    _, tip_no_back, _ = _one_increment(near, dataclasses.replace(paper, back=False))
+    assert corrections >= 1
+    assert np.linalg.norm(tip_back - tip_settle) < np.linalg.norm(tip_no_back - tip_settle)
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="mode must be one of"):
+        ControlSettings(mode="fly")
+    with pytest.raises(ValueError, match="budget must be an integer >= 1"):
+        ControlSettings(budget=0)
+    with pytest.raises(ValueError, match="cap must be a finite number"):
+        ControlSettings(cap=float("nan"))
+
+
+def test_unreachable_goal_ends_at_once():
+    sc = load_scene(packaged_scene_path("example2"))
+    short = dataclasses.replace(sc, link_length=np.full(6, 100.0), initial=None)
+    res = run_scenes([short], MODES["paper"]).results[0]
+    assert res.status == "unreachable" and res.increments == 0
