@@ -493,6 +493,62 @@ def control_kernels(scalar_name: str):
         return wp.vec2d(-gx / n, -gy / n)
 
     @wp.func
+    def log_gradient(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+    ):
+        """Gradient of U = -ln(-phi) of the bilinear interpolant at p: grad(phi) / |phi|,
+        pointing away from the goal; 0 where phi is 0 (held cells, undeveloped field)."""
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
+        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
+        i = wp.min(int(wp.floor(x)), shape[0] - 2)
+        j = wp.min(int(wp.floor(y)), shape[1] - 2)
+        fx = x - wp.float64(i)
+        fy = y - wp.float64(j)
+        p00 = wp.float64(phi[groupid, i, j, lane])
+        p10 = wp.float64(phi[groupid, i + 1, j, lane])
+        p01 = wp.float64(phi[groupid, i, j + 1, lane])
+        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
+        v = (one - fx) * (one - fy) * p00 + fx * (one - fy) * p10 + (one - fx) * fy * p01 + fx * fy * p11
+        if not (v < zero):
+            return wp.vec2d(zero, zero)
+        gx = ((one - fy) * (p10 - p00) + fy * (p11 - p01)) / h
+        gy = ((one - fx) * (p01 - p00) + fx * (p11 - p10)) / h
+        return wp.vec2d(gx / -v, gy / -v)
+
+    @wp.func
+    def route_depth(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+    ):
+        """-ln(-phi) of the bilinear interpolant at p (nats; large where phi is 0)."""
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
+        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
+        i = wp.min(int(wp.floor(x)), shape[0] - 2)
+        j = wp.min(int(wp.floor(y)), shape[1] - 2)
+        fx = x - wp.float64(i)
+        fy = y - wp.float64(j)
+        v = (one - fx) * (one - fy) * wp.float64(phi[groupid, i, j, lane])
+        v += fx * (one - fy) * wp.float64(phi[groupid, i + 1, j, lane])
+        v += (one - fx) * fy * wp.float64(phi[groupid, i, j + 1, lane])
+        v += fx * fy * wp.float64(phi[groupid, i + 1, j + 1, lane])
+        if v < zero:
+            return -wp.log(-v)
+        return wp.float64(_BIG)
+
+    @wp.func
     def torque(
         phi: wp.array4d(dtype=scalar),
         groupid: int,
@@ -548,6 +604,8 @@ def control_kernels(scalar_name: str):
         cap: wp.float64,  # per-link turn cap, in steps
         back: int,
         back_limit: int,
+        proposal: int,
+        tip_weight: wp.float64,
         nsweep: int,
         nadvance: int,
         stall_window: int,
@@ -559,6 +617,7 @@ def control_kernels(scalar_name: str):
         status: wp.array(dtype=wp.int32),
         increments: wp.array(dtype=wp.int32),
         best_distance: wp.array(dtype=wp.float64),
+        best_depth: wp.array(dtype=wp.float64),
         best_at: wp.array(dtype=wp.int32),
         # Scratch (nscene, ...):
         joint: wp.array2d(dtype=wp.vec2d),
@@ -642,6 +701,39 @@ def control_kernels(scalar_name: str):
                         if big > dtheta:
                             for k in range(n):
                                 delta[sceneid, k] = delta[sceneid, k] * dtheta / big
+                elif proposal == 1:
+                    # Descent: the gradient of E = sum over control points of U = -ln|phi| (a
+                    # route distance in nats) plus tip_weight U(tip), over every absolute angle,
+                    # scaled so the largest turn is d_theta.
+                    # dE/dtheta_j = l_j u_j^perp . (sum of forces on links after j) + torque on j
+                    fsum = wp.vec2d(zero, zero)
+                    big = zero
+                    for kk in range(n):
+                        k = n - 1 - kk
+                        a = angle[sceneid, k]
+                        lk = link_length[sceneid, k]
+                        u = wp.vec2d(wp.cos(a), wp.sin(a))
+                        up = wp.vec2d(-u[1], u[0])
+                        pk = joint[sceneid, k]
+                        force = wp.vec2d(zero, zero)
+                        tq = zero
+                        nc = wp.float64(ncontrol)
+                        for i in range(1, ncontrol + 1):
+                            sdist = lk * wp.float64(i) / nc
+                            gu = log_gradient(phi, groupid, lane, h, shape, pk + sdist * u)
+                            wgt = one / nc
+                            if k == n - 1 and i == ncontrol:
+                                wgt = wgt + tip_weight
+                            force += wgt * gu
+                            tq += wgt * sdist * wp.dot(gu, up)
+                        dE = tq + lk * wp.dot(up, fsum)
+                        fsum += force
+                        delta[sceneid, k] = -dE
+                        big = wp.max(big, wp.abs(dE))
+                    if big > zero:
+                        pulled = 1
+                        for k in range(n):
+                            delta[sceneid, k] = delta[sceneid, k] * dtheta / big
                 else:
                     # Settling, proximal first, each link from where the ones before put it.
                     pk = base[sceneid]
@@ -979,8 +1071,17 @@ def control_kernels(scalar_name: str):
             elif tcount >= budget:
                 status[sceneid] = BUDGET
             else:
+                # Progress: the tip nearer the goal, or deeper in the field (a route distance:
+                # in a hairpin the tip must first move away from the goal).
+                depth = route_depth(phi, groupid, lane, h, shape, tip)
+                better = int(0)
                 if dist < best_distance[sceneid] - wp.float64(1e-3) * h:
                     best_distance[sceneid] = dist
+                    better = 1
+                if depth < best_depth[sceneid] - wp.float64(1e-3):
+                    best_depth[sceneid] = depth
+                    better = 1
+                if better == 1:
                     best_at[sceneid] = tcount
                 elif tcount - best_at[sceneid] >= stall_window:
                     status[sceneid] = STALLED

@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output run record .npz (default: none written)")
     r.add_argument(
         "--mode",
-        choices=("paper", "slide", "settle"),
+        choices=tuple(sorted(("paper", "slide", "slide-eq6", "settle"))),
         default="paper",
         help="paper: the method as read (default); slide: improved soft contact; settle: settling alone",
     )
@@ -91,9 +91,11 @@ def _positive_float(text: str) -> float:
 
 
 def _scene_from_args(args):
-    from manip.scene import load_scene, packaged_scene_path
+    from manip.scene import load_scene, packaged_names, packaged_scene_path
 
     path = args.scene if args.scene else packaged_scene_path("example2")
+    if args.scene and not Path(args.scene).exists() and args.scene in packaged_names():
+        path = packaged_scene_path(args.scene)  # a packaged scene by name: `manip run hairpin`
     scene = load_scene(path)
     changes = {}
     if args.iterations is not None:

@@ -43,6 +43,7 @@ STATUS = {
 """Why a scene stopped."""
 
 GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
+PROPOSALS = ("settle", "descent")
 MARGIN_SHAPES = ("grown", "offset")
 CARRIES = ("translate", "swing")
 FOLDS = {
@@ -76,6 +77,12 @@ class ControlSettings:
     """paper mode: BACK after ELLIPSE (off: the repulsed link's distal links are left alone)"""
     back_limit: int = 50
     """BACK's double-intersection counter (§4.1.2): corrections allowed per link turn"""
+    proposal: str = "settle"
+    """slide mode: what proposes each increment's turns: 'settle' (eq 6, d_theta per link in the
+    sense of tau) or 'descent' (the gradient of the control points' route distance -ln|phi|,
+    with tip_weight on the tip, largest turn d_theta)"""
+    tip_weight: float = 1.0
+    """descent proposal: weight of the tip against each link's (1)"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
     advance: int = 16
@@ -99,6 +106,8 @@ class ControlSettings:
             problems.append(f"mode must be one of {tuple(GEOMETRY)}, got {self.mode!r}")
         if self.margin_shape not in MARGIN_SHAPES:
             problems.append(f"margin_shape must be one of {MARGIN_SHAPES}, got {self.margin_shape!r}")
+        if self.proposal not in PROPOSALS:
+            problems.append(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.start not in FOLDS:
             problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
         if self.carry not in CARRIES:
@@ -106,7 +115,7 @@ class ControlSettings:
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("approach", "cap"):
+        for name in ("approach", "cap", "tip_weight"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 problems.append(f"{name} must be a finite number >= 0, got {v!r}")
@@ -120,9 +129,18 @@ class ControlSettings:
 MODES = {
     "settle": ControlSettings(mode="settle", net=False),
     "paper": ControlSettings(mode="paper"),
-    "slide": ControlSettings(mode="slide", margin_shape="offset", approach=3.0),
+    "slide-eq6": ControlSettings(mode="slide", margin_shape="offset", approach=5.0),
+    "slide": ControlSettings(
+        mode="slide", margin_shape="offset", approach=5.0, proposal="descent", tip_weight=6.0
+    ),
 }
-"""Named presets: the paper's two readings and the improved soft contact."""
+"""Named presets (README, "Modes"):
+- settle: Graham's settling alone, eq 6 (paper Fig. 9d);
+- paper: the method as read: settling, ELLIPSE, BACK, dynamic margins, plus the exact net;
+- slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
+  margins, final approach;
+- slide: the same with the descent proposal (route distance, tip weighted): the default
+  improvement."""
 
 
 @dataclasses.dataclass
@@ -302,6 +320,7 @@ class Controller:
         self.status = wp.array(status, dtype=wp.int32, device=d)
         self.increments = wp.zeros(n, dtype=wp.int32, device=d)
         self.best_distance = wp.array(dist, dtype=wp.float64, device=d)
+        self.best_depth = wp.full(n, 1e300, dtype=wp.float64, device=d)
         self.best_at = wp.zeros(n, dtype=wp.int32, device=d)
 
         self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
@@ -381,6 +400,8 @@ class Controller:
                     float(s.cap),
                     int(s.back),
                     s.back_limit,
+                    PROPOSALS.index(s.proposal),
+                    float(s.tip_weight),
                     s.sweeps,
                     s.advance,
                     s.stall,
@@ -391,6 +412,7 @@ class Controller:
                     self.status,
                     self.increments,
                     self.best_distance,
+                    self.best_depth,
                     self.best_at,
                     self.joint,
                     self.delta,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from manip.scene import Scene, parse_scene
+from manip.scene import Scene, SceneError, parse_scene
 
 
 def _fmt(x: float) -> str:
@@ -75,12 +75,15 @@ def random_scene_toml(
     Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
     uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
     base and goal uniform in the envelope, redrawn until both are free and at least
-    0.3 x max(W, H) apart; 6-12 equal links whose total is 1.5 x the base-goal distance.
+    0.3 x max(W, H) apart and the controller's default start fold (toward the goal) touches
+    nothing; 6-12 equal links whose total is 1.5 x the base-goal distance. The start is
+    written into the file (`arm.initial`), so every mode starts from the same place.
     The same seed gives the same scene everywhere (NumPy's PCG64).
     """
     import numpy as np
 
     from manip import geometry
+    from manip.control import StartError, default_start
 
     rng = np.random.default_rng(seed)
     w, h = rng.uniform(400.0, 1000.0, 2)
@@ -91,19 +94,29 @@ def random_scene_toml(
     center = rng.uniform([0, 0], [w, h], (k, 2))
     radii = rng.uniform(0.02, 0.15, (k, 2)) * longest
     angle = rng.uniform(0, math.pi, k)
-    for _ in range(10_000):
-        base, goal = rng.uniform([0.02 * w, 0.02 * h], [0.98 * w, 0.98 * h], (2, 2))
-        clear = not any(geometry.point_in_ellipse(p, center, radii * 1.05, angle).any() for p in (base, goal))
-        if clear and np.linalg.norm(goal - base) >= 0.3 * longest:
-            break
-    else:
-        raise RuntimeError(f"seed {seed}: no free base and goal found")
     nlink = int(rng.integers(6, 13))
-    link = 1.5 * float(np.linalg.norm(goal - base)) / nlink
     obstacles = "".join(
         f"\n[[obstacle]]\ncenter = {_pair(c)}\nradii = {_pair(r)}\nangle = {_fmt(a)}\n"
         for c, r, a in zip(center, radii, angle, strict=True)
     )
+    for _ in range(10_000):
+        base, goal = rng.uniform([0.02 * w, 0.02 * h], [0.98 * w, 0.98 * h], (2, 2))
+        clear = not any(geometry.point_in_ellipse(p, center, radii * 1.05, angle).any() for p in (base, goal))
+        if not (clear and np.linalg.norm(goal - base) >= 0.3 * longest):
+            continue
+        link = 1.5 * float(np.linalg.norm(goal - base)) / nlink
+        text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, None)
+        try:
+            scene = parse_scene(text, f"<random seed={seed}>", "random")
+            initial = default_start(scene, goal - base)
+        except (SceneError, StartError):
+            continue
+        return _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
+    raise RuntimeError(f"seed {seed}: no free base, goal and start found")
+
+
+def _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial) -> str:
+    start = "" if initial is None else f"initial = [{', '.join(_fmt(a) for a in initial)}]\n"
     return f"""name = "random_{seed:05d}"
 note = "random obstacle field, seed {seed} (manip.generate.random_scene_toml)"
 
@@ -113,7 +126,7 @@ size = {_pair((w, h))}
 [arm]
 base = {_pair(base)}
 links = [{", ".join([_fmt(link)] * nlink)}]
-
+{start}
 [goal]
 position = {_pair(goal)}
 {obstacles}
