@@ -45,7 +45,7 @@ wp.set_module_options({"enable_backward": False})
 RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION = 0, 1, 2, 3, 4, 5
 """Scene status codes (manip/control.py names them)."""
 
-NCONTACT_MAX = 64
+NCONTACT_MAX = 256
 """Soft contacts kept per scene per increment in slide mode (the nearest are not preferred:
 the first found are kept; the count of dropped ones is reported)."""
 
@@ -382,15 +382,16 @@ def chain_clearance(
     delta: wp.array2d(dtype=wp.float64),
     t: wp.float64,
     rch: wp.float64,
-    gather: int,
+    band0: wp.float64,
+    band1: wp.float64,
     # Out:
     joint_out: wp.array2d(dtype=wp.vec2d),
     link_clearance_out: wp.array2d(dtype=wp.float64),
     contact_link_out: wp.array2d(dtype=wp.int32),
     contact_geom_out: wp.array2d(dtype=wp.vec4d),
 ):
-    """Exact clearance of every link at angles + t * delta; where `gather`, also the soft
-    contacts (link, place along it, normal, clearance) closer than rch. Obstacles farther
+    """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
+    contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k. Obstacles farther
     than rch are bounded by rch, never computed: (1 + rch / min radius) E holds every point
     within rch of E. Returns the number of contacts."""
     zero = wp.float64(0.0)
@@ -409,6 +410,9 @@ def chain_clearance(
         pk = joint_out[sceneid, k]
         qk = joint_out[sceneid, k + 1]
         lk = link_length[sceneid, k]
+        band = wp.float64(-1.0)
+        if band0 > zero:
+            band = wp.min(band0 + band1 * lk, rch)
         best = wp.float64(_BIG)
         for o in range(nobs):
             r = obstacle_radii[sceneid, o]
@@ -427,14 +431,14 @@ def chain_clearance(
                 continue
             cl = segment_ellipse_clearance(pk, qk, c, r, ang)
             best = wp.min(best, cl[0])
-            if gather != 0 and cl[0] < rch and ncontact < NCONTACT_MAX:
+            if cl[0] < band and ncontact < NCONTACT_MAX:
                 contact_link_out[sceneid, ncontact] = k
                 contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
                 ncontact += 1
         for wid in range(nw):
             cl = segment_segment_clearance(pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid])
             best = wp.min(best, cl[0])
-            if gather != 0 and cl[0] < rch and ncontact < NCONTACT_MAX:
+            if cl[0] < band and ncontact < NCONTACT_MAX:
                 contact_link_out[sceneid, ncontact] = k
                 contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
                 ncontact += 1
@@ -446,7 +450,7 @@ def chain_clearance(
                 se = lk
             ce = envelope_clearance(pe, size)
             best = wp.min(best, ce[0])
-            if gather != 0 and e == 1 and ce[0] < rch and ncontact < NCONTACT_MAX:
+            if e == 1 and ce[0] < band and ncontact < NCONTACT_MAX:
                 contact_link_out[sceneid, ncontact] = k
                 contact_geom_out[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
                 ncontact += 1
@@ -943,6 +947,12 @@ def control_kernels(scalar_name: str):
 
             # ---- exact clearance of every link at the start of the increment (and contacts).
             rch = reach[sceneid]
+            # Soft contacts within 2 m_max + 4 d_theta cap l_k of link k (slide mode).
+            cband0 = zero
+            cband1 = zero
+            if geometry == 2:
+                cband0 = wp.float64(2.0) * m_max
+                cband1 = wp.float64(4.0) * capr
             ncontact = chain_clearance(
                 base,
                 link_length,
@@ -960,7 +970,8 @@ def control_kernels(scalar_name: str):
                 delta,
                 zero,
                 rch,
-                int(geometry == 2),
+                cband0,
+                cband1,
                 joint,
                 link_clearance,
                 contact_link,
@@ -1028,7 +1039,8 @@ def control_kernels(scalar_name: str):
                             delta,
                             t,
                             rch,
-                            0,
+                            zero,
+                            zero,
                             joint,
                             link_clearance,
                             contact_link,
@@ -1088,4 +1100,62 @@ def control_kernels(scalar_name: str):
             done += 1
         done_out[sceneid] = done
 
-    return SimpleNamespace(increment=increment, descent=descent, torque=torque)
+    @wp.kernel(module="unique")
+    def clearance(
+        # Scene:
+        base: wp.array(dtype=wp.vec2d),
+        link_length: wp.array2d(dtype=wp.float64),
+        nlink: wp.array(dtype=wp.int32),
+        envelope_size: wp.array(dtype=wp.vec2d),
+        obstacle_center: wp.array2d(dtype=wp.vec2d),
+        obstacle_radii: wp.array2d(dtype=wp.vec2d),
+        obstacle_angle: wp.array2d(dtype=wp.float64),
+        nobstacle: wp.array(dtype=wp.int32),
+        wall_start: wp.array2d(dtype=wp.vec2d),
+        wall_end: wp.array2d(dtype=wp.vec2d),
+        nwall: wp.array(dtype=wp.int32),
+        reach: wp.array(dtype=wp.float64),
+        # State in:
+        angle: wp.array2d(dtype=wp.float64),
+        # Scratch:
+        delta: wp.array2d(dtype=wp.float64),
+        joint: wp.array2d(dtype=wp.vec2d),
+        link_clearance: wp.array2d(dtype=wp.float64),
+        contact_link: wp.array2d(dtype=wp.int32),
+        contact_geom: wp.array2d(dtype=wp.vec4d),
+        # Out:
+        clearance_out: wp.array(dtype=wp.float64),
+    ):
+        """The smallest exact link clearance of each scene's current state."""
+        sceneid = wp.tid()
+        n = int(nlink[sceneid])
+        chain_clearance(
+            base,
+            link_length,
+            envelope_size,
+            obstacle_center,
+            obstacle_radii,
+            obstacle_angle,
+            nobstacle,
+            wall_start,
+            wall_end,
+            nwall,
+            sceneid,
+            n,
+            angle,
+            delta,
+            wp.float64(0.0),
+            reach[sceneid],
+            wp.float64(0.0),
+            wp.float64(0.0),
+            joint,
+            link_clearance,
+            contact_link,
+            contact_geom,
+        )
+        worst = wp.float64(_BIG)
+        for k in range(n):
+            worst = wp.min(worst, link_clearance[sceneid, k])
+        clearance_out[sceneid] = worst
+
+    return SimpleNamespace(increment=increment, clearance=clearance, descent=descent, torque=torque)

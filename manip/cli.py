@@ -77,6 +77,32 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("--rerun", help="save a Rerun recording to this .rrd")
     r.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
+    b = sub.add_parser("batch", help="run many scenes in one batched run, to a CSV")
+    b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
+    b.add_argument("--out", required=True, help="results table .csv")
+    b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
+    b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
+    b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
+    b.add_argument(
+        "--mode", choices=tuple(sorted(("paper", "slide", "slide-eq6", "settle"))), default="paper"
+    )
+    b.add_argument(
+        "--settle-only", action="store_true", help="Graham's settling alone (same as --mode settle)"
+    )
+    b.add_argument("--converge", action="store_true", help="solve fields to the contract's tolerance")
+    b.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides every scene)")
+    b.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides every scene)")
+    b.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides every scene)")
+    b.add_argument("--control-points", type=_positive_int, help="control points per link (overrides)")
+    b.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
+    b.add_argument("--stall", type=_positive_int, help="increments without progress before stopping")
+    b.add_argument("--chunk", type=_positive_int, default=1000, help="scenes per batch (memory bound)")
+    b.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    b.add_argument("--device", default="cpu")
+    b.add_argument("--rerun", help="save a Rerun recording of the watched scenes to this .rrd")
+    b.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the watched scenes")
+    b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -221,12 +247,137 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _control_from_args(args):
+    import dataclasses
+
+    from manip.control import MODES
+
+    mode = "settle" if args.settle_only else args.mode
+    changes = {k: v for k, v in (("budget", args.budget), ("stall", args.stall)) if v is not None}
+    if changes.get("budget") == 0 or changes.get("stall") == 0:
+        raise BadInput("--budget and --stall must be >= 1")
+    return mode, dataclasses.replace(MODES[mode], **changes)
+
+
+def _overrides(args) -> dict:
+    return {
+        k: v
+        for k, v in (
+            ("iterations", args.iterations),
+            ("grid", args.grid),
+            ("step", args.step),
+            ("control_points", args.control_points),
+        )
+        if v is not None
+    }
+
+
+def cmd_batch(args) -> int:
+    import functools
+
+    from manip.control import StartError
+    from manip.evaluate import evaluate, expand_paths
+    from manip.field import FieldSettings
+    from manip.generate import random_scene
+    from manip.scene import load_scene
+
+    out = _check_out(args.out, ".csv")
+    rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
+    if args.random is None and not args.scenes:
+        raise BadInput("batch: give scene files, folders or globs, or --random N")
+    if args.random is not None and args.scenes:
+        raise BadInput("batch: give scene files or --random N, not both")
+    if args.chunk == 0:
+        raise BadInput("--chunk: must be >= 1")
+    records = None
+    if args.records:
+        records = Path(args.records)
+        if records.exists() and not records.is_dir():
+            raise BadInput(f"--records {records}: is not a folder")
+        if not records.parent.is_dir() if str(records.parent) else False:
+            raise BadInput(f"--records {records}: folder {records.parent} does not exist")
+    mode, control = _control_from_args(args)
+    device = _device(args.device)
+    changes = _overrides(args)
+    if args.random is not None:
+        total = args.random
+
+        def make(seed):
+            scene = random_scene(seed)
+            return scene.replace(**changes) if changes else scene
+
+        scenes = [functools.partial(make, args.seed + i) for i in range(total)]
+    else:
+        paths = expand_paths(args.scenes)
+        if not paths:
+            raise BadInput(f"batch: no scene files match {' '.join(args.scenes)}")
+        scenes = [load_scene(p) for p in paths]  # every file checked before anything runs
+        if changes:
+            scenes = [s.replace(**changes) for s in scenes]
+        total = len(scenes)
+    if records is not None:
+        records.mkdir(exist_ok=True)
+    watch = None
+    if rrd or args.spawn:
+        from manip import viewer as viewer_mod
+
+        watch = _watch_filter(args.watch or "failures")
+        viewer = viewer_mod.RunViewer(f"manip batch ({mode})", path=rrd, spawn=args.spawn)
+        seen = [0]
+
+        def on_chunk(run, results):
+            for sceneid, r in enumerate(results):
+                index = seen[0] + sceneid
+                if watch(index, r):
+                    viewer.log_history(run, sceneid, f"{index:05d}_{r.scene.name}")
+            seen[0] += len(results)
+
+    chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
+    try:
+        summary = evaluate(
+            scenes,
+            out,
+            control,
+            FieldSettings(dtype=args.dtype, converge=args.converge),
+            chunk=chunk,
+            records=records,
+            total=total,
+            progress=not args.quiet and sys.stderr.isatty(),
+            on_chunk=on_chunk if watch else None,
+            device=device,
+        )
+    except StartError as err:
+        raise BadInput(str(err)) from None
+    if watch:
+        viewer.close()
+    print(f"{mode}: {summary.line()} -> {out}")
+    return 130 if summary.interrupted else 0
+
+
+def _watch_filter(spec: str):
+    """--watch: 'failures' (not reached, or collided), or indices and names."""
+    items = [x.strip() for x in spec.split(",") if x.strip()]
+    if not items:
+        raise BadInput("--watch: give indices, names or 'failures'")
+    if items == ["failures"]:
+        return lambda index, r: (not r.reached) or r.collided
+    indices = {int(x) for x in items if x.isdigit()}
+    names = {x for x in items if not x.isdigit()}
+    return lambda index, r: index in indices or r.scene.name in names
+
+
 def main(argv: list[str] | None = None) -> int:
     from manip.scene import SceneError
 
     try:
         args = _parser().parse_args(argv)
-        return {"field": cmd_field, "run": cmd_run}[args.command](args)
+        import signal
+
+        def _terminate(signum, frame):  # SIGTERM finishes like Ctrl-C: completed rows kept
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, _terminate)
+        return {"field": cmd_field, "run": cmd_run, "batch": cmd_batch}[args.command](args)
     except (BadInput, SceneError) as err:
         print(f"manip: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -351,6 +351,23 @@ class Controller:
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
         self.executor = _executor(s.threads)
 
+    def start_clearance(self) -> np.ndarray:
+        """Smallest exact link clearance of every scene's current state (nscene,) [units]."""
+        b = self.batch
+        out = wp.zeros(b.nscene, dtype=wp.float64, device=b.device)
+        wp.launch(
+            self.kernels.clearance,
+            dim=b.nscene,
+            inputs=[
+                b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center, b.obstacle_radii,
+                b.obstacle_angle, b.nobstacle, b.wall_start, b.wall_end, b.nwall, self.reach, self.angle,
+                self.delta, self.joint, self.link_clearance, self.contact_link, self.contact_geom,
+            ],
+            outputs=[out],
+            device=b.device,
+        )
+        return out.numpy().copy()
+
     def _split_launch(self, launch_for):
         n = self.batch.nscene
         if self.executor is None or not self.batch.device.is_cpu:
@@ -462,7 +479,7 @@ class Controller:
         self._clear_hist = {i: [] for i in track}
         self._corr_hist = {i: [] for i in track}
         self._keep = keep_ids
-        self._min_clearance = np.full(n, np.inf)
+        self._min_clearance = self.start_clearance()
         self._corrections = np.zeros(n, np.int64)
         self._net_scaled = np.zeros(n, np.int64)
         self._started = time.perf_counter()
@@ -523,9 +540,7 @@ class Controller:
             tip = geometry.chain_joints(sc.base, sc.link_length, a)[-1]
             hist = self._history.get(sceneid) if sceneid in self._keep else None
             collided = bool(collided_at[sceneid] >= 0)
-            min_clear = float(self._min_clearance[sceneid])
-            if collided or not math.isfinite(min_clear):
-                min_clear = 0.0 if collided else min_clear
+            min_clear = 0.0 if collided else float(self._min_clearance[sceneid])
             out.append(
                 RunResult(
                     scene=sc,

@@ -57,69 +57,86 @@ class RunViewer:
 
     def log_batch(self, controller, watch) -> None:
         """Static entities for every watched scene (called once the controller exists)."""
-        field = controller.field
         names = [sc.name for sc in controller.batch.scenes]
-        views = []
         for sceneid in watch:
             sc = controller.batch.scenes[sceneid]
             name = sc.name if names.count(sc.name) == 1 else f"{sc.name}_{sceneid}"
-            root = entity(name)
-            self.scenes[sceneid] = (root, sc)
-            hh = float(sc.envelope_size[1])
-            w = float(sc.envelope_size[0])
-            log = self.rec.log
-            log(
-                f"{root}/world/envelope",
-                rr.LineStrips2D([_flip([[0, 0], [w, 0], [w, hh], [0, hh], [0, 0]], hh)], colors=[0, 0, 0]),
-                static=True,
+            self._log_scene(sceneid, name, sc, controller.field, sceneid)
+        self._send_blueprint()
+
+    def log_history(self, run, sceneid: int, name: str) -> None:
+        """A finished run of a batch, from its kept history: static scene, every increment, end."""
+        from manip.control import Frame
+
+        res = run.results[sceneid]
+        key = (id(run), sceneid)
+        self._log_scene(key, name, res.scene, run.field, sceneid)
+        self._send_blueprint()
+        joints = geometry.chain_joints(res.scene.base, res.scene.link_length, res.angles)
+        for t in range(len(res.angles)):
+            frame = Frame(
+                sceneid=key,
+                increment=t,
+                angle=res.angles[t],
+                joint=joints[t],
+                clearance=float(res.clearance[t - 1]) if t else float("nan"),
+                corrections=int(res.corrections_per_increment[t - 1]) if t else 0,
+                scale=1.0,
+                status=res.status,
             )
-            strips = [
-                _flip(_ellipse(c, r, a), hh)
-                for c, r, a in zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True)
-            ]
-            if strips:
-                log(
-                    f"{root}/world/obstacles",
-                    rr.LineStrips2D(strips, colors=[80, 80, 80], radii=1.0),
-                    static=True,
-                )
-                for label, m in (("margin_min", sc.margin[0]), ("margin_max", sc.margin[1])):
-                    grown = [
-                        _flip(_ellipse(c, r + m, a), hh)
-                        for c, r, a in zip(
-                            sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True
-                        )
-                    ]
-                    log(
-                        f"{root}/world/{label}",
-                        rr.LineStrips2D(grown, colors=[160, 160, 220], radii=0.3),
-                        static=True,
-                    )
-            if sc.nwall:
-                walls = [_flip([a, b], hh) for a, b in zip(sc.wall_start, sc.wall_end, strict=True)]
-                log(
-                    f"{root}/world/walls", rr.LineStrips2D(walls, colors=[40, 40, 40], radii=1.0), static=True
-                )
-            log(
-                f"{root}/world/goal",
-                rr.Points2D(_flip([sc.goal], hh), colors=[230, 180, 0], radii=6.0),
-                static=True,
-            )
-            phi, fixed = field.phi_scene(sceneid), field.fixed_scene(sceneid)
-            depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
-            depth = np.where(fixed | (phi == 0), np.nan, depth)
-            finite = np.isfinite(depth)
-            img = np.zeros(depth.shape, np.uint8)
-            if finite.any():
-                lo, hi = np.nanmin(depth), np.nanmax(depth)
-                img[finite] = (255 - 200 * (depth[finite] - lo) / max(hi - lo, 1e-12)).astype(np.uint8)
-            log(f"{root}/field", rr.Image(np.flipud(img.T)), static=True)
-            views.append(
-                rrb.Spatial2DView(origin=root, contents=[f"{root}/world/**", f"{root}/arm/**"], name=name)
-            )
+            self.log_frame(frame)
+        self.log_end(res)
+
+    def _send_blueprint(self) -> None:
+        views = []
+        for root, _ in self.scenes.values():
+            name = root.rsplit("/", 1)[-1]
+            contents = [f"{root}/world/**", f"{root}/arm/**"]
+            views.append(rrb.Spatial2DView(origin=root, contents=contents, name=name))
             views.append(rrb.TimeSeriesView(origin=f"{root}/scalars", name=f"{name} scalars"))
         if views:
             self.rec.send_blueprint(rrb.Blueprint(rrb.Grid(*views)))
+
+    def _log_scene(self, key, name: str, sc, field, sceneid: int) -> None:
+        root = entity(name)
+        self.scenes[key] = (root, sc)
+        hh = float(sc.envelope_size[1])
+        w = float(sc.envelope_size[0])
+        log = self.rec.log
+        box = _flip([[0, 0], [w, 0], [w, hh], [0, hh], [0, 0]], hh)
+        log(f"{root}/world/envelope", rr.LineStrips2D([box], colors=[0, 0, 0]), static=True)
+        shapes = list(zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True))
+        if shapes:
+            strips = [_flip(_ellipse(c, r, a), hh) for c, r, a in shapes]
+            log(
+                f"{root}/world/obstacles",
+                rr.LineStrips2D(strips, colors=[80, 80, 80], radii=1.0),
+                static=True,
+            )
+            for label, m in (("margin_min", sc.margin[0]), ("margin_max", sc.margin[1])):
+                grown = [_flip(_ellipse(c, r + m, a), hh) for c, r, a in shapes]
+                log(
+                    f"{root}/world/{label}",
+                    rr.LineStrips2D(grown, colors=[160, 160, 220], radii=0.3),
+                    static=True,
+                )
+        if sc.nwall:
+            walls = [_flip([a, b], hh) for a, b in zip(sc.wall_start, sc.wall_end, strict=True)]
+            log(f"{root}/world/walls", rr.LineStrips2D(walls, colors=[40, 40, 40], radii=1.0), static=True)
+        log(
+            f"{root}/world/goal",
+            rr.Points2D(_flip([sc.goal], hh), colors=[230, 180, 0], radii=6.0),
+            static=True,
+        )
+        phi, fixed = field.phi_scene(sceneid), field.fixed_scene(sceneid)
+        depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+        depth = np.where(fixed | (phi == 0), np.nan, depth)
+        finite = np.isfinite(depth)
+        img = np.zeros(depth.shape, np.uint8)  # held cells black, deep tails dark
+        if finite.any():
+            lo, hi = np.nanmin(depth), np.nanmax(depth)
+            img[finite] = (255 - 200 * (depth[finite] - lo) / max(hi - lo, 1e-12)).astype(np.uint8)
+        log(f"{root}/field", rr.Image(np.flipud(img.T)), static=True)
 
     def log_frame(self, frame) -> None:
         if frame.sceneid not in self.scenes:

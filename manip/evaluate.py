@@ -1,0 +1,229 @@
+"""Batch evaluation (CONTRACT.md `manip batch`): many scenes, in chunks, to a results table.
+
+Scenes come from files or a generator, are run `chunk` at a time in one batch each (so memory
+stays bounded whatever the count), and each finished chunk appends its rows to the CSV's
+temporary file; the file is renamed into place at the end, or when interrupted (Ctrl-C,
+SIGTERM) with the rows finished so far, never with half a row. Every row's `collided` comes
+from the exact verifier. The environment measure (SPEC §7) of each scene is computed along
+the field's descent line (kernels/route.py) and is the same for every mode.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from manip.control import ControlSettings, RunResult, run_scenes
+from manip.field import FieldSettings
+from manip.kernels import route as route_kernels
+from manip.scene import Scene
+
+COLUMNS = [
+    "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
+    "status", "collided_at", "corrections", "net_scaled", "field_iterations",
+    "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
+    "mode", "source",
+]  # fmt: skip
+"""CSV columns: the contract's eight first, then the stop reason, the verifier's first touching
+increment (-1: none), soft-contact corrections, safety-net activations, field iterations, and
+the environment measure along the field's descent line: arrived (the line reached the goal),
+length, narrowest clearance, total turning [rad], tightest bend radius."""
+
+
+@dataclasses.dataclass
+class Summary:
+    n: int = 0
+    reached: int = 0
+    collided: int = 0
+    stalled: int = 0
+    increments_reached: list = dataclasses.field(default_factory=list)
+    wall_s: float = 0.0
+    interrupted: bool = False
+
+    def line(self) -> str:
+        med = f"{np.median(self.increments_reached):.0f}" if self.increments_reached else "-"
+        rate = self.n / self.wall_s if self.wall_s > 0 else float("nan")
+        pct = 100.0 * self.reached / self.n if self.n else 0.0
+        head = "INTERRUPTED after " if self.interrupted else ""
+        return (
+            f"{head}{self.n} scenes: reached {self.reached} ({pct:.1f} %), collided {self.collided}, "
+            f"stalled {self.stalled}, median increments (reached) {med}, {rate:.0f} runs/s"
+        )
+
+
+def route_measures(run) -> np.ndarray:
+    """(nscene, 5): arrived, length, narrowest clearance, total turning, tightest bend."""
+    batch, field = run.field.batch, run.field
+    out = wp.zeros((batch.nscene, 5), dtype=wp.float64, device=batch.device)
+    route_kernels.route_measure(field.dtype, batch, field.phi_lane, field.nlane, out, 0, batch.nscene)
+    return out.numpy()
+
+
+def rows_for(run, wall_s: float, mode: str) -> list[dict]:
+    measure = route_measures(run)
+    rows = []
+    for sceneid, r in enumerate(run.results):
+        m = measure[sceneid]
+        rows.append(
+            {
+                "scene": r.scene.name,
+                "links": r.scene.nlink,
+                "reached": int(r.reached),
+                "collided": int(r.collided),
+                "increments": r.increments,
+                "wall_s": f"{wall_s / len(run.results):.6g}",
+                "min_clearance": f"{r.min_clearance:.6g}",
+                "tip_error": f"{r.tip_error:.6g}",
+                "status": r.status,
+                "collided_at": r.collided_at,
+                "corrections": r.corrections,
+                "net_scaled": r.net_scaled,
+                "field_iterations": int(run.field.iterations[sceneid]),
+                "route_arrived": int(m[0]),
+                "route_length": f"{m[1]:.6g}",
+                "route_clearance": f"{m[2]:.6g}",
+                "route_turning": f"{m[3]:.6g}",
+                "route_bend": f"{m[4]:.6g}" if m[4] < 1e299 else "inf",
+                "mode": mode,
+                "source": r.scene.source,
+            }
+        )
+    return rows
+
+
+def _chunks(items: Iterable, size: int) -> Iterator[list]:
+    chunk = []
+    for item in items:
+        chunk.append(item)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+def _progress(done: int, total: int | None, started: float) -> None:
+    if total:
+        width = 30
+        filled = int(width * done / total)
+        rate = done / max(time.perf_counter() - started, 1e-9)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {rate:.0f} runs/s")
+        sys.stderr.flush()
+
+
+def evaluate(
+    scenes: Iterable[Scene | Callable[[], Scene]],
+    out: Path,
+    control: ControlSettings,
+    field_settings: FieldSettings | None = None,
+    chunk: int = 1000,
+    records: Path | None = None,
+    total: int | None = None,
+    progress: bool = False,
+    on_chunk: Callable[[object, Sequence[RunResult]], None] | None = None,
+    device: str | None = None,
+) -> Summary:
+    """Run every scene, write the CSV (and records), return the summary.
+
+    `scenes` may hold callables that make a scene (generated fields are made a chunk at a
+    time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it)."""
+    from manip.record import record_arrays, save_npz_atomic
+
+    field_settings = field_settings or FieldSettings()
+    summary = Summary()
+    started = time.perf_counter()
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    keep = records is not None or on_chunk is not None
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+            writer.writeheader()
+            fh.flush()
+            try:
+                for items in _chunks(scenes, chunk):
+                    batch = [s() if callable(s) else s for s in items]
+                    t0 = time.perf_counter()
+                    run = run_scenes(batch, control, field_settings, device=device, keep=keep)
+                    wall = time.perf_counter() - t0
+                    rows = rows_for(run, wall, control.mode)
+                    if records is not None:
+                        for r in run.results:
+                            arrays = record_arrays(
+                                r,
+                                run.settings_json(),
+                                int(run.field.iterations[run.results.index(r)]),
+                                run.field_s / len(batch),
+                                run.run_s / len(batch),
+                            )
+                            save_npz_atomic(records / f"{_stem(r.scene)}.npz", **arrays)
+                    if on_chunk is not None:
+                        on_chunk(run, run.results)
+                    writer.writerows(rows)
+                    fh.flush()
+                    for r in run.results:
+                        summary.n += 1
+                        summary.reached += r.reached
+                        summary.collided += r.collided
+                        summary.stalled += r.status == "stalled"
+                        if r.reached:
+                            summary.increments_reached.append(r.increments)
+                    if progress:
+                        _progress(summary.n, total, started)
+            except KeyboardInterrupt:
+                summary.interrupted = True
+        if progress:
+            sys.stderr.write("\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    summary.wall_s = time.perf_counter() - started
+    return summary
+
+
+def _stem(scene: Scene) -> str:
+    """Record file name: the scene file's stem, or the generated scene's name."""
+    src = Path(scene.source)
+    if src.suffix == ".toml":
+        return src.stem
+    return scene.name
+
+
+def expand_paths(patterns: Sequence[str]) -> list[Path]:
+    """Files, folders (their *.toml, sorted) and globs, in the order given, no duplicates."""
+    import glob
+
+    out: list[Path] = []
+    for pattern in patterns:
+        p = Path(pattern)
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+        elif any(ch in pattern for ch in "*?["):
+            found = sorted(Path(x) for x in glob.glob(pattern, recursive=True))
+        else:
+            found = [p]
+        for f in found:
+            if f not in out:
+                out.append(f)
+    return out
+
+
+def isfinite_row(row: dict) -> bool:
+    """True where every numeric cell of a row is finite (NaN or inf never reach a CSV)."""
+    for key in ("min_clearance", "tip_error", "route_length", "route_clearance", "route_turning"):
+        if not math.isfinite(float(row[key])):
+            return False
+    return True

@@ -1,0 +1,47 @@
+"""Rerun recordings (manip/viewer.py), read back with Rerun's own reader, headless."""
+
+import collections
+import subprocess
+
+import rerun.chunk as rc
+
+from manip.cli import main
+from manip.record import load_record
+
+
+def _rows(path):
+    rows = collections.Counter()
+    static = set()
+    for chunk in rc.RrdReader(path).stream():
+        rows[chunk.entity_path] += chunk.num_rows
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+    return rows, static
+
+
+def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
+    rrd, out = tmp_path / "r.rrd", tmp_path / "r.npz"
+    assert main(["run", "--mode", "slide", "--budget", "120", "--rerun", str(rrd), "--out", str(out)]) == 0
+    proc = subprocess.run(["rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    rows, static = _rows(rrd)
+    root = "/scenes/example2"
+    for name in ("world/envelope", "world/obstacles", "world/goal", "field", "result"):
+        assert f"{root}/{name}" in static, name
+    nframe = len(load_record(out)["angles"])  # T + 1: the start and every increment
+    assert nframe == 121
+    for name in ("arm/links", "arm/joints", "arm/tip", "scalars/tip_distance", "scalars/corrections"):
+        assert rows[f"{root}/{name}"] == nframe, name
+    assert not any(p.startswith(f"{root}/arm") for p in static)
+
+
+def test_unwatched_run_imports_no_rerun():
+    code = (
+        "import sys; from manip.control import MODES, run_scenes; from manip.scene import load_scene, "
+        "packaged_scene_path; import dataclasses; "
+        "run_scenes([load_scene(packaged_scene_path('example2'))], "
+        "dataclasses.replace(MODES['paper'], budget=5)); "
+        "print('rerun' in sys.modules)"
+    )
+    proc = subprocess.run(["python", "-c", code], capture_output=True, text=True)
+    assert proc.stdout.strip().splitlines()[-1] == "False", proc.stderr

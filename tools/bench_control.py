@@ -1,0 +1,78 @@
+"""Controller speed: scene-increments per second, batch 1 / 100 / 1000, and Example 2 alone.
+
+    python tools/bench_control.py            # about a minute on 2 cores
+
+Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
+up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
+budget out of the way), the verifier included. Throughput = increments done / wall time of the
+increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
+same process. The target (issue 3): 1,000,000 scene-increments/s at batch 1000.
+Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+import warp as wp
+
+from manip.control import MODES, run_scenes
+from manip.scene import load_scene, packaged_scene_path
+
+wp.config.quiet = True
+
+
+def perturbed(n: int, seed: int = 0):
+    base = load_scene(packaged_scene_path("example2"))
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        centre = base.obstacle_center + rng.uniform(-10, 10, base.obstacle_center.shape)
+        out.append(dataclasses.replace(base, obstacle_center=centre))
+    return out
+
+
+def throughput(mode: str, n: int, increments: int) -> float:
+    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9)
+    scenes = perturbed(n)
+    run_scenes(scenes[:1], dataclasses.replace(control, budget=10))  # compile / warm
+    run = run_scenes(scenes, control)
+    done = sum(r.increments for r in run.results)
+    return done / run.run_s
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--increments", type=int, default=1024)
+    ap.add_argument("--mode", action="append", choices=sorted(MODES))
+    args = ap.parse_args(argv)
+    modes = args.mode or ["paper", "slide"]
+    print("| mode | batch | scene-increments/s | vs batch 1 |")
+    print("|---|---|---|---|")
+    for mode in modes:
+        one = None
+        for n in (1, 100, 1000):
+            rate = throughput(mode, n, args.increments)
+            one = one or rate
+            print(f"| {mode} | {n} | {rate:,.0f} | {rate / one:.1f}x |", flush=True)
+    scene = load_scene(packaged_scene_path("example2"))
+    print("\n| Example 2 alone | result | increments | field ms | run ms | total ms |")
+    print("|---|---|---|---|---|---|")
+    for mode in modes:
+        run_scenes([scene], MODES[mode])  # warm
+        t0 = time.perf_counter()
+        run = run_scenes([scene], MODES[mode])
+        total = time.perf_counter() - t0
+        r = run.results[0]
+        print(
+            f"| {mode} | {r.status} | {r.increments} | {run.field_s * 1e3:.0f} | {run.run_s * 1e3:.0f} | "
+            f"{total * 1e3:.0f} |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
