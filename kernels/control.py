@@ -75,27 +75,61 @@ def _hits_unit_disk(a: wp.vec2d, b: wp.vec2d):
 
 
 @wp.func
-def _ellipse_root(r0: wp.float64, z0: wp.float64, z1: wp.float64, g: wp.float64):
-    """Eberly's bisection for the point-ellipse distance (z = y / e, r0 = (e0 / e1)^2)."""
-    n0 = r0 * z0
-    s0 = z1 - wp.float64(1.0)
-    s1 = wp.float64(0.0)
-    if g >= wp.float64(0.0):
-        s1 = wp.sqrt(n0 * n0 + z1 * z1) - wp.float64(1.0)
-    s = wp.float64(0.0)
-    for _ in range(200):
-        s = wp.float64(0.5) * (s0 + s1)
-        if s == s0 or s == s1:
-            break
-        ratio0 = n0 / (s + r0)
-        ratio1 = z1 / (s + wp.float64(1.0))
-        gs = ratio0 * ratio0 + ratio1 * ratio1 - wp.float64(1.0)
-        if gs > wp.float64(0.0):
-            s0 = s
-        elif gs < wp.float64(0.0):
-            s1 = s
+def _hits_box(a: wp.vec2d, b: wp.vec2d, hx: wp.float64, hy: wp.float64):
+    """Does segment ab meet the box [-hx, hx] x [-hy, hy]? (slabs)"""
+    zero = wp.float64(0.0)
+    t0 = zero
+    t1 = wp.float64(1.0)
+    d = b - a
+    for axis in range(2):
+        lo = -hx
+        hi = hx
+        if axis == 1:
+            lo = -hy
+            hi = hy
+        if d[axis] == zero:
+            if a[axis] < lo or a[axis] > hi:
+                return False
         else:
+            u0 = (lo - a[axis]) / d[axis]
+            u1 = (hi - a[axis]) / d[axis]
+            if u0 > u1:
+                tmp = u0
+                u0 = u1
+                u1 = tmp
+            t0 = wp.max(t0, u0)
+            t1 = wp.min(t1, u1)
+            if t0 > t1:
+                return False
+    return True
+
+
+@wp.func
+def _ellipse_root(r0: wp.float64, z0: wp.float64, z1: wp.float64, g: wp.float64):
+    """Root of Eberly's F(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1 for the point-ellipse
+    distance (z = y / e, r0 = (e0 / e1)^2), a point outside. F is convex and decreasing, so
+    Newton's method from s0 = z1 - 1 (where F >= 0) rises monotonically to the root; a step
+    past the bracket's right end s1 falls back to bisection."""
+    one = wp.float64(1.0)
+    n0 = r0 * z0
+    s0 = z1 - one
+    s1 = wp.sqrt(n0 * n0 + z1 * z1) - one
+    s = s0
+    for _ in range(60):
+        a0 = n0 / (s + r0)
+        a1 = z1 / (s + one)
+        f = a0 * a0 + a1 * a1 - one
+        if f <= wp.float64(0.0):
             break
+        df = wp.float64(-2.0) * (a0 * a0 / (s + r0) + a1 * a1 / (s + one))
+        step = -f / df
+        nxt = s + step
+        if not (nxt < s1):
+            nxt = wp.float64(0.5) * (s + s1)
+        if nxt - s <= wp.float64(1e-15) * (wp.abs(s) + one):
+            s = nxt
+            break
+        s = nxt
     return s
 
 
@@ -392,8 +426,8 @@ def chain_clearance(
 ):
     """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
     contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k. Obstacles farther
-    than rch are bounded by rch, never computed: (1 + rch / min radius) E holds every point
-    within rch of E. Returns the number of contacts."""
+    than rch are bounded by rch, never computed: the ellipse's bounding box grown by rch holds
+    every point within rch of it. Returns the number of contacts."""
     zero = wp.float64(0.0)
     one = wp.float64(1.0)
     size = envelope_size[sceneid]
@@ -418,15 +452,12 @@ def chain_clearance(
             r = obstacle_radii[sceneid, o]
             c = obstacle_center[sceneid, o]
             ang = obstacle_angle[sceneid, o]
-            sc = one + rch / wp.min(r[0], r[1])
             cs = wp.cos(ang)
             sn = wp.sin(ang)
             ua = _rot(pk - c, cs, sn)
             ub = _rot(qk - c, cs, sn)
-            if not _hits_unit_disk(
-                wp.vec2d(ua[0] / (sc * r[0]), ua[1] / (sc * r[1])),
-                wp.vec2d(ub[0] / (sc * r[0]), ub[1] / (sc * r[1])),
-            ):
+            # Cheap bound: the box of half-sides (u + rch, v + rch) holds every point within rch.
+            if not _hits_box(ua, ub, r[0] + rch, r[1] + rch):
                 best = wp.min(best, rch)
                 continue
             cl = segment_ellipse_clearance(pk, qk, c, r, ang)
@@ -946,7 +977,19 @@ def control_kernels(scalar_name: str):
                         )
 
             # ---- exact clearance of every link at the start of the increment (and contacts).
-            rch = reach[sceneid]
+            # Exact clearances within rch: what this increment's proposal could use, plus the
+            # contact band; beyond it a bound (safe whatever rch is: it only decides how much
+            # conservative advancement must do).
+            dprop = zero
+            lmax = zero
+            for k in range(n):
+                lk = link_length[sceneid, k]
+                dprop += lk * wp.abs(delta[sceneid, k])
+                lmax = wp.max(lmax, lk)
+            rch = wp.min(
+                reach[sceneid],
+                wp.float64(2.0) * m_max + wp.float64(4.0) * capr * lmax + wp.float64(2.5) * dprop,
+            )
             # Soft contacts within 2 m_max + 4 d_theta cap l_k of link k (slide mode).
             cband0 = zero
             cband1 = zero

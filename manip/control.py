@@ -85,7 +85,7 @@ class ControlSettings:
     """descent proposal: weight of the tip against each link's (1)"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
-    advance: int = 16
+    advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
     stall: int = 2000
     """stop as stalled after this many increments without the tip getting closer"""
