@@ -688,12 +688,7 @@ def control_kernels(scalar_name: str):
         done = int(0)
         for it in range(nstep):
             if status[sceneid] != RUNNING:
-                for k in range(n):
-                    angle_out[it, sceneid, k] = angle[sceneid, k]
-                clearance_out[it, sceneid] = clearance_out[wp.max(it - 1, 0), sceneid]
-                corrections_out[it, sceneid] = 0
-                scale_out[it, sceneid] = one
-                continue
+                break  # the host reads only the first done_out increments of a chunk
             # Joints and the start of the increment.
             joint[sceneid, 0] = base[sceneid]
             for k in range(n):
@@ -1126,14 +1121,14 @@ def control_kernels(scalar_name: str):
             elif tcount >= budget:
                 status[sceneid] = BUDGET
             else:
-                # Progress: the tip nearer the goal, or deeper in the field (a route distance:
-                # in a hairpin the tip must first move away from the goal).
+                # Progress: the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper
+                # in the field (a route distance: in a hairpin the tip must first move away).
                 depth = route_depth(phi, groupid, lane, h, shape, tip)
                 better = int(0)
-                if dist < best_distance[sceneid] - wp.float64(1e-3) * h:
+                if dist < best_distance[sceneid] - wp.float64(0.25) * h:
                     best_distance[sceneid] = dist
                     better = 1
-                if depth < best_depth[sceneid] - wp.float64(1e-3):
+                if depth < best_depth[sceneid] - wp.float64(0.02):
                     best_depth[sceneid] = depth
                     better = 1
                 if better == 1:

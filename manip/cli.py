@@ -71,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
     r.add_argument(
-        "--stall", type=_positive_int, help="increments without progress before stopping (default 2000)"
+        "--stall", type=_positive_int, help="increments without progress before stopping (default 500)"
     )
     r.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")

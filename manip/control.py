@@ -87,7 +87,7 @@ class ControlSettings:
     """slide mode: cyclic projection sweeps per increment"""
     advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
-    stall: int = 2000
+    stall: int = 500
     """stop as stalled after this many increments without the tip getting closer"""
     budget: int = 50_000
     """stop after this many increments"""
