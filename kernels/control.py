@@ -46,6 +46,8 @@ RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION = 0, 1, 2, 3, 4, 5
 """Scene status codes (manip/control.py names them)."""
 
 NCONTACT_MAX = 256
+NPATH = 2048
+"""Tip-path points kept per scene for the follow proposal (a ring; a point every half cell)."""
 """Soft contacts kept per scene per increment in slide mode (the nearest are not preferred:
 the first found are kept; the count of dropped ones is reported)."""
 
@@ -489,6 +491,40 @@ def chain_clearance(
     return ncontact
 
 
+@wp.func
+def follow_targets(
+    tip_path: wp.array2d(dtype=wp.vec2d),
+    tip_count: wp.array(dtype=wp.int32),
+    sceneid: int,
+    n: int,
+    joint: wp.array2d(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    target_out: wp.array2d(dtype=wp.vec2d),
+):
+    """Follow-the-leader targets: joint n (the tip) stays where it is; joint j's target is the
+    point at chord l_j from joint j + 1's target toward the first point of the tip's past path
+    (walking back from the newest) that lies at least l_j from it. Returns how many joints
+    below the tip have a target (the path may be shorter than the arm)."""
+    cnt = int(tip_count[sceneid])
+    oldest = wp.max(cnt - NPATH, 0)
+    idx = cnt - 1
+    q = joint[sceneid, n]
+    target_out[sceneid, n] = q
+    ntarget = int(0)
+    for jj in range(n - 1):
+        j = n - 1 - jj
+        lj = link_length[sceneid, j]
+        while idx >= oldest and wp.length(tip_path[sceneid, idx % NPATH] - q) < lj:
+            idx -= 1
+        if idx < oldest:
+            break
+        d = tip_path[sceneid, idx % NPATH] - q
+        q = q + lj * d / wp.length(d)
+        target_out[sceneid, j] = q
+        ntarget += 1
+    return ntarget
+
+
 @functools.cache
 def control_kernels(scalar_name: str):
     """The increment kernel for one field dtype."""
@@ -641,6 +677,7 @@ def control_kernels(scalar_name: str):
         back_limit: int,
         proposal: int,
         tip_weight: wp.float64,
+        follow_weight: wp.float64,
         nsweep: int,
         nadvance: int,
         stall_window: int,
@@ -660,6 +697,9 @@ def control_kernels(scalar_name: str):
         link_clearance: wp.array2d(dtype=wp.float64),
         contact_link: wp.array2d(dtype=wp.int32),
         contact_geom: wp.array2d(dtype=wp.vec4d),
+        target: wp.array2d(dtype=wp.vec2d),
+        tip_path: wp.array2d(dtype=wp.vec2d),
+        tip_count: wp.array(dtype=wp.int32),
         # Out, per increment of this chunk (nstep, nscene, ...):
         angle_out: wp.array3d(dtype=wp.float64),
         clearance_out: wp.array2d(dtype=wp.float64),
@@ -731,12 +771,21 @@ def control_kernels(scalar_name: str):
                         if big > dtheta:
                             for k in range(n):
                                 delta[sceneid, k] = delta[sceneid, k] * dtheta / big
-                elif proposal == 1:
+                elif proposal >= 1:
                     # Descent: the gradient of E = sum over control points of U = -ln|phi| (a
                     # route distance in nats) plus tip_weight U(tip), over every absolute angle,
                     # scaled so the largest turn is d_theta.
                     # dE/dtheta_j = l_j u_j^perp . (sum of forces on links after j) + torque on j
+                    # Follow (proposal 2) adds follow_weight sum_j |p_j - q_j|^2 / (2 l_j^2): each
+                    # joint pulled toward the tip's own past path, at chord l_j behind the next
+                    # joint's place on it (follow-the-leader, as snake-arm controllers do).
+                    ntarget = int(0)
+                    if proposal == 2:
+                        ntarget = follow_targets(
+                            tip_path, tip_count, sceneid, n, joint, link_length, target
+                        )
                     fsum = wp.vec2d(zero, zero)
+                    ffol = wp.vec2d(zero, zero)
                     big = zero
                     for kk in range(n):
                         k = n - 1 - kk
@@ -756,7 +805,10 @@ def control_kernels(scalar_name: str):
                                 wgt = wgt + tip_weight
                             force += wgt * gu
                             tq += wgt * sdist * wp.dot(gu, up)
-                        dE = tq + lk * wp.dot(up, fsum)
+                        # joint k + 1 (link k's far end) has a target when k + 1 >= n - ntarget
+                        if k + 1 < n and k + 1 >= n - ntarget:
+                            ffol += (joint[sceneid, k + 1] - target[sceneid, k + 1]) / (lk * lk)
+                        dE = tq + lk * wp.dot(up, fsum) + follow_weight * lk * wp.dot(up, ffol)
                         fsum += force
                         delta[sceneid, k] = -dE
                         big = wp.max(big, wp.abs(dE))
@@ -1114,6 +1166,12 @@ def control_kernels(scalar_name: str):
                 a = angle[sceneid, k]
                 tip = tip + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
             dist = wp.length(tip - g)
+            if proposal == 2:
+                # the tip's path, one point every half cell (a ring of NPATH points)
+                cnt = tip_count[sceneid]
+                if cnt == 0 or wp.length(tip - tip_path[sceneid, (cnt - 1) % NPATH]) >= half * h:
+                    tip_path[sceneid, cnt % NPATH] = tip
+                    tip_count[sceneid] = cnt + 1
             if dist <= goal_tolerance[sceneid]:
                 status[sceneid] = REACHED
             elif pulled == 0 and not approach:

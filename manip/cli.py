@@ -18,6 +18,8 @@ import numpy as np
 from manip.record import save_npz_atomic
 
 EXIT_BAD_INPUT = 2
+MODE_NAMES = ("paper", "settle", "slide", "slide-eq6", "slide-follow")
+"""manip.control.MODES, named here so the parser needs no Warp import."""
 
 
 class BadInput(Exception):
@@ -55,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output run record .npz (default: none written)")
     r.add_argument(
         "--mode",
-        choices=tuple(sorted(("paper", "slide", "slide-eq6", "settle"))),
+        choices=MODE_NAMES,
         default="paper",
         help="paper: the method as read (default); slide: improved soft contact; settle: settling alone",
     )
@@ -71,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
     r.add_argument(
-        "--stall", type=_positive_int, help="increments without progress before stopping (default 500)"
+        "--stall", type=_positive_int, help="increments without progress before stopping (default 2000)"
     )
     r.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
@@ -84,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
     b.add_argument(
-        "--mode", choices=tuple(sorted(("paper", "slide", "slide-eq6", "settle"))), default="paper"
+        "--mode", choices=MODE_NAMES, default="paper"
     )
     b.add_argument(
         "--settle-only", action="store_true", help="Graham's settling alone (same as --mode settle)"

@@ -43,7 +43,7 @@ STATUS = {
 """Why a scene stopped."""
 
 GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
-PROPOSALS = ("settle", "descent")
+PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
 CARRIES = ("translate", "swing")
 FOLDS = {
@@ -83,11 +83,13 @@ class ControlSettings:
     with tip_weight on the tip, largest turn d_theta)"""
     tip_weight: float = 1.0
     """descent proposal: weight of the tip against each link's (1)"""
+    follow_weight: float = 1.0
+    """follow proposal: weight of the joints' pull toward the tip's past path"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
     advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
-    stall: int = 500
+    stall: int = 2000
     """stop as stalled after this many increments without the tip getting closer"""
     budget: int = 50_000
     """stop after this many increments"""
@@ -115,7 +117,7 @@ class ControlSettings:
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("approach", "cap", "tip_weight"):
+        for name in ("approach", "cap", "tip_weight", "follow_weight"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 problems.append(f"{name} must be a finite number >= 0, got {v!r}")
@@ -133,6 +135,14 @@ MODES = {
     "slide": ControlSettings(
         mode="slide", margin_shape="offset", approach=5.0, proposal="descent", tip_weight=6.0
     ),
+    "slide-follow": ControlSettings(
+        mode="slide",
+        margin_shape="offset",
+        approach=5.0,
+        proposal="follow",
+        tip_weight=6.0,
+        follow_weight=10.0,
+    ),
 }
 """Named presets (README, "Modes"):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
@@ -140,7 +150,8 @@ MODES = {
 - slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
   margins, final approach;
 - slide: the same with the descent proposal (route distance, tip weighted): the default
-  improvement."""
+  improvement;
+- slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path."""
 
 
 @dataclasses.dataclass
@@ -341,6 +352,11 @@ class Controller:
         self.link_clearance = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
+        self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
+        npath = control_kernels.NPATH if s.proposal == "follow" else 1
+        self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
+        """the tip's past path, a ring of NPATH points (follow proposal) [units]"""
+        self.tip_count = wp.zeros(n, dtype=wp.int32, device=d)
         c = s.chunk
         self.angle_out = wp.zeros((c, n, nl), dtype=wp.float64, device=d)
         self.clearance_out = wp.zeros((c, n), dtype=wp.float64, device=d)
@@ -419,6 +435,7 @@ class Controller:
                     s.back_limit,
                     PROPOSALS.index(s.proposal),
                     float(s.tip_weight),
+                    float(s.follow_weight),
                     s.sweeps,
                     s.advance,
                     s.stall,
@@ -436,6 +453,9 @@ class Controller:
                     self.link_clearance,
                     self.contact_link,
                     self.contact_geom,
+                    self.target,
+                    self.tip_path,
+                    self.tip_count,
                 ],
                 outputs=[self.angle_out, self.clearance_out, self.corrections_out, self.scale_out, self.done],
                 device=b.device,

@@ -26,6 +26,8 @@ import time
 import numpy as np
 import warp as wp
 
+wp.config.quiet = True
+
 from manip.control import MODES, run_scenes
 from manip.generate import hairpin, random_scene
 from manip.scene import load_scene, packaged_scene_path
@@ -114,7 +116,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-hairpin", action="store_true")
     ap.add_argument("--out", default="tools/results/modes.json")
     args = ap.parse_args(argv)
-    modes = args.mode or ["settle", "paper", "slide-eq6", "slide"]
+    modes = args.mode or ["settle", "paper", "slide-eq6", "slide", "slide-follow"]
     out = {"examples": [], "fig9d": [], "hairpin": [], "random": []}
     for mode in modes:
         out["examples"] += examples(mode)

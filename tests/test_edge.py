@@ -1,0 +1,79 @@
+"""Numerical edge cases (issue 7): every case ends with a stated reason, finite numbers, and no
+collision in the geometric modes."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from manip.cli import MODE_NAMES
+from manip.control import MODES, STATUS, run_scenes
+from manip.scene import parse_scene
+
+
+def _scene(arm="", obstacles="", goal="[150.0, 150.0]", size="[200.0, 200.0]", extra=""):
+    text = f"""
+[envelope]
+size = {size}
+[arm]
+base = [50.0, 50.0]
+{arm}
+[goal]
+position = {goal}
+{obstacles}
+{extra}
+"""
+    return parse_scene(text, "<edge>", "edge")
+
+
+CASES = {
+    "one link": _scene('links = [160.0]'),
+    "200 links": _scene("links = [" + ", ".join(["1.5"] * 200) + "]"),
+    "no obstacles": _scene("links = [40.0, 40.0, 40.0, 40.0]"),
+    "overlapping obstacles": _scene(
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
+        "[[obstacle]]\ncenter = [100.0, 110.0]\nradii = [20.0, 8.0]\n"
+        "[[obstacle]]\ncenter = [110.0, 100.0]\nradii = [8.0, 20.0]\nangle = 0.3\n",
+    ),
+    "thin wall obstacle (1e-3 of the envelope)": _scene(
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]", "[[obstacle]]\ncenter = [100.0, 60.0]\nradii = [0.2, 50.0]\n"
+    ),
+    "goal one cell from a wall": _scene("links = [50.0, 50.0, 50.0, 50.0]", goal="[150.0, 198.0]"),
+    "vertical and horizontal links": _scene(
+        "links = [30.0, 30.0, 30.0, 30.0]\ninitial = [1.5707963267948966, 0.0, 1.5707963267948966, 0.0]"
+    ),
+    "arm too short": _scene("links = [10.0, 10.0]"),
+    "1000 x 1000 grid": _scene("links = [40.0, 40.0, 40.0, 40.0]", extra="[field]\ngrid = 1000"),
+}
+
+
+@pytest.mark.parametrize("mode", ["paper", "slide"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_edge_case_ends_with_a_reason(name, mode):
+    scene = CASES[name]
+    res = run_scenes([scene], dataclasses.replace(MODES[mode], budget=4000)).results[0]
+    assert res.status in STATUS.values() and res.status != "running"
+    assert not res.collided
+    assert math.isfinite(res.tip_error) and math.isfinite(res.min_clearance) and res.min_clearance > 0
+    if name == "arm too short":
+        assert res.status == "unreachable" and res.increments == 0
+
+
+def test_goal_walled_off_ends_at_once():
+    """The field is exactly 0 at the base: no direction, stated, after one increment."""
+    walled = _scene(
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
+        extra="[[wall]]\npoints = [[120.0, 0.0], [120.0, 200.0]]",
+    )
+    res = run_scenes([walled], MODES["slide"]).results[0]
+    assert res.status == "no direction" and res.increments == 1
+
+
+def test_mode_names_match_the_presets():
+    assert set(MODE_NAMES) == set(MODES)
+
+
+def test_no_nan_reaches_a_record():
+    res = run_scenes([CASES["200 links"]], dataclasses.replace(MODES["slide"], budget=300), keep=True).results[0]
+    assert np.isfinite(res.angles).all() and np.isfinite(res.clearance).all()
