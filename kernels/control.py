@@ -1107,7 +1107,42 @@ def control_kernels(scalar_name: str):
             # bounds how far the whole increment moves any point of link j; recompute the exact
             # clearances at the new t; stop at t = 1 or after nadvance steps.
             scale = one
-            if net != 0 and geometry != 0:
+            if net == 2 and geometry != 0:
+                # Per link: proximal to distal, link k's bound D_k = R + l_k |dtheta_k|
+                # (R from the links before it) must stay within half its room (clearance less
+                # the floor); where it does not, link k's own turn shrinks, or, if the links
+                # before it already use the room, they all shrink by one factor and link k
+                # stands still. Shrinking only lowers every bound, so the whole straight path
+                # stays safe, and links beyond a blocked one keep moving.
+                floor = half * m_min
+                before = zero
+                after = zero
+                reachd = zero
+                for k in range(n):
+                    lk = link_length[sceneid, k]
+                    before += wp.abs(delta[sceneid, k])
+                    room = half * wp.max(link_clearance[sceneid, k] - floor, zero)
+                    own = lk * wp.abs(delta[sceneid, k])
+                    if reachd + own > room:
+                        if reachd <= room:
+                            delta[sceneid, k] = delta[sceneid, k] * (room - reachd) / own
+                            own = room - reachd
+                        else:
+                            shrink = room / reachd
+                            for i in range(k):
+                                delta[sceneid, i] = delta[sceneid, i] * shrink
+                            reachd = room
+                            delta[sceneid, k] = zero
+                            own = zero
+                    reachd += own
+                for k in range(n):
+                    after += wp.abs(delta[sceneid, k])
+                if before > zero and after < before:
+                    scale = after / before
+                for k in range(n):
+                    delta[sceneid, k] = delta[sceneid, k] / scale if scale > zero else zero
+                # (delta is multiplied by scale below; the division keeps the limited turns exact)
+            if net == 1 and geometry != 0:
                 t = wp.float64(0.0)
                 floor = half * m_min
                 for adv in range(nadvance):

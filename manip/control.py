@@ -46,6 +46,7 @@ GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
 PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
 CARRIES = ("translate", "swing")
+NET_SHAPES = ("uniform", "per-link")
 FOLDS = {
     "across": (0.97, 1.0, 0.9, 0.75, 0.5, 0.3),
     "along": (0.3, 0.5, 0.2, 0.8),
@@ -66,8 +67,13 @@ class ControlSettings:
     """how distal links follow when link k turns: 'translate' (their absolute angles stay) or
     'swing' (the distal chain turns rigidly with link k)"""
     net: bool = True
-    """exact safety net (not in settle mode): scale an increment that could move any point of a
-    link past half its exact clearance"""
+    """exact safety net (not in settle mode): no point of a link may move past half its exact
+    clearance (less a floor of m_min / 2) in one increment"""
+    net_shape: str = "uniform"
+    """'uniform' (default): scale the whole increment by conservative advancement (`advance`
+    steps); 'per-link': limit each link's turn (and, where needed, the links before it), so
+    links beyond a blocked one keep moving. Measured worse for every mode (it bends the
+    slide projection's direction): Example 1 and the width-50 hairpin at 45 stall"""
     approach: float = 0.0
     """final approach: within this many grid cells of the goal, the tip steps straight to the
     goal (minimum-norm joint step); 0 = off. Slide mode only"""
@@ -112,6 +118,8 @@ class ControlSettings:
             problems.append(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.start not in FOLDS:
             problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
+        if self.net_shape not in NET_SHAPES:
+            problems.append(f"net_shape must be one of {NET_SHAPES}, got {self.net_shape!r}")
         if self.carry not in CARRIES:
             problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
@@ -429,7 +437,7 @@ class Controller:
                     GEOMETRY[s.mode],
                     MARGIN_SHAPES.index(s.margin_shape),
                     CARRIES.index(s.carry),
-                    int(s.net),
+                    (NET_SHAPES.index(s.net_shape) + 1) if s.net else 0,
                     float(s.cap),
                     int(s.back),
                     s.back_limit,
