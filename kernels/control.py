@@ -427,11 +427,10 @@ def chain_clearance(
     contact_geom_out: wp.array2d(dtype=wp.vec4d),
 ):
     """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
-    contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k. Obstacles farther
-    than rch are bounded by rch, never computed: the ellipse's bounding box grown by rch holds
-    every point within rch of it. Returns the number of contacts."""
+    contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
+    Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
+    box grown by rch holds every point within rch of it. Returns the number of contacts."""
     zero = wp.float64(0.0)
-    one = wp.float64(1.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
     nw = int(nwall[sceneid])
@@ -705,6 +704,8 @@ def control_kernels(scalar_name: str):
         clearance_out: wp.array2d(dtype=wp.float64),
         corrections_out: wp.array2d(dtype=wp.int32),
         scale_out: wp.array2d(dtype=wp.float64),
+        moved_out: wp.array2d(dtype=wp.int32),
+        margin_out: wp.array2d(dtype=wp.float64),
         done_out: wp.array(dtype=wp.int32),
     ):
         sceneid = wp.tid() + scene_offset
@@ -739,6 +740,8 @@ def control_kernels(scalar_name: str):
                 delta[sceneid, k] = zero
             corrections = int(0)
             pulled = int(0)
+            moved_links = int(0)
+            margin_used = m_min
             tip = joint[sceneid, n]
             approach = wp.length(tip - g) < approach_radius[sceneid]
 
@@ -781,9 +784,7 @@ def control_kernels(scalar_name: str):
                     # joint's place on it (follow-the-leader, as snake-arm controllers do).
                     ntarget = int(0)
                     if proposal == 2:
-                        ntarget = follow_targets(
-                            tip_path, tip_count, sceneid, n, joint, link_length, target
-                        )
+                        ntarget = follow_targets(tip_path, tip_count, sceneid, n, joint, link_length, target)
                     fsum = wp.vec2d(zero, zero)
                     ffol = wp.vec2d(zero, zero)
                     big = zero
@@ -850,6 +851,7 @@ def control_kernels(scalar_name: str):
                         if lt * dtheta > m_max:
                             dk = m_max / lt
                         m = wp.clamp(lt * dtheta, m_min, m_max)
+                        margin_used = wp.max(margin_used, m)
                     sgn = zero
                     if tau > wp.float64(1e-12):
                         sgn = one
@@ -910,6 +912,7 @@ def control_kernels(scalar_name: str):
                         if hit == 1:
                             repulse = side * dk
                             corrections += 1
+                            moved_links = moved_links | (1 << wp.min(k, 30))
                             # BACK (eq 14 as SPEC §4 reads it): the tip moved by the
                             # correction (repulse - turn) about the lever of the carried chain.
                             lever = lk
@@ -1002,6 +1005,7 @@ def control_kernels(scalar_name: str):
                                     if jhit == 1:
                                         count += 1
                                         corrections += 1
+                                        moved_links = moved_links | (1 << wp.min(j, 30))
                                         dj = wp.min(dk * lever / lj, capr)
                                         delta[sceneid, j] = delta[sceneid, j] + jside * dj
                                         if carry == 1:
@@ -1092,6 +1096,7 @@ def control_kernels(scalar_name: str):
                         if dot < bound and gg > zero:
                             f = (bound - dot) / gg
                             corrections += 1
+                            moved_links = moved_links | (1 << wp.min(j, 30))
                             for i in range(j + 1):
                                 a = angle[sceneid, i]
                                 arm = link_length[sceneid, i]
@@ -1191,6 +1196,8 @@ def control_kernels(scalar_name: str):
                 angle_out[it, sceneid, k] = angle[sceneid, k]
             clearance_out[it, sceneid] = worst
             corrections_out[it, sceneid] = corrections
+            moved_out[it, sceneid] = moved_links
+            margin_out[it, sceneid] = margin_used
             scale_out[it, sceneid] = scale
 
             # ---- stop conditions.

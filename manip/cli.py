@@ -85,9 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
-    b.add_argument(
-        "--mode", choices=MODE_NAMES, default="paper"
-    )
+    b.add_argument("--mode", choices=MODE_NAMES, default="paper")
     b.add_argument(
         "--settle-only", action="store_true", help="Graham's settling alone (same as --mode settle)"
     )

@@ -179,6 +179,10 @@ class Frame:
     scale: float
     """safety-net factor applied to the increment (1: untouched)"""
     status: str
+    moved_links: int = 0
+    """bit k set: the soft-contact layer moved link k in this increment (links >= 30: bit 30)"""
+    margin: float = 0.0
+    """largest margin in use in the increment (eq 13 in paper mode) [units]"""
 
 
 @dataclasses.dataclass
@@ -205,6 +209,10 @@ class RunResult:
     """(T + 1, nlink) history when kept"""
     clearance: np.ndarray | None = None
     corrections_per_increment: np.ndarray | None = None
+    moved_links: np.ndarray | None = None
+    """(T,) bit masks of the links the soft-contact layer moved, when kept"""
+    margin: np.ndarray | None = None
+    """(T,) largest margin in use per increment, when kept [units]"""
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
@@ -370,6 +378,10 @@ class Controller:
         self.clearance_out = wp.zeros((c, n), dtype=wp.float64, device=d)
         self.corrections_out = wp.zeros((c, n), dtype=wp.int32, device=d)
         self.scale_out = wp.zeros((c, n), dtype=wp.float64, device=d)
+        self.moved_out = wp.zeros((c, n), dtype=wp.int32, device=d)
+        """links the soft-contact layer moved in each increment, a bit per link (link 30 on: bit 30)"""
+        self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
+        """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
         self.angle_before = wp.zeros_like(self.angle)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -383,9 +395,24 @@ class Controller:
             self.kernels.clearance,
             dim=b.nscene,
             inputs=[
-                b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center, b.obstacle_radii,
-                b.obstacle_angle, b.nobstacle, b.wall_start, b.wall_end, b.nwall, self.reach, self.angle,
-                self.delta, self.joint, self.link_clearance, self.contact_link, self.contact_geom,
+                b.base,
+                b.link_length,
+                b.nlink,
+                b.envelope_size,
+                b.obstacle_center,
+                b.obstacle_radii,
+                b.obstacle_angle,
+                b.nobstacle,
+                b.wall_start,
+                b.wall_end,
+                b.nwall,
+                self.reach,
+                self.angle,
+                self.delta,
+                self.joint,
+                self.link_clearance,
+                self.contact_link,
+                self.contact_geom,
             ],
             outputs=[out],
             device=b.device,
@@ -465,7 +492,15 @@ class Controller:
                     self.tip_path,
                     self.tip_count,
                 ],
-                outputs=[self.angle_out, self.clearance_out, self.corrections_out, self.scale_out, self.done],
+                outputs=[
+                    self.angle_out,
+                    self.clearance_out,
+                    self.corrections_out,
+                    self.scale_out,
+                    self.moved_out,
+                    self.margin_out,
+                    self.done,
+                ],
                 device=b.device,
             )
             verify_kernels.verify(
@@ -506,6 +541,8 @@ class Controller:
         self._history = {i: [self.initial[i].copy()] for i in track}
         self._clear_hist = {i: [] for i in track}
         self._corr_hist = {i: [] for i in track}
+        self._moved_hist = {i: [] for i in track}
+        self._margin_hist = {i: [] for i in track}
         self._keep = keep_ids
         self._min_clearance = self.start_clearance()
         self._corrections = np.zeros(n, np.int64)
@@ -519,6 +556,8 @@ class Controller:
             clear = self.clearance_out.numpy()
             corr = self.corrections_out.numpy()
             scale = self.scale_out.numpy()
+            moved = self.moved_out.numpy()
+            margin = self.margin_out.numpy()
             steps = np.arange(clear.shape[0])[:, None] < done[None, :]
             self._min_clearance = np.minimum(self._min_clearance, np.where(steps, clear, np.inf).min(axis=0))
             self._corrections += np.where(steps, corr, 0).sum(axis=0)
@@ -531,9 +570,11 @@ class Controller:
                     self._history[sceneid].extend(a)
                     self._clear_hist[sceneid].extend(clear[:m, sceneid])
                     self._corr_hist[sceneid].extend(corr[:m, sceneid])
+                    self._moved_hist[sceneid].extend(moved[:m, sceneid])
+                    self._margin_hist[sceneid].extend(margin[:m, sceneid])
                     if sceneid in watch:
                         for t in range(m):
-                            yield self._frame(
+                            frame = self._frame(
                                 sceneid,
                                 int(before[sceneid]) + t + 1,
                                 a[t],
@@ -541,6 +582,9 @@ class Controller:
                                 int(corr[t, sceneid]),
                                 float(scale[t, sceneid]),
                             )
+                            frame.moved_links = int(moved[t, sceneid])
+                            frame.margin = float(margin[t, sceneid])
+                            yield frame
         self.wall_s = time.perf_counter() - self._started
 
     def _frame(self, sceneid, increment, angle, clearance, corrections, scale) -> Frame:
@@ -587,6 +631,8 @@ class Controller:
                     corrections_per_increment=(
                         np.array(self._corr_hist[sceneid], np.int32) if hist is not None else None
                     ),
+                    moved_links=np.array(self._moved_hist[sceneid], np.int32) if hist is not None else None,
+                    margin=np.array(self._margin_hist[sceneid]) if hist is not None else None,
                 )
             )
         return out

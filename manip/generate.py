@@ -67,6 +67,45 @@ def hairpin(width: float = 50.0, link_length: float = 35.0) -> Scene:
     return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}>", "hairpin")
 
 
+def grid_route_length(scene: Scene) -> float | None:
+    """Length of the shortest 4-connected path over the scene's grid nodes from the base's node
+    to the goal's, through nodes outside every ellipse, off the envelope edge and more than
+    half a cell from every wall; None where no such path exists. An upper bound on the route
+    (up to sqrt(2) x a diagonal), measured by a NumPy wavefront."""
+    import numpy as np
+
+    from manip import geometry
+
+    nx, ny = scene.grid_shape
+    h = scene.grid_spacing
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    pts = np.stack([ii, jj], axis=-1) * h
+    w, hh = scene.envelope_size
+    free = (pts[..., 0] > 0) & (pts[..., 0] < w) & (pts[..., 1] > 0) & (pts[..., 1] < hh)
+    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        free &= ~geometry.point_in_ellipse(pts, c, r, a)
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        free &= geometry.point_segment_distance(pts, a, b) > 0.5 * h
+    start, end = scene.node(scene.base), scene.node(scene.goal)
+    free[start] = free[end] = True
+    seen = np.zeros_like(free)
+    seen[start] = True
+    frontier = seen.copy()
+    steps = 0
+    while frontier.any():
+        if seen[end]:
+            return steps * h
+        grow = np.zeros_like(frontier)
+        grow[1:] |= frontier[:-1]
+        grow[:-1] |= frontier[1:]
+        grow[:, 1:] |= frontier[:, :-1]
+        grow[:, :-1] |= frontier[:, 1:]
+        frontier = grow & free & ~seen
+        seen |= frontier
+        steps += 1
+    return steps * h if seen[end] else None
+
+
 def random_scene_toml(
     seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
 ) -> str:
@@ -76,8 +115,9 @@ def random_scene_toml(
     uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
     base and goal uniform in the envelope, redrawn until both are free and at least
     0.3 x max(W, H) apart and the controller's default start fold (toward the goal) touches
-    nothing; 6-12 equal links whose total is 1.5 x the base-goal distance. The start is
-    written into the file (`arm.initial`), so every mode starts from the same place.
+    nothing and a route joins them; 6-12 equal links whose total is the larger of 1.5 x the
+    straight base-goal distance and 1.1 x the measured route (`grid_route_length`). The start
+    is written into the file (`arm.initial`), so every mode starts from the same place.
     The same seed gives the same scene everywhere (NumPy's PCG64).
     """
     import numpy as np
@@ -104,7 +144,13 @@ def random_scene_toml(
         clear = not any(geometry.point_in_ellipse(p, center, radii * 1.05, angle).any() for p in (base, goal))
         if not (clear and np.linalg.norm(goal - base) >= 0.3 * longest):
             continue
-        link = 1.5 * float(np.linalg.norm(goal - base)) / nlink
+        probe = parse_scene(
+            _random_text(seed, w, h, base, goal, 1.0, nlink, obstacles, grid, None), "<probe>"
+        )
+        route = grid_route_length(probe)
+        if route is None:  # base and goal in different pockets: no route to measure
+            continue
+        link = max(1.5 * float(np.linalg.norm(goal - base)), 1.1 * route) / nlink
         text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, None)
         try:
             scene = parse_scene(text, f"<random seed={seed}>", "random")

@@ -2,9 +2,9 @@
 
 Contract keys: angles (T+1, n), joints (T+1, n+1, 2), reached, collided, scene (TOML text),
 settings (JSON). Extra keys: status, increments, tip_error, min_clearance, collided_at,
-clearance (T,) and corrections (T,) per increment, corrections_total, net_scaled,
-field_iterations, field_s, run_s. Motion between two recorded states is the straight line in
-absolute link angles; that is what the verifier checked.
+clearance (T,), corrections (T,), moved_links (T,) bit masks and margin (T,) per increment,
+corrections_total, net_scaled, field_iterations, field_s, run_s. Motion between two recorded
+states is the straight line in absolute link angles; that is what the verifier checked.
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ def record_arrays(
         "collided_at": np.int64(result.collided_at),
         "clearance": np.asarray(result.clearance, np.float64),
         "corrections": np.asarray(result.corrections_per_increment, np.int32),
+        "moved_links": np.asarray(result.moved_links, np.int32),
+        "margin": np.asarray(result.margin, np.float64),
         "corrections_total": np.int64(result.corrections),
         "net_scaled": np.int64(result.net_scaled),
         "field_iterations": np.int64(field_iterations),

@@ -3,9 +3,11 @@
 Entity paths, per watched scene under `scenes/<name>/`:
 - `world/...` (static): envelope, true obstacles as closed strips, walls, goal, and the
   margin ellipses at the scene's minimum and maximum margin;
-- `arm/links`, `arm/joints`, `arm/tip` on the `step` sequence timeline (one per increment);
+- `arm/links`, `arm/joints`, `arm/tip` on the `step` sequence timeline (one per increment),
+  and `arm/moved`: the links the soft-contact layer moved in that increment, highlighted;
+- `world/margin`: the margin ellipses at the margin in use, logged when it changes (eq 13);
 - `field` (static): the field's depth ln(2^126 / |phi|) as an image, held cells black;
-- `scalars/tip_distance`, `scalars/clearance`, `scalars/corrections` per increment;
+- `scalars/tip_distance`, `scalars/clearance`, `scalars/corrections`, `scalars/margin` per increment;
 - `result` (text): reached / stalled / budget and collided or not.
 The controller yields frames and never imports this module; an unwatched run pays nothing.
 """
@@ -47,6 +49,7 @@ class RunViewer:
         self.path = Path(path) if path else None
         self.spawn = spawn
         self.scenes = {}
+        self.margins = {}
         self.tmp = None
         if spawn:
             self.rec.spawn()
@@ -83,6 +86,8 @@ class RunViewer:
                 corrections=int(res.corrections_per_increment[t - 1]) if t else 0,
                 scale=1.0,
                 status=res.status,
+                moved_links=int(res.moved_links[t - 1]) if t else 0,
+                margin=float(res.margin[t - 1]) if t else 0.0,
             )
             self.log_frame(frame)
         self.log_end(res)
@@ -148,6 +153,17 @@ class RunViewer:
         self.rec.log(f"{root}/arm/links", rr.LineStrips2D([j], colors=[200, 30, 30], radii=1.2))
         self.rec.log(f"{root}/arm/joints", rr.Points2D(j, colors=[120, 0, 0], radii=2.0))
         self.rec.log(f"{root}/arm/tip", rr.Points2D(j[-1:], colors=[255, 140, 0], radii=2.0))
+        # The links the soft-contact layer moved this increment (ELLIPSE, BACK, projection).
+        moved = [j[k : k + 2] for k in range(len(j) - 1) if frame.moved_links & (1 << min(k, 30))]
+        self.rec.log(f"{root}/arm/moved", rr.LineStrips2D(moved, colors=[30, 120, 255], radii=2.0))
+        if frame.margin > 0 and frame.margin != self.margins.get(root) and sc.nobstacle:
+            self.margins[root] = frame.margin
+            grown = [
+                _flip(_ellipse(c, r + frame.margin, a), hh)
+                for c, r, a in zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True)
+            ]
+            self.rec.log(f"{root}/world/margin", rr.LineStrips2D(grown, colors=[120, 120, 255], radii=0.5))
+        self.rec.log(f"{root}/scalars/margin", rr.Scalars(float(frame.margin)))
         tip = frame.joint[-1]
         self.rec.log(f"{root}/scalars/tip_distance", rr.Scalars(float(np.linalg.norm(tip - sc.goal))))
         if np.isfinite(frame.clearance):

@@ -28,7 +28,7 @@ position = {goal}
 
 
 CASES = {
-    "one link": _scene('links = [160.0]'),
+    "one link": _scene("links = [160.0]"),
     "200 links": _scene("links = [" + ", ".join(["1.5"] * 200) + "]"),
     "no obstacles": _scene("links = [40.0, 40.0, 40.0, 40.0]"),
     "overlapping obstacles": _scene(
@@ -37,7 +37,8 @@ CASES = {
         "[[obstacle]]\ncenter = [110.0, 100.0]\nradii = [8.0, 20.0]\nangle = 0.3\n",
     ),
     "thin wall obstacle (1e-3 of the envelope)": _scene(
-        "links = [40.0, 40.0, 40.0, 40.0, 40.0]", "[[obstacle]]\ncenter = [100.0, 60.0]\nradii = [0.2, 50.0]\n"
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
+        "[[obstacle]]\ncenter = [100.0, 60.0]\nradii = [0.2, 50.0]\n",
     ),
     "goal one cell from a wall": _scene("links = [50.0, 50.0, 50.0, 50.0]", goal="[150.0, 198.0]"),
     "vertical and horizontal links": _scene(
@@ -75,5 +76,7 @@ def test_mode_names_match_the_presets():
 
 
 def test_no_nan_reaches_a_record():
-    res = run_scenes([CASES["200 links"]], dataclasses.replace(MODES["slide"], budget=300), keep=True).results[0]
+    res = run_scenes(
+        [CASES["200 links"]], dataclasses.replace(MODES["slide"], budget=300), keep=True
+    ).results[0]
     assert np.isfinite(res.angles).all() and np.isfinite(res.clearance).all()

@@ -30,7 +30,7 @@ def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
         assert f"{root}/{name}" in static, name
     nframe = len(load_record(out)["angles"])  # T + 1: the start and every increment
     assert nframe == 121
-    for name in ("arm/links", "arm/joints", "arm/tip", "scalars/tip_distance", "scalars/corrections"):
+    for name in ("arm/links", "arm/joints", "arm/tip", "arm/moved", "scalars/tip_distance", "scalars/margin"):
         assert rows[f"{root}/{name}"] == nframe, name
     assert not any(p.startswith(f"{root}/arm") for p in static)
 

@@ -26,13 +26,12 @@ import time
 import numpy as np
 import warp as wp
 
-wp.config.quiet = True
-
 from manip.control import MODES, run_scenes
 from manip.generate import hairpin, random_scene
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.quiet = True
+
 
 EXAMPLES = ["example1", "example2", "example3"]
 WIDTHS = [40, 50, 60, 80]
@@ -133,7 +132,9 @@ def main(argv=None) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1, default=float))
 
-    head = "| example | mode | reached | collided | increments | tip error | min clearance | field ms | run ms |"  # noqa: E501
+    head = (
+        "| example | mode | reached | collided | increments | tip error | min clearance | field ms | run ms |"  # noqa: E501
+    )
     print("\n" + head)
     print("|---|---|---|---|---|---|---|---|---|")
     for r in out["examples"] + [dict(r, mode="settle, 100 it (Fig. 9d)") for r in out["fig9d"]]:

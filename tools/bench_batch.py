@@ -1,0 +1,72 @@
+"""Complete runs per second at batch 1, 100, 1000 and 10,000 random fields, and peak memory.
+
+    python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
+    python tools/bench_batch.py --sizes 1,100,1000 --mode paper
+
+Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
+speed is reported on its own line). Each batch size runs the first N scenes through
+`run_scenes` (field + controller + verifier) in chunks of at most 1000, as `manip batch` does;
+a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
+command. Peak RSS (ru_maxrss) is read after every size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import warp as wp
+
+from manip.control import MODES, run_scenes
+from manip.generate import random_scene
+
+wp.config.quiet = True
+
+
+def rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1,100,1000,10000")
+    ap.add_argument("--mode", default="slide", choices=sorted(MODES))
+    ap.add_argument("--chunk", type=int, default=1000)
+    args = ap.parse_args(argv)
+    sizes = [int(x) for x in args.sizes.split(",")]
+    t0 = time.perf_counter()
+    scenes = [random_scene(seed) for seed in range(max(sizes))]
+    gen = time.perf_counter() - t0
+    print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
+    control = MODES[args.mode]
+    run_scenes(scenes[:2], control)  # compile / warm
+    print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
+    print("|---|---|---|---|---|---|")
+    base = None
+    for n in sizes:
+        if n == 1:
+            count = min(50, len(scenes))
+            t = time.perf_counter()
+            reached = sum(run_scenes([s], control).results[0].reached for s in scenes[:count])
+            rate = count / (time.perf_counter() - t)
+            frac = reached / count
+        else:
+            t = time.perf_counter()
+            reached = 0
+            for start in range(0, n, args.chunk):
+                run = run_scenes(scenes[start : min(n, start + args.chunk)], control)
+                reached += sum(r.reached for r in run.results)
+            rate = n / (time.perf_counter() - t)
+            frac = reached / n
+        base = base or rate
+        print(
+            f"| {args.mode} | {n} | {rate:,.0f} | {rate / base:.1f}x | {100 * frac:.1f} % "
+            f"| {rss_mib():.0f} |",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
