@@ -1192,6 +1192,8 @@ def control_kernels(scalar_name: str):
                 scale = t
             for k in range(n):
                 dk = scale * delta[sceneid, k]
+                if not wp.isfinite(dk):  # guard: a non-finite turn never reaches the state
+                    dk = zero
                 angle[sceneid, k] = angle[sceneid, k] + dk
                 angle_out[it, sceneid, k] = angle[sceneid, k]
             clearance_out[it, sceneid] = worst

@@ -160,14 +160,17 @@ def _device(name: str) -> str:
 
 def cmd_field(args) -> int:
     from manip.batch import SceneBatch
-    from manip.field import FieldSettings, solve_field
+    from manip.field import FieldMemoryError, FieldSettings, solve_field
 
     out = _check_out(args.out, ".npz")
     scene = _scene_from_args(args)
     device = _device(args.device)
     settings = FieldSettings(dtype=args.dtype, converge=args.converge)
     t0 = time.perf_counter()
-    field = solve_field(SceneBatch([scene], device), settings)
+    try:
+        field = solve_field(SceneBatch([scene], device), settings)
+    except FieldMemoryError as err:
+        raise BadInput(str(err)) from None
     phi, fixed = field.phi_scene(0), field.fixed_scene(0)
     wall_s = time.perf_counter() - t0
     nx, ny = phi.shape
@@ -197,6 +200,7 @@ def cmd_run(args) -> int:
     import dataclasses
 
     from manip.control import MODES, StartError, run_scenes
+    from manip.field import FieldMemoryError
     from manip.field import FieldSettings
     from manip.record import record_arrays
 
@@ -226,7 +230,7 @@ def cmd_run(args) -> int:
             on_frame=viewer.log_frame if viewer else None,
             on_start=viewer.log_batch if viewer else None,
         )
-    except StartError as err:
+    except (StartError, FieldMemoryError) as err:
         raise BadInput(str(err)) from None
     res = run.results[0]
     if viewer:
@@ -277,6 +281,7 @@ def cmd_batch(args) -> int:
 
     from manip.control import StartError
     from manip.evaluate import evaluate, expand_paths
+    from manip.field import FieldMemoryError
     from manip.field import FieldSettings
     from manip.generate import random_scene
     from manip.scene import load_scene
@@ -346,7 +351,7 @@ def cmd_batch(args) -> int:
             on_chunk=on_chunk if watch else None,
             device=device,
         )
-    except StartError as err:
+    except (StartError, FieldMemoryError) as err:
         raise BadInput(str(err)) from None
     if watch:
         viewer.close()

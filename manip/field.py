@@ -95,10 +95,39 @@ def _executor(threads: int | None) -> _LaunchPool | None:
     return _executors[n]
 
 
+class FieldMemoryError(ValueError):
+    """A batch whose fields would not fit in memory (a settings problem: exit 2 in the CLI)."""
+
+
+def field_bytes(batch: SceneBatch, dtype: str) -> int:
+    """Bytes the lane-packed field arrays of a batch take (values and free flags)."""
+    nlane = field_kernels.NLANE[dtype]
+    ngroup = -(-batch.nscene // nlane)
+    nx_max, ny_max = batch.grid_shape_np.max(axis=0)
+    itemsize = 8 if dtype == "float64" else 4
+    return int(2 * ngroup * nx_max * ny_max * nlane * itemsize)
+
+
+def memory_limit() -> int:
+    """Half of this machine's physical memory [bytes]: the most a batch's fields may take."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError, AttributeError):
+        return 8 << 30
+
+
 class Field:
     """Solved fields of a batch, lane-packed on the batch's device (kernels/field.py)."""
 
     def __init__(self, batch: SceneBatch, settings: FieldSettings):
+        need, limit = field_bytes(batch, settings.dtype), memory_limit()
+        if need > limit:
+            nx, ny = batch.grid_shape_np.max(axis=0)
+            raise FieldMemoryError(
+                f"field: {batch.nscene} scene(s) on grids up to {nx} x {ny} need {need / 2**30:.1f} GiB, more "
+                f"than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid or fewer "
+                "scenes a batch (--chunk)"
+            )
         self.batch = batch
         self.settings = settings
         self.dtype = settings.dtype

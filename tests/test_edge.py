@@ -80,3 +80,15 @@ def test_no_nan_reaches_a_record():
         [CASES["200 links"]], dataclasses.replace(MODES["slide"], budget=300), keep=True
     ).results[0]
     assert np.isfinite(res.angles).all() and np.isfinite(res.clearance).all()
+
+
+def test_a_field_too_big_for_memory_is_refused_clearly(monkeypatch, capsys):
+    import manip.field
+
+    monkeypatch.setattr(manip.field, "memory_limit", lambda: 1 << 20)  # pretend 2 MiB of RAM
+    from manip.cli import main
+
+    assert main(["run", "--grid", "400"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("manip: error: field: 1 scene(s) on grids up to") and "--chunk" in err
+    assert len(err.splitlines()) == 1
