@@ -348,3 +348,14 @@ def test_unreachable_goal_ends_at_once():
     short = dataclasses.replace(sc, link_length=np.full(6, 100.0), initial=None)
     res = run_scenes([short], MODES["paper"]).results[0]
     assert res.status == "unreachable" and res.increments == 0
+
+
+def test_slide_reaches_example1_and_the_paper_hairpin(example_runs):
+    """End to end where the method gets through (README): Example 1 (our reconstruction) and the
+    width-50 hairpin with the paper's 35-unit links. Examples 2 and 3 stall (README, measured)."""
+    by_name = {r.scene.name: r for r in example_runs["slide"].results}
+    for name in ("example1", "hairpin_w50_l35"):
+        r = by_name[name]
+        assert r.reached and not r.collided, (name, r.status, r.tip_error)
+        assert r.tip_error <= r.scene.goal_tolerance
+    assert not any(r.reached for r in example_runs["paper"].results)  # the paper as read: stalls
