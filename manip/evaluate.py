@@ -112,6 +112,26 @@ def _chunks(items: Iterable, size: int) -> Iterator[list]:
         yield chunk
 
 
+def _made(chunks: Iterator[list]) -> Iterator[list]:
+    """Chunks with their scenes made (generated scenes are callables), the next chunk made on a
+    helper thread while the caller runs this one: generation is Python and NumPy, the run is
+    Warp kernels that release the GIL, so the two overlap."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def make(items):
+        return [s() if callable(s) else s for s in items]
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="manip-make") as pool:
+        pending = None
+        for items in chunks:
+            nxt = pool.submit(make, items)
+            if pending is not None:
+                yield pending.result()
+            pending = nxt
+        if pending is not None:
+            yield pending.result()
+
+
 def _progress(done: int, total: int | None, started: float) -> None:
     if total:
         width = 30
@@ -150,8 +170,7 @@ def evaluate(
             writer.writeheader()
             fh.flush()
             try:
-                for items in _chunks(scenes, chunk):
-                    batch = [s() if callable(s) else s for s in items]
+                for batch in _made(_chunks(scenes, chunk)):
                     t0 = time.perf_counter()
                     run = run_scenes(batch, control, field_settings, device=device, keep=keep)
                     wall = time.perf_counter() - t0
