@@ -679,6 +679,8 @@ def control_kernels(scalar_name: str):
         follow_weight: wp.float64,
         nsweep: int,
         nadvance: int,
+        shake_after: int,
+        shake_len: int,
         stall_window: int,
         budget: int,
         nstep: int,
@@ -745,6 +747,16 @@ def control_kernels(scalar_name: str):
             tip = joint[sceneid, n]
             approach = wp.length(tip - g) < approach_radius[sceneid]
 
+            # Shake (slide mode): after shake_after increments without progress, push for
+            # shake_len increments along one random direction in joint space (seeded by the scene
+            # and the window, so a run is the same in any batch), then descend again.
+            shaking = int(0)
+            window = int(0)
+            since = increments[sceneid] - best_at[sceneid]
+            if shake_len > 0 and since >= shake_after:
+                window = (since - shake_after) // shake_len
+                if window % 2 == 0:
+                    shaking = 1
             if geometry == 2:
                 # ---- slide: proposal for every link, projected onto the contact half-spaces.
                 if approach:
@@ -774,6 +786,17 @@ def control_kernels(scalar_name: str):
                         if big > dtheta:
                             for k in range(n):
                                 delta[sceneid, k] = delta[sceneid, k] * dtheta / big
+                elif shaking == 1:
+                    # seeded by the scene itself (its base and goal), never by its place in a batch
+                    key = int(
+                        wp.floor(
+                            wp.abs(g[0]) * wp.float64(977.0) + wp.abs(base[sceneid][1]) * wp.float64(613.0)
+                        )
+                    )
+                    rng = wp.rand_init(7919, (key % 1000003) * 131 + best_at[sceneid] * 17 + window)
+                    for k in range(n):
+                        delta[sceneid, k] = dtheta * (wp.float64(2.0) * wp.float64(wp.randf(rng)) - one)
+                    pulled = 1
                 elif proposal >= 1:
                     # Descent: the gradient of E = sum over control points of U = -ln|phi| (a
                     # route distance in nats) plus tip_weight U(tip), over every absolute angle,

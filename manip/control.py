@@ -91,6 +91,10 @@ class ControlSettings:
     """descent proposal: weight of the tip against each link's (1)"""
     follow_weight: float = 1.0
     """follow proposal: weight of the joints' pull toward the tip's past path"""
+    shake: tuple[int, int] = (0, 0)
+    """slide mode: (after, length): after `after` increments without progress, push `length`
+    increments along a random direction in joint space, then descend again, alternating;
+    (0, 0) = off"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
     advance: int = 4
@@ -143,6 +147,14 @@ MODES = {
     "slide": ControlSettings(
         mode="slide", margin_shape="offset", approach=5.0, proposal="descent", tip_weight=6.0
     ),
+    "slide-shake": ControlSettings(
+        mode="slide",
+        margin_shape="offset",
+        approach=5.0,
+        proposal="descent",
+        tip_weight=6.0,
+        shake=(300, 150),
+    ),
     "slide-follow": ControlSettings(
         mode="slide",
         margin_shape="offset",
@@ -159,6 +171,8 @@ MODES = {
   margins, final approach;
 - slide: the same with the descent proposal (route distance, tip weighted): the default
   improvement;
+- slide-shake: slide, and after 300 increments without progress 150 increments pushed along a
+  random joint-space direction (alternating with descent) to leave a local minimum;
 - slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path."""
 
 
@@ -473,6 +487,8 @@ class Controller:
                     float(s.follow_weight),
                     s.sweeps,
                     s.advance,
+                    int(s.shake[0]),
+                    int(s.shake[1]),
                     s.stall,
                     s.budget,
                     s.chunk,

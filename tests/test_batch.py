@@ -73,8 +73,8 @@ def test_random_batch_is_reproducible_and_order_free(tmp_path):
 
 
 def test_batch_order_and_threads_change_no_bit():
-    scenes = [random_scene(s) for s in range(10)]
-    control = dataclasses.replace(MODES["slide"], budget=300)
+    scenes = [random_scene(s) for s in (0, 1, 2, 10, 31, 33, 60, 66)]  # 10, 31, ...: long stalls
+    control = dataclasses.replace(MODES["slide-shake"], budget=900)  # the random push included
     ref = run_scenes(scenes, control, keep=True).results
     perm = np.random.default_rng(1).permutation(len(scenes))
     shuffled = run_scenes(
