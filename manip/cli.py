@@ -200,8 +200,7 @@ def cmd_run(args) -> int:
     import dataclasses
 
     from manip.control import MODES, StartError, run_scenes
-    from manip.field import FieldMemoryError
-    from manip.field import FieldSettings
+    from manip.field import FieldMemoryError, FieldSettings
     from manip.record import record_arrays
 
     out = _check_out(args.out, ".npz") if args.out else None
@@ -281,8 +280,7 @@ def cmd_batch(args) -> int:
 
     from manip.control import StartError
     from manip.evaluate import evaluate, expand_paths
-    from manip.field import FieldMemoryError
-    from manip.field import FieldSettings
+    from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import random_scene
     from manip.scene import load_scene
 
