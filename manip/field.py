@@ -124,9 +124,9 @@ class Field:
         if need > limit:
             nx, ny = batch.grid_shape_np.max(axis=0)
             raise FieldMemoryError(
-                f"field: {batch.nscene} scene(s) on grids up to {nx} x {ny} need {need / 2**30:.1f} GiB, more "
-                f"than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid or fewer "
-                "scenes a batch (--chunk)"
+                f"field: {batch.nscene} scene(s) on grids up to {nx} x {ny} need {need / 2**30:.1f} GiB, "
+                f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid or "
+                "fewer scenes a batch (--chunk)"
             )
         self.batch = batch
         self.settings = settings
