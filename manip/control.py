@@ -155,6 +155,15 @@ MODES = {
         tip_weight=6.0,
         shake=(300, 150),
     ),
+    "slide-explore": ControlSettings(
+        mode="slide",
+        margin_shape="offset",
+        approach=5.0,
+        proposal="follow",
+        tip_weight=6.0,
+        follow_weight=10.0,
+        shake=(200, 400),
+    ),
     "slide-follow": ControlSettings(
         mode="slide",
         margin_shape="offset",
@@ -173,7 +182,9 @@ MODES = {
   improvement;
 - slide-shake: slide, and after 300 increments without progress 150 increments pushed along a
   random joint-space direction (alternating with descent) to leave a local minimum;
-- slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path."""
+- slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
+- slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
+  seeds 0-999, checked on seeds 10000-10999)."""
 
 
 @dataclasses.dataclass

@@ -115,7 +115,15 @@ def main(argv=None) -> int:
     ap.add_argument("--no-hairpin", action="store_true")
     ap.add_argument("--out", default="tools/results/modes.json")
     args = ap.parse_args(argv)
-    modes = args.mode or ["settle", "paper", "slide-eq6", "slide", "slide-follow", "slide-shake"]
+    modes = args.mode or [
+        "settle",
+        "paper",
+        "slide-eq6",
+        "slide",
+        "slide-follow",
+        "slide-shake",
+        "slide-explore",
+    ]
     out = {"examples": [], "fig9d": [], "hairpin": [], "random": []}
     for mode in modes:
         out["examples"] += examples(mode)
