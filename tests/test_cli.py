@@ -137,5 +137,6 @@ def test_run_rerun_recording_verifies(tmp_path, capsys):
     rrd = tmp_path / "r.rrd"
     assert main(["run", "--rerun", str(rrd), "--budget", "50"]) == 0
     assert [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
-    proc = subprocess.run(["rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
+    proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

@@ -2,6 +2,7 @@
 
 import collections
 import subprocess
+import sys
 
 import rerun.chunk as rc
 
@@ -22,7 +23,8 @@ def _rows(path):
 def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
     rrd, out = tmp_path / "r.rrd", tmp_path / "r.npz"
     assert main(["run", "--mode", "slide", "--budget", "120", "--rerun", str(rrd), "--out", str(out)]) == 0
-    proc = subprocess.run(["rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
+    proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     rows, static = _rows(rrd)
     root = "/scenes/example2"
@@ -43,5 +45,5 @@ def test_unwatched_run_imports_no_rerun():
         "dataclasses.replace(MODES['paper'], budget=5)); "
         "print('rerun' in sys.modules)"
     )
-    proc = subprocess.run(["python", "-c", code], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.stdout.strip().splitlines()[-1] == "False", proc.stderr
