@@ -117,3 +117,37 @@ def test_mutated_files_give_a_scene_or_one_clear_error(text):
 def test_the_fuzzers_writer_round_trips_a_valid_scene():
     scene = parse_scene(_dump(BASE), "fuzz.toml")
     assert scene.nobstacle == 4 and scene.nwall == 1
+
+
+@settings(
+    max_examples=60,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(mutated())
+def test_mutated_files_through_the_command_line(tmp_path_factory, text):
+    """`manip run` on a mutated file: a run and a record (exit 0), or exit 2 with one line naming
+    the file, and nothing written. Never a traceback."""
+    import contextlib
+    import io
+
+    import numpy as np
+
+    from manip.cli import main
+
+    folder = tmp_path_factory.mktemp("fuzz")
+    scene, out = folder / "fuzz.toml", folder / "run.npz"
+    scene.write_text(text)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(scene), "--budget", "20", "--out", str(out)])
+    message = err.getvalue().strip()
+    if code == 2:
+        assert message.startswith(f"manip: error: {scene}") and len(message.splitlines()) == 1, message
+        assert not out.exists()
+    else:
+        assert code == 0 and out.exists(), message
+        with np.load(out) as d:
+            assert np.isfinite(d["angles"]).all() and np.isfinite(d["joints"]).all()
+            assert np.isfinite(d["min_clearance"]) and np.isfinite(d["tip_error"])
+    assert sorted(p.name for p in folder.iterdir()) in (["fuzz.toml"], ["fuzz.toml", "run.npz"])
