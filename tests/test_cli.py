@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from manip.cli import main
+from manip.record import load_record
 from manip.scene import packaged_scene_path
 
 
@@ -140,3 +141,13 @@ def test_run_rerun_recording_verifies(tmp_path, capsys):
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    assert main(["run", "--budget", "30", "--out", str(out)]) == 0
+    first = load_record(out)
+    assert main(["run", "--budget", "60", "--out", str(out)]) == 0
+    second = load_record(out)
+    assert len(first["angles"]) == 31 and len(second["angles"]) == 61
+    assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]

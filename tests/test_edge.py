@@ -40,6 +40,10 @@ CASES = {
         "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
         "[[obstacle]]\ncenter = [100.0, 60.0]\nradii = [0.2, 50.0]\n",
     ),
+    "ellipse larger than the envelope": _scene(
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
+        "[[obstacle]]\ncenter = [-480.0, 100.0]\nradii = [500.0, 500.0]\n",
+    ),
     "goal one cell from a wall": _scene("links = [50.0, 50.0, 50.0, 50.0]", goal="[150.0, 198.0]"),
     "vertical and horizontal links": _scene(
         "links = [30.0, 30.0, 30.0, 30.0]\ninitial = [1.5707963267948966, 0.0, 1.5707963267948966, 0.0]"
