@@ -70,9 +70,8 @@ def main(argv=None) -> int:
             print(f"{scene.name}: none found in {tries:,} candidates ({took:.0f} s)")
         else:
             joints = geometry.chain_joints(scene.base, scene.link_length, a)
-            print(
-                f"{scene.name}: found after {tries:,} candidates ({took:.1f} s): angles {np.round(a, 4).tolist()}"
-            )
+            print(f"{scene.name}: found after {tries:,} candidates ({took:.1f} s)")
+            print(f"  angles {np.round(a, 4).tolist()}")
             print(f"  joints {np.round(joints, 1).tolist()}")
     return 0
 
