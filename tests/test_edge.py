@@ -12,12 +12,12 @@ from manip.control import MODES, STATUS, run_scenes
 from manip.scene import parse_scene
 
 
-def _scene(arm="", obstacles="", goal="[150.0, 150.0]", size="[200.0, 200.0]", extra=""):
+def _scene(arm="", obstacles="", goal="[150.0, 150.0]", size="[200.0, 200.0]", extra="", base="[50.0, 50.0]"):
     text = f"""
 [envelope]
 size = {size}
 [arm]
-base = [50.0, 50.0]
+base = {base}
 {arm}
 [goal]
 position = {goal}
@@ -43,6 +43,9 @@ CASES = {
     "ellipse larger than the envelope": _scene(
         "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
         "[[obstacle]]\ncenter = [-480.0, 100.0]\nradii = [500.0, 500.0]\n",
+    ),
+    "base on a held cell by the envelope edge": _scene(
+        "links = [40.0, 40.0, 40.0, 40.0, 40.0]", base="[0.6, 50.0]"
     ),
     "goal one cell from a wall": _scene("links = [50.0, 50.0, 50.0, 50.0]", goal="[150.0, 198.0]"),
     "vertical and horizontal links": _scene(
