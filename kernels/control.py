@@ -475,6 +475,10 @@ def chain_clearance(
                 contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
                 ncontact += 1
         for e in range(2):
+            if k == 0 and e == 0:
+                # The base never moves, and the envelope is a convex set: link 0 stays inside
+                # while its far joint does, however near the edge the base sits.
+                continue
             pe = pk
             se = zero
             if e == 1:
