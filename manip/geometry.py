@@ -34,8 +34,9 @@ def to_ellipse_frame(point, center, radii, angle):
 
 def point_in_ellipse(point, center, radii, angle) -> np.ndarray:
     """True where a point lies inside or on the ellipse (closed set)."""
-    q = to_ellipse_frame(point, center, radii, angle)
-    return np.sum(q * q, axis=-1) <= 1.0
+    with np.errstate(over="ignore"):  # a point 1e300 away squares to inf: outside, as it should
+        q = to_ellipse_frame(point, center, radii, angle)
+        return np.sum(q * q, axis=-1) <= 1.0
 
 
 def segment_hits_ellipse(p, q, center, radii, angle) -> np.ndarray:

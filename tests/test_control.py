@@ -272,12 +272,13 @@ def test_settling_alone_collides_and_the_verifier_sees_it(example_runs):
     assert collided >= 3
 
 
-def test_batch_equals_each_alone():
+def test_batch_equals_each_alone(device):
+    """On every device Warp sees (CUDA too where a GPU is present)."""
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES]
     control = dataclasses.replace(MODES["slide"], budget=600)
-    together = run_scenes(scenes, control, keep=True).results
+    together = run_scenes(scenes, control, keep=True, device=device).results
     for sceneid, sc in enumerate(scenes):
-        alone = run_scenes([sc], control, keep=True).results[0]
+        alone = run_scenes([sc], control, keep=True, device=device).results[0]
         np.testing.assert_array_equal(together[sceneid].angles, alone.angles)
         assert together[sceneid].status == alone.status
 
