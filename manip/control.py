@@ -105,8 +105,8 @@ class ControlSettings:
     """stop after this many increments"""
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
-    start: str = "across"
-    """default start where a scene gives none: 'across' or 'along' (see `default_start`)"""
+    start: str = "along"
+    """default start where a scene gives none: 'along' (default) or 'across' (`default_start`)"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -258,15 +258,18 @@ def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.nd
     return out
 
 
-def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "across") -> np.ndarray:
+def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray:
     """The controller's start where a scene gives none (SPEC §5, §8 item 2).
 
     A fold at the base along a direction psi, which starts at the field's descent direction at
     the base and turns away from it in 15-degree steps:
-    - "across" (default): a zigzag across psi whose joints alternate between two lines beside
-      the base's line, a = opening * l / 2 either side; every link lies nearly across the
-      field, so settling opens the fold forward, toward the goal;
-    - "along": an accordion, link 0 along psi, odd links back along psi + pi -/+ alpha.
+    - "along" (default): an accordion, link 0 along psi, odd links back along psi + pi -/+
+      alpha (alternating, so the fold does not drift sideways), alpha 0.3, 0.5, 0.2, 0.8 rad;
+    - "across": a zigzag across psi whose joints alternate between two lines beside the
+      base's line, a = opening * l / 2 either side, each link nearly across the field.
+    Measured (README): "along" reaches Examples 1 and 2 and every hairpin link length up to
+    0.9 w; "across" reaches Example 1 only and misses some short hairpin links; random fields
+    alike (91.6 against 92.2 % with `slide`).
     The first fold whose links keep a gap of twice the largest margin from every obstacle,
     wall and the envelope is taken (the asked-for shape first, then the other); failing that,
     the first that touches nothing.

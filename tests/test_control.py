@@ -307,7 +307,7 @@ def test_back_keeps_the_tip_near_where_settling_put_it():
     """A link repulsed by ELLIPSE moves the distal chain; BACK turns distal links back so the
     tip ends nearer where settling alone would have put it than without BACK."""
     sc = load_scene(packaged_scene_path("example2"))
-    start = default_start(sc, np.array([0.0, 1.0]))
+    start = default_start(sc, np.array([0.0, 1.0]), "across")
     free = dataclasses.replace(
         sc,
         initial=start,
