@@ -351,11 +351,11 @@ def test_unreachable_goal_ends_at_once():
     assert res.status == "unreachable" and res.increments == 0
 
 
-def test_slide_reaches_example1_and_the_paper_hairpin(example_runs):
-    """End to end where the method gets through (README): Example 1 (our reconstruction) and the
-    width-50 hairpin with the paper's 35-unit links. Examples 2 and 3 stall (README, measured)."""
+def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
+    """End to end where the method gets through (README): Examples 1 (our reconstruction) and 2,
+    and the width-50 hairpin with the paper's 35-unit links. Example 3 stalls (README)."""
     by_name = {r.scene.name: r for r in example_runs["slide"].results}
-    for name in ("example1", "hairpin_w50_l35"):
+    for name in ("example1", "example2", "hairpin_w50_l35"):
         r = by_name[name]
         assert r.reached and not r.collided, (name, r.status, r.tip_error)
         assert r.tip_error <= r.scene.goal_tolerance
