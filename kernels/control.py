@@ -39,6 +39,7 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
+from manip.kernels import field as field_kernels
 
 wp.set_module_options({"enable_backward": False})
 
@@ -495,6 +496,90 @@ def chain_clearance(
 
 
 @wp.func
+def _away(left: wp.vec2d, normal: wp.vec2d):
+    """+1 (turn counter-clockwise) where the link's left side faces along the normal, else -1."""
+    if wp.dot(left, normal) < wp.float64(0.0):
+        return wp.float64(-1.0)
+    return wp.float64(1.0)
+
+
+@wp.func
+def margin_hit(
+    p: wp.vec2d,
+    q: wp.vec2d,
+    u: wp.vec2d,
+    m: wp.float64,
+    margin_shape: int,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    nobs: int,
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nw: int,
+    size: wp.vec2d,
+    sceneid: int,
+):
+    """The paper's detection (§2.2) of link pq (direction u) against the margins: the first
+    obstacle, wall or envelope edge within margin m, and ELLIPSE's turn away from it.
+    Returns vec2d(1 on a hit else 0, +1 to turn counter-clockwise / -1 clockwise)."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    left = wp.vec2d(-u[1], u[0])
+    for o in range(nobs):
+        r = obstacle_radii[sceneid, o]
+        c = obstacle_center[sceneid, o]
+        ang = obstacle_angle[sceneid, o]
+        if margin_shape == 0:
+            # margin ellipse (u + m, v + m), the paper's; the chord rule decides the side
+            rm = wp.vec2d(r[0] + m, r[1] + m)
+            cs = wp.cos(ang)
+            sn = wp.sin(ang)
+            ua = _rot(p - c, cs, sn)
+            ub = _rot(q - c, cs, sn)
+            if _hits_unit_disk(
+                wp.vec2d(ua[0] / rm[0], ua[1] / rm[1]), wp.vec2d(ub[0] / rm[0], ub[1] / rm[1])
+            ):
+                return wp.vec2d(one, wp.float64(_ellipse_side(p, q, c, rm, ang)))
+        else:
+            # a true gap m: turn the way the nearest point's normal points
+            cl = segment_ellipse_clearance(p, q, c, r, ang)
+            if cl[0] < m:
+                return wp.vec2d(one, _away(left, wp.vec2d(cl[2], cl[3])))
+    for wid in range(nw):
+        cl = segment_segment_clearance(p, q, wall_start[sceneid, wid], wall_end[sceneid, wid])
+        if cl[0] < m:
+            return wp.vec2d(one, _away(left, wp.vec2d(cl[2], cl[3])))
+    ce = envelope_clearance(q, size)
+    if ce[0] < m:
+        return wp.vec2d(one, _away(left, wp.vec2d(ce[1], ce[2])))
+    return wp.vec2d(zero, zero)
+
+
+@wp.func
+def turn_link(
+    angle: wp.array2d(dtype=wp.float64),
+    delta: wp.array2d(dtype=wp.float64),
+    joint: wp.array2d(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    sceneid: int,
+    n: int,
+    k: int,
+    amount: wp.float64,
+    carry: int,
+):
+    """Add `amount` to link k's turn this increment (and, where the distal chain swings
+    (carry 1), to every link after it), then recompute joints k + 1 .. n."""
+    delta[sceneid, k] = delta[sceneid, k] + amount
+    if carry == 1:
+        for j in range(k + 1, n):
+            delta[sceneid, j] = delta[sceneid, j] + amount
+    for j in range(k, n):
+        a = angle[sceneid, j] + delta[sceneid, j]
+        joint[sceneid, j + 1] = joint[sceneid, j] + link_length[sceneid, j] * wp.vec2d(wp.cos(a), wp.sin(a))
+
+
+@wp.func
 def follow_targets(
     tip_path: wp.array2d(dtype=wp.vec2d),
     tip_count: wp.array(dtype=wp.int32),
@@ -533,6 +618,8 @@ def control_kernels(scalar_name: str):
     """The increment kernel for one field dtype."""
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
 
+    bilinear = field_kernels._relax_kernels(scalar_name).bilinear
+
     @wp.func
     def descent(
         phi: wp.array4d(dtype=scalar),
@@ -545,19 +632,9 @@ def control_kernels(scalar_name: str):
         """Unit descent direction -grad(phi) of the bilinear interpolant at p (0 where flat).
         Scaled before normalising: deep-tail gradients are far below 1e-300."""
         zero = wp.float64(0.0)
-        one = wp.float64(1.0)
-        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
-        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
-        i = wp.min(int(wp.floor(x)), shape[0] - 2)
-        j = wp.min(int(wp.floor(y)), shape[1] - 2)
-        fx = x - wp.float64(i)
-        fy = y - wp.float64(j)
-        p00 = wp.float64(phi[groupid, i, j, lane])
-        p10 = wp.float64(phi[groupid, i + 1, j, lane])
-        p01 = wp.float64(phi[groupid, i, j + 1, lane])
-        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
-        gx = (one - fy) * (p10 - p00) + fy * (p11 - p01)
-        gy = (one - fx) * (p01 - p00) + fx * (p11 - p10)
+        b = bilinear(phi, groupid, lane, h, shape, p)
+        gx = b[1]
+        gy = b[2]
         m = wp.max(wp.abs(gx), wp.abs(gy))
         if not (m > zero) or not wp.isfinite(m):
             return wp.vec2d(zero, zero)
@@ -578,23 +655,11 @@ def control_kernels(scalar_name: str):
         """Gradient of U = -ln(-phi) of the bilinear interpolant at p: grad(phi) / |phi|,
         pointing away from the goal; 0 where phi is 0 (held cells, undeveloped field)."""
         zero = wp.float64(0.0)
-        one = wp.float64(1.0)
-        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
-        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
-        i = wp.min(int(wp.floor(x)), shape[0] - 2)
-        j = wp.min(int(wp.floor(y)), shape[1] - 2)
-        fx = x - wp.float64(i)
-        fy = y - wp.float64(j)
-        p00 = wp.float64(phi[groupid, i, j, lane])
-        p10 = wp.float64(phi[groupid, i + 1, j, lane])
-        p01 = wp.float64(phi[groupid, i, j + 1, lane])
-        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
-        v = (one - fx) * (one - fy) * p00 + fx * (one - fy) * p10 + (one - fx) * fy * p01 + fx * fy * p11
+        b = bilinear(phi, groupid, lane, h, shape, p)
+        v = b[0]
         if not (v < zero):
             return wp.vec2d(zero, zero)
-        gx = ((one - fy) * (p10 - p00) + fy * (p11 - p01)) / h
-        gy = ((one - fx) * (p01 - p00) + fx * (p11 - p10)) / h
-        return wp.vec2d(gx / -v, gy / -v)
+        return wp.vec2d(b[1] / h / -v, b[2] / h / -v)
 
     @wp.func
     def route_depth(
@@ -606,19 +671,8 @@ def control_kernels(scalar_name: str):
         p: wp.vec2d,
     ):
         """-ln(-phi) of the bilinear interpolant at p (nats; large where phi is 0)."""
-        zero = wp.float64(0.0)
-        one = wp.float64(1.0)
-        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
-        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
-        i = wp.min(int(wp.floor(x)), shape[0] - 2)
-        j = wp.min(int(wp.floor(y)), shape[1] - 2)
-        fx = x - wp.float64(i)
-        fy = y - wp.float64(j)
-        v = (one - fx) * (one - fy) * wp.float64(phi[groupid, i, j, lane])
-        v += fx * (one - fy) * wp.float64(phi[groupid, i + 1, j, lane])
-        v += (one - fx) * fy * wp.float64(phi[groupid, i, j + 1, lane])
-        v += fx * fy * wp.float64(phi[groupid, i + 1, j + 1, lane])
-        if v < zero:
+        v = bilinear(phi, groupid, lane, h, shape, p)[0]
+        if v < wp.float64(0.0):
             return -wp.log(-v)
         return wp.float64(_BIG)
 
@@ -891,51 +945,24 @@ def control_kernels(scalar_name: str):
                         # Detect on the settled position; ELLIPSE turns the link the other way.
                         a2 = a + turn
                         q = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
-                        hit = int(0)
-                        side = zero
-                        for o in range(nobs):
-                            r = obstacle_radii[sceneid, o]
-                            c = obstacle_center[sceneid, o]
-                            ang = obstacle_angle[sceneid, o]
-                            if margin_shape == 0:
-                                rm = wp.vec2d(r[0] + m, r[1] + m)
-                                cs = wp.cos(ang)
-                                sn = wp.sin(ang)
-                                ua = _rot(pk - c, cs, sn)
-                                ub = _rot(q - c, cs, sn)
-                                if _hits_unit_disk(
-                                    wp.vec2d(ua[0] / rm[0], ua[1] / rm[1]),
-                                    wp.vec2d(ub[0] / rm[0], ub[1] / rm[1]),
-                                ):
-                                    hit = 1
-                                    side = wp.float64(_ellipse_side(pk, q, c, rm, ang))
-                                    break
-                            else:
-                                cl = segment_ellipse_clearance(pk, q, c, r, ang)
-                                if cl[0] < m:
-                                    hit = 1
-                                    side = one
-                                    if (-u[1] * cl[2] + u[0] * cl[3]) < zero:
-                                        side = -one
-                                    break
-                        if hit == 0:
-                            for wid in range(nw):
-                                cl = segment_segment_clearance(
-                                    pk, q, wall_start[sceneid, wid], wall_end[sceneid, wid]
-                                )
-                                if cl[0] < m:
-                                    hit = 1
-                                    side = one
-                                    if (-u[1] * cl[2] + u[0] * cl[3]) < zero:
-                                        side = -one
-                                    break
-                        if hit == 0:
-                            ce = envelope_clearance(q, size)
-                            if ce[0] < m:
-                                hit = 1
-                                side = one
-                                if (-u[1] * ce[1] + u[0] * ce[2]) < zero:
-                                    side = -one
+                        found = margin_hit(
+                            pk,
+                            q,
+                            u,
+                            m,
+                            margin_shape,
+                            obstacle_center,
+                            obstacle_radii,
+                            obstacle_angle,
+                            nobs,
+                            wall_start,
+                            wall_end,
+                            nw,
+                            size,
+                            sceneid,
+                        )
+                        hit = int(found[0])
+                        side = found[1]
                         if hit == 1:
                             repulse = side * dk
                             corrections += 1
@@ -947,16 +974,7 @@ def control_kernels(scalar_name: str):
                                 lever = lt
                             corr = repulse - turn
                             turn = repulse
-                            delta[sceneid, k] = delta[sceneid, k] + turn
-                            if carry == 1:
-                                for j in range(k + 1, n):
-                                    delta[sceneid, j] = delta[sceneid, j] + turn
-                            # recompute distal joints
-                            for j in range(k, n):
-                                aj = angle[sceneid, j] + delta[sceneid, j]
-                                joint[sceneid, j + 1] = joint[sceneid, j] + link_length[
-                                    sceneid, j
-                                ] * wp.vec2d(wp.cos(aj), wp.sin(aj))
+                            turn_link(angle, delta, joint, link_length, sceneid, n, k, turn, carry)
                             if back != 0 and k + 1 < n:
                                 # The most distal link turns back so the tip moves back by the
                                 # displacement the correction gave it: eq 14's dtheta_k l_t / l_n
@@ -984,75 +1002,34 @@ def control_kernels(scalar_name: str):
                                     lj = link_length[sceneid, j]
                                     uj = wp.vec2d(wp.cos(aj), wp.sin(aj))
                                     qj = pj + lj * uj
-                                    jhit = int(0)
-                                    jside = zero
-                                    for o in range(nobs):
-                                        r = obstacle_radii[sceneid, o]
-                                        c = obstacle_center[sceneid, o]
-                                        ang = obstacle_angle[sceneid, o]
-                                        if margin_shape == 0:
-                                            rm = wp.vec2d(r[0] + m, r[1] + m)
-                                            cs = wp.cos(ang)
-                                            sn = wp.sin(ang)
-                                            ua = _rot(pj - c, cs, sn)
-                                            ub = _rot(qj - c, cs, sn)
-                                            if _hits_unit_disk(
-                                                wp.vec2d(ua[0] / rm[0], ua[1] / rm[1]),
-                                                wp.vec2d(ub[0] / rm[0], ub[1] / rm[1]),
-                                            ):
-                                                jhit = 1
-                                                jside = wp.float64(_ellipse_side(pj, qj, c, rm, ang))
-                                                break
-                                        else:
-                                            cl = segment_ellipse_clearance(pj, qj, c, r, ang)
-                                            if cl[0] < m:
-                                                jhit = 1
-                                                jside = one
-                                                if (-uj[1] * cl[2] + uj[0] * cl[3]) < zero:
-                                                    jside = -one
-                                                break
-                                    if jhit == 0:
-                                        for wid in range(nw):
-                                            cl = segment_segment_clearance(
-                                                pj, qj, wall_start[sceneid, wid], wall_end[sceneid, wid]
-                                            )
-                                            if cl[0] < m:
-                                                jhit = 1
-                                                jside = one
-                                                if (-uj[1] * cl[2] + uj[0] * cl[3]) < zero:
-                                                    jside = -one
-                                                break
-                                    if jhit == 0:
-                                        ce = envelope_clearance(qj, size)
-                                        if ce[0] < m:
-                                            jhit = 1
-                                            jside = one
-                                            if (-uj[1] * ce[1] + uj[0] * ce[2]) < zero:
-                                                jside = -one
+                                    jfound = margin_hit(
+                                        pj,
+                                        qj,
+                                        uj,
+                                        m,
+                                        margin_shape,
+                                        obstacle_center,
+                                        obstacle_radii,
+                                        obstacle_angle,
+                                        nobs,
+                                        wall_start,
+                                        wall_end,
+                                        nw,
+                                        size,
+                                        sceneid,
+                                    )
+                                    jhit = int(jfound[0])
+                                    jside = jfound[1]
                                     if jhit == 1:
                                         count += 1
                                         corrections += 1
                                         moved_links = moved_links | (1 << wp.min(j, 30))
                                         dj = wp.min(dk * lever / lj, capr)
-                                        delta[sceneid, j] = delta[sceneid, j] + jside * dj
-                                        if carry == 1:
-                                            for i2 in range(j + 1, n):
-                                                delta[sceneid, i2] = delta[sceneid, i2] + jside * dj
-                                        for i2 in range(j, n):
-                                            ai = angle[sceneid, i2] + delta[sceneid, i2]
-                                            joint[sceneid, i2 + 1] = joint[sceneid, i2] + link_length[
-                                                sceneid, i2
-                                            ] * wp.vec2d(wp.cos(ai), wp.sin(ai))
+                                        turn_link(
+                                            angle, delta, joint, link_length, sceneid, n, j, jside * dj, carry
+                                        )
                             continue
-                    delta[sceneid, k] = delta[sceneid, k] + turn
-                    if carry == 1:
-                        for j in range(k + 1, n):
-                            delta[sceneid, j] = delta[sceneid, j] + turn
-                    for j in range(k, n):
-                        aj = angle[sceneid, j] + delta[sceneid, j]
-                        joint[sceneid, j + 1] = joint[sceneid, j] + link_length[sceneid, j] * wp.vec2d(
-                            wp.cos(aj), wp.sin(aj)
-                        )
+                    turn_link(angle, delta, joint, link_length, sceneid, n, k, turn, carry)
 
             # ---- exact clearance of every link at the start of the increment (and contacts).
             # Exact clearances within rch: what this increment's proposal could use, plus the

@@ -386,6 +386,30 @@ def _relax_kernels(dtype: str):
                             converged_out[groupid, lane] = 1
                             nactive -= 1
 
+    @wp.func
+    def bilinear(
+        phi: wp.array4d(dtype=scalar), groupid: int, lane: int, h: wp.float64, shape: wp.vec2i, p: wp.vec2d
+    ):
+        """The bilinear interpolant of one lane's field at p (clamped to its grid): vec3d(value,
+        d/dx, d/dy), the derivatives per cell (divide by h for per unit)."""
+        zero = wp.float64(0.0)
+        one = wp.float64(1.0)
+        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
+        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
+        i = wp.min(int(wp.floor(x)), shape[0] - 2)
+        j = wp.min(int(wp.floor(y)), shape[1] - 2)
+        fx = x - wp.float64(i)
+        fy = y - wp.float64(j)
+        p00 = wp.float64(phi[groupid, i, j, lane])
+        p10 = wp.float64(phi[groupid, i + 1, j, lane])
+        p01 = wp.float64(phi[groupid, i, j + 1, lane])
+        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
+        return wp.vec3d(
+            (one - fx) * (one - fy) * p00 + fx * (one - fy) * p10 + (one - fx) * fy * p01 + fx * fy * p11,
+            (one - fy) * (p10 - p00) + fy * (p11 - p01),
+            (one - fx) * (p01 - p00) + fx * (p11 - p10),
+        )
+
     @wp.kernel(module="unique")
     def sample(
         # Field, lane view (ngroup, nx_max, ny_max, nlane):
@@ -400,34 +424,16 @@ def _relax_kernels(dtype: str):
         gradient_out: wp.array2d(dtype=wp.vec2d),
     ):
         sceneid, pointid = wp.tid()
-        groupid = sceneid // nlane_
-        lane = sceneid % nlane_
         h = grid_spacing[sceneid]
-        shape = grid_shape[sceneid]
         p = point[sceneid, pointid]
         zero = wp.float64(0.0)
-        one = wp.float64(1.0)
         if not (wp.isfinite(p[0]) and wp.isfinite(p[1])):
             value_out[sceneid, pointid] = zero
             gradient_out[sceneid, pointid] = wp.vec2d(zero, zero)
             return
-        x = wp.clamp(p[0] / h, zero, wp.float64(shape[0] - 1))
-        y = wp.clamp(p[1] / h, zero, wp.float64(shape[1] - 1))
-        i = wp.min(int(wp.floor(x)), shape[0] - 2)
-        j = wp.min(int(wp.floor(y)), shape[1] - 2)
-        fx = x - wp.float64(i)
-        fy = y - wp.float64(j)
-        p00 = wp.float64(phi[groupid, i, j, lane])
-        p10 = wp.float64(phi[groupid, i + 1, j, lane])
-        p01 = wp.float64(phi[groupid, i, j + 1, lane])
-        p11 = wp.float64(phi[groupid, i + 1, j + 1, lane])
-        value_out[sceneid, pointid] = (
-            (one - fx) * (one - fy) * p00 + fx * (one - fy) * p10 + (one - fx) * fy * p01 + fx * fy * p11
-        )
-        gradient_out[sceneid, pointid] = wp.vec2d(
-            ((one - fy) * (p10 - p00) + fy * (p11 - p01)) / h,
-            ((one - fx) * (p01 - p00) + fx * (p11 - p10)) / h,
-        )
+        b = bilinear(phi, sceneid // nlane_, sceneid % nlane_, h, grid_shape[sceneid], p)
+        value_out[sceneid, pointid] = b[0]
+        gradient_out[sceneid, pointid] = wp.vec2d(b[1] / h, b[2] / h)
 
     return SimpleNamespace(
         vec=vec,
@@ -437,6 +443,7 @@ def _relax_kernels(dtype: str):
         relax_fixed=relax_fixed,
         relax_converge=relax_converge,
         sample=sample,
+        bilinear=bilinear,
     )
 
 

@@ -6,71 +6,16 @@ interpolated linearly, the motion model of a run record) for: any link meeting a
 ellipse (segment against the unit disk in the ellipse's own frame: exact at every
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
-It shares no code with kernels/control.py on purpose.
+It shares no code with kernels/control.py on purpose; its two exact tests are the field
+rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
 
 import warp as wp
+from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
 wp.set_module_options({"enable_backward": False})
-
-
-@wp.func
-def _in_unit_disk_frame(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
-    d = p - center
-    c = wp.cos(angle)
-    s = wp.sin(angle)
-    return wp.vec2d((c * d[0] + s * d[1]) / radii[0], (-s * d[0] + c * d[1]) / radii[1])
-
-
-@wp.func
-def _touches_ellipse(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
-    a = _in_unit_disk_frame(p, center, radii, angle)
-    d = _in_unit_disk_frame(q, center, radii, angle) - a
-    dd = wp.dot(d, d)
-    t = wp.float64(0.0)
-    if dd > wp.float64(0.0):
-        t = wp.clamp(-wp.dot(a, d) / dd, wp.float64(0.0), wp.float64(1.0))
-    c = a + t * d
-    return wp.dot(c, c) <= wp.float64(1.0)
-
-
-@wp.func
-def _side(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-
-
-@wp.func
-def _within(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (
-        wp.min(a[0], b[0]) <= c[0]
-        and c[0] <= wp.max(a[0], b[0])
-        and wp.min(a[1], b[1]) <= c[1]
-        and c[1] <= wp.max(a[1], b[1])
-    )
-
-
-@wp.func
-def _touches_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    zero = wp.float64(0.0)
-    d1 = _side(a, b, p)
-    d2 = _side(a, b, q)
-    d3 = _side(p, q, a)
-    d4 = _side(p, q, b)
-    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
-        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
-    ):
-        return True
-    if d1 == zero and _within(a, b, p):
-        return True
-    if d2 == zero and _within(a, b, q):
-        return True
-    if d3 == zero and _within(p, q, a):
-        return True
-    if d4 == zero and _within(p, q, b):
-        return True
-    return False
 
 
 @wp.kernel
@@ -117,7 +62,7 @@ def _verify(
                 if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                     bad = int(1)
                 for o in range(nobstacle[sceneid]):
-                    if _touches_ellipse(
+                    if _segment_hits_ellipse(
                         p,
                         q,
                         obstacle_center[sceneid, o],
@@ -126,7 +71,7 @@ def _verify(
                     ):
                         bad = int(1)
                 for w in range(nwall[sceneid]):
-                    if _touches_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
+                    if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                         bad = int(1)
                 p = q
             if bad != 0:
