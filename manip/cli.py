@@ -123,15 +123,7 @@ def _scene_from_args(args):
     if args.scene and not Path(args.scene).exists() and args.scene in packaged_names():
         path = packaged_scene_path(args.scene)  # a packaged scene by name: `manip run hairpin`
     scene = load_scene(path)
-    changes = {}
-    if args.iterations is not None:
-        changes["iterations"] = args.iterations
-    if args.grid is not None:
-        changes["grid"] = args.grid
-    if getattr(args, "step", None) is not None:
-        changes["step"] = args.step
-    if getattr(args, "control_points", None) is not None:
-        changes["control_points"] = args.control_points
+    changes = _overrides(args)
     return scene.replace(**changes) if changes else scene
 
 
@@ -197,9 +189,8 @@ def cmd_field(args) -> int:
 
 
 def cmd_run(args) -> int:
-    import dataclasses
 
-    from manip.control import MODES, StartError, run_scenes
+    from manip.control import StartError, run_scenes
     from manip.field import FieldMemoryError, FieldSettings
     from manip.record import record_arrays
 
@@ -207,11 +198,7 @@ def cmd_run(args) -> int:
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
     scene = _scene_from_args(args)
     device = _device(args.device)
-    mode = "settle" if args.settle_only else args.mode
-    changes = {k: v for k, v in (("budget", args.budget), ("stall", args.stall)) if v is not None}
-    if changes.get("budget") == 0 or changes.get("stall") == 0:
-        raise BadInput("--budget and --stall must be >= 1")
-    control = dataclasses.replace(MODES[mode], **changes)
+    mode, control = _control_from_args(args)
     field_settings = FieldSettings(dtype=args.dtype, converge=args.converge)
     viewer = None
     if rrd or args.spawn:
@@ -263,16 +250,9 @@ def _control_from_args(args):
 
 
 def _overrides(args) -> dict:
-    return {
-        k: v
-        for k, v in (
-            ("iterations", args.iterations),
-            ("grid", args.grid),
-            ("step", args.step),
-            ("control_points", args.control_points),
-        )
-        if v is not None
-    }
+    """Scene settings given on the command line (`manip field` has no --step or --control-points)."""
+    names = ("iterations", "grid", "step", "control_points")
+    return {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
 
 
 def cmd_batch(args) -> int:

@@ -412,6 +412,7 @@ class Controller:
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
         self.angle_before = wp.zeros_like(self.angle)
+        self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
         self.executor = _executor(s.threads)
 
@@ -552,9 +553,10 @@ class Controller:
 
         Returns (increments before the chunk, increments done in it), both (nscene,).
         """
-        before = self.increments.numpy()
+        before = self.increments.numpy().copy()  # .numpy() is a view on CPU
         wp.copy(self.angle_before, self.angle)
-        self._launch(wp.array(before, dtype=wp.int32, device=self.batch.device))
+        wp.copy(self.increments_before, self.increments)
+        self._launch(self.increments_before)
         return before, self.done.numpy().copy()
 
     @property

@@ -13,9 +13,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -157,58 +155,49 @@ def evaluate(
 
     `scenes` may hold callables that make a scene (generated fields are made a chunk at a
     time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it)."""
-    from manip.record import record_arrays, save_npz_atomic
+    from manip.record import atomic_file, record_arrays, save_npz_atomic
 
     field_settings = field_settings or FieldSettings()
     summary = Summary()
     started = time.perf_counter()
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     keep = records is not None or on_chunk is not None
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-            writer.writeheader()
-            fh.flush()
-            try:
-                for batch in _made(_chunks(scenes, chunk)):
-                    t0 = time.perf_counter()
-                    run = run_scenes(batch, control, field_settings, device=device, keep=keep)
-                    wall = time.perf_counter() - t0
-                    rows = rows_for(run, wall, control.mode)
-                    if records is not None:
-                        for r in run.results:
-                            arrays = record_arrays(
-                                r,
-                                run.settings_json(),
-                                int(run.field.iterations[run.results.index(r)]),
-                                run.field_s / len(batch),
-                                run.run_s / len(batch),
-                            )
-                            save_npz_atomic(records / f"{_stem(r.scene)}.npz", **arrays)
-                    if on_chunk is not None:
-                        on_chunk(run, run.results)
-                    writer.writerows(rows)
-                    fh.flush()
-                    for r in run.results:
-                        summary.n += 1
-                        summary.reached += r.reached
-                        summary.collided += r.collided
-                        summary.stalled += r.status == "stalled"
-                        if r.reached:
-                            summary.increments_reached.append(r.increments)
-                    if progress:
-                        _progress(summary.n, total, started)
-            except KeyboardInterrupt:
-                summary.interrupted = True
-        if progress:
-            sys.stderr.write("\n")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(out, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+        writer.writeheader()
+        fh.flush()
+        try:
+            for batch in _made(_chunks(scenes, chunk)):
+                t0 = time.perf_counter()
+                run = run_scenes(batch, control, field_settings, device=device, keep=keep)
+                wall = time.perf_counter() - t0
+                rows = rows_for(run, wall, control.mode)
+                if records is not None:
+                    for sceneid, r in enumerate(run.results):
+                        arrays = record_arrays(
+                            r,
+                            run.settings_json(),
+                            int(run.field.iterations[sceneid]),
+                            run.field_s / len(batch),
+                            run.run_s / len(batch),
+                        )
+                        save_npz_atomic(records / f"{_stem(r.scene)}.npz", **arrays)
+                if on_chunk is not None:
+                    on_chunk(run, run.results)
+                writer.writerows(rows)
+                fh.flush()
+                for r in run.results:
+                    summary.n += 1
+                    summary.reached += r.reached
+                    summary.collided += r.collided
+                    summary.stalled += r.status == "stalled"
+                    if r.reached:
+                        summary.increments_reached.append(r.increments)
+                if progress:
+                    _progress(summary.n, total, started)
+        except KeyboardInterrupt:  # the finished rows are kept: the file is still published
+            summary.interrupted = True
+    if progress:
+        sys.stderr.write("\n")
     summary.wall_s = time.perf_counter() - started
     return summary
 

@@ -9,6 +9,7 @@ states is the straight line in absolute link angles; that is what the verifier c
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -53,13 +54,16 @@ def record_arrays(
     }
 
 
-def save_npz_atomic(path: Path, **arrays) -> None:
-    """Write an .npz next to its destination, then rename: never a half-written file."""
+@contextlib.contextmanager
+def atomic_file(path: Path, mode: str = "wb", **open_args):
+    """Write to a temporary file beside `path`, then rename it into place (with the
+    permissions a plain open would give): readers never see a half-written file. On an
+    exception the temporary file is removed and `path` is left as it was."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
+        with os.fdopen(fd, mode, **open_args) as fh:
+            yield fh
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
@@ -67,6 +71,12 @@ def save_npz_atomic(path: Path, **arrays) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def save_npz_atomic(path: Path, **arrays) -> None:
+    """Write an .npz next to its destination, then rename: never a half-written file."""
+    with atomic_file(path) as fh:
+        np.savez(fh, **arrays)
 
 
 def load_record(path) -> dict:

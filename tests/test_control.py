@@ -360,3 +360,15 @@ def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
         assert r.reached and not r.collided, (name, r.status, r.tip_error)
         assert r.tip_error <= r.scene.goal_tolerance
     assert not any(r.reached for r in example_runs["paper"].results)  # the paper as read: stalls
+
+
+def test_watched_frames_count_every_increment_once():
+    """Frames of a watched scene carry increments 0, 1, ..., T in order, across chunks."""
+    sc = load_scene(packaged_scene_path("example1"))
+    frames = []
+    run = run_scenes(
+        [sc], dataclasses.replace(MODES["slide"], chunk=64), keep=True, watch=[0], on_frame=frames.append
+    )
+    res = run.results[0]
+    assert [f.increment for f in frames] == list(range(res.increments + 1))
+    np.testing.assert_array_equal(np.array([f.angle for f in frames]), res.angles)
