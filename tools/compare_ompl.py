@@ -156,51 +156,23 @@ def _checker(scene, skin: float):
 
 
 def _goal_pool(scene, valid, budget_s: float, rng: np.random.Generator, want: int = 50) -> list[np.ndarray]:
-    n = scene.nlink
-    la, lb = scene.link_length[-2], scene.link_length[-1]
+    """Goal states for the peer (tools/goal_configs.py's samplers): analytic two-link solves
+    from random angles, then damped least squares from random valid states, which fills pools
+    where the goal is deep in clutter; at most `want`, within `budget_s`."""
+    from goal_configs import dls_goal, two_link_goals
+
     pool = []
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < budget_s and len(pool) < want:
-        a = rng.uniform(-math.pi, math.pi, n)
-        p = scene.base + np.sum(
-            scene.link_length[: n - 2, None] * np.stack([np.cos(a[: n - 2]), np.sin(a[: n - 2])], 1), 0
-        )
-        d = scene.goal - p
-        dist = float(np.linalg.norm(d))
-        if not (abs(la - lb) <= dist <= la + lb) or dist == 0:
-            continue
-        base_angle = math.atan2(d[1], d[0])
-        cos_alpha = (la * la + dist * dist - lb * lb) / (2 * la * dist)
-        alpha = math.acos(max(-1.0, min(1.0, cos_alpha)))
-        for sign in (1, -1):
-            a2 = a.copy()
-            a2[n - 2] = base_angle + sign * alpha
-            elbow = p + la * np.array([math.cos(a2[n - 2]), math.sin(a2[n - 2])])
-            e = scene.goal - elbow
-            a2[n - 1] = math.atan2(e[1], e[0])
-            if valid(a2):
-                pool.append(a2)
-    # Damped least squares from random valid states fills pools where the goal is deep in clutter.
+        pool += [a for a in two_link_goals(scene, rng.uniform(-math.pi, math.pi, scene.nlink)) if valid(a)]
     tries = 0
     while time.perf_counter() - t0 < budget_s and len(pool) < want and tries < 200:
         tries += 1
-        a = rng.uniform(-math.pi, math.pi, n)
-        if not valid(a):
-            continue
-        for _ in range(200):
-            cs, sn = np.cos(a), np.sin(a)
-            tip = scene.base + np.array([np.dot(scene.link_length, cs), np.dot(scene.link_length, sn)])
-            err = scene.goal - tip
-            if np.linalg.norm(err) < 0.5 * scene.goal_tolerance:
-                break
-            jac = np.stack([-scene.link_length * sn, scene.link_length * cs])
-            lam = 0.1 * float(scene.link_length.max())
-            a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
-        tip = scene.base + np.array(
-            [np.dot(scene.link_length, np.cos(a)), np.dot(scene.link_length, np.sin(a))]
-        )
-        if np.linalg.norm(scene.goal - tip) <= scene.goal_tolerance and valid(a):
-            pool.append(a)
+        a = rng.uniform(-math.pi, math.pi, scene.nlink)
+        if valid(a):
+            a = dls_goal(scene, a, 200, 0.5)
+            if a is not None and valid(a):
+                pool.append(a)
     return pool
 
 

@@ -22,39 +22,54 @@ from manip import geometry
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 
-def search(scene, seconds: float, seed: int = 0):
-    rng = np.random.default_rng(seed)
+def two_link_goals(scene, a: np.ndarray) -> list[np.ndarray]:
+    """Keep a's angles for all links but the last two and solve those two onto the goal: both
+    elbows, or none where the goal is out of their reach."""
     lengths, n = scene.link_length, scene.nlink
     la, lb = lengths[-2], lengths[-1]
+    p = scene.base + np.sum(lengths[: n - 2, None] * np.stack([np.cos(a[: n - 2]), np.sin(a[: n - 2])], 1), 0)
+    d = scene.goal - p
+    dist = float(np.linalg.norm(d))
+    if not (abs(la - lb) <= dist <= la + lb) or dist == 0:
+        return []
+    alpha = math.acos(max(-1.0, min(1.0, (la * la + dist * dist - lb * lb) / (2 * la * dist))))
+    out = []
+    for sign in (1, -1):
+        a2 = a.copy()
+        a2[n - 2] = math.atan2(d[1], d[0]) + sign * alpha
+        e = scene.goal - (p + la * np.array([math.cos(a2[n - 2]), math.sin(a2[n - 2])]))
+        a2[n - 1] = math.atan2(e[1], e[0])
+        out.append(a2)
+    return out
+
+
+def dls_goal(scene, a: np.ndarray, steps: int, close: float) -> np.ndarray | None:
+    """Damped least squares on all angles from a toward the goal; the result where its tip
+    ends within the tolerance (stopping early within close x tolerance), else None."""
+    lengths = scene.link_length
+    lam = 0.1 * float(lengths.max())
+    for _ in range(steps):
+        cs, sn = np.cos(a), np.sin(a)
+        err = scene.goal - (scene.base + np.array([lengths @ cs, lengths @ sn]))
+        if np.linalg.norm(err) < close * scene.goal_tolerance:
+            break
+        jac = np.stack([-lengths * sn, lengths * cs])
+        a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
+    tip = scene.base + np.array([lengths @ np.cos(a), lengths @ np.sin(a)])
+    return a if np.linalg.norm(scene.goal - tip) <= scene.goal_tolerance else None
+
+
+def search(scene, seconds: float, seed: int = 0):
+    """The first collision-free goal configuration, alternating the two samplers."""
+    rng = np.random.default_rng(seed)
     t0, tries = time.perf_counter(), 0
     while time.perf_counter() - t0 < seconds:
         tries += 1
-        a = rng.uniform(-math.pi, math.pi, n)
-        if tries % 2:
-            p = scene.base + np.sum(lengths[: n - 2, None] * np.stack([np.cos(a[:-2]), np.sin(a[:-2])], 1), 0)
-            d = scene.goal - p
-            dist = float(np.linalg.norm(d))
-            if not (abs(la - lb) < dist < la + lb):
-                continue
-            alpha = math.acos((la * la + dist * dist - lb * lb) / (2 * la * dist))
-            a[-2] = math.atan2(d[1], d[0]) + (alpha if tries % 4 == 1 else -alpha)
-            e = scene.goal - (p + la * np.array([math.cos(a[-2]), math.sin(a[-2])]))
-            a[-1] = math.atan2(e[1], e[0])
-        else:
-            for _ in range(150):
-                cs, sn = np.cos(a), np.sin(a)
-                err = scene.goal - (scene.base + np.array([lengths @ cs, lengths @ sn]))
-                if np.linalg.norm(err) < 0.1 * scene.goal_tolerance:
-                    break
-                jac = np.stack([-lengths * sn, lengths * cs])
-                lam = 0.1 * float(lengths.max())
-                a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
-        tip = geometry.chain_joints(scene.base, lengths, a)[-1]
-        if (
-            np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
-            and geometry.chain_collision(scene, a) is None
-        ):
-            return a, tries, time.perf_counter() - t0
+        a = rng.uniform(-math.pi, math.pi, scene.nlink)
+        found = two_link_goals(scene, a) if tries % 2 else [dls_goal(scene, a, 150, 0.1)]
+        for cand in found:
+            if cand is not None and geometry.chain_collision(scene, cand) is None:
+                return cand, tries, time.perf_counter() - t0
     return None, tries, time.perf_counter() - t0
 
 

@@ -31,6 +31,15 @@ from plot_run import draw_run  # noqa: E402
 wp.config.quiet = True
 
 
+def sweep(width: float, mode: str, step: float = 5.0, keep: bool = False):
+    """Every link length step, 2 step, ..., 2w at this width in one batch.
+
+    Returns (lengths, the BatchRun, reached-with-no-collision flags)."""
+    lengths = [step * k for k in range(1, int(2 * width / step) + 1)]
+    run = run_scenes([hairpin(width, length) for length in lengths], MODES[mode], keep=keep)
+    return lengths, run, [r.reached and not r.collided for r in run.results]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, action="append")
@@ -41,10 +50,7 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|")
     for mode in args.mode or ["slide"]:
         for width in args.width or [50.0]:
-            lengths = [args.step * k for k in range(1, int(2 * width / args.step) + 1)]
-            scenes = [hairpin(width, length) for length in lengths]
-            run = run_scenes(scenes, MODES[mode], keep=True)
-            ok = [r.reached and not r.collided for r in run.results]
+            lengths, run, ok = sweep(width, mode, args.step, keep=True)
             good = [length for length, g in zip(lengths, ok, strict=True) if g]
             longest = max(good, default=0.0)
             failed = [

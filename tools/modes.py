@@ -27,8 +27,11 @@ import numpy as np
 import warp as wp
 
 from manip.control import MODES, run_scenes
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
 from manip.scene import load_scene, packaged_scene_path
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from hairpin import sweep  # noqa: E402
 
 wp.config.quiet = True
 
@@ -67,11 +70,8 @@ def examples(mode: str, iterations: int | None = None) -> list[dict]:
 def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
     rows = []
     for w in widths:
-        lengths = list(range(5, 2 * w + 1, 5))
-        scenes = [hairpin(w, float(length)) for length in lengths]
         t0 = time.perf_counter()
-        run = run_scenes(scenes, MODES[mode])
-        ok = [r.reached and not r.collided for r in run.results]
+        lengths, run, ok = sweep(float(w), mode)
         longest = max((length for length, good in zip(lengths, ok, strict=True) if good), default=0)
         first_fail = next((length for length, good in zip(lengths, ok, strict=True) if not good), None)
         rows.append(
@@ -159,12 +159,12 @@ def main(argv=None) -> int:
             for r in out["hairpin"]:
                 if r["mode"] == mode:
                     note = (
-                        f" (fails at {r['first_failure']})"
+                        f" (fails at {r['first_failure']:g})"
                         if r["first_failure"] and r["first_failure"] < r["longest"]
                         else ""
                     )
                     col = f", {r['collided']} collided" if r["collided"] else ""
-                    cells.append(f"{r['longest']}{note}{col}")
+                    cells.append(f"{r['longest']:g}{note}{col}")
             print(f"| {mode} | " + " | ".join(cells) + " |")
     if out["random"]:
         print("\n| mode | scenes | reached | collided | stalled | median increments | runs/s |")
