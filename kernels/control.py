@@ -192,17 +192,12 @@ def _nearest_on_ellipse(y: wp.vec2d, radii: wp.vec2d):
 
 
 @wp.func
-def segment_ellipse_clearance(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
-    """Exact distance from segment pq to the ellipse, with where it is attained.
-
-    Returns vec4d(distance, t, nx, ny): t in [0, 1] the closest point's place along pq, n the
-    unit normal from the ellipse toward it. distance 0 where the segment meets the ellipse
-    (then t and n describe the chord's midpoint and the way out toward the thinner side).
-    """
+def segment_ellipse_clearance_cs(
+    p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, c: wp.float64, s: wp.float64
+):
+    """`segment_ellipse_clearance` with the ellipse's rotation given as its cosine and sine."""
     zero = wp.float64(0.0)
     one = wp.float64(1.0)
-    c = wp.cos(angle)
-    s = wp.sin(angle)
     a = _rot(p - center, c, s)
     b = _rot(q - center, c, s)
     ua = wp.vec2d(a[0] / radii[0], a[1] / radii[1])
@@ -277,6 +272,17 @@ def segment_ellipse_clearance(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii:
                     bn = gap / dist
     w = _unrot(bn, c, s)
     return wp.vec4d(best, bt, w[0], w[1])
+
+
+@wp.func
+def segment_ellipse_clearance(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+    """Exact distance from segment pq to the ellipse, with where it is attained.
+
+    Returns vec4d(distance, t, nx, ny): t in [0, 1] the closest point's place along pq, n the
+    unit normal from the ellipse toward it. distance 0 where the segment meets the ellipse
+    (then t and n describe the chord's midpoint and the way out toward the thinner side).
+    """
+    return segment_ellipse_clearance_cs(p, q, center, radii, wp.cos(angle), wp.sin(angle))
 
 
 @wp.func
@@ -408,7 +414,7 @@ def chain_clearance(
     envelope_size: wp.array(dtype=wp.vec2d),
     obstacle_center: wp.array2d(dtype=wp.vec2d),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_angle: wp.array2d(dtype=wp.float64),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),
     nobstacle: wp.array(dtype=wp.int32),
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
@@ -453,16 +459,15 @@ def chain_clearance(
         for o in range(nobs):
             r = obstacle_radii[sceneid, o]
             c = obstacle_center[sceneid, o]
-            ang = obstacle_angle[sceneid, o]
-            cs = wp.cos(ang)
-            sn = wp.sin(ang)
+            cs = obstacle_rotation[sceneid, o][0]
+            sn = obstacle_rotation[sceneid, o][1]
             ua = _rot(pk - c, cs, sn)
             ub = _rot(qk - c, cs, sn)
             # Cheap bound: the box of half-sides (u + rch, v + rch) holds every point within rch.
             if not _hits_box(ua, ub, r[0] + rch, r[1] + rch):
                 best = wp.min(best, rch)
                 continue
-            cl = segment_ellipse_clearance(pk, qk, c, r, ang)
+            cl = segment_ellipse_clearance_cs(pk, qk, c, r, cs, sn)
             best = wp.min(best, cl[0])
             if cl[0] < band and ncontact < NCONTACT_MAX:
                 contact_link_out[sceneid, ncontact] = k
@@ -513,6 +518,7 @@ def margin_hit(
     obstacle_center: wp.array2d(dtype=wp.vec2d),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
     obstacle_angle: wp.array2d(dtype=wp.float64),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of obstacle_angle
     nobs: int,
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
@@ -530,11 +536,11 @@ def margin_hit(
         r = obstacle_radii[sceneid, o]
         c = obstacle_center[sceneid, o]
         ang = obstacle_angle[sceneid, o]
+        cs = obstacle_rotation[sceneid, o][0]
+        sn = obstacle_rotation[sceneid, o][1]
         if margin_shape == 0:
             # margin ellipse (u + m, v + m), the paper's; the chord rule decides the side
             rm = wp.vec2d(r[0] + m, r[1] + m)
-            cs = wp.cos(ang)
-            sn = wp.sin(ang)
             ua = _rot(p - c, cs, sn)
             ub = _rot(q - c, cs, sn)
             if _hits_unit_disk(
@@ -543,7 +549,7 @@ def margin_hit(
                 return wp.vec2d(one, wp.float64(_ellipse_side(p, q, c, rm, ang)))
         else:
             # a true gap m: turn the way the nearest point's normal points
-            cl = segment_ellipse_clearance(p, q, c, r, ang)
+            cl = segment_ellipse_clearance_cs(p, q, c, r, cs, sn)
             if cl[0] < m:
                 return wp.vec2d(one, _away(left, wp.vec2d(cl[2], cl[3])))
     for wid in range(nw):
@@ -709,6 +715,7 @@ def control_kernels(scalar_name: str):
         obstacle_center: wp.array2d(dtype=wp.vec2d),
         obstacle_radii: wp.array2d(dtype=wp.vec2d),
         obstacle_angle: wp.array2d(dtype=wp.float64),
+        obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of obstacle_angle
         nobstacle: wp.array(dtype=wp.int32),
         wall_start: wp.array2d(dtype=wp.vec2d),
         wall_end: wp.array2d(dtype=wp.vec2d),
@@ -954,6 +961,7 @@ def control_kernels(scalar_name: str):
                             obstacle_center,
                             obstacle_radii,
                             obstacle_angle,
+                            obstacle_rotation,
                             nobs,
                             wall_start,
                             wall_end,
@@ -1011,6 +1019,7 @@ def control_kernels(scalar_name: str):
                                         obstacle_center,
                                         obstacle_radii,
                                         obstacle_angle,
+                                        obstacle_rotation,
                                         nobs,
                                         wall_start,
                                         wall_end,
@@ -1057,7 +1066,7 @@ def control_kernels(scalar_name: str):
                 envelope_size,
                 obstacle_center,
                 obstacle_radii,
-                obstacle_angle,
+                obstacle_rotation,
                 nobstacle,
                 wall_start,
                 wall_end,
@@ -1162,7 +1171,7 @@ def control_kernels(scalar_name: str):
                             envelope_size,
                             obstacle_center,
                             obstacle_radii,
-                            obstacle_angle,
+                            obstacle_rotation,
                             nobstacle,
                             wall_start,
                             wall_end,
@@ -1254,6 +1263,7 @@ def control_kernels(scalar_name: str):
         obstacle_center: wp.array2d(dtype=wp.vec2d),
         obstacle_radii: wp.array2d(dtype=wp.vec2d),
         obstacle_angle: wp.array2d(dtype=wp.float64),
+        obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of obstacle_angle
         nobstacle: wp.array(dtype=wp.int32),
         wall_start: wp.array2d(dtype=wp.vec2d),
         wall_end: wp.array2d(dtype=wp.vec2d),
@@ -1279,7 +1289,7 @@ def control_kernels(scalar_name: str):
             envelope_size,
             obstacle_center,
             obstacle_radii,
-            obstacle_angle,
+            obstacle_rotation,
             nobstacle,
             wall_start,
             wall_end,
@@ -1303,3 +1313,22 @@ def control_kernels(scalar_name: str):
         clearance_out[sceneid] = worst
 
     return SimpleNamespace(increment=increment, clearance=clearance, descent=descent, torque=torque)
+
+
+@wp.kernel
+def _rotations(
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    # Out:
+    obstacle_rotation_out: wp.array2d(dtype=wp.vec2d),
+):
+    sceneid, obstacleid = wp.tid()
+    a = obstacle_angle[sceneid, obstacleid]
+    obstacle_rotation_out[sceneid, obstacleid] = wp.vec2d(wp.cos(a), wp.sin(a))
+
+
+def obstacle_rotations(batch) -> wp.array:
+    """(cos, sin) of every obstacle's angle (nscene, nobstacle_max): once per batch, so the
+    increment's per-link, per-obstacle tests take no trigonometry."""
+    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec2d, device=batch.device)
+    wp.launch(_rotations, dim=out.shape, inputs=[batch.obstacle_angle], outputs=[out], device=batch.device)
+    return out

@@ -411,6 +411,8 @@ class Controller:
         self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
+        self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
+        """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -431,6 +433,7 @@ class Controller:
                 b.obstacle_center,
                 b.obstacle_radii,
                 b.obstacle_angle,
+                self.obstacle_rotation,
                 b.nobstacle,
                 b.wall_start,
                 b.wall_end,
@@ -477,6 +480,7 @@ class Controller:
                     b.obstacle_center,
                     b.obstacle_radii,
                     b.obstacle_angle,
+                    self.obstacle_rotation,
                     b.nobstacle,
                     b.wall_start,
                     b.wall_end,
