@@ -423,6 +423,7 @@ def chain_clearance(
     n: int,
     angle: wp.array2d(dtype=wp.float64),
     delta: wp.array2d(dtype=wp.float64),
+    direction: wp.array2d(dtype=wp.vec2d),
     t: wp.float64,
     rch: wp.float64,
     band0: wp.float64,
@@ -436,17 +437,22 @@ def chain_clearance(
     """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
     contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
     Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
-    box grown by rch holds every point within rch of it. Returns the number of contacts."""
+    box grown by rch holds every point within rch of it. At t = 0, where `direction` holds
+    (cos, sin) of the angles (t < 0 says so: the state is then `angle` itself), it is used.
+    Returns the number of contacts."""
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
     nw = int(nwall[sceneid])
     joint_out[sceneid, 0] = base[sceneid]
     for k in range(n):
-        a = angle[sceneid, k] + t * delta[sceneid, k]
-        joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
-            wp.cos(a), wp.sin(a)
-        )
+        u = wp.vec2d(zero, zero)
+        if t < zero:
+            u = direction[sceneid, k]
+        else:
+            a = angle[sceneid, k] + t * delta[sceneid, k]
+            u = wp.vec2d(wp.cos(a), wp.sin(a))
+        joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * u
     ncontact = int(0)
     for k in range(n):
         pk = joint_out[sceneid, k]
@@ -759,6 +765,7 @@ def control_kernels(scalar_name: str):
         best_at: wp.array(dtype=wp.int32),
         # Scratch (nscene, ...):
         joint: wp.array2d(dtype=wp.vec2d),
+        direction: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each link's angle
         delta: wp.array2d(dtype=wp.float64),
         link_clearance: wp.array2d(dtype=wp.float64),
         contact_link: wp.array2d(dtype=wp.int32),
@@ -798,12 +805,14 @@ def control_kernels(scalar_name: str):
             if status[sceneid] != RUNNING:
                 break  # the host reads only the first done_out increments of a chunk
             # Joints and the start of the increment.
+            # direction[k] = (cos, sin) of angle[k], computed once per increment (kept from the
+            # previous increment's end within a chunk) and read wherever the angles are.
             joint[sceneid, 0] = base[sceneid]
             for k in range(n):
-                a = angle[sceneid, k]
-                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
-                    wp.cos(a), wp.sin(a)
-                )
+                if it == 0:
+                    a = angle[sceneid, k]
+                    direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
+                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * direction[sceneid, k]
                 delta[sceneid, k] = zero
             corrections = int(0)
             pulled = int(0)
@@ -831,9 +840,9 @@ def control_kernels(scalar_name: str):
                     jj01 = zero
                     jj11 = zero
                     for k in range(n):
-                        a = angle[sceneid, k]
                         lk = link_length[sceneid, k]
-                        col = wp.vec2d(-lk * wp.sin(a), lk * wp.cos(a))
+                        uk = direction[sceneid, k]
+                        col = wp.vec2d(-lk * uk[1], lk * uk[0])
                         jj00 += col[0] * col[0]
                         jj01 += col[0] * col[1]
                         jj11 += col[1] * col[1]
@@ -843,9 +852,9 @@ def control_kernels(scalar_name: str):
                         w1 = (-jj01 * v[0] + jj00 * v[1]) / det
                         big = zero
                         for k in range(n):
-                            a = angle[sceneid, k]
                             lk = link_length[sceneid, k]
-                            dk = -lk * wp.sin(a) * w0 + lk * wp.cos(a) * w1
+                            uk = direction[sceneid, k]
+                            dk = -lk * uk[1] * w0 + lk * uk[0] * w1
                             delta[sceneid, k] = dk
                             big = wp.max(big, wp.abs(dk))
                         if big > dtheta:
@@ -878,9 +887,8 @@ def control_kernels(scalar_name: str):
                     big = zero
                     for kk in range(n):
                         k = n - 1 - kk
-                        a = angle[sceneid, k]
                         lk = link_length[sceneid, k]
-                        u = wp.vec2d(wp.cos(a), wp.sin(a))
+                        u = direction[sceneid, k]
                         up = wp.vec2d(-u[1], u[0])
                         pk = joint[sceneid, k]
                         force = wp.vec2d(zero, zero)
@@ -911,7 +919,7 @@ def control_kernels(scalar_name: str):
                     for k in range(n):
                         a = angle[sceneid, k]
                         lk = link_length[sceneid, k]
-                        u = wp.vec2d(wp.cos(a), wp.sin(a))
+                        u = direction[sceneid, k]
                         tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
                         dk = zero
                         if tau > wp.float64(1e-12):
@@ -1075,7 +1083,8 @@ def control_kernels(scalar_name: str):
                 n,
                 angle,
                 delta,
-                zero,
+                direction,
+                wp.float64(-1.0),
                 rch,
                 cband0,
                 cband1,
@@ -1099,11 +1108,11 @@ def control_kernels(scalar_name: str):
                         dot = zero
                         gg = zero
                         for i in range(j + 1):
-                            a = angle[sceneid, i]
+                            ui = direction[sceneid, i]
                             arm = link_length[sceneid, i]
                             if i == j:
                                 arm = cg[0]
-                            gi = arm * (-wp.sin(a) * nrm[0] + wp.cos(a) * nrm[1])
+                            gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
                             dot += gi * delta[sceneid, i]
                             gg += gi * gi
                         if dot < bound and gg > zero:
@@ -1111,11 +1120,11 @@ def control_kernels(scalar_name: str):
                             corrections += 1
                             moved_links = moved_links | (1 << wp.min(j, 30))
                             for i in range(j + 1):
-                                a = angle[sceneid, i]
+                                ui = direction[sceneid, i]
                                 arm = link_length[sceneid, i]
                                 if i == j:
                                     arm = cg[0]
-                                gi = arm * (-wp.sin(a) * nrm[0] + wp.cos(a) * nrm[1])
+                                gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
                                 delta[sceneid, i] = delta[sceneid, i] + f * gi
                     for i in range(n):
                         delta[sceneid, i] = wp.clamp(delta[sceneid, i], -capr, capr)
@@ -1180,6 +1189,7 @@ def control_kernels(scalar_name: str):
                             n,
                             angle,
                             delta,
+                            direction,
                             t,
                             rch,
                             zero,
@@ -1221,7 +1231,9 @@ def control_kernels(scalar_name: str):
             tip = base[sceneid]
             for k in range(n):
                 a = angle[sceneid, k]
-                tip = tip + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
+                uk = wp.vec2d(wp.cos(a), wp.sin(a))
+                direction[sceneid, k] = uk
+                tip = tip + link_length[sceneid, k] * uk
             dist = wp.length(tip - g)
             if proposal == 2:
                 # the tip's path, one point every half cell (a ring of NPATH points)
@@ -1273,6 +1285,7 @@ def control_kernels(scalar_name: str):
         angle: wp.array2d(dtype=wp.float64),
         # Scratch:
         delta: wp.array2d(dtype=wp.float64),
+        direction: wp.array2d(dtype=wp.vec2d),
         joint: wp.array2d(dtype=wp.vec2d),
         link_clearance: wp.array2d(dtype=wp.float64),
         contact_link: wp.array2d(dtype=wp.int32),
@@ -1298,6 +1311,7 @@ def control_kernels(scalar_name: str):
             n,
             angle,
             delta,
+            direction,
             wp.float64(0.0),
             reach[sceneid],
             wp.float64(0.0),

@@ -35,23 +35,25 @@ SCALAR = {"float64": wp.float64, "float32": wp.float32}
 
 
 @wp.func
-def _to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
+def _to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+    """p in the ellipse's own frame, scaled to the unit disk; rotation = (cos, sin) of its angle."""
     d = p - center
-    c = wp.cos(angle)
-    s = wp.sin(angle)
+    c = rotation[0]
+    s = rotation[1]
     return wp.vec2d((c * d[0] + s * d[1]) / radii[0], (-s * d[0] + c * d[1]) / radii[1])
 
 
 @wp.func
-def _point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
-    q = _to_unit_disk(p, center, radii, angle)
+def _point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+    q = _to_unit_disk(p, center, radii, rotation)
     return wp.dot(q, q) <= wp.float64(1.0)
 
 
 @wp.func
-def _segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, angle: wp.float64):
-    a = _to_unit_disk(p, center, radii, angle)
-    d = _to_unit_disk(e, center, radii, angle) - a
+def _segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+    """Segment pe meets the closed ellipse (rotation = (cos, sin) of its angle)."""
+    a = _to_unit_disk(p, center, radii, rotation)
+    d = _to_unit_disk(e, center, radii, rotation) - a
     dd = wp.dot(d, d)
     t = wp.float64(0.0)
     if dd > wp.float64(0.0):
@@ -133,13 +135,14 @@ def _node_held(
         if wp.abs(p[0] - c[0]) > reach or wp.abs(p[1] - c[1]) > reach:
             continue
         ang = obstacle_angle[sceneid, obstacleid]
-        if _point_in_ellipse(p, c, r, ang):
+        rot = wp.vec2d(wp.cos(ang), wp.sin(ang))
+        if _point_in_ellipse(p, c, r, rot):
             return True
         # An ellipse thinner than a cell: a grid edge with both ends outside still crosses it.
         for k in range(4):
             e = p + _grid_edge(k, h)
-            if not _point_in_ellipse(e, c, r, ang):
-                if _segment_hits_ellipse(p, e, c, r, ang):
+            if not _point_in_ellipse(e, c, r, rot):
+                if _segment_hits_ellipse(p, e, c, r, rot):
                     return True
     # A zero-thickness wall blocks the stencil by holding both ends of every grid edge it cuts.
     for wallid in range(nwall):

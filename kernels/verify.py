@@ -27,7 +27,7 @@ def _verify(
     envelope_size: wp.array(dtype=wp.vec2d),
     obstacle_center: wp.array2d(dtype=wp.vec2d),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_angle: wp.array2d(dtype=wp.float64),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each obstacle's angle
     nobstacle: wp.array(dtype=wp.int32),
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
@@ -61,14 +61,18 @@ def _verify(
                 q = p + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
                 if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                     bad = int(1)
+                lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
+                hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
                 for o in range(nobstacle[sceneid]):
-                    if _segment_hits_ellipse(
-                        p,
-                        q,
-                        obstacle_center[sceneid, o],
-                        obstacle_radii[sceneid, o],
-                        obstacle_angle[sceneid, o],
-                    ):
+                    c = obstacle_center[sceneid, o]
+                    r = obstacle_radii[sceneid, o]
+                    # Every point of the ellipse lies within its larger semi-axis of the centre
+                    # (grown by a relative 1e-9 against rounding): a link whose box misses that
+                    # square misses the ellipse.
+                    big = wp.max(r[0], r[1]) * wp.float64(1.000000001)
+                    if lo[0] > c[0] + big or hi[0] < c[0] - big or lo[1] > c[1] + big or hi[1] < c[1] - big:
+                        continue
+                    if _segment_hits_ellipse(p, q, c, r, obstacle_rotation[sceneid, o]):
                         bad = int(1)
                 for w in range(nwall[sceneid]):
                     if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
@@ -79,8 +83,28 @@ def _verify(
                 return
 
 
-def verify(batch, angle_before, angle_chunk, count, nsub, first_increment, collided_at_out, start, nscene):
-    """Check the chunk of scenes [start, start + nscene); updates collided_at_out in place."""
+@wp.kernel
+def _rotations(
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    obstacle_rotation_out: wp.array2d(dtype=wp.vec2d),
+):
+    sceneid, obstacleid = wp.tid()
+    a = obstacle_angle[sceneid, obstacleid]
+    obstacle_rotation_out[sceneid, obstacleid] = wp.vec2d(wp.cos(a), wp.sin(a))
+
+
+def rotations(batch) -> wp.array:
+    """(cos, sin) of every obstacle's angle (nscene, nobstacle_max): once per batch."""
+    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec2d, device=batch.device)
+    wp.launch(_rotations, dim=out.shape, inputs=[batch.obstacle_angle], outputs=[out], device=batch.device)
+    return out
+
+
+def verify(
+    batch, rotation, angle_before, angle_chunk, count, nsub, first_increment, collided_at_out, start, nscene
+):
+    """Check the chunk of scenes [start, start + nscene); updates collided_at_out in place.
+    `rotation`: `rotations(batch)`."""
     wp.launch(
         _verify,
         dim=nscene,
@@ -91,7 +115,7 @@ def verify(batch, angle_before, angle_chunk, count, nsub, first_increment, colli
             batch.envelope_size,
             batch.obstacle_center,
             batch.obstacle_radii,
-            batch.obstacle_angle,
+            rotation,
             batch.nobstacle,
             batch.wall_start,
             batch.wall_end,

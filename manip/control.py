@@ -393,6 +393,8 @@ class Controller:
 
         self.joint = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
         self.delta = wp.zeros((n, nl), dtype=wp.float64, device=d)
+        self.direction = wp.zeros((n, nl), dtype=wp.vec2d, device=d)
+        """(cos, sin) of each link's angle, the kernel's cache within a chunk"""
         self.link_clearance = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
@@ -413,6 +415,8 @@ class Controller:
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
         self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
+        self.verify_rotation = verify_kernels.rotations(batch)
+        """the verifier's own (cos, sin) of each obstacle's angle, once per batch"""
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -441,6 +445,7 @@ class Controller:
                 self.reach,
                 self.angle,
                 self.delta,
+                self.direction,
                 self.joint,
                 self.link_clearance,
                 self.contact_link,
@@ -519,6 +524,7 @@ class Controller:
                     self.best_depth,
                     self.best_at,
                     self.joint,
+                    self.direction,
                     self.delta,
                     self.link_clearance,
                     self.contact_link,
@@ -540,6 +546,7 @@ class Controller:
             )
             verify_kernels.verify(
                 b,
+                self.verify_rotation,
                 self.angle_before,
                 self.angle_out,
                 self.done,

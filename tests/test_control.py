@@ -22,7 +22,7 @@ from manip import geometry
 from manip.batch import SceneBatch
 from manip.control import MODES, Controller, ControlSettings, default_start, run_scenes
 from manip.field import FieldSettings, solve_field
-from manip.generate import hairpin
+from manip.generate import hairpin, random_scene
 from manip.scene import load_scene, packaged_scene_path
 
 EXAMPLES = ["example1", "example2", "example3"]
@@ -196,34 +196,40 @@ def test_ellipse_direction_rule(p, q, c, r, a, want, what):
 
 
 def test_verifier_matches_numpy_geometry():
-    """kernels/verify.py against manip.geometry on random states of Example 2 and a hairpin."""
+    """kernels/verify.py against manip.geometry on random states of Example 2, a hairpin and
+    five random fields (whose ellipses are rotated: the verifier's box reject is exercised)."""
     rng = np.random.default_rng(11)
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
+    scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
     batch = SceneBatch(scenes)
+    rotation = vk.rotations(batch)
     nl = batch.nlink_max
+    ns = len(scenes)
     nstate = 300
     for trial in range(nstate):
-        before = np.zeros((2, nl))
-        chunk = np.zeros((1, 2, nl))
+        before = np.zeros((ns, nl))
+        chunk = np.zeros((1, ns, nl))
         for sceneid, sc in enumerate(scenes):
-            a = (
-                rng.uniform(-np.pi, np.pi, sc.nlink)
-                if trial % 2
-                else np.full(sc.nlink, rng.uniform(0, np.pi))
-            )
+            if sc.initial is not None:  # random fields: their start, shaken (near misses and hits)
+                a = sc.initial + rng.normal(0.0, 0.3, sc.nlink)
+            elif trial % 2:
+                a = rng.uniform(-np.pi, np.pi, sc.nlink)
+            else:
+                a = np.full(sc.nlink, rng.uniform(0, np.pi))
             before[sceneid, : sc.nlink] = a
             chunk[0, sceneid, : sc.nlink] = a  # a still motion: the state itself is checked
-        collided = wp.full(2, -1, dtype=wp.int32)
+        collided = wp.full(ns, -1, dtype=wp.int32)
         vk.verify(
             batch,
+            rotation,
             wp.array(before, dtype=wp.float64),
             wp.array(chunk, dtype=wp.float64),
-            wp.array([1, 1], dtype=wp.int32),
+            wp.full(ns, 1, dtype=wp.int32),
             1,
-            wp.zeros(2, dtype=wp.int32),
+            wp.zeros(ns, dtype=wp.int32),
             collided,
             0,
-            2,
+            ns,
         )
         got = collided.numpy() >= 0
         for sceneid, sc in enumerate(scenes):
