@@ -356,6 +356,10 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         import signal
 
+        import warp as wp
+
+        wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
+
         def _terminate(signum, frame):  # SIGTERM finishes like Ctrl-C: completed rows kept
             raise KeyboardInterrupt
 

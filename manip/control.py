@@ -276,8 +276,6 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     """
     psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
     m = 2.0 * scene.margin[1]
-    grown = dataclasses.replace(scene, obstacle_radii=scene.obstacle_radii + m)
-    fallback = None
     shapes = [shape] + [other for other in FOLDS if other != shape]
     candidates = [
         (psi0 + sign * turn * math.pi / 12, fold, opening)
@@ -286,35 +284,23 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
         for sign in ((1, -1) if 0 < turn < 12 else (1,))
         for opening in FOLDS[fold]
     ]
-    for psi, fold, opening in candidates:
-        angles = _fold(scene.nlink, psi, fold, opening, scene.link_length)
-        if geometry.chain_collision(scene, angles) is not None:
-            continue
-        if fallback is None:
-            fallback = angles
-        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
-        w, h = scene.envelope_size
-        if joints.min() < m or (joints[:, 0] > w - m).any() or (joints[:, 1] > h - m).any():
-            continue
-        if geometry.chain_collision(grown, angles) is None and _walls_clear(scene, joints, m):
-            return angles
+    fallback = None
+    for block in range(0, len(candidates), 16):  # most scenes take one of the first few
+        angles = np.array(
+            [
+                _fold(scene.nlink, psi, fold, o, scene.link_length)
+                for psi, fold, o in candidates[block : block + 16]
+            ]
+        )
+        clear = geometry.chains_clear(scene, angles)
+        roomy = clear & geometry.chains_clear(scene, angles, gap=m)
+        if roomy.any():
+            return angles[np.flatnonzero(roomy)[0]]
+        if fallback is None and clear.any():
+            fallback = angles[np.flatnonzero(clear)[0]]
     if fallback is None:
         raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
     return fallback
-
-
-def _walls_clear(scene: Scene, joints: np.ndarray, gap: float) -> bool:
-    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
-        for p, q in zip(joints[:-1], joints[1:], strict=True):
-            d = min(
-                geometry.point_segment_distance(p, a, b),
-                geometry.point_segment_distance(q, a, b),
-                geometry.point_segment_distance(a, p, q),
-                geometry.point_segment_distance(b, p, q),
-            )
-            if d < gap or geometry.segment_hits_segment(p, q, a, b):
-                return False
-    return True
 
 
 class StartError(ValueError):

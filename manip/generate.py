@@ -6,6 +6,7 @@ is validated exactly like a file and its record carries a file that reproduces i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from manip.scene import Scene, SceneError, parse_scene
@@ -71,44 +72,22 @@ def grid_route_length(scene: Scene) -> float | None:
     """Length of the shortest 4-connected path over the scene's grid nodes from the base's node
     to the goal's, through nodes outside every ellipse, off the envelope edge and more than
     half a cell from every wall; None where no such path exists. An upper bound on the route
-    (up to sqrt(2) x a diagonal), measured by a NumPy wavefront."""
-    import numpy as np
+    (up to sqrt(2) x a diagonal), by a breadth-first search (kernels/grid.py)."""
+    from manip.kernels.grid import free_nodes, grid_steps
 
-    from manip import geometry
-
-    nx, ny = scene.grid_shape
-    h = scene.grid_spacing
-    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    pts = np.stack([ii, jj], axis=-1) * h
-    w, hh = scene.envelope_size
-    free = (pts[..., 0] > 0) & (pts[..., 0] < w) & (pts[..., 1] > 0) & (pts[..., 1] < hh)
-    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
-        free &= ~geometry.point_in_ellipse(pts, c, r, a)
-    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
-        free &= geometry.point_segment_distance(pts, a, b) > 0.5 * h
-    start, end = scene.node(scene.base), scene.node(scene.goal)
-    free[start] = free[end] = True
-    seen = np.zeros_like(free)
-    seen[start] = True
-    frontier = seen.copy()
-    steps = 0
-    while frontier.any():
-        if seen[end]:
-            return steps * h
-        grow = np.zeros_like(frontier)
-        grow[1:] |= frontier[:-1]
-        grow[:-1] |= frontier[1:]
-        grow[:, 1:] |= frontier[:, :-1]
-        grow[:, :-1] |= frontier[:, 1:]
-        frontier = grow & free & ~seen
-        seen |= frontier
-        steps += 1
-    return steps * h if seen[end] else None
+    free = free_nodes(scene)
+    steps = grid_steps(free, scene.node(scene.base), scene.node(scene.goal))
+    return None if steps is None else steps * scene.grid_spacing
 
 
 def random_scene_toml(
     seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
 ) -> str:
+    """The TOML text of `random_scene` (see there)."""
+    return _random_scene(seed, grid, nobstacle_max, size)[0]
+
+
+def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, Scene]:
     """A seeded random obstacle field (a first distribution; the batch issue refines it).
 
     Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
@@ -151,13 +130,14 @@ def random_scene_toml(
         if route is None:  # base and goal in different pockets: no route to measure
             continue
         link = max(1.5 * float(np.linalg.norm(goal - base)), 1.1 * route) / nlink
-        text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, None)
+        # the probe with its links (exactly what the file's repr'd floats read back as)
+        sized = dataclasses.replace(probe, link_length=np.full(nlink, float(link)))
         try:
-            scene = parse_scene(text, f"<random seed={seed}>", "random")
-            initial = default_start(scene, goal - base)
+            initial = default_start(sized, goal - base)
+            text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
+            return text, parse_scene(text, f"<random seed={seed}>", "random")
         except (SceneError, StartError):
             continue
-        return _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
     raise RuntimeError(f"seed {seed}: no free base, goal and start found")
 
 
@@ -185,6 +165,6 @@ iterations = 7
 def random_scene(
     seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
 ) -> Scene:
-    """`random_scene_toml` as a validated Scene."""
-    text = random_scene_toml(seed, grid, nobstacle_max, size)
-    return parse_scene(text, f"<random seed={seed}>", "random")
+    """A seeded random obstacle field as a validated Scene, read back from its TOML text
+    (`_random_scene` documents the distribution)."""
+    return _random_scene(seed, grid, nobstacle_max, size)[1]

@@ -119,3 +119,31 @@ def chain_collision(scene, link_angle: np.ndarray) -> str | None:
         if hit.any():
             return f"link {int(np.argmax(hit))} touches wall segment {wallid}"
     return None
+
+
+def chains_clear(scene, link_angle: np.ndarray, gap: float = 0.0) -> np.ndarray:
+    """Which of many configurations (..., nlink) of the scene's arm touch nothing: True where
+    every joint lies more than `gap` inside the envelope (strictly inside at gap 0) and no
+    link meets an ellipse grown by `gap` in both semi-axes, or comes within `gap` of a wall
+    segment (or touches it). At gap 0 exactly `chain_collision(...) is None`, vectorised."""
+    joints = chain_joints(scene.base, scene.link_length, np.asarray(link_angle, float))
+    p, q = joints[..., :-1, :], joints[..., 1:, :]
+    w, h = scene.envelope_size
+    x, y = joints[..., 0], joints[..., 1]
+    ok = ((x > gap) & (x < w - gap) & (y > gap) & (y < h - gap)).all(axis=-1)
+    if len(scene.obstacle_center):
+        pe, qe = p[..., None, :], q[..., None, :]  # (..., nlink, 1, 2) against (nobstacle,)
+        hit = segment_hits_ellipse(
+            pe, qe, scene.obstacle_center, scene.obstacle_radii + gap, scene.obstacle_angle
+        )
+        ok &= ~hit.any(axis=(-1, -2))
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        bad = segment_hits_segment(p, q, a, b)
+        if gap > 0:
+            near = np.minimum(
+                np.minimum(point_segment_distance(p, a, b), point_segment_distance(q, a, b)),
+                np.minimum(point_segment_distance(a, p, q), point_segment_distance(b, p, q)),
+            )
+            bad |= near < gap
+        ok &= ~bad.any(axis=-1)
+    return ok

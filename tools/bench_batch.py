@@ -21,7 +21,7 @@ import warp as wp
 from manip.control import MODES, run_scenes
 from manip.generate import random_scene
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def rss_mib() -> float:

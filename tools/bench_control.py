@@ -22,7 +22,7 @@ import warp as wp
 from manip.control import MODES, run_scenes
 from manip.scene import load_scene, packaged_scene_path
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def perturbed(n: int, seed: int = 0):

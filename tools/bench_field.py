@@ -23,7 +23,7 @@ from manip.batch import SceneBatch
 from manip.field import Field, FieldSettings, rasterize_field, relax_field
 from manip.generate import random_scene
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 @wp.kernel(enable_backward=False)

@@ -17,7 +17,7 @@ from manip.field import FieldSettings, solve_field
 from manip.generate import hairpin, random_scene
 from manip.scene import load_scene, packaged_names, packaged_scene_path, parse_scene
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 CORRIDOR = """name = "corridor"
 [envelope]

@@ -20,7 +20,7 @@ from manip.batch import SceneBatch
 from manip.field import FieldSettings, descent_path, solve_field
 from manip.scene import parse_scene
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 TINY32 = np.finfo(np.float32).tiny
 
 

@@ -28,7 +28,7 @@ from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from plot_run import draw_run  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def sweep(width: float, mode: str, step: float = 5.0, keep: bool = False):

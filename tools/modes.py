@@ -33,7 +33,7 @@ from manip.scene import load_scene, packaged_scene_path
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from hairpin import sweep  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 EXAMPLES = ["example1", "example2", "example3"]

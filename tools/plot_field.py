@@ -22,7 +22,7 @@ from manip.batch import SceneBatch  # noqa: E402
 from manip.field import FieldSettings, descent_path, solve_field  # noqa: E402
 from manip.scene import load_scene, packaged_scene_path  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def draw(ax, scene, settings, title):

@@ -26,7 +26,7 @@ from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None) -> None:

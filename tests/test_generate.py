@@ -1,0 +1,92 @@
+"""The random-field generator's measures against NumPy oracles: the route's breadth-first
+search, the free-node mask, the vectorised chain test, and the default start."""
+
+import numpy as np
+import pytest
+from manip.kernels.grid import free_nodes, grid_steps
+
+from manip import geometry
+from manip.control import default_start
+from manip.generate import grid_route_length, hairpin, random_scene
+
+
+def _wavefront(free, start, end):
+    """Fewest 4-connected steps by a NumPy wavefront (the oracle), None if unreachable."""
+    free = free.copy()
+    free[start] = free[end] = True
+    seen = np.zeros_like(free)
+    seen[start] = True
+    frontier = seen.copy()
+    steps = 0
+    while frontier.any():
+        if seen[end]:
+            return steps
+        grow = np.zeros_like(frontier)
+        grow[1:] |= frontier[:-1]
+        grow[:-1] |= frontier[1:]
+        grow[:, 1:] |= frontier[:, :-1]
+        grow[:, :-1] |= frontier[:, 1:]
+        frontier = grow & free & ~seen
+        seen |= frontier
+        steps += 1
+    return steps if seen[end] else None
+
+
+def _numpy_free(scene):
+    nx, ny = scene.grid_shape
+    h = scene.grid_spacing
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    pts = np.stack([ii, jj], axis=-1) * h
+    w, hh = scene.envelope_size
+    free = (pts[..., 0] > 0) & (pts[..., 0] < w) & (pts[..., 1] > 0) & (pts[..., 1] < hh)
+    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        free &= ~geometry.point_in_ellipse(pts, c, r, a)
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        free &= geometry.point_segment_distance(pts, a, b) > 0.5 * h
+    return free
+
+
+def test_grid_steps_match_a_wavefront():
+    rng = np.random.default_rng(3)
+    unreachable = 0
+    for trial in range(60):
+        nx, ny = rng.integers(3, 40, 2)
+        free = rng.random((nx, ny)) < rng.uniform(0.4, 0.9)
+        start = (int(rng.integers(nx)), int(rng.integers(ny)))
+        end = (int(rng.integers(nx)), int(rng.integers(ny)))
+        want = _wavefront(free, start, end)
+        unreachable += want is None
+        assert grid_steps(free, start, end) == want, trial
+    assert 0 < unreachable < 60  # both outcomes exercised
+
+
+@pytest.mark.parametrize(
+    "make",
+    [lambda: hairpin(50, 35), lambda: hairpin(40, 10)] + [(lambda s=s: random_scene(s)) for s in range(8)],
+)
+def test_free_nodes_and_route_match_numpy(make):
+    scene = make()
+    free = _numpy_free(scene)
+    assert (free_nodes(scene) == free).all()
+    steps = _wavefront(free, scene.node(scene.base), scene.node(scene.goal))
+    assert grid_route_length(scene) == steps * scene.grid_spacing
+
+
+def test_chains_clear_is_chain_collision_vectorised():
+    rng = np.random.default_rng(5)
+    walled = hairpin(50, 25)
+    for scene in [random_scene(4), random_scene(10), walled]:
+        start = default_start(scene) if scene.initial is None else scene.initial
+        angles = start + rng.normal(0.0, 0.3, (400, scene.nlink))
+        got = geometry.chains_clear(scene, angles)
+        want = np.array([geometry.chain_collision(scene, a) is None for a in angles])
+        assert (got == want).all()
+        assert 0 < got.sum() < len(got)  # both outcomes exercised
+
+
+def test_default_start_touches_nothing_and_is_the_random_fields_start():
+    for scene in [random_scene(s) for s in range(20)]:
+        start = default_start(scene, scene.goal - scene.base)
+        assert geometry.chain_collision(scene, start) is None
+        assert (start == scene.initial).all()  # the generator wrote the same start
+    assert geometry.chain_collision(hairpin(50, 35), default_start(hairpin(50, 35))) is None
