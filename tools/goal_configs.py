@@ -1,25 +1,36 @@
-"""Is there any collision-free configuration with the tip at the goal? A random search.
+"""Is there any collision-free configuration with the tip at the goal?
 
-    python tools/goal_configs.py example2 example3 --seconds 60
+    python tools/goal_configs.py example2 example3             # reachable sets, a few minutes
+    python tools/goal_configs.py example3 --gap 2.5            # keeping a gap of 2.5 everywhere
+    python tools/goal_configs.py example3 --random-seconds 60  # the random samplers as well
 
-Two samplers, alternating, until one collision-free goal configuration is found or the time
-is up: (a) random absolute angles for all links but the last two and an analytic two-link
-solve onto the goal; (b) damped least squares from random angles. Every candidate is checked
-exactly (manip.geometry.chain_collision); the tip must be within the scene's tolerance. A find
-proves a goal configuration exists; no find is evidence, not proof, that none does.
+Reachable sets (kernels/reach.py, `guided`): where joint k can be, from the base and from the
+goal, on a grid of --cell units and --angles directions per link; the goal is excluded (a
+proof that no configuration exists) where the tip's set misses it, else a depth-first search
+lays the links inside both sets and checks each exactly. --gap g: the same in the scene with
+every ellipse's semi-axes grown by g and the envelope shrunk by g, so what is found keeps
+about g from everything (its sampled clearance in the true scene is printed).
+Random samplers (--random-seconds): (a) random absolute angles for all links but the last two
+and an analytic two-link solve onto the goal; (b) damped least squares from random angles.
+Every candidate is checked exactly (manip.geometry.chain_collision); the tip must be within
+the scene's tolerance. A find proves a goal configuration exists.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
 
 import numpy as np
+import warp as wp
 
 from manip import geometry
 from manip.scene import load_scene, packaged_names, packaged_scene_path
+
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def two_link_goals(scene, a: np.ndarray) -> list[np.ndarray]:
@@ -73,22 +84,149 @@ def search(scene, seconds: float, seed: int = 0):
     return None, tries, time.perf_counter() - t0
 
 
+def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budget: int = 20000):
+    """A goal configuration built link by link inside the reachable sets (kernels/reach.py):
+    joint k must lie in a cell reachable from the base by k links (C_k) and from the goal by
+    n - k links (the same sets grown from the goal): a depth-first search over 7200 sampled
+    directions per link, each link checked exactly as it is laid, the last one aimed at the goal.
+    Returns (angles or None, links laid). Sets that miss the goal prove no configuration exists
+    (goal_excluded); a configuration found is checked by chain_collision and the tolerance."""
+    from manip.kernels.reach import goal_excluded, reachable_cells
+
+    from manip.field import _executor
+
+    pool = _executor(None)
+    n = scene.nlink
+    fwd = reachable_cells(scene, cell, nangle, pool)
+    if goal_excluded(scene, fwd, cell):
+        return "excluded", 0
+    rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
+    bwd = reachable_cells(rev, cell, nangle, pool)
+    nx, ny = fwd[0].shape
+    ok = [fwd[k] & bwd[n - k] for k in range(n + 1)]
+    # the base's and the goal's own cells: C_0 and the reversed C_0 are exactly those points
+    rng = np.random.default_rng(seed)
+    th = np.linspace(-math.pi, math.pi, 7200, endpoint=False)
+    u = np.stack([np.cos(th), np.sin(th)], axis=-1)
+    laid = [0]
+
+    def free_link(p, q):
+        w, h = scene.envelope_size
+        if not (0 < q[0] < w and 0 < q[1] < h):
+            return False
+        for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+            if geometry.segment_hits_ellipse(p, q, c, r, a):
+                return False
+        for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+            if geometry.segment_hits_segment(p, q, a, b):
+                return False
+        return True
+
+    def dfs(k, p, angles):
+        laid[0] += 1
+        if laid[0] > budget:
+            return None
+        length = scene.link_length[k]
+        if k == n - 1:
+            d = scene.goal - p
+            a = math.atan2(d[1], d[0])
+            q = p + length * np.array([math.cos(a), math.sin(a)])
+            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and free_link(p, q):
+                return angles + [a]
+            return None
+        q = p + length * u
+        i = np.clip((q[:, 0] // cell).astype(int), 0, nx - 1)
+        j = np.clip((q[:, 1] // cell).astype(int), 0, ny - 1)
+        cand = np.flatnonzero(ok[k + 1][i, j])
+        if len(cand) == 0:
+            return None
+        for c in rng.choice(cand, size=min(branch, len(cand)), replace=False):
+            if free_link(p, q[c]):
+                got = dfs(k + 1, q[c], angles + [float(th[c])])
+                if got is not None:
+                    return got
+        return None
+
+    angles = dfs(0, scene.base.astype(float), [])
+    if angles is None:
+        return None, laid[0]
+    a = np.array(angles)
+    tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
+    assert geometry.chain_collision(scene, a) is None
+    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    return a, laid[0]
+
+
+def sampled_clearance(scene, a: np.ndarray, samples: int = 20000) -> float:
+    """Smallest distance of the chain to the envelope edge and to each ellipse's boundary
+    sampled at `samples` points (an upper bound within a fraction of a unit) [units]."""
+    joints = geometry.chain_joints(scene.base, scene.link_length, a)
+    w, h = scene.envelope_size
+    best = float(
+        min(joints[1:, 0].min(), joints[1:, 1].min(), (w - joints[1:, 0]).min(), (h - joints[1:, 1]).min())
+    )
+    t = np.linspace(0.0, 2 * math.pi, samples, endpoint=False)
+    for c, r, ang in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        local = np.stack([r[0] * np.cos(t), r[1] * np.sin(t)], axis=-1)
+        rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+        pts = local @ rot.T + c
+        for p, q in zip(joints[:-1], joints[1:], strict=True):
+            best = min(best, float(geometry.point_segment_distance(pts, p, q).min()))
+    return best
+
+
+def grown(scene, gap: float):
+    """The scene with every ellipse grown by gap and the envelope shrunk by gap (shifted so
+    its corner stays at the origin)."""
+    shift = np.array([gap, gap])
+    return dataclasses.replace(
+        scene,
+        obstacle_radii=scene.obstacle_radii + gap,
+        obstacle_center=scene.obstacle_center - shift,
+        envelope_size=scene.envelope_size - 2 * gap,
+        base=scene.base - shift,
+        goal=scene.goal - shift,
+        wall_start=scene.wall_start - shift,
+        wall_end=scene.wall_end - shift,
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="+", help=f"scene files or packaged names {packaged_names()}")
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--cell", type=float, default=2.0, help="reachable-set cell [units]")
+    ap.add_argument("--angles", type=int, default=400, help="directions per link")
+    ap.add_argument("--gap", type=float, default=0.0, help="clearance to keep [units]")
+    ap.add_argument("--random-seconds", type=float, default=0.0, help="also run the random samplers")
     args = ap.parse_args(argv)
     for name in args.scenes:
         scene = load_scene(packaged_scene_path(name) if name in packaged_names() else name)
-        a, tries, took = search(scene, args.seconds)
-        if a is None:
-            print(f"{scene.name}: none found in {tries:,} candidates ({took:.0f} s)")
+        t0 = time.perf_counter()
+        a, laid = guided(grown(scene, args.gap) if args.gap > 0 else scene, args.cell, args.angles)
+        took = time.perf_counter() - t0
+        if isinstance(a, str):
+            print(f"{scene.name}: no configuration (the tip's reachable set misses the goal; {took:.0f} s)")
+        elif a is None:
+            print(f"{scene.name}: reachable sets hold the goal; search gave up ({laid} links, {took:.0f} s)")
         else:
-            joints = geometry.chain_joints(scene.base, scene.link_length, a)
-            print(f"{scene.name}: found after {tries:,} candidates ({took:.1f} s)")
-            print(f"  angles {np.round(a, 4).tolist()}")
-            print(f"  joints {np.round(joints, 1).tolist()}")
+            report(scene, a, f"reachable sets, {laid} links laid, {took:.0f} s, gap asked {args.gap:g}")
+        if args.random_seconds > 0:
+            a, tries, took = search(scene, args.random_seconds)
+            if a is None:
+                print(f"{scene.name}: random samplers: none in {tries:,} candidates ({took:.0f} s)")
+            else:
+                report(scene, a, f"random samplers, {tries:,} candidates, {took:.1f} s")
     return 0
+
+
+def report(scene, a: np.ndarray, how: str) -> None:
+    assert geometry.chain_collision(scene, a) is None
+    joints = geometry.chain_joints(scene.base, scene.link_length, a)
+    err = float(np.linalg.norm(joints[-1] - scene.goal))
+    print(f"{scene.name}: found ({how}); tip {err:.2f} from the goal (tolerance {scene.goal_tolerance:g}),")
+    print(f"  clearance about {sampled_clearance(scene, a):.2f}; no collision (exact check)")
+    print(f"  angles {np.round(a, 4).tolist()}")
+    print(f"  joints {np.round(joints, 1).tolist()}")
 
 
 if __name__ == "__main__":
