@@ -737,6 +737,7 @@ def control_kernels(scalar_name: str):
         control_points: wp.array(dtype=wp.int32),
         approach_radius: wp.array(dtype=wp.float64),
         reach: wp.array(dtype=wp.float64),
+        net_floor: wp.array(dtype=wp.float64),  # the safety net's floor [units]
         # Control, per batch:
         geometry: int,
         margin_shape: int,
@@ -752,6 +753,8 @@ def control_kernels(scalar_name: str):
         nadvance: int,
         shake_after: int,
         shake_len: int,
+        shake_grow: wp.float64,
+        shake_near: int,
         stall_window: int,
         budget: int,
         nstep: int,
@@ -828,9 +831,22 @@ def control_kernels(scalar_name: str):
             window = int(0)
             since = increments[sceneid] - best_at[sceneid]
             if shake_len > 0 and since >= shake_after:
-                window = (since - shake_after) // shake_len
+                if shake_grow > one:
+                    # escalating: shake window w // 2 (and the descent after it) lasts
+                    # shake_len * shake_grow^(w // 2) increments
+                    rest = since - shake_after
+                    wlen = wp.float64(shake_len)
+                    while rest >= int(wlen):
+                        rest -= int(wlen)
+                        window += 1
+                        if window % 2 == 0:
+                            wlen = wlen * shake_grow
+                else:
+                    window = (since - shake_after) // shake_len
                 if window % 2 == 0:
                     shaking = 1
+                    if shake_near == 1:
+                        approach = False  # shake within the final approach too
             if geometry == 2:
                 # ---- slide: proposal for every link, projected onto the contact half-spaces.
                 if approach:
@@ -1141,7 +1157,7 @@ def control_kernels(scalar_name: str):
                 # before it already use the room, they all shrink by one factor and link k
                 # stands still. Shrinking only lowers every bound, so the whole straight path
                 # stays safe, and links beyond a blocked one keep moving.
-                floor = half * m_min
+                floor = net_floor[sceneid]
                 before = zero
                 after = zero
                 reachd = zero
@@ -1171,7 +1187,7 @@ def control_kernels(scalar_name: str):
                 # (delta is multiplied by scale below; the division keeps the limited turns exact)
             if net == 1 and geometry != 0:
                 t = wp.float64(0.0)
-                floor = half * m_min
+                floor = net_floor[sceneid]
                 for adv in range(nadvance):
                     if adv > 0:
                         chain_clearance(

@@ -18,7 +18,16 @@ import numpy as np
 from manip.record import save_npz_atomic
 
 EXIT_BAD_INPUT = 2
-MODE_NAMES = ("paper", "settle", "slide", "slide-eq6", "slide-explore", "slide-follow", "slide-shake")
+MODE_NAMES = (
+    "paper",
+    "settle",
+    "slide",
+    "slide-eq6",
+    "slide-explore",
+    "slide-follow",
+    "slide-persist",
+    "slide-shake",
+)
 """manip.control.MODES, named here so the parser needs no Warp import."""
 
 

@@ -47,6 +47,7 @@ PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
 CARRIES = ("translate", "swing")
 NET_SHAPES = ("uniform", "per-link")
+FLOORS = ("margin", "start")
 FOLDS = {
     "across": (0.97, 1.0, 0.9, 0.75, 0.5, 0.3),
     "along": (0.3, 0.5, 0.2, 0.8),
@@ -95,10 +96,20 @@ class ControlSettings:
     """slide mode: (after, length): after `after` increments without progress, push `length`
     increments along a random direction in joint space, then descend again, alternating;
     (0, 0) = off"""
+    shake_grow: float = 1.0
+    """slide mode: each shake window (and the descent window after it) is this many times
+    longer than the one before; 1 = all `shake[1]` long"""
+    shake_near: bool = False
+    """slide mode: shake within the final approach's radius too (else the approach's straight
+    tip step, once blocked, is all a stalled arm near the goal ever tries)"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
     advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
+    floor: str = "margin"
+    """safety net's floor: 'margin' (m_min / 2, default) or 'start' (the smaller of m_min / 2 and
+    half the start's own smallest clearance, so a start closer than m_min / 2 to something can
+    move at all: with the margin floor such an arm has no room and never moves)"""
     stall: int = 2000
     """stop as stalled after this many increments without the tip getting closer"""
     budget: int = 50_000
@@ -124,11 +135,15 @@ class ControlSettings:
             problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
         if self.net_shape not in NET_SHAPES:
             problems.append(f"net_shape must be one of {NET_SHAPES}, got {self.net_shape!r}")
+        if self.floor not in FLOORS:
+            problems.append(f"floor must be one of {FLOORS}, got {self.floor!r}")
         if self.carry not in CARRIES:
             problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if not (isinstance(self.shake_grow, int | float) and 1.0 <= self.shake_grow <= 10.0):
+            problems.append(f"shake_grow must be a number in [1, 10], got {self.shake_grow!r}")
         for name in ("approach", "cap", "tip_weight", "follow_weight"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
@@ -154,6 +169,18 @@ MODES = {
         proposal="descent",
         tip_weight=6.0,
         shake=(300, 150),
+    ),
+    "slide-persist": ControlSettings(
+        mode="slide",
+        margin_shape="offset",
+        approach=5.0,
+        proposal="descent",
+        tip_weight=6.0,
+        shake=(300, 300),
+        shake_grow=1.3,
+        shake_near=True,
+        floor="start",
+        stall=6000,
     ),
     "slide-explore": ControlSettings(
         mode="slide",
@@ -182,6 +209,10 @@ MODES = {
   improvement;
 - slide-shake: slide, and after 300 increments without progress 150 increments pushed along a
   random joint-space direction (alternating with descent) to leave a local minimum;
+- slide-persist: slide-shake that keeps trying: the net's floor capped by half the start's
+  clearance (a start nearer than m_min / 2 to something can move), the shake also within the
+  final approach, shake windows 300 long growing 1.3 times per window, and a stall window of
+  6000 (chosen on random seeds 0-999, checked on seeds 10000-10999);
 - slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
 - slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
   seeds 0-999, checked on seeds 10000-10999)."""
@@ -407,6 +438,11 @@ class Controller:
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
         self.executor = _executor(s.threads)
+        floor = 0.5 * np.array([sc.margin[0] for sc in scenes])
+        if s.floor == "start":
+            floor = np.minimum(floor, 0.5 * self.start_clearance())
+        self.net_floor = wp.array(floor, dtype=wp.float64, device=d)
+        """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
 
     def start_clearance(self) -> np.ndarray:
         """Smallest exact link clearance of every scene's current state (nscene,) [units]."""
@@ -485,6 +521,7 @@ class Controller:
                     self.control_points,
                     self.approach_radius,
                     self.reach,
+                    self.net_floor,
                     GEOMETRY[s.mode],
                     MARGIN_SHAPES.index(s.margin_shape),
                     CARRIES.index(s.carry),
@@ -499,6 +536,8 @@ class Controller:
                     s.advance,
                     int(s.shake[0]),
                     int(s.shake[1]),
+                    float(s.shake_grow),
+                    int(s.shake_near),
                     s.stall,
                     s.budget,
                     s.chunk,

@@ -378,3 +378,37 @@ def test_watched_frames_count_every_increment_once():
     res = run.results[0]
     assert [f.increment for f in frames] == list(range(res.increments + 1))
     np.testing.assert_array_equal(np.array([f.angle for f in frames]), res.angles)
+
+
+def test_start_floor_lets_a_tight_start_move():
+    """Random seed 687 starts 0.07 from something, under the net's floor m_min / 2 = 0.75: with
+    the margin floor the arm never moves; with floor="start" it moves, touches nothing, and
+    keeps above half its start clearance."""
+    sc = random_scene(687)
+    frozen = run_scenes([sc], dataclasses.replace(MODES["slide"], budget=300), keep=True).results[0]
+    assert np.all(frozen.angles == frozen.angles[0])
+    control = dataclasses.replace(MODES["slide"], budget=300, floor="start")
+    batch = SceneBatch([sc])
+    start = Controller(batch, solve_field(batch, FieldSettings()), control).start_clearance()[0]
+    assert start < 0.5 * sc.margin[0]
+    moved = run_scenes([sc], control, keep=True).results[0]
+    assert np.abs(moved.angles[-1] - moved.angles[0]).max() > 0.1
+    assert not moved.collided
+    assert moved.min_clearance > 0.5 * start
+
+
+def test_persist_settings():
+    """shake_grow 1 is the constant shake, bit for bit; slide-persist's escalating, near-goal
+    shake touches nothing (verifier) on scenes it shakes in; bad values are refused."""
+    scenes = [random_scene(s) for s in (60, 203)]  # both stall near the goal with slide-shake
+    base = dataclasses.replace(MODES["slide-shake"], budget=1500)
+    a = run_scenes(scenes, base, keep=True).results
+    b = run_scenes(scenes, dataclasses.replace(base, shake_grow=1.0), keep=True).results
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.angles, y.angles)
+    persist = run_scenes(scenes, dataclasses.replace(MODES["slide-persist"], budget=3000)).results
+    assert not any(r.collided for r in persist)
+    with pytest.raises(ValueError, match="floor must be one of"):
+        ControlSettings(floor="zero")
+    with pytest.raises(ValueError, match="shake_grow must be"):
+        ControlSettings(shake_grow=0.5)

@@ -122,6 +122,7 @@ def main(argv=None) -> int:
         "slide",
         "slide-follow",
         "slide-shake",
+        "slide-persist",
         "slide-explore",
     ]
     out = {"examples": [], "fig9d": [], "hairpin": [], "random": []}
