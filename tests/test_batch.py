@@ -85,12 +85,13 @@ def test_batch_order_and_threads_change_no_bit():
         assert shuffled[j].min_clearance == ref[i].min_clearance
 
 
-@pytest.mark.parametrize("mode", ["paper", "slide"])
+@pytest.mark.parametrize("mode", ["paper", "slide", "slide-persist"])
 def test_random_fields_never_collide(mode):
-    """The enhanced and the paper's method report no collision; re-checked in NumPy."""
+    """The enhanced and the paper's method report no collision; re-checked in NumPy. Seed 687
+    starts 0.066 from something: slide-persist's net floor is then half that."""
     from manip import geometry
 
-    scenes = [random_scene(s) for s in range(100, 140)]
+    scenes = [random_scene(s) for s in [687, *range(100, 139)]]
     results = run_scenes(scenes, dataclasses.replace(MODES[mode], budget=1500), keep=True).results
     assert sum(r.collided for r in results) == 0
     for r in results[:10]:
