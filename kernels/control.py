@@ -424,6 +424,7 @@ def chain_clearance(
     angle: wp.array2d(dtype=wp.float64),
     delta: wp.array2d(dtype=wp.float64),
     direction: wp.array2d(dtype=wp.vec2d),
+    cached: int,
     t: wp.float64,
     rch: wp.float64,
     band0: wp.float64,
@@ -437,9 +438,9 @@ def chain_clearance(
     """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
     contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
     Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
-    box grown by rch holds every point within rch of it. At t = 0, where `direction` holds
-    (cos, sin) of the angles (t < 0 says so: the state is then `angle` itself), it is used.
-    Returns the number of contacts."""
+    box grown by rch holds every point within rch of it. cached = 1: the state is `angle`
+    itself (t is not read) and `direction` holds (cos, sin) of its angles, so no sine or
+    cosine is computed. Returns the number of contacts."""
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
@@ -447,7 +448,7 @@ def chain_clearance(
     joint_out[sceneid, 0] = base[sceneid]
     for k in range(n):
         u = wp.vec2d(zero, zero)
-        if t < zero:
+        if cached == 1:
             u = direction[sceneid, k]
         else:
             a = angle[sceneid, k] + t * delta[sceneid, k]
@@ -1100,7 +1101,8 @@ def control_kernels(scalar_name: str):
                 angle,
                 delta,
                 direction,
-                wp.float64(-1.0),
+                1,
+                zero,
                 rch,
                 cband0,
                 cband1,
@@ -1206,6 +1208,7 @@ def control_kernels(scalar_name: str):
                             angle,
                             delta,
                             direction,
+                            0,
                             t,
                             rch,
                             zero,
@@ -1328,6 +1331,7 @@ def control_kernels(scalar_name: str):
             angle,
             delta,
             direction,
+            0,
             wp.float64(0.0),
             reach[sceneid],
             wp.float64(0.0),

@@ -96,30 +96,30 @@ def _bfs(
     steps_out[g] = found
 
 
+def scene_geometry(scene, device: str = "cpu") -> tuple[wp.array, ...]:
+    """One scene's obstacles and walls as Warp arrays of vec2d: centres, semi-axes, (cos, sin)
+    of each angle, wall starts, wall ends (the single-scene kernels' inputs)."""
+
+    def arr(x):
+        return wp.array(np.asarray(x, float).reshape(-1, 2), dtype=wp.vec2d, device=device)
+
+    rotation = np.stack([np.cos(scene.obstacle_angle), np.sin(scene.obstacle_angle)], axis=-1)
+    return tuple(
+        arr(x)
+        for x in (scene.obstacle_center, scene.obstacle_radii, rotation, scene.wall_start, scene.wall_end)
+    )
+
+
 def free_nodes(scene) -> np.ndarray:
     """The scene's free grid nodes (nx, ny) as `_free_nodes` defines them."""
     nx, ny = scene.grid_shape
-    dev = "cpu"
-
-    def arr(x, dtype):
-        return wp.array(np.asarray(x, float).reshape(-1, 2), dtype=dtype, device=dev)
-
-    out = wp.zeros((1, nx, ny), dtype=wp.uint8, device=dev)
-    rotation = np.stack([np.cos(scene.obstacle_angle), np.sin(scene.obstacle_angle)], axis=-1)
+    out = wp.zeros((1, nx, ny), dtype=wp.uint8, device="cpu")
     wp.launch(
         _free_nodes,
         dim=(nx, ny),
-        inputs=[
-            float(scene.grid_spacing),
-            wp.vec2d(*scene.envelope_size),
-            arr(scene.obstacle_center, wp.vec2d),
-            arr(scene.obstacle_radii, wp.vec2d),
-            arr(rotation, wp.vec2d),
-            arr(scene.wall_start, wp.vec2d),
-            arr(scene.wall_end, wp.vec2d),
-        ],
+        inputs=[float(scene.grid_spacing), wp.vec2d(*scene.envelope_size), *scene_geometry(scene)],
         outputs=[out],
-        device=dev,
+        device="cpu",
     )
     return out.numpy()[0].astype(bool)
 

@@ -23,6 +23,7 @@ by growing delta by a relative 1e-9 and 1e-9 units.
 
 import warp as wp
 from manip.kernels.field import _segment_hits_ellipse
+from manip.kernels.grid import scene_geometry
 
 wp.set_module_options({"enable_backward": False})
 
@@ -101,12 +102,7 @@ def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
     w, hh = scene.envelope_size
     nx, ny = int(math.ceil(w / h)), int(math.ceil(hh / h))
     dev = "cpu"
-
-    def arr(x):
-        return wp.array(np.asarray(x, float).reshape(-1, 2), dtype=wp.vec2d, device=dev)
-
-    rotation = np.stack([np.cos(scene.obstacle_angle), np.sin(scene.obstacle_angle)], axis=-1)
-    centers, radii, rot = arr(scene.obstacle_center), arr(scene.obstacle_radii), arr(rotation)
+    centers, radii, rot = scene_geometry(scene, dev)[:3]
     cur = wp.zeros((nx, ny), dtype=wp.uint8, device=dev)
     base_cell = np.zeros((nx, ny), bool)
     base_cell[min(int(scene.base[0] // h), nx - 1), min(int(scene.base[1] // h), ny - 1)] = True

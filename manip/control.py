@@ -155,50 +155,20 @@ class ControlSettings:
         return dataclasses.asdict(self)
 
 
+_SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
+_SLIDE = dataclasses.replace(_SLIDE_EQ6, proposal="descent", tip_weight=6.0)
+_FOLLOW = dataclasses.replace(_SLIDE, proposal="follow", follow_weight=10.0)
 MODES = {
     "settle": ControlSettings(mode="settle", net=False),
     "paper": ControlSettings(mode="paper"),
-    "slide-eq6": ControlSettings(mode="slide", margin_shape="offset", approach=5.0),
-    "slide": ControlSettings(
-        mode="slide", margin_shape="offset", approach=5.0, proposal="descent", tip_weight=6.0
+    "slide-eq6": _SLIDE_EQ6,
+    "slide": _SLIDE,
+    "slide-shake": dataclasses.replace(_SLIDE, shake=(300, 150)),
+    "slide-persist": dataclasses.replace(
+        _SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000
     ),
-    "slide-shake": ControlSettings(
-        mode="slide",
-        margin_shape="offset",
-        approach=5.0,
-        proposal="descent",
-        tip_weight=6.0,
-        shake=(300, 150),
-    ),
-    "slide-persist": ControlSettings(
-        mode="slide",
-        margin_shape="offset",
-        approach=5.0,
-        proposal="descent",
-        tip_weight=6.0,
-        shake=(300, 300),
-        shake_grow=1.3,
-        shake_near=True,
-        floor="start",
-        stall=6000,
-    ),
-    "slide-explore": ControlSettings(
-        mode="slide",
-        margin_shape="offset",
-        approach=5.0,
-        proposal="follow",
-        tip_weight=6.0,
-        follow_weight=10.0,
-        shake=(200, 400),
-    ),
-    "slide-follow": ControlSettings(
-        mode="slide",
-        margin_shape="offset",
-        approach=5.0,
-        proposal="follow",
-        tip_weight=6.0,
-        follow_weight=10.0,
-    ),
+    "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
+    "slide-follow": _FOLLOW,
 }
 """Named presets (README, "Modes"):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);

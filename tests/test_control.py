@@ -398,14 +398,17 @@ def test_start_floor_lets_a_tight_start_move():
 
 
 def test_persist_settings():
-    """shake_grow 1 is the constant shake, bit for bit; slide-persist's escalating, near-goal
-    shake touches nothing (verifier) on scenes it shakes in; bad values are refused."""
-    scenes = [random_scene(s) for s in (60, 203)]  # both stall near the goal with slide-shake
-    base = dataclasses.replace(MODES["slide-shake"], budget=1500)
-    a = run_scenes(scenes, base, keep=True).results
-    b = run_scenes(scenes, dataclasses.replace(base, shake_grow=1.0), keep=True).results
+    """Escalating shake windows (shake_grow) match the constant ones through the first shake and
+    descent windows, 300 + 2 x 300 increments without progress, and differ later; slide-persist
+    touches nothing (verifier) on scenes it shakes in; bad values are refused."""
+    scenes = [random_scene(s) for s in (181, 190, 233)]  # long stretches without progress
+    constant = dataclasses.replace(MODES["slide-shake"], shake=(300, 300), budget=2500)
+    a = run_scenes(scenes, constant, keep=True).results
+    b = run_scenes(scenes, dataclasses.replace(constant, shake_grow=1.3), keep=True).results
     for x, y in zip(a, b, strict=True):
-        np.testing.assert_array_equal(x.angles, y.angles)
+        m = min(len(x.angles), len(y.angles))
+        differ = np.flatnonzero((x.angles[:m] != y.angles[:m]).any(axis=1))
+        assert len(differ) > 0 and differ[0] > 300 + 2 * 300
     persist = run_scenes(scenes, dataclasses.replace(MODES["slide-persist"], budget=3000)).results
     assert not any(r.collided for r in persist)
     with pytest.raises(ValueError, match="floor must be one of"):

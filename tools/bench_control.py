@@ -1,6 +1,7 @@
 """Controller speed: scene-increments per second, batch 1 / 100 / 1000, and Example 2 alone.
 
     python tools/bench_control.py            # about a minute on 2 cores
+    python tools/bench_control.py --ablate   # where an increment's time goes, random fields
 
 Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
@@ -8,6 +9,10 @@ budget out of the way), the verifier included. Throughput = increments done / wa
 increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
 same process. The target (issue 3): 1,000,000 scene-increments/s at batch 1000.
 Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
+--ablate: slide on random fields (seeds 0..N-1), each held running for 512 increments, with
+one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps
+4 -> 1, projection sweeps 8 -> 1, control points 14 -> 4), each against the whole increment in
+the same process; the saving says what that part costs. Results differ between the rows.
 """
 
 from __future__ import annotations
@@ -44,11 +49,39 @@ def throughput(mode: str, n: int, increments: int) -> float:
     return done / run.run_s
 
 
+def ablate(n: int) -> None:
+    from manip.generate import random_scene
+
+    scenes = [random_scene(seed) for seed in range(n)]
+    few_points = [sc.replace(control_points=4) for sc in scenes]
+    base = dataclasses.replace(MODES["slide"], budget=512, stall=10**9)
+    cuts = [
+        ("whole increment", {}, scenes),
+        ("verifier sub-steps 4 -> 1", {"substeps": 1}, scenes),
+        ("net advancement steps 4 -> 1", {"advance": 1}, scenes),
+        ("projection sweeps 8 -> 1", {"sweeps": 1}, scenes),
+        ("control points 14 -> 4", {}, few_points),
+    ]
+    run_scenes(scenes[:2], base)  # compile / warm
+    print(f"\n| slide, {n} random fields, 512 increments | scene-increments/s | time vs whole |")
+    print("|---|---|---|")
+    whole = None
+    for name, changes, batch in cuts:
+        run = run_scenes(batch, dataclasses.replace(base, **changes))
+        rate = sum(r.increments for r in run.results) / run.run_s
+        whole = whole or rate
+        print(f"| {name} | {rate:,.0f} | {whole / rate:.2f} |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--increments", type=int, default=1024)
     ap.add_argument("--mode", action="append", choices=sorted(MODES))
+    ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
     args = ap.parse_args(argv)
+    if args.ablate:
+        ablate(args.ablate)
+        return 0
     modes = args.mode or ["paper", "slide"]
     print("| mode | batch | scene-increments/s | vs batch 1 |")
     print("|---|---|---|---|")

@@ -3,6 +3,8 @@
     pip install -e ".[ompl]"
     python tools/compare_ompl.py                      # about 10 minutes on 2 cores
     python tools/compare_ompl.py --time 2 --seeds 1 --families examples,horn
+    python tools/compare_ompl.py --families examples --planners RRTConnect --seeds 1 --time 120 \
+        --guided 2.5 --out /tmp/ompl_guided.json    # goal state from the reachable sets
 
 The peer plans over the chain's absolute link angles (a compound of SO2 spaces) with our
 exact collision model: links as segments against the true ellipses (manip.geometry), walls,
@@ -40,6 +42,9 @@ import sys
 import time
 
 import numpy as np
+import warp as wp
+
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines (workers too)
 
 FAMILIES = ("examples", "hairpin", "random", "horn")
 PLANNERS = ("RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1")
@@ -184,7 +189,7 @@ def _path_tip_length(scene, path_angles: np.ndarray) -> float:
 
 
 def _peer_worker(args) -> list[dict]:
-    planner_name, seed, items, time_limit = args
+    planner_name, seed, items, time_limit, guided_gap = args
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -203,7 +208,13 @@ def _peer_worker(args) -> list[dict]:
         valid_angles = _checker(scene, skin)
         start = _start_angles(scene)
         t0 = time.perf_counter()
-        pool = _goal_pool(scene, valid_angles, 0.3 * time_limit, rng)
+        if guided_gap > 0:  # one goal state from the reachable sets (tools/goal_configs.py)
+            from goal_configs import grown, guided
+
+            found, _ = guided(grown(scene, guided_gap), 2.0, 400, seed=seed)
+            pool = [found] if found is not None and not isinstance(found, str) and valid_angles(found) else []
+        else:
+            pool = _goal_pool(scene, valid_angles, 0.3 * time_limit, rng)
         if family == "horn":  # the demo's own goal configuration is a goal state too
             known = np.cumsum(np.r_[math.pi - 0.001, np.zeros(n - 1)])
             if valid_angles(known):
@@ -372,11 +383,22 @@ def main(argv=None) -> int:
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--planners", default=",".join(PLANNERS))
     ap.add_argument("--out", default="tools/results/ompl.json")
+    ap.add_argument(
+        "--guided",
+        type=float,
+        default=0.0,
+        metavar="GAP",
+        help="goal state: the reachable sets' configuration keeping GAP (goal_configs.py), its time counted",
+    )
     args = ap.parse_args(argv)
     families = args.families.split(",")
     items = problems(families, args.random)
     rows = ours(items, ["slide", "settle"])
-    jobs = [(p, seed, items, args.time) for p in args.planners.split(",") for seed in range(args.seeds)]
+    jobs = [
+        (p, seed, items, args.time, args.guided)
+        for p in args.planners.split(",")
+        for seed in range(args.seeds)
+    ]
     with mp.get_context("spawn").Pool(2) as pool:
         for chunk in pool.imap_unordered(_peer_worker, jobs):
             rows += chunk

@@ -8,8 +8,10 @@ Reachable sets (kernels/reach.py, `guided`): where joint k can be, from the base
 goal, on a grid of --cell units and --angles directions per link; the goal is excluded (a
 proof that no configuration exists) where the tip's set misses it, else a depth-first search
 lays the links inside both sets and checks each exactly. --gap g: the same in the scene with
-every ellipse's semi-axes grown by g and the envelope shrunk by g, so what is found keeps
-about g from everything (its sampled clearance in the true scene is printed).
+every ellipse's semi-axes grown by g (u + g, v + g) and the envelope shrunk by g: what is
+found keeps g from the envelope and from round ellipses, less at the sharp ends of thin ones
+(the grown ellipse lies inside the true one's g-neighbourhood); its exact clearance in the
+true scene is printed.
 Random samplers (--random-seconds): (a) random absolute angles for all links but the last two
 and an analytic two-link solve onto the goal; (b) damped least squares from random angles.
 Every candidate is checked exactly (manip.geometry.chain_collision); the tip must be within
@@ -84,43 +86,43 @@ def search(scene, seconds: float, seed: int = 0):
     return None, tries, time.perf_counter() - t0
 
 
-def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budget: int = 20000):
-    """A goal configuration built link by link inside the reachable sets (kernels/reach.py):
-    joint k must lie in a cell reachable from the base by k links (C_k) and from the goal by
-    n - k links (the same sets grown from the goal): a depth-first search over 7200 sampled
-    directions per link, each link checked exactly as it is laid, the last one aimed at the goal.
-    Returns (angles or None, links laid). Sets that miss the goal prove no configuration exists
-    (goal_excluded); a configuration found is checked by chain_collision and the tolerance."""
-    from manip.kernels.reach import goal_excluded, reachable_cells
+def reach_sets(scene, cell: float, nangle: int) -> tuple[list, list]:
+    """kernels/reach.py's sets for the scene's joints grown from the base (C_0 .. C_n) and,
+    for the reversed arm, from the goal (D_0 .. D_n: where joint n - m can be with m links
+    left to reach the goal)."""
+    from manip.kernels.reach import reachable_cells
 
     from manip.field import _executor
 
     pool = _executor(None)
-    n = scene.nlink
-    fwd = reachable_cells(scene, cell, nangle, pool)
+    rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
+    return reachable_cells(scene, cell, nangle, pool), reachable_cells(rev, cell, nangle, pool)
+
+
+def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budget: int = 20000, sets=None):
+    """A goal configuration built link by link inside the reachable sets (`reach_sets`, or
+    `sets` given): joint k must lie in a cell reachable from the base by k links and from the
+    goal by n - k links. A depth-first search over 7200 sampled directions per link, each
+    link checked exactly as it is laid (geometry.chains_clear), the last aimed at the goal.
+    Returns (angles, links laid), ("excluded", 0) where the tip's set misses the goal (a proof
+    that no configuration exists), or (None, links laid) where the search gave up."""
+    from manip.kernels.reach import goal_excluded
+
+    fwd, bwd = sets if sets is not None else reach_sets(scene, cell, nangle)
     if goal_excluded(scene, fwd, cell):
         return "excluded", 0
-    rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
-    bwd = reachable_cells(rev, cell, nangle, pool)
+    n = scene.nlink
     nx, ny = fwd[0].shape
     ok = [fwd[k] & bwd[n - k] for k in range(n + 1)]
-    # the base's and the goal's own cells: C_0 and the reversed C_0 are exactly those points
     rng = np.random.default_rng(seed)
     th = np.linspace(-math.pi, math.pi, 7200, endpoint=False)
     u = np.stack([np.cos(th), np.sin(th)], axis=-1)
     laid = [0]
 
-    def free_link(p, q):
-        w, h = scene.envelope_size
-        if not (0 < q[0] < w and 0 < q[1] < h):
-            return False
-        for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
-            if geometry.segment_hits_ellipse(p, q, c, r, a):
-                return False
-        for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
-            if geometry.segment_hits_segment(p, q, a, b):
-                return False
-        return True
+    def clear(k, p, angles):
+        """Which directions of link k from p touch nothing (the link alone, exactly)."""
+        link = dataclasses.replace(scene, base=p, link_length=scene.link_length[k : k + 1])
+        return geometry.chains_clear(link, np.asarray(angles)[:, None])
 
     def dfs(k, p, angles):
         laid[0] += 1
@@ -131,20 +133,18 @@ def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budg
             d = scene.goal - p
             a = math.atan2(d[1], d[0])
             q = p + length * np.array([math.cos(a), math.sin(a)])
-            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and free_link(p, q):
+            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and clear(k, p, [a])[0]:
                 return angles + [a]
             return None
         q = p + length * u
         i = np.clip((q[:, 0] // cell).astype(int), 0, nx - 1)
         j = np.clip((q[:, 1] // cell).astype(int), 0, ny - 1)
         cand = np.flatnonzero(ok[k + 1][i, j])
-        if len(cand) == 0:
-            return None
+        cand = cand[clear(k, p, th[cand])]
         for c in rng.choice(cand, size=min(branch, len(cand)), replace=False):
-            if free_link(p, q[c]):
-                got = dfs(k + 1, q[c], angles + [float(th[c])])
-                if got is not None:
-                    return got
+            got = dfs(k + 1, q[c], angles + [float(th[c])])
+            if got is not None:
+                return got
         return None
 
     angles = dfs(0, scene.base.astype(float), [])
@@ -157,22 +157,15 @@ def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budg
     return a, laid[0]
 
 
-def sampled_clearance(scene, a: np.ndarray, samples: int = 20000) -> float:
-    """Smallest distance of the chain to the envelope edge and to each ellipse's boundary
-    sampled at `samples` points (an upper bound within a fraction of a unit) [units]."""
-    joints = geometry.chain_joints(scene.base, scene.link_length, a)
-    w, h = scene.envelope_size
-    best = float(
-        min(joints[1:, 0].min(), joints[1:, 1].min(), (w - joints[1:, 0]).min(), (h - joints[1:, 1]).min())
-    )
-    t = np.linspace(0.0, 2 * math.pi, samples, endpoint=False)
-    for c, r, ang in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
-        local = np.stack([r[0] * np.cos(t), r[1] * np.sin(t)], axis=-1)
-        rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
-        pts = local @ rot.T + c
-        for p, q in zip(joints[:-1], joints[1:], strict=True):
-            best = min(best, float(geometry.point_segment_distance(pts, p, q).min()))
-    return best
+def clearance(scene, a: np.ndarray) -> float:
+    """The configuration's smallest exact link clearance, as the controller computes it
+    (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
+    from manip.batch import SceneBatch
+    from manip.control import MODES, Controller
+    from manip.field import FieldSettings, solve_field
+
+    batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(a, float))])
+    return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
 
 
 def grown(scene, gap: float):
@@ -224,7 +217,7 @@ def report(scene, a: np.ndarray, how: str) -> None:
     joints = geometry.chain_joints(scene.base, scene.link_length, a)
     err = float(np.linalg.norm(joints[-1] - scene.goal))
     print(f"{scene.name}: found ({how}); tip {err:.2f} from the goal (tolerance {scene.goal_tolerance:g}),")
-    print(f"  clearance about {sampled_clearance(scene, a):.2f}; no collision (exact check)")
+    print(f"  clearance {clearance(scene, a):.2f}; no collision (exact check)")
     print(f"  angles {np.round(a, 4).tolist()}")
     print(f"  joints {np.round(joints, 1).tolist()}")
 

@@ -29,6 +29,25 @@ from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa:
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
+def draw_scene(ax, scene) -> None:
+    """The true obstacles, walls, envelope, base and goal, and the axes set to the envelope."""
+    t = np.linspace(0, 2 * np.pi, 400)
+    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        x, y = r[0] * np.cos(t), r[1] * np.sin(t)
+        ax.fill(c[0] + np.cos(a) * x - np.sin(a) * y, c[1] + np.sin(a) * x + np.cos(a) * y, color="0.35")
+    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
+        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="0.2", lw=2)
+    w, hh = scene.envelope_size
+    ax.plot([0, w, w, 0, 0], [0, 0, hh, hh, 0], "k-", lw=1)
+    ax.plot(*scene.base, "ks", ms=5, zorder=5)
+    ax.plot(*scene.goal, "y*", ms=14, mec="k", zorder=5)
+    ax.set_xlim(-0.02 * w, 1.02 * w)
+    ax.set_ylim(-0.02 * hh, 1.02 * hh)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None) -> None:
     """Draw one scene of a `BatchRun` whose history was kept."""
     res = run.results[sceneid]
@@ -40,14 +59,7 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     nx, ny = phi.shape
     extent = (-h / 2, (nx - 0.5) * h, -h / 2, (ny - 0.5) * h)
     ax.imshow(depth.T, origin="lower", extent=extent, cmap="viridis_r", interpolation="nearest", alpha=0.6)
-    t = np.linspace(0, 2 * np.pi, 400)
-    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
-        x, y = r[0] * np.cos(t), r[1] * np.sin(t)
-        ax.fill(c[0] + np.cos(a) * x - np.sin(a) * y, c[1] + np.sin(a) * x + np.cos(a) * y, color="0.35")
-    for a, b in zip(scene.wall_start, scene.wall_end, strict=True):
-        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="0.2", lw=2)
-    w, hh = scene.envelope_size
-    ax.plot([0, w, w, 0, 0], [0, 0, hh, hh, 0], "k-", lw=1)
+    draw_scene(ax, scene)
     angles = res.angles
     joints = geometry.chain_joints(scene.base, scene.link_length, angles)
     ax.plot(joints[:, -1, 0], joints[:, -1, 1], "-", color="orange", lw=1, label="tip path")
@@ -55,15 +67,17 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     for n, i in enumerate(idx):
         shade = plt.cm.Reds(0.3 + 0.7 * n / max(1, len(idx) - 1))
         ax.plot(joints[i, :, 0], joints[i, :, 1], "-o", color=shade, lw=1.5, ms=2)
-    ax.plot(*scene.base, "ks", ms=5)
-    ax.plot(*scene.goal, "y*", ms=14, mec="k")
     state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
     ax.set_title(f"{title or scene.name} ({run.control.mode})\n{state}", fontsize=9)
-    ax.set_xlim(-0.02 * w, 1.02 * w)
-    ax.set_ylim(-0.02 * hh, 1.02 * hh)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+
+
+def save(fig, out, dpi: int = 110) -> None:
+    """Write the figure as a PNG (folders made as needed) and say where."""
+    fig.tight_layout()
+    path = pathlib.Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    print(f"wrote {path}")
 
 
 def main(argv=None) -> int:
@@ -82,11 +96,7 @@ def main(argv=None) -> int:
         run = run_scenes(scenes, MODES[mode], FieldSettings(converge=args.converge), keep=True)
         for col in range(len(scenes)):
             draw_run(axes[row, col], run, col)
-    fig.tight_layout()
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    print(f"wrote {out}")
+    save(fig, args.out)
     return 0
 
 
