@@ -26,6 +26,7 @@ MODE_NAMES = (
     "slide-explore",
     "slide-follow",
     "slide-persist",
+    "slide-route",
     "slide-shake",
 )
 """manip.control.MODES, named here so the parser needs no Warp import."""
@@ -241,7 +242,9 @@ def cmd_run(args) -> int:
         f"{scene.name}: {mode}: {how} after {res.increments} increments, "
         f"{'COLLIDED at increment ' + str(res.collided_at) if res.collided else 'no collision'}, "
         f"tip {res.tip_error:.1f} from goal, min clearance {res.min_clearance:.2f}, "
-        f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms" + (f" -> {out}" if out else "")
+        f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms"
+        + (f", planned route ({res.planned})" if res.planned else "")
+        + (f" -> {out}" if out else "")
     )
     return 0
 

@@ -30,6 +30,7 @@ from manip.field import Field, FieldSettings, _executor, solve_field
 from manip.kernels import control as control_kernels
 from manip.kernels import verify as verify_kernels
 from manip.kernels.field import _split
+from manip.plan import PlanSettings
 from manip.scene import Scene
 
 STATUS = {
@@ -122,6 +123,9 @@ class ControlSettings:
     """increments per kernel launch"""
     threads: int | None = None
     """CPU threads launching kernels; None: one per core"""
+    plan: PlanSettings | None = None
+    """where the field's run does not reach, plan a route and run again from the same start
+    (manip/plan.py; mode slide-route); None: off"""
 
     def __post_init__(self):
         problems = []
@@ -148,6 +152,10 @@ class ControlSettings:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 problems.append(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.plan is not None and not isinstance(self.plan, PlanSettings):
+            problems.append(f"plan must be PlanSettings or None, got {self.plan!r}")
+        if self.plan is not None and self.mode != "slide":
+            problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -158,16 +166,18 @@ class ControlSettings:
 _SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
 _SLIDE = dataclasses.replace(_SLIDE_EQ6, proposal="descent", tip_weight=6.0)
 _FOLLOW = dataclasses.replace(_SLIDE, proposal="follow", follow_weight=10.0)
+_PERSIST = dataclasses.replace(
+    _SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000
+)
 MODES = {
     "settle": ControlSettings(mode="settle", net=False),
     "paper": ControlSettings(mode="paper"),
     "slide-eq6": _SLIDE_EQ6,
     "slide": _SLIDE,
     "slide-shake": dataclasses.replace(_SLIDE, shake=(300, 150)),
-    "slide-persist": dataclasses.replace(
-        _SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000
-    ),
+    "slide-persist": _PERSIST,
     "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
+    "slide-route": dataclasses.replace(_PERSIST, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
 }
 """Named presets (README, "Modes"):
@@ -185,7 +195,10 @@ MODES = {
   6000 (chosen on random seeds 0-999, checked on seeds 10000-10999);
 - slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
 - slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
-  seeds 0-999, checked on seeds 10000-10999)."""
+  seeds 0-999, checked on seeds 10000-10999);
+- slide-route: slide-persist, and where it does not reach, a planned route (manip/plan.py:
+  goal configurations from the reachable sets, a field restricted to a tube round each, the
+  same controller from the same start in each); slow (a minute or more a planned scene)."""
 
 
 @dataclasses.dataclass
@@ -239,6 +252,8 @@ class RunResult:
     """(T,) bit masks of the links the soft-contact layer moved, when kept"""
     margin: np.ndarray | None = None
     """(T,) largest margin in use per increment, when kept [units]"""
+    planned: str = ""
+    """slide-route: the planned route the run followed ('' for the field's own)"""
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
@@ -686,12 +701,40 @@ class BatchRun:
     run_s: float
     field_settings: FieldSettings
     control: ControlSettings
+    plans: dict = dataclasses.field(default_factory=dict)
+    """slide-route: scene id -> manip.plan.Plan, for every scene the planner was asked about"""
 
     def settings_json(self) -> str:
         return json.dumps(
             {"field": dataclasses.asdict(self.field_settings), "control": self.control.to_json()},
             sort_keys=True,
         )
+
+
+def frames_of(result: RunResult, sceneid: int) -> Iterator[Frame]:
+    """The Frames of a finished run from its kept history (a planned run's, replayed; the
+    safety net's scale is not kept: nan)."""
+    sc = result.scene
+    count = len(result.angles) - 1
+    for t, angle in enumerate(result.angles):
+        yield Frame(
+            sceneid=sceneid,
+            increment=t,
+            angle=np.array(angle),
+            joint=geometry.chain_joints(sc.base, sc.link_length, np.asarray(angle)),
+            clearance=float(result.clearance[t - 1]) if t else np.nan,
+            corrections=int(result.corrections_per_increment[t - 1]) if t else 0,
+            scale=np.nan if t else 1.0,
+            status=result.status if t == count and t else "running",
+            moved_links=int(result.moved_links[t - 1]) if t else 0,
+            margin=float(result.margin[t - 1]) if t else 0.0,
+        )
+
+
+def _without_history(r: RunResult) -> RunResult:
+    return dataclasses.replace(
+        r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
+    )
 
 
 def run_scenes(
@@ -704,7 +747,12 @@ def run_scenes(
     on_frame=None,
     on_start=None,
 ) -> BatchRun:
-    """Solve the fields and run every scene to its end, in one batch."""
+    """Solve the fields and run every scene to its end, in one batch. With `control.plan`
+    (slide-route), every scene the run does not reach is planned for (manip/plan.py) and, where
+    a planned run reaches, that run is its result; watched scenes' frames then come after the
+    batch, replayed from the run each scene ended with."""
+    from manip.plan import plan_scene
+
     control = control or MODES["paper"]
     field_settings = field_settings or FieldSettings()
     batch = SceneBatch(scenes, device)
@@ -715,8 +763,34 @@ def run_scenes(
     ctl = Controller(batch, field, control)
     if on_start is not None:
         on_start(ctl, watch)
-    for frame in ctl.run(watch=watch, keep=keep):
-        if on_frame is not None:
-            on_frame(frame)
+    planning = control.plan is not None
+    if planning:
+        keep_ids = set(range(batch.nscene)) if keep is True else set(keep or ())
+        for _ in ctl.run(keep=keep_ids | set(watch)):
+            pass
+    else:
+        for frame in ctl.run(watch=watch, keep=keep):
+            if on_frame is not None:
+                on_frame(frame)
+    results = ctl.results()
+    plans = {}
+    if planning:
+        inner = dataclasses.replace(control, plan=None)
+        for sceneid, r in enumerate(results):
+            if r.reached or r.status == "unreachable":
+                continue
+            plan = plans[sceneid] = plan_scene(
+                r.scene, r.initial, inner, field_settings, control.plan, batch.device.alias
+            )
+            if plan.reached:
+                results[sceneid] = dataclasses.replace(plan.result, initial=r.initial, planned=plan.route)
+        for sceneid in watch:
+            if on_frame is not None:
+                for frame in frames_of(results[sceneid], sceneid):
+                    on_frame(frame)
+        results = [
+            r if (keep is True or sceneid in keep_ids) else _without_history(r)
+            for sceneid, r in enumerate(results)
+        ]
     t2 = time.perf_counter()
-    return BatchRun(ctl.results(), field, t1 - t0, t2 - t1, field_settings, control)
+    return BatchRun(results, field, t1 - t0, t2 - t1, field_settings, control, plans)

@@ -30,12 +30,13 @@ COLUMNS = [
     "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
     "status", "collided_at", "corrections", "net_scaled", "field_iterations",
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
-    "mode", "source",
+    "mode", "source", "planned",
 ]  # fmt: skip
 """CSV columns: the contract's eight first, then the stop reason, the verifier's first touching
 increment (-1: none), soft-contact corrections, safety-net activations, field iterations, and
 the environment measure along the field's descent line: arrived (the line reached the goal),
-length, narrowest clearance, total turning [rad], tightest bend radius."""
+length, narrowest clearance, total turning [rad], tightest bend radius; then the mode, the
+scene's source, and the planned route the run followed (slide-route; empty for the field's own)."""
 
 
 @dataclasses.dataclass
@@ -55,7 +56,7 @@ class Summary:
         head = "INTERRUPTED after " if self.interrupted else ""
         return (
             f"{head}{self.n} scenes: reached {self.reached} ({pct:.1f} %), collided {self.collided}, "
-            f"stalled {self.stalled}, median increments (reached) {med}, {rate:.0f} runs/s"
+            f"stalled {self.stalled}, median increments (reached) {med}, {rate:.3g} runs/s"
         )
 
 
@@ -94,6 +95,7 @@ def rows_for(run, wall_s: float, mode: str) -> list[dict]:
                 "route_bend": f"{m[4]:.6g}" if m[4] < 1e299 else "inf",
                 "mode": mode,
                 "source": r.scene.source,
+                "planned": r.planned,
             }
         )
     return rows

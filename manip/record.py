@@ -3,7 +3,8 @@
 Contract keys: angles (T+1, n), joints (T+1, n+1, 2), reached, collided, scene (TOML text),
 settings (JSON). Extra keys: status, increments, tip_error, min_clearance, collided_at,
 clearance (T,), corrections (T,), moved_links (T,) bit masks and margin (T,) per increment,
-corrections_total, net_scaled, field_iterations, field_s, run_s. Motion between two recorded
+corrections_total, net_scaled, field_iterations, field_s, run_s, planned (slide-route: the planned
+route the run followed, '' for the field's own). Motion between two recorded
 states is the straight line in absolute link angles; that is what the verifier checked.
 """
 
@@ -51,6 +52,7 @@ def record_arrays(
         "field_iterations": np.int64(field_iterations),
         "field_s": np.float64(field_s),
         "run_s": np.float64(run_s),
+        "planned": np.str_(result.planned),
     }
 
 

@@ -1,8 +1,5 @@
 """kernels/reach.py: the reachable sets hold every joint of every collision-free configuration
-(soundness), exclude a goal out of reach, and guide tools/goal_configs.py to a configuration."""
-
-import pathlib
-import sys
+(soundness), exclude a goal out of reach, and guide manip/plan.py's search to a configuration."""
 
 import numpy as np
 from manip.kernels.reach import goal_excluded, reachable_cells
@@ -10,10 +7,8 @@ from manip.kernels.reach import goal_excluded, reachable_cells
 from manip import geometry
 from manip.control import default_start
 from manip.generate import hairpin, random_scene
+from manip.plan import guided
 from manip.scene import load_scene, packaged_scene_path
-
-sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "tools"))
-from goal_configs import guided  # noqa: E402
 
 
 def test_sets_hold_every_joint_of_clear_configurations():

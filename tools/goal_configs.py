@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
+from manip.plan import grown, guided, reach_sets  # noqa: F401 (plot_goal, compare_ompl)
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -86,77 +87,6 @@ def search(scene, seconds: float, seed: int = 0):
     return None, tries, time.perf_counter() - t0
 
 
-def reach_sets(scene, cell: float, nangle: int) -> tuple[list, list]:
-    """kernels/reach.py's sets for the scene's joints grown from the base (C_0 .. C_n) and,
-    for the reversed arm, from the goal (D_0 .. D_n: where joint n - m can be with m links
-    left to reach the goal)."""
-    from manip.kernels.reach import reachable_cells
-
-    from manip.field import _executor
-
-    pool = _executor(None)
-    rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
-    return reachable_cells(scene, cell, nangle, pool), reachable_cells(rev, cell, nangle, pool)
-
-
-def guided(scene, cell: float, nangle: int, seed: int = 0, branch: int = 6, budget: int = 20000, sets=None):
-    """A goal configuration built link by link inside the reachable sets (`reach_sets`, or
-    `sets` given): joint k must lie in a cell reachable from the base by k links and from the
-    goal by n - k links. A depth-first search over 7200 sampled directions per link, each
-    link checked exactly as it is laid (geometry.chains_clear), the last aimed at the goal.
-    Returns (angles, links laid), ("excluded", 0) where the tip's set misses the goal (a proof
-    that no configuration exists), or (None, links laid) where the search gave up."""
-    from manip.kernels.reach import goal_excluded
-
-    fwd, bwd = sets if sets is not None else reach_sets(scene, cell, nangle)
-    if goal_excluded(scene, fwd, cell):
-        return "excluded", 0
-    n = scene.nlink
-    nx, ny = fwd[0].shape
-    ok = [fwd[k] & bwd[n - k] for k in range(n + 1)]
-    rng = np.random.default_rng(seed)
-    th = np.linspace(-math.pi, math.pi, 7200, endpoint=False)
-    u = np.stack([np.cos(th), np.sin(th)], axis=-1)
-    laid = [0]
-
-    def clear(k, p, angles):
-        """Which directions of link k from p touch nothing (the link alone, exactly)."""
-        link = dataclasses.replace(scene, base=p, link_length=scene.link_length[k : k + 1])
-        return geometry.chains_clear(link, np.asarray(angles)[:, None])
-
-    def dfs(k, p, angles):
-        laid[0] += 1
-        if laid[0] > budget:
-            return None
-        length = scene.link_length[k]
-        if k == n - 1:
-            d = scene.goal - p
-            a = math.atan2(d[1], d[0])
-            q = p + length * np.array([math.cos(a), math.sin(a)])
-            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and clear(k, p, [a])[0]:
-                return angles + [a]
-            return None
-        q = p + length * u
-        i = np.clip((q[:, 0] // cell).astype(int), 0, nx - 1)
-        j = np.clip((q[:, 1] // cell).astype(int), 0, ny - 1)
-        cand = np.flatnonzero(ok[k + 1][i, j])
-        cand = cand[clear(k, p, th[cand])]
-        for c in rng.choice(cand, size=min(branch, len(cand)), replace=False):
-            got = dfs(k + 1, q[c], angles + [float(th[c])])
-            if got is not None:
-                return got
-        return None
-
-    angles = dfs(0, scene.base.astype(float), [])
-    if angles is None:
-        return None, laid[0]
-    a = np.array(angles)
-    tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
-    assert geometry.chain_collision(scene, a) is None
-    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
-    return a, laid[0]
-
-
 def clearance(scene, a: np.ndarray) -> float:
     """The configuration's smallest exact link clearance, as the controller computes it
     (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
@@ -166,22 +96,6 @@ def clearance(scene, a: np.ndarray) -> float:
 
     batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(a, float))])
     return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
-
-
-def grown(scene, gap: float):
-    """The scene with every ellipse grown by gap and the envelope shrunk by gap (shifted so
-    its corner stays at the origin)."""
-    shift = np.array([gap, gap])
-    return dataclasses.replace(
-        scene,
-        obstacle_radii=scene.obstacle_radii + gap,
-        obstacle_center=scene.obstacle_center - shift,
-        envelope_size=scene.envelope_size - 2 * gap,
-        base=scene.base - shift,
-        goal=scene.goal - shift,
-        wall_start=scene.wall_start - shift,
-        wall_end=scene.wall_end - shift,
-    )
 
 
 def main(argv=None) -> int:

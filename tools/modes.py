@@ -2,6 +2,10 @@
 
     python tools/modes.py                       # all modes, 1000 random fields (a few minutes)
     python tools/modes.py --random 200 --mode paper --mode slide
+    python tools/modes.py --mode slide-route --random 0 --no-hairpin   # the planner, examples only
+
+slide-route is not in the default list: it plans for every scene slide-persist misses, about
+a minute each (`manip batch --random 1000 --mode slide-route` measures it on random fields).
 
 Prints markdown tables and writes tools/results/modes.json:
 - examples 1 (reconstruction), 2 and 3 with the paper's parameters (grid 100, 7 sweeps, the
@@ -113,6 +117,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", action="append", choices=sorted(MODES))
     ap.add_argument("--random", type=int, default=1000, help="random fields (0: skip)")
     ap.add_argument("--no-hairpin", action="store_true")
+    ap.add_argument("--widths", default=",".join(map(str, WIDTHS)), help="hairpin widths, e.g. 50")
     ap.add_argument("--out", default="tools/results/modes.json")
     args = ap.parse_args(argv)
     modes = args.mode or [
@@ -125,12 +130,13 @@ def main(argv=None) -> int:
         "slide-persist",
         "slide-explore",
     ]
+    widths = [int(w) for w in args.widths.split(",")]
     out = {"examples": [], "fig9d": [], "hairpin": [], "random": []}
     for mode in modes:
         out["examples"] += examples(mode)
         print(f"[{mode}] examples done", file=sys.stderr, flush=True)
         if not args.no_hairpin:
-            out["hairpin"] += hairpins(mode)
+            out["hairpin"] += hairpins(mode, widths)
             print(f"[{mode}] hairpins done", file=sys.stderr, flush=True)
         if args.random:
             out["random"].append(randoms(mode, args.random))
@@ -153,8 +159,8 @@ def main(argv=None) -> int:
             f"{r['min_clearance']:.2f} | {r['field_s'] * 1e3:.0f} | {r['run_s'] * 1e3:.0f} |"
         )
     if out["hairpin"]:
-        print("\n| mode | " + " | ".join(f"width {w}" for w in WIDTHS) + " |")
-        print("|---|" + "---|" * len(WIDTHS))
+        print("\n| mode | " + " | ".join(f"width {w}" for w in widths) + " |")
+        print("|---|" + "---|" * len(widths))
         for mode in modes:
             cells = []
             for r in out["hairpin"]:

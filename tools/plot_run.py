@@ -6,6 +6,8 @@
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
 their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
 path, and the final state in the title (reached / stalled, collided or not, from the verifier).
+Where slide-route planned the run, the goal configuration its route field was built round is
+drawn dashed green (the background stays the scene's own field).
 """
 
 from __future__ import annotations
@@ -67,8 +69,12 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     for n, i in enumerate(idx):
         shade = plt.cm.Reds(0.3 + 0.7 * n / max(1, len(idx) - 1))
         ax.plot(joints[i, :, 0], joints[i, :, 1], "-o", color=shade, lw=1.5, ms=2)
+    plan = run.plans.get(sceneid)
+    if plan is not None and plan.reached:  # slide-route: the goal configuration its tube was round
+        route = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)
+        ax.plot(route[:, 0], route[:, 1], "--", color="green", lw=1.2, label="planned shape")
     state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
-    ax.set_title(f"{title or scene.name} ({run.control.mode})\n{state}", fontsize=9)
+    ax.set_title(f"{title or f'{scene.name} ({run.control.mode})'}\n{state}", fontsize=9)
 
 
 def save(fig, out, dpi: int = 110) -> None:
@@ -95,7 +101,7 @@ def main(argv=None) -> int:
     for row, mode in enumerate(modes):
         run = run_scenes(scenes, MODES[mode], FieldSettings(converge=args.converge), keep=True)
         for col in range(len(scenes)):
-            draw_run(axes[row, col], run, col)
+            draw_run(axes[row, col], run, col, title=f"{scenes[col].name} ({mode})")
     save(fig, args.out)
     return 0
 

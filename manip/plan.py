@@ -1,0 +1,289 @@
+"""Route planning for the scenes that the field's own run does not reach (mode `slide-route`).
+
+The field knows where free space is, not whether an arm of these links fits along its route:
+in Example 3 its route is a gap narrower than a grid cell, or a way round longer than the arm.
+The planner asks the arm's own question first and lets the controller move the arm:
+
+1. Goal configurations (`goal_configuration`): kernels/reach.py's sound sets of where each
+   joint of a clear arm can be, and a depth-first search that lays the links one by one inside
+   them, each checked exactly, in the scene with every ellipse grown by a gap g (u + g, v + g)
+   and the envelope shrunk by g. Gaps from `PlanSettings.gaps` (multiples of the scene's
+   largest margin), the roomiest first; `seeds` searches a gap.
+2. Route fields (`route_field`): the field solved to convergence with every grid node farther
+   than w from a goal configuration's polyline held at 0, a tube round the configuration's
+   shape, at the scene's grid and at `grids` multiples of it, w in `widths` grid cells. Its
+   descent leads the tip along that shape; control points outside the tube feel no pull.
+3. The controller (the mode's own settings, slide-persist for slide-route) from the same start
+   as the field's run, in every route field of a configuration, in one batch. The reached run
+   with the fewest increments is the scene's result; the next configuration is searched only
+   where none reached.
+
+Every run of every variant is checked by the exact verifier like any other; the executed motion
+is the chosen variant's, from the scene's start. Nothing here knows files or viewers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from manip import geometry
+from manip.scene import Scene
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanSettings:
+    """How `slide-route` plans. Every default is stated here and recorded with a run."""
+
+    gaps: tuple[float, ...] = (2.0, 1.5, 1.2, 1.0)
+    """gaps kept by the goal configurations, in multiples of the scene's largest margin, tried
+    in this order (the roomiest first)"""
+    seeds: int = 4
+    """depth-first searches per gap (seeds 0 ..)"""
+    budget: int = 50_000
+    """links laid per search before it gives up"""
+    configurations: int = 3
+    """goal configurations tried at most per scene"""
+    cell: float = 2.0
+    """reachable-set cell [units]"""
+    angles: int = 400
+    """reachable-set directions per link"""
+    grids: tuple[int, ...] = (1, 2)
+    """route-field grids, in multiples of the scene's own"""
+    widths: tuple[float, ...] = (1.25, 2.5, 5.0)
+    """tube half-widths round a configuration's polyline, in the scene's own grid cells"""
+
+    def __post_init__(self):
+        problems = []
+        if not self.gaps or not all(isinstance(g, int | float) and 0 < g < 100 for g in self.gaps):
+            problems.append(f"gaps must be numbers in (0, 100), got {self.gaps!r}")
+        if not self.widths or not all(isinstance(w, int | float) and w > 0 for w in self.widths):
+            problems.append(f"widths must be positive numbers, got {self.widths!r}")
+        if not self.grids or not all(isinstance(g, int) and 1 <= g <= 8 for g in self.grids):
+            problems.append(f"grids must be integers in [1, 8], got {self.grids!r}")
+        for name in ("seeds", "budget", "configurations", "angles"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if not (isinstance(self.cell, int | float) and self.cell > 0):
+            problems.append(f"cell must be a positive number, got {self.cell!r}")
+        if problems:
+            raise ValueError("; ".join(problems))
+
+
+def grown(scene: Scene, gap: float) -> Scene:
+    """The scene with every ellipse grown by gap and the envelope shrunk by gap (shifted so
+    its corner stays at the origin: coordinates are the true ones less (gap, gap))."""
+    shift = np.array([gap, gap])
+    return dataclasses.replace(
+        scene,
+        obstacle_radii=scene.obstacle_radii + gap,
+        obstacle_center=scene.obstacle_center - shift,
+        envelope_size=scene.envelope_size - 2 * gap,
+        base=scene.base - shift,
+        goal=scene.goal - shift,
+        wall_start=scene.wall_start - shift,
+        wall_end=scene.wall_end - shift,
+    )
+
+
+def reach_sets(scene: Scene, cell: float, nangle: int) -> tuple[list, list]:
+    """kernels/reach.py's sets for the scene's joints grown from the base (C_0 .. C_n) and,
+    for the reversed arm, from the goal (D_0 .. D_n: where joint n - m can be with m links
+    left to reach the goal)."""
+    from manip.field import _executor
+    from manip.kernels.reach import reachable_cells
+
+    pool = _executor(None)
+    rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
+    return reachable_cells(scene, cell, nangle, pool), reachable_cells(rev, cell, nangle, pool)
+
+
+def guided(
+    scene: Scene,
+    cell: float,
+    nangle: int,
+    seed: int = 0,
+    branch: int = 6,
+    budget: int = 20000,
+    sets=None,
+    sets_shift: float = 0.0,
+):
+    """A goal configuration built link by link inside the reachable sets (`reach_sets`, or
+    `sets` given, whose coordinates are this scene's plus `sets_shift` in x and y): joint k
+    must lie in a cell reachable from the base by k links and from the goal by n - k links. A
+    depth-first search over 7200 sampled directions per link, each link checked exactly as it
+    is laid (geometry.chains_clear), the last aimed at the goal.
+    Returns (angles, links laid), ("excluded", 0) where the tip's set misses the goal (a proof
+    that no configuration exists), or (None, links laid) where the search gave up."""
+    from manip.kernels.reach import goal_excluded
+
+    fwd, bwd = sets if sets is not None else reach_sets(scene, cell, nangle)
+    if sets is None and goal_excluded(scene, fwd, cell):
+        return "excluded", 0
+    n = scene.nlink
+    nx, ny = fwd[0].shape
+    ok = [fwd[k] & bwd[n - k] for k in range(n + 1)]
+    rng = np.random.default_rng(seed)
+    th = np.linspace(-math.pi, math.pi, 7200, endpoint=False)
+    u = np.stack([np.cos(th), np.sin(th)], axis=-1)
+    laid = [0]
+
+    def clear(k, p, angles):
+        """Which directions of link k from p touch nothing (the link alone, exactly)."""
+        link = dataclasses.replace(scene, base=p, link_length=scene.link_length[k : k + 1])
+        return geometry.chains_clear(link, np.asarray(angles)[:, None])
+
+    def dfs(k, p, angles):
+        laid[0] += 1
+        if laid[0] > budget:
+            return None
+        length = scene.link_length[k]
+        if k == n - 1:
+            d = scene.goal - p
+            a = math.atan2(d[1], d[0])
+            q = p + length * np.array([math.cos(a), math.sin(a)])
+            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and clear(k, p, [a])[0]:
+                return angles + [a]
+            return None
+        q = p + length * u
+        i = np.clip(((q[:, 0] + sets_shift) // cell).astype(int), 0, nx - 1)
+        j = np.clip(((q[:, 1] + sets_shift) // cell).astype(int), 0, ny - 1)
+        cand = np.flatnonzero(ok[k + 1][i, j])
+        cand = cand[clear(k, p, th[cand])]
+        for c in rng.choice(cand, size=min(branch, len(cand)), replace=False):
+            got = dfs(k + 1, q[c], angles + [float(th[c])])
+            if got is not None:
+                return got
+        return None
+
+    angles = dfs(0, scene.base.astype(float), [])
+    if angles is None:
+        return None, laid[0]
+    a = np.array(angles)
+    tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
+    assert geometry.chain_collision(scene, a) is None
+    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    return a, laid[0]
+
+
+def goal_configurations(scene: Scene, settings: PlanSettings):
+    """Goal configurations of the true scene, the roomiest gaps first: yields (angles, gap
+    [units], seed). One set computation (at the smallest gap, sound for every larger one), then
+    `seeds` searches at every gap. Yields nothing where the sets exclude the goal."""
+    from manip.kernels.reach import goal_excluded
+
+    m = float(scene.margin[1])
+    gaps = [g * m for g in settings.gaps]
+    small = min(gaps)
+    base = grown(scene, small)
+    sets = reach_sets(base, settings.cell, settings.angles)
+    if goal_excluded(base, sets[0], settings.cell):
+        return
+    for gap in gaps:
+        for seed in range(settings.seeds):
+            a, _ = guided(
+                grown(scene, gap),
+                settings.cell,
+                settings.angles,
+                seed=seed,
+                budget=settings.budget,
+                sets=sets,
+                sets_shift=gap - small,
+            )
+            if a is not None and not isinstance(a, str):
+                yield a, gap, seed
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    dd = float(d @ d)
+    t = np.clip(((points - a) @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(points))
+    return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
+
+
+def tube(scene: Scene, joints: np.ndarray, width: float) -> np.ndarray:
+    """Grid nodes of the scene (nx, ny) farther than `width` from the polyline `joints`."""
+    nx, ny = scene.grid_shape
+    h = scene.grid_spacing
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    nodes = np.stack([ii.ravel() * h, jj.ravel() * h], axis=1)
+    dist = np.min(
+        [_segment_distance(nodes, joints[k], joints[k + 1]) for k in range(len(joints) - 1)], axis=0
+    )
+    return (dist > width).reshape(nx, ny)
+
+
+def route_field(
+    scenes: Sequence[Scene], shapes: Sequence[np.ndarray], widths: Sequence[float], settings, device=None
+):
+    """A batch of route fields: scene i's field, converged, with every node farther than
+    widths[i] from the polyline shapes[i] held at 0. Returns (batch, field)."""
+    from manip.batch import SceneBatch
+    from manip.field import Field, rasterize_field, relax_field
+
+    batch = SceneBatch(scenes, device)
+    field = Field(batch, dataclasses.replace(settings, converge=True))
+    rasterize_field(field)
+    for i, (sc, joints, w) in enumerate(zip(scenes, shapes, widths, strict=True)):
+        out = tube(sc, joints, w)
+        fixed = field.fixed_scene(i)
+        field.set_scene(i, np.where(out & ~fixed, 0.0, field.phi_scene(i)), fixed | out)
+    relax_field(field)
+    return batch, field
+
+
+@dataclasses.dataclass
+class Plan:
+    """What the planner did for one scene."""
+
+    reached: bool
+    result: object | None
+    """the chosen variant's RunResult (history kept), None where none reached"""
+    route: str
+    """how the chosen variant was made, e.g. 'gap 3, seed 2, grid 100, tube 40'; '' if none"""
+    configurations: int
+    """goal configurations found and tried"""
+    variants: int
+    """controller runs made"""
+    seconds: float
+    configuration: np.ndarray | None = None
+    """the chosen variant's goal configuration (absolute link angles), None if none reached"""
+
+
+def plan_scene(
+    scene: Scene, start: np.ndarray, control, field_settings, settings: PlanSettings, device=None
+) -> Plan:
+    """Plan for one scene (the module docstring): goal configurations, route fields, the
+    controller from `start` in each, until one reaches."""
+    from manip.control import Controller
+
+    t0 = time.perf_counter()
+    found = variants = 0
+    for angles, gap, seed in goal_configurations(scene, settings):
+        found += 1
+        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+        scenes, widths, names = [], [], []
+        for mult in settings.grids:
+            sc = scene.replace(grid=scene.grid * mult)
+            for w in settings.widths:
+                scenes.append(sc)
+                widths.append(w * scene.grid_spacing)
+                names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
+        batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
+        ctl = Controller(batch, field, control, initial=[start] * len(scenes))
+        for _ in ctl.run(keep=True):
+            pass
+        variants += len(scenes)
+        results = ctl.results()
+        good = [i for i, r in enumerate(results) if r.reached and not r.collided]
+        if good:
+            best = min(good, key=lambda i: results[i].increments)
+            r = dataclasses.replace(results[best], scene=scene)
+            return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
+        if found >= settings.configurations:
+            break
+    return Plan(False, None, "", found, variants, time.perf_counter() - t0)

@@ -1,0 +1,133 @@
+"""manip/plan.py and mode slide-route: the tube of a route field, the route field itself, the
+planner's settings, and that slide-route is slide-persist wherever the field's run reaches."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from manip import geometry
+from manip.control import MODES, frames_of, run_scenes
+from manip.field import FieldSettings
+from manip.plan import PlanSettings, grown, route_field, tube
+from manip.scene import load_scene, packaged_scene_path
+
+
+def test_tube_holds_exactly_the_nodes_farther_than_the_width():
+    scene = load_scene(packaged_scene_path("example3"))
+    joints = np.array([[100.0, 100.0], [400.0, 150.0], [420.0, 600.0]])
+    width = 17.0
+    out = tube(scene, joints, width)
+    nx, ny = scene.grid_shape
+    assert out.shape == (nx, ny)
+    # Oracle: distance to the polyline sampled densely (spacing 0.01, so within 0.005 of exact).
+    t = np.linspace(0.0, 1.0, 50001)[:, None]
+    dense = np.concatenate([a + t * (b - a) for a, b in zip(joints[:-1], joints[1:], strict=True)])
+    h = scene.grid_spacing
+    for i in range(0, nx, 3):
+        for j in range(0, ny, 3):
+            d = np.sqrt(((dense - np.array([i * h, j * h])) ** 2).sum(axis=1)).min()
+            if abs(d - width) > 0.01:
+                assert out[i, j] == (d > width), (i, j, d)
+    assert not out.all() and out.any()
+
+
+def test_route_field_is_zero_outside_its_tube_and_leads_along_it():
+    scene = load_scene(packaged_scene_path("example1"))
+    # A polyline from the base to the goal: the route field's cells off it are held at 0.
+    joints = np.array([scene.base, scene.goal])
+    width = 3 * scene.grid_spacing
+    batch, field = route_field([scene], [joints], [width], FieldSettings())
+    phi, fixed = field.phi_scene(0), field.fixed_scene(0)
+    out = tube(scene, joints, width)
+    assert fixed[out].all()
+    assert (phi[out] == 0).all()
+    assert field.converged[0]
+    inside = ~out & ~fixed
+    assert inside.sum() > 50
+    assert (phi[inside] < 0).all()  # every free node of the tube connects to the goal
+    # Along the segment the field deepens toward the goal.
+    s = np.linspace(0.1, 0.9, 9)[:, None]
+    pts = scene.base + s * (scene.goal - scene.base)
+    value, _ = field.sample(pts[None])
+    depth = -np.log(-value[0])
+    assert np.all(np.diff(depth) < 0)
+
+
+def test_grown_keeps_coordinates_shifted_by_the_gap():
+    scene = load_scene(packaged_scene_path("example3"))
+    g = grown(scene, 2.5)
+    np.testing.assert_allclose(g.base, scene.base - 2.5)
+    np.testing.assert_allclose(g.obstacle_radii, scene.obstacle_radii + 2.5)
+    np.testing.assert_allclose(g.envelope_size, scene.envelope_size - 5.0)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [dict(gaps=()), dict(gaps=(0.0,)), dict(widths=(-1.0,)), dict(grids=(0,)), dict(seeds=0), dict(cell=0.0)],
+)
+def test_plan_settings_refuse_impossible_values(changes):
+    with pytest.raises(ValueError):
+        PlanSettings(**changes)
+
+
+def test_plan_needs_slide_mode():
+    with pytest.raises(ValueError, match="plan needs mode"):
+        dataclasses.replace(MODES["paper"], plan=PlanSettings())
+
+
+def test_slide_route_is_slide_persist_where_the_field_reaches():
+    scene = load_scene(packaged_scene_path("example1"))
+    a = run_scenes([scene], MODES["slide-persist"], keep=True).results[0]
+    run = run_scenes([scene], MODES["slide-route"], keep=True)
+    b = run.results[0]
+    assert a.reached and b.reached and not b.collided
+    assert run.plans == {}
+    assert b.planned == ""
+    assert a.increments == b.increments
+    np.testing.assert_array_equal(a.angles, b.angles)
+
+
+def test_frames_replayed_from_a_kept_history():
+    scene = load_scene(packaged_scene_path("example1"))
+    r = run_scenes([scene], dataclasses.replace(MODES["slide"], budget=40), keep=True).results[0]
+    frames = list(frames_of(r, 3))
+    assert len(frames) == r.increments + 1 == len(r.angles)
+    assert all(f.sceneid == 3 for f in frames)
+    assert frames[-1].status == r.status and frames[0].status == "running"
+    np.testing.assert_allclose(
+        frames[-1].joint, geometry.chain_joints(scene.base, scene.link_length, r.angles[-1])
+    )
+    assert frames[5].clearance == r.clearance[4]
+
+
+def test_slide_route_reaches_a_random_field_that_slide_persist_does_not():
+    """Random field 244 (8 links): slide-persist stalls; the planner's first goal configuration
+    (the roomiest gap, seed 0) gives a route field in which the same controller, from the same
+    start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
+    from manip.generate import random_scene
+    from manip.record import record_arrays
+
+    scene = random_scene(244)
+    first = run_scenes([scene], MODES["slide-persist"]).results[0]
+    assert not first.reached and not first.collided
+    control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))
+    run = run_scenes([scene], control, keep=True)
+    r = run.results[0]
+    assert r.reached and not r.collided
+    assert r.planned.startswith(f"gap {2 * scene.margin[1]:g}, seed 0, ")
+    plan = run.plans[0]
+    assert plan.reached and plan.configurations == 1 and plan.variants == 6
+    np.testing.assert_array_equal(r.angles[0], first.initial)  # the field's run's start
+    assert r.scene is scene
+    a = r.angles
+    for f in np.linspace(0.0, 1.0, 9)[:-1]:
+        assert geometry.chains_clear(scene, a[:-1] + f * (a[1:] - a[:-1])).all()
+    assert geometry.chains_clear(scene, a[-1:]).all()
+    tip = geometry.chain_joints(scene.base, scene.link_length, a[-1])[-1]
+    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    assert str(record_arrays(r, run.settings_json(), 0, 0.0, 0.0)["planned"]) == r.planned
+    # The goal configuration is a true one: clear, with its tip at the goal.
+    assert geometry.chains_clear(scene, plan.configuration[None]).all()
+    tip = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)[-1]
+    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
