@@ -11,8 +11,9 @@ of the model's corresponding point. So
 - if the model segment meets an ellipse shrunk about its centre by 1 - delta / b (b its
   smaller semi-axis; a convex set holding the disk of radius b holds the shrunk copy grown by
   delta), every such link touches the true ellipse: the direction is pruned;
-- likewise if the model's far end lies delta or more outside the envelope (walls never
-  prune: sound, only less tight);
+- likewise if the model's far end lies delta or more outside the envelope;
+- and if the model crosses a wall segment robustly (`_crosses_robustly`): every such link then
+  crosses it too;
 - otherwise every cell within delta of the model's far end joins C_{k+1}.
 If no cell of C_n lies within the goal tolerance of the goal, no collision-free configuration
 has its tip at the goal: the goal is unreachable, whatever the controller. Rounding is covered
@@ -28,6 +29,52 @@ from manip.kernels.grid import scene_geometry
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.func
+def _cross(u: wp.vec2d, v: wp.vec2d):
+    return u[0] * v[1] - u[1] * v[0]
+
+
+@wp.func
+def _crosses_robustly(p: wp.vec2d, q: wp.vec2d, r: wp.float64, delta: wp.float64, a: wp.vec2d, b: wp.vec2d):
+    """True only if every segment P'Q' with |P' - p| <= r and |Q' - q| <= delta properly
+    crosses the wall ab. (i) p and q lie on opposite sides of line ab, farther than r and
+    delta: so do P' and Q'. (ii) Two points a', b' of the wall, at most |pq| either side of
+    where line pq meets it, lie on opposite sides of line pq with |cross(q - p, x - p)| >
+    |pq| r + (r + delta) (|x - p| + r): the cross products with P'Q' keep their signs (expand
+    cross(q - p + e2 - e1, x - p - e1) with |e1| <= r, |e2 - e1| <= r + delta). Thresholds
+    carry a relative 1e-9 and 1e-9 units against rounding."""
+    slack = wp.float64(1.000000001)
+    tiny = wp.float64(1e-9)
+    w = b - a
+    lw = wp.length(w)
+    d = q - p
+    ld = wp.length(d)
+    if not (lw > wp.float64(0.0)) or not (ld > wp.float64(0.0)):
+        return False
+    wu = w / lw
+    sp = _cross(wu, p - a)
+    sq = _cross(wu, q - a)
+    if sp * sq >= wp.float64(0.0):
+        return False
+    if wp.abs(sp) <= r * slack + tiny or wp.abs(sq) <= delta * slack + tiny:
+        return False
+    x = p + (sp / (sp - sq)) * d  # where line pq meets line ab
+    tau = wp.dot(x - a, wu)
+    lo = wp.max(tau - ld, wp.float64(0.0))
+    hi = wp.min(tau + ld, lw)
+    if not (lo < hi):
+        return False
+    a2 = a + lo * wu
+    b2 = a + hi * wu
+    ca = _cross(d, a2 - p)
+    cb = _cross(d, b2 - p)
+    if ca * cb >= wp.float64(0.0):
+        return False
+    ta = (ld * r + (r + delta) * (wp.length(a2 - p) + r)) * slack + tiny
+    tb = (ld * r + (r + delta) * (wp.length(b2 - p) + r)) * slack + tiny
+    return wp.abs(ca) > ta and wp.abs(cb) > tb
+
+
 @wp.kernel
 def _advance(
     reach: wp.array2d(dtype=wp.uint8),  # C_k over (nx, ny) cells of side h
@@ -40,6 +87,8 @@ def _advance(
     obstacle_center: wp.array(dtype=wp.vec2d),
     obstacle_radii: wp.array(dtype=wp.vec2d),
     obstacle_rotation: wp.array(dtype=wp.vec2d),
+    wall_start: wp.array(dtype=wp.vec2d),
+    wall_end: wp.array(dtype=wp.vec2d),
     row0: int,  # thread t handles row i = row0 + t
     # Out:
     reach_out: wp.array2d(dtype=wp.uint8),  # C_{k+1} (zeroed by the caller)
@@ -78,6 +127,10 @@ def _advance(
                         if _segment_hits_ellipse(p, q, obstacle_center[o], shrunk, obstacle_rotation[o]):
                             pruned = 1
                             break
+                for wid in range(wall_start.shape[0]):
+                    if _crosses_robustly(p, q, r, delta, wall_start[wid], wall_end[wid]):
+                        pruned = 1
+                        break
                 if pruned == 1:
                     continue
                 i0 = wp.max(int(wp.floor((q[0] - delta) / h)), 0)
@@ -102,7 +155,7 @@ def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
     w, hh = scene.envelope_size
     nx, ny = int(math.ceil(w / h)), int(math.ceil(hh / h))
     dev = "cpu"
-    centers, radii, rot = scene_geometry(scene, dev)[:3]
+    centers, radii, rot, wall_start, wall_end = scene_geometry(scene, dev)
     cur = wp.zeros((nx, ny), dtype=wp.uint8, device=dev)
     base_cell = np.zeros((nx, ny), bool)
     base_cell[min(int(scene.base[0] // h), nx - 1), min(int(scene.base[1] // h), ny - 1)] = True
@@ -125,6 +178,8 @@ def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
                     centers,
                     radii,
                     rot,
+                    wall_start,
+                    wall_end,
                     row0,
                 ],
                 outputs=[nxt],
