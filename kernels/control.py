@@ -760,6 +760,7 @@ def control_kernels(scalar_name: str):
         budget: int,
         nstep: int,
         scene_offset: int,
+        order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         # State in / out (nscene, ...):
         angle: wp.array2d(dtype=wp.float64),
         status: wp.array(dtype=wp.int32),
@@ -786,7 +787,7 @@ def control_kernels(scalar_name: str):
         margin_out: wp.array2d(dtype=wp.float64),
         done_out: wp.array(dtype=wp.int32),
     ):
-        sceneid = wp.tid() + scene_offset
+        sceneid = int(order[wp.tid() + scene_offset])
         zero = wp.float64(0.0)
         one = wp.float64(1.0)
         half = wp.float64(0.5)

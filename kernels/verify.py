@@ -12,6 +12,7 @@ rasterizer's (kernels/field.py), which the tests check against manip.geometry in
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
 
+import numpy as np
 import warp as wp
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
@@ -39,10 +40,11 @@ def _verify(
     nsub: int,
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
+    order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    sceneid = wp.tid() + scene_offset
+    sceneid = int(order[wp.tid() + scene_offset])
     if collided_at_out[sceneid] >= 0:
         return
     n = int(nlink[sceneid])
@@ -101,10 +103,22 @@ def rotations(batch) -> wp.array:
 
 
 def verify(
-    batch, rotation, angle_before, angle_chunk, count, nsub, first_increment, collided_at_out, start, nscene
+    batch,
+    rotation,
+    angle_before,
+    angle_chunk,
+    count,
+    nsub,
+    first_increment,
+    collided_at_out,
+    start,
+    nscene,
+    order=None,
 ):
-    """Check the chunk of scenes [start, start + nscene); updates collided_at_out in place.
-    `rotation`: `rotations(batch)`."""
+    """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
+    nscene - 1); updates collided_at_out in place. `rotation`: `rotations(batch)`."""
+    if order is None:
+        order = wp.array(np.arange(batch.nscene, dtype=np.int32), dtype=wp.int32, device=batch.device)
     wp.launch(
         _verify,
         dim=nscene,
@@ -126,6 +140,7 @@ def verify(
             nsub,
             first_increment,
             start,
+            order,
         ],
         outputs=[collided_at_out],
         device=batch.device,

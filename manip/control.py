@@ -326,6 +326,10 @@ class StartError(ValueError):
 class Controller:
     """Every scene of a batch, advanced together (paper Fig. 8)."""
 
+    balance = True
+    """launch the running scenes only, split evenly across threads (False: every scene, the
+    batch split in halves; results are the same, tools/bench_batch.py --no-balance compares)"""
+
     def __init__(
         self,
         batch: SceneBatch,
@@ -415,6 +419,8 @@ class Controller:
         self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
+        self.order = wp.zeros(n, dtype=wp.int32, device=d)
+        """the running scenes' ids, first, for each chunk's launch"""
         self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
@@ -463,8 +469,8 @@ class Controller:
         )
         return out.numpy().copy()
 
-    def _split_launch(self, launch_for):
-        n = self.batch.nscene
+    def _split_launch(self, launch_for, n: int):
+        """launch_for(start, count) over `order[0:n]`, split evenly across the CPU threads."""
         if self.executor is None or not self.batch.device.is_cpu:
             launch_for(0, n)
             return
@@ -476,7 +482,15 @@ class Controller:
             f.result()
 
     def _launch(self, first: wp.array):
+        """One chunk for the running scenes only, listed in `order` and split evenly across the
+        threads (a static split of the whole batch left one thread idle in the tail)."""
         b, s, k = self.batch, self.settings, self.kernels
+        if self.balance:
+            running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
+        else:  # every scene, in a static split (finished ones return at once): for benchmarks
+            running = np.arange(b.nscene, dtype=np.int32)
+        self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
+        self.done.zero_()
 
         def launch(start, count):
             wp.launch(
@@ -527,6 +541,7 @@ class Controller:
                     s.budget,
                     s.chunk,
                     start,
+                    self.order,
                     self.angle,
                     self.status,
                     self.increments,
@@ -565,9 +580,10 @@ class Controller:
                 self.collided_at,
                 start,
                 count,
+                self.order,
             )
 
-        self._split_launch(launch)
+        self._split_launch(launch, len(running))
 
     def advance(self) -> tuple[np.ndarray, np.ndarray]:
         """One chunk of increments for every running scene, then the exact check of its motion.

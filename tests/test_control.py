@@ -299,6 +299,31 @@ def test_thread_count_changes_nothing():
         np.testing.assert_array_equal(a.angles, b.angles)
 
 
+def test_running_scene_balance_changes_nothing():
+    """Launching only the running scenes, split evenly (Controller.balance), against every
+    scene in static halves: the same runs, bit for bit, on scenes that stop at different times."""
+    from manip.generate import random_scene
+
+    scenes = [random_scene(s) for s in range(12)]
+    control = dataclasses.replace(MODES["slide"], chunk=64)
+    runs = []
+    for on in (False, True):
+        Controller.balance = on
+        try:
+            runs.append(run_scenes(scenes, control, keep=True).results)
+        finally:
+            Controller.balance = True
+    assert len({r.increments for r in runs[1]}) > 6
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a.angles, b.angles)
+        assert (a.status, a.collided_at, a.corrections, a.net_scaled) == (
+            b.status,
+            b.collided_at,
+            b.corrections,
+            b.net_scaled,
+        )
+
+
 def _one_increment(scene, settings):
     batch = SceneBatch([scene])
     field = solve_field(batch, FieldSettings())

@@ -2,6 +2,7 @@
 
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
+    python tools/bench_batch.py --sizes 1000 --balance-ab 3   # running-scene balance on / off
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -33,6 +34,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="1,100,1000,10000")
     ap.add_argument("--mode", default="slide", choices=sorted(MODES))
     ap.add_argument("--chunk", type=int, default=1000)
+    ap.add_argument(
+        "--balance-ab",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="instead: batch 1000 with and without the running-scene balance, ROUNDS times interleaved",
+    )
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
@@ -41,6 +49,8 @@ def main(argv=None) -> int:
     print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
+    if args.balance_ab:
+        return balance_ab(scenes[:1000], control, args.balance_ab)
     print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
     print("|---|---|---|---|---|---|")
     base = None
@@ -65,6 +75,26 @@ def main(argv=None) -> int:
             f"| {rss_mib():.0f} |",
             flush=True,
         )
+    return 0
+
+
+def balance_ab(scenes, control, rounds: int) -> int:
+    """Controller.balance on and off on the same scenes, interleaved (this machine is noisy)."""
+    from manip.control import Controller
+
+    rates = {True: [], False: []}
+    for _ in range(rounds):
+        for on in (False, True):
+            Controller.balance = on
+            t = time.perf_counter()
+            run_scenes(scenes, control)
+            rates[on].append(len(scenes) / (time.perf_counter() - t))
+            print(f"balance {'on ' if on else 'off'}: {rates[on][-1]:.0f} runs/s", flush=True)
+    Controller.balance = True
+    on, off = sum(rates[True]) / rounds, sum(rates[False]) / rounds
+    print("\n| mode | batch | runs/s, static halves | runs/s, running scenes split evenly | ratio |")
+    print("|---|---|---|---|---|")
+    print(f"| {control.mode} | {len(scenes)} | {off:.0f} | {on:.0f} | {on / off:.2f}x |")
     return 0
 
 

@@ -110,6 +110,12 @@ def main(argv=None) -> int:
             print(
                 f"| {mode} | {width:g} | {longest:g} | {paper} | {2 * width:g} | {', '.join(failed) or '-'} |"
             )
+            for i, plan in sorted(run.plans.items()):  # slide-route: what the planner did
+                print(
+                    f"  planned for link length {lengths[i]:g}: {plan.configurations} goal configuration(s), "
+                    f"{plan.variants} route-field runs, {plan.seconds:.0f} s, "
+                    + (f"reached ({plan.route})" if plan.reached else "none reached")
+                )
             if longest and not args.lengths and args.start == "default":  # the benchmark's sweep only
                 i = lengths.index(longest)
                 tag = f"hairpin_w{width:g}_{mode}"
