@@ -326,10 +326,6 @@ class StartError(ValueError):
 class Controller:
     """Every scene of a batch, advanced together (paper Fig. 8)."""
 
-    balance = True
-    """launch the running scenes only, split evenly across threads (False: every scene, the
-    batch split in halves; results are the same, tools/bench_batch.py --no-balance compares)"""
-
     def __init__(
         self,
         batch: SceneBatch,
@@ -419,6 +415,16 @@ class Controller:
         self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
+        lane = field.phi_lane.numpy()  # (ngroup, nx, ny, nlane)
+        scene_major = np.ascontiguousarray(lane.transpose(0, 3, 1, 2).reshape(-1, *lane.shape[1:3])[:n])
+        self.phi = wp.array(scene_major[..., None], dtype=field.phi_lane.dtype, device=d)
+        """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
+        samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
+        self.phi_nlane = 1
+        """scenes a group of `phi` holds (`field.phi_lane` with `field.nlane` works the same)"""
+        self.balance = True
+        """launch the running scenes only, split evenly across threads (False: every scene, the
+        batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
         """the running scenes' ids, first, for each chunk's launch"""
         self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
@@ -513,8 +519,8 @@ class Controller:
                     b.nwall,
                     b.grid_spacing,
                     b.grid_shape,
-                    self.field.phi_lane,
-                    self.field.nlane,
+                    self.phi,
+                    self.phi_nlane,
                     self.step,
                     self.margin,
                     self.control_points,

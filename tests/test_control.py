@@ -299,20 +299,20 @@ def test_thread_count_changes_nothing():
         np.testing.assert_array_equal(a.angles, b.angles)
 
 
-def test_running_scene_balance_changes_nothing():
-    """Launching only the running scenes, split evenly (Controller.balance), against every
-    scene in static halves: the same runs, bit for bit, on scenes that stop at different times."""
+def test_running_scene_balance_and_scene_major_field_change_nothing():
+    """Launching only the running scenes, split evenly (Controller.balance), from a scene-major
+    copy of the field (Controller.phi), against every scene in static halves from the lane
+    view: the same runs, bit for bit, on scenes that stop at different times."""
     from manip.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
     control = dataclasses.replace(MODES["slide"], chunk=64)
-    runs = []
-    for on in (False, True):
-        Controller.balance = on
-        try:
-            runs.append(run_scenes(scenes, control, keep=True).results)
-        finally:
-            Controller.balance = True
+
+    def before(ctl, watch):  # the earlier launch: every scene, static halves, the lane view
+        ctl.balance = False
+        ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
+
+    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (before, None)]
     assert len({r.increments for r in runs[1]}) > 6
     for a, b in zip(*runs, strict=True):
         np.testing.assert_array_equal(a.angles, b.angles)

@@ -2,7 +2,7 @@
 
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
-    python tools/bench_batch.py --sizes 1000 --balance-ab 3   # running-scene balance on / off
+    python tools/bench_batch.py --sizes 1000 --ab 3   # the launch before and now, same scenes
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -35,11 +35,11 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="slide", choices=sorted(MODES))
     ap.add_argument("--chunk", type=int, default=1000)
     ap.add_argument(
-        "--balance-ab",
+        "--ab",
         type=int,
         default=0,
         metavar="ROUNDS",
-        help="instead: batch 1000 with and without the running-scene balance, ROUNDS times interleaved",
+        help="instead: batch 1000, the launch before (static halves, lane-view field) and now, interleaved",
     )
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
@@ -49,8 +49,8 @@ def main(argv=None) -> int:
     print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
-    if args.balance_ab:
-        return balance_ab(scenes[:1000], control, args.balance_ab)
+    if args.ab:
+        return ab(scenes[:1000], control, args.ab)
     print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
     print("|---|---|---|---|---|---|")
     base = None
@@ -78,23 +78,26 @@ def main(argv=None) -> int:
     return 0
 
 
-def balance_ab(scenes, control, rounds: int) -> int:
-    """Controller.balance on and off on the same scenes, interleaved (this machine is noisy)."""
-    from manip.control import Controller
+def before(ctl, watch) -> None:
+    """run_scenes on_start hook: the controller's launch as it was before (every scene in static
+    halves, the field's lane view); results are the same."""
+    ctl.balance = False
+    ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
-    rates = {True: [], False: []}
+
+def ab(scenes, control, rounds: int) -> int:
+    """The launch before and now on the same scenes, interleaved (this machine is noisy)."""
+    rates = {"before": [], "now": []}
     for _ in range(rounds):
-        for on in (False, True):
-            Controller.balance = on
+        for name, hook in (("before", before), ("now", None)):
             t = time.perf_counter()
-            run_scenes(scenes, control)
-            rates[on].append(len(scenes) / (time.perf_counter() - t))
-            print(f"balance {'on ' if on else 'off'}: {rates[on][-1]:.0f} runs/s", flush=True)
-    Controller.balance = True
-    on, off = sum(rates[True]) / rounds, sum(rates[False]) / rounds
-    print("\n| mode | batch | runs/s, static halves | runs/s, running scenes split evenly | ratio |")
+            run_scenes(scenes, control, on_start=hook)
+            rates[name].append(len(scenes) / (time.perf_counter() - t))
+            print(f"{name}: {rates[name][-1]:.0f} runs/s", flush=True)
+    old, new = (sum(rates[k]) / rounds for k in ("before", "now"))
+    print("\n| mode | batch | runs/s before | runs/s now | ratio |")
     print("|---|---|---|---|---|")
-    print(f"| {control.mode} | {len(scenes)} | {off:.0f} | {on:.0f} | {on / off:.2f}x |")
+    print(f"| {control.mode} | {len(scenes)} | {old:.0f} | {new:.0f} | {new / old:.2f}x |")
     return 0
 
 
