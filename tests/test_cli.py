@@ -151,3 +151,25 @@ def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
     second = load_record(out)
     assert len(first["angles"]) == 31 and len(second["angles"]) == 61
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
+
+
+def test_run_slide_route_plans_and_records_the_route(tmp_path, capsys):
+    """A random field slide-persist misses (seed 244): `manip run --mode slide-route` says
+    which route it planned, records it, and its replayed frames make a valid recording."""
+    from manip.generate import random_scene
+
+    scene = tmp_path / "s244.toml"
+    scene.write_text(random_scene(244).text)
+    out, rrd = tmp_path / "r.npz", tmp_path / "r.rrd"
+    assert main(["run", str(scene), "--mode", "slide-route", "--out", str(out), "--rerun", str(rrd)]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert ": slide-route: reached after " in line and "no collision" in line
+    assert ", planned route (gap " in line
+    with np.load(out) as d:
+        assert str(d["planned"]).startswith("gap ") and str(d["planned"]) in line
+        assert bool(d["reached"]) and not bool(d["collided"])
+        plan = json.loads(str(d["settings"]))["control"]["plan"]
+        assert plan["gaps"] == [2.0, 1.5, 1.2, 1.0]
+    verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
+    proc = subprocess.run(verify, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
