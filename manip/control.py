@@ -417,7 +417,7 @@ class Controller:
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
         lane = field.phi_lane.numpy()  # (ngroup, nx, ny, nlane)
         scene_major = np.ascontiguousarray(lane.transpose(0, 3, 1, 2).reshape(-1, *lane.shape[1:3])[:n])
-        self.phi = wp.array(scene_major[..., None], dtype=field.phi_lane.dtype, device=d)
+        self.phi = wp.array(scene_major[..., None], dtype=field.phi_lane.dtype, device=d, copy=not d.is_cpu)
         """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
         samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
         self.phi_nlane = 1

@@ -41,7 +41,7 @@ def perturbed(n: int, seed: int = 0):
 
 
 def throughput(mode: str, n: int, increments: int) -> float:
-    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9)
+    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, plan=None)  # the step alone
     scenes = perturbed(n)
     run_scenes(scenes[:1], dataclasses.replace(control, budget=10))  # compile / warm
     run = run_scenes(scenes, control)

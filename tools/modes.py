@@ -50,7 +50,7 @@ def examples(mode: str, iterations: int | None = None) -> list[dict]:
         scene = load_scene(packaged_scene_path(name))
         if iterations is not None:
             scene = scene.replace(iterations=iterations)
-        run_scenes([scene], dataclasses.replace(MODES[mode], budget=200))  # warm the kernel cache
+        run_scenes([scene], dataclasses.replace(MODES[mode], budget=200, plan=None))  # warm the kernels
         run = run_scenes([scene], MODES[mode])
         r = run.results[0]
         rows.append(
