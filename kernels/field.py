@@ -219,7 +219,10 @@ def _relax_kernels(dtype: str):
                     nwall[sceneid],
                     sceneid,
                 )
-                if not held:
+                # The outer ring always: its last node can lie within rounding of the
+                # envelope edge, inside it, and relaxation never updates the ring anyway.
+                ring = i == 0 or j == 0 or i == shape[0] - 1 or j == shape[1] - 1
+                if not held and not ring:
                     free = wp.float64(1.0)
             if i == gi and j == gj:
                 value = goal_value

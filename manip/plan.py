@@ -230,9 +230,6 @@ def route_field(
     rasterize_field(field)
     for i, (sc, joints, w) in enumerate(zip(scenes, shapes, widths, strict=True)):
         out = tube(sc, joints, w)
-        # The outer ring too: a last node within rounding of the envelope edge can be left free by
-        # the rasterizer; relaxation never updates the ring, so it is held at 0 either way.
-        out[0, :] = out[-1, :] = out[:, 0] = out[:, -1] = True
         fixed = field.fixed_scene(i)
         field.set_scene(i, np.where(out & ~fixed, 0.0, field.phi_scene(i)), fixed | out)
     relax_field(field)

@@ -283,3 +283,19 @@ def test_sample_non_finite_point_gives_zero():
     field = solve_field(SceneBatch([PACKAGED[1]]))
     value, gradient = field.sample(np.array([[[np.nan, 3.0], [np.inf, 1.0]]]))
     assert (value == 0).all() and (gradient == 0).all()
+
+
+def test_rasterizer_holds_the_ring_where_the_last_node_is_rounding_short_of_the_edge():
+    """Random field 10065 at grid 200: the last node along x lies 6e-14 inside the envelope's
+    edge (the grid's shape rounds), yet the whole outer ring is held (about 1 in 10 random
+    scenes is like this)."""
+    from manip.batch import SceneBatch
+    from manip.field import solve_field
+    from manip.generate import random_scene
+
+    scene = random_scene(10065).replace(grid=200)
+    nx, _ = scene.grid_shape
+    assert (nx - 1) * scene.grid_spacing < scene.envelope_size[0]
+    field = solve_field(SceneBatch([scene]))
+    fixed = field.fixed_scene(0)
+    assert fixed[0].all() and fixed[-1].all() and fixed[:, 0].all() and fixed[:, -1].all()

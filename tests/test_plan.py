@@ -131,19 +131,3 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_does_not():
     assert geometry.chains_clear(scene, plan.configuration[None]).all()
     tip = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)[-1]
     assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
-
-
-def test_route_field_holds_the_ring_where_the_last_node_is_rounding_short_of_the_edge():
-    """Random field 10065 at grid 200: the last node along x lies 6e-14 inside the envelope's
-    edge, so the rasterizer leaves it free; the route field holds the whole ring anyway."""
-    from manip.generate import random_scene
-
-    scene = random_scene(10065).replace(grid=200)
-    nx, _ = scene.grid_shape
-    edge = (nx - 1) * scene.grid_spacing
-    assert edge < scene.envelope_size[0]
-    # A polyline along that last column: its tube does not hold the column's nodes itself.
-    joints = np.array([[edge - 1.0, 10.0], [edge - 1.0, scene.envelope_size[1] - 10.0]])
-    _, field = route_field([scene], [joints], [4 * scene.grid_spacing], FieldSettings())
-    fixed = field.fixed_scene(0)
-    assert fixed[0].all() and fixed[-1].all() and fixed[:, 0].all() and fixed[:, -1].all()

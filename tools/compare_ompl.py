@@ -208,8 +208,8 @@ def _peer_worker(args) -> list[dict]:
         valid_angles = _checker(scene, skin)
         start = _start_angles(scene)
         t0 = time.perf_counter()
-        if guided_gap > 0:  # one goal state from the reachable sets (tools/goal_configs.py)
-            from goal_configs import grown, guided
+        if guided_gap > 0:  # one goal state from the reachable sets (manip/plan.py)
+            from manip.plan import grown, guided
 
             found, _ = guided(grown(scene, guided_gap), 2.0, 400, seed=seed)
             pool = [found] if found is not None and not isinstance(found, str) and valid_angles(found) else []

@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
-from manip.plan import grown, guided, reach_sets  # noqa: F401 (plot_goal, compare_ompl)
+from manip.plan import grown, guided
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines

@@ -5,7 +5,7 @@
 
 Left: the run (tools/plot_run.py's panel). Middle: the cells joint n - 4 can occupy, from the
 base and from the goal (kernels/reach.py, the scene grown by --gap), and their overlap.
-Right: the goal configuration laid inside those sets (tools/goal_configs.py `guided`),
+Right: the goal configuration laid inside those sets (manip/plan.py `guided`),
 checked exactly, with its exact clearance in the true scene.
 """
 
@@ -23,11 +23,12 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from goal_configs import clearance, grown, guided, reach_sets  # noqa: E402
+from goal_configs import clearance  # noqa: E402
 from plot_run import draw_run, draw_scene, save  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
+from manip.plan import grown, guided, reach_sets  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
