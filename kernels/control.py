@@ -39,9 +39,10 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
+from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION = 0, 1, 2, 3, 4, 5
 """Scene status codes (manip/control.py names them)."""
@@ -1119,6 +1120,7 @@ def control_kernels(scalar_name: str):
             if geometry == 2:
                 # ---- project the proposal onto {g . delta >= -(c - m_min)} for every contact.
                 for _sweep in range(nsweep):
+                    changed = int(0)
                     for ci in range(ncontact):
                         j = contact_link[sceneid, ci]
                         cg = contact_geom[sceneid, ci]
@@ -1137,6 +1139,7 @@ def control_kernels(scalar_name: str):
                         if dot < bound and gg > zero:
                             f = (bound - dot) / gg
                             corrections += 1
+                            changed = 1
                             moved_links = moved_links | (1 << wp.min(j, 30))
                             for i in range(j + 1):
                                 ui = direction[sceneid, i]
@@ -1146,7 +1149,13 @@ def control_kernels(scalar_name: str):
                                 gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
                                 delta[sceneid, i] = delta[sceneid, i] + f * gi
                     for i in range(n):
-                        delta[sceneid, i] = wp.clamp(delta[sceneid, i], -capr, capr)
+                        di = delta[sceneid, i]
+                        dc = wp.clamp(di, -capr, capr)
+                        if dc != di:
+                            changed = 1
+                        delta[sceneid, i] = dc
+                    if changed == 0:
+                        break  # a fixed point: every later sweep would change nothing
 
             # ---- safety net, by conservative advancement along the increment's straight path:
             # from t, advance to t + a with a * D_j <= c_j(t) / 2 for every link j, where D_j

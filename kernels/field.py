@@ -25,8 +25,9 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
+from manip.kernels import MODULE_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 NLANE = {"float64": 8, "float32": 16}
 """Scenes per group (SIMD lanes) for each field dtype."""

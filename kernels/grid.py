@@ -8,9 +8,10 @@ a single grid costs one launch. 4-connected, unit steps.
 
 import numpy as np
 import warp as wp
+from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _point_in_ellipse
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.kernel

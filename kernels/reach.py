@@ -23,10 +23,11 @@ by growing delta by a relative 1e-9 and 1e-9 units.
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
 
 import warp as wp
+from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _segment_hits_ellipse
 from manip.kernels.grid import scene_geometry
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func

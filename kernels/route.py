@@ -13,9 +13,10 @@ route that does not arrive is reported as such.
 import functools
 
 import warp as wp
+from manip.kernels import MODULE_OPTIONS
 from manip.kernels import control as control_kernels
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 _BIG = 1.0e300
 

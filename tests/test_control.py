@@ -23,7 +23,7 @@ from manip.batch import SceneBatch
 from manip.control import MODES, Controller, ControlSettings, default_start, run_scenes
 from manip.field import FieldSettings, solve_field
 from manip.generate import hairpin, random_scene
-from manip.scene import load_scene, packaged_scene_path
+from manip.scene import load_scene, packaged_scene_path, parse_scene
 
 EXAMPLES = ["example1", "example2", "example3"]
 CLEARANCE_TOL = 1e-6  # relative, against a 400,000-point sampling of the ellipse
@@ -235,6 +235,89 @@ def test_verifier_matches_numpy_geometry():
         for sceneid, sc in enumerate(scenes):
             want = geometry.chain_collision(sc, before[sceneid, : sc.nlink]) is not None
             assert got[sceneid] == want, (trial, sceneid)
+
+
+def test_verifier_matches_numpy_on_moving_chunks():
+    """Moving chunks (3 increments of up to 0.4 rad a link, 4 states each) against
+    manip.geometry at the same interpolated states: the verifier's broad phase (links whose
+    swept box is clear are not tested) must not change a verdict, nor the increment named."""
+    rng = np.random.default_rng(12)
+    scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
+    scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
+    batch = SceneBatch(scenes)
+    rotation = vk.rotations(batch)
+    nl, ns, nsub, nstep = batch.nlink_max, len(scenes), 4, 3
+    hits = 0
+    for trial in range(150):
+        path = np.zeros((nstep + 1, ns, nl))
+        for sceneid, sc in enumerate(scenes):
+            a = sc.initial if sc.initial is not None else np.full(sc.nlink, rng.uniform(0, np.pi))
+            a = a + rng.normal(0.0, 0.15, sc.nlink)
+            path[0, sceneid, : sc.nlink] = a
+            for t in range(nstep):
+                a = a + rng.uniform(-0.4, 0.4, sc.nlink) * (rng.random(sc.nlink) < 0.5)
+                path[t + 1, sceneid, : sc.nlink] = a
+        collided = wp.full(ns, -1, dtype=wp.int32)
+        vk.verify(
+            batch,
+            rotation,
+            wp.array(path[0], dtype=wp.float64),
+            wp.array(path[1:], dtype=wp.float64),
+            wp.full(ns, nstep, dtype=wp.int32),
+            nsub,
+            wp.zeros(ns, dtype=wp.int32),
+            collided,
+            0,
+            ns,
+        )
+        got = collided.numpy()
+        for sceneid, sc in enumerate(scenes):
+            want = _numpy_substep_collision(sc, path[:, sceneid, : sc.nlink], nsub)
+            assert got[sceneid] == want, (trial, sceneid)
+            hits += want > 1  # a later increment of the chunk named
+    assert hits > 20
+
+
+_SWING = [[np.pi / 2 + 0.6] * 3, [np.pi / 2 - 0.6] * 3]
+_SWING_FIRST = [[np.pi / 2 + 1.2, np.pi / 2, np.pi / 2], [np.pi / 2 - 1.2, np.pi / 2, np.pi / 2]]
+SWEPT = [
+    ("[[obstacle]]\ncenter = [50.0, 45.0]\nradii = [3.0, 3.0]\n", (100.0, 100.0), _SWING, "an ellipse"),
+    ("[[wall]]\npoints = [[47.0, 40.0], [53.0, 40.0]]\n", (100.0, 100.0), _SWING, "a wall"),
+    ("", (100.0, 62.0), _SWING, "the envelope's edge"),
+    ("[[obstacle]]\ncenter = [50.0, 25.0]\nradii = [3.0, 3.0]\n", (100.0, 100.0), _SWING_FIRST, "link 0"),
+]
+
+
+@pytest.mark.parametrize("things, size, path, what", SWEPT, ids=[s[-1] for s in SWEPT])
+def test_verifier_sees_a_touch_only_between_clear_states(things, size, path, what):
+    """Three links of 20 swing from left of upright to right of it: both states are far from
+    the thing (no link's box comes near it), the upright state between passes through it
+    (link 1, or link 0 where only link 0 swings). The verifier's broad phase must grow each
+    link's box by its sweep to see it, and test the first link it finds near."""
+    text = (
+        f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
+        f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
+    )
+    sc = parse_scene(text, "<swing>")
+    path = np.array(path)
+    for state in path:
+        assert geometry.chain_collision(sc, state) is None, what
+    assert _numpy_substep_collision(sc, path, 4) == 1, what
+    batch = SceneBatch([sc])
+    collided = wp.full(1, -1, dtype=wp.int32)
+    vk.verify(
+        batch,
+        vk.rotations(batch),
+        wp.array(path[:1], dtype=wp.float64),
+        wp.array(path[1:][:, None, :], dtype=wp.float64),
+        wp.full(1, 1, dtype=wp.int32),
+        4,
+        wp.zeros(1, dtype=wp.int32),
+        collided,
+        0,
+        1,
+    )
+    assert collided.numpy()[0] == 1, what
 
 
 def _numpy_substep_collision(scene, angles, nsub=8):
