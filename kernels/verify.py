@@ -51,75 +51,22 @@ def _verify(
     n = int(nlink[sceneid])
     size = envelope_size[sceneid]
     zero = wp.float64(0.0)
-    nobs = int(nobstacle[sceneid])
-    nw = int(nwall[sceneid])
-    # Rounding allowance of the broad phase (the states' joints are computed to ~1e-13 of this).
-    eps = wp.float64(1e-9) * (size[0] + size[1] + wp.float64(1.0))
     for t in range(count[sceneid]):
-        # Broad phase: a point of link k moves by at most R_k = sum_{i <= k} l_i |dtheta_i|
-        # between any two states of the increment's straight path (|u(a) - u(b)| <= |a - b|),
-        # so every state's link k lies in the end state's link box grown by R_k. Links whose
-        # grown box is inside the envelope and misses every obstacle's square and every wall's
-        # box cannot touch in any state: the states' test below runs only links first..last
-        # of the rest (and the links before them, to place them).
-        p = base[sceneid]
-        sweep = wp.float64(0.0)
-        first = n
-        last = int(-1)
-        for k in range(n):
-            a0 = angle_before[sceneid, k]
-            if t > 0:
-                a0 = angle_chunk[t - 1, sceneid, k]
-            a1 = angle_chunk[t, sceneid, k]
-            lk = link_length[sceneid, k]
-            sweep += lk * wp.abs(a1 - a0)
-            q = p + lk * wp.vec2d(wp.cos(a1), wp.sin(a1))
-            grow = sweep * wp.float64(1.000001) + eps
-            lo = wp.vec2d(wp.min(p[0], q[0]) - grow, wp.min(p[1], q[1]) - grow)
-            hi = wp.vec2d(wp.max(p[0], q[0]) + grow, wp.max(p[1], q[1]) + grow)
-            near = not (lo[0] > zero and hi[0] < size[0] and lo[1] > zero and hi[1] < size[1])
-            if not (wp.isfinite(sweep) and wp.isfinite(q[0]) and wp.isfinite(q[1])):
-                near = True
-            for o in range(nobs):
-                c = obstacle_center[sceneid, o]
-                r = obstacle_radii[sceneid, o]
-                big = wp.max(r[0], r[1]) * wp.float64(1.000000001)
-                if not (lo[0] > c[0] + big or hi[0] < c[0] - big or lo[1] > c[1] + big or hi[1] < c[1] - big):
-                    near = True
-            for w in range(nw):
-                ws = wall_start[sceneid, w]
-                we = wall_end[sceneid, w]
-                if not (
-                    lo[0] > wp.max(ws[0], we[0])
-                    or hi[0] < wp.min(ws[0], we[0])
-                    or lo[1] > wp.max(ws[1], we[1])
-                    or hi[1] < wp.min(ws[1], we[1])
-                ):
-                    near = True
-            if near:
-                first = wp.min(first, k)
-                last = k
-            p = q
         for sub in range(1, nsub + 1):
-            if last < 0:
-                break
             f = wp.float64(sub) / wp.float64(nsub)
             p = base[sceneid]
             bad = int(0)
-            for k in range(last + 1):
+            for k in range(n):
                 a0 = angle_before[sceneid, k]
                 if t > 0:
                     a0 = angle_chunk[t - 1, sceneid, k]
                 a = a0 + f * (angle_chunk[t, sceneid, k] - a0)
                 q = p + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
-                if k < first:
-                    p = q
-                    continue
                 if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                     bad = int(1)
                 lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
                 hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
-                for o in range(nobs):
+                for o in range(nobstacle[sceneid]):
                     c = obstacle_center[sceneid, o]
                     r = obstacle_radii[sceneid, o]
                     # Every point of the ellipse lies within its larger semi-axis of the centre
@@ -130,7 +77,7 @@ def _verify(
                         continue
                     if _segment_hits_ellipse(p, q, c, r, obstacle_rotation[sceneid, o]):
                         bad = int(1)
-                for w in range(nw):
+                for w in range(nwall[sceneid]):
                     if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                         bad = int(1)
                 p = q

@@ -239,8 +239,8 @@ def test_verifier_matches_numpy_geometry():
 
 def test_verifier_matches_numpy_on_moving_chunks():
     """Moving chunks (3 increments of up to 0.4 rad a link, 4 states each) against
-    manip.geometry at the same interpolated states: the verifier's broad phase (links whose
-    swept box is clear are not tested) must not change a verdict, nor the increment named."""
+    manip.geometry at the same interpolated states: the same verdicts, and the same increment
+    named."""
     rng = np.random.default_rng(12)
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
     scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
@@ -292,8 +292,8 @@ SWEPT = [
 def test_verifier_sees_a_touch_only_between_clear_states(things, size, path, what):
     """Three links of 20 swing from left of upright to right of it: both states are far from
     the thing (no link's box comes near it), the upright state between passes through it
-    (link 1, or link 0 where only link 0 swings). The verifier's broad phase must grow each
-    link's box by its sweep to see it, and test the first link it finds near."""
+    (link 1, or link 0 where only link 0 swings). The verifier tests the states between an
+    increment's ends, so it sees it."""
     text = (
         f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
         f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
