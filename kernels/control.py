@@ -760,6 +760,8 @@ def control_kernels(scalar_name: str):
         stall_window: int,
         budget: int,
         nstep: int,
+        renorm: int,  # slide: after projecting, scale the step back to full size and project again
+        stride: wp.float64,  # slide: largest step, in d_theta, where the arm is clear (1 = off)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         # State in / out (nscene, ...):
@@ -1081,6 +1083,12 @@ def control_kernels(scalar_name: str):
                 reach[sceneid],
                 wp.float64(2.0) * m_max + wp.float64(4.0) * capr * lmax + wp.float64(2.5) * dprop,
             )
+            # Stride (slide): where every link's clearance, less m_min, is at least 4 times the
+            # most any point of the step moves (dprop), the step grows, to at most `stride`
+            # times; clearances are then computed exactly out to 4 stride dprop.
+            strided = geometry == 2 and stride > one and pulled == 1 and not approach and shaking == 0
+            if strided:
+                rch = wp.min(reach[sceneid], wp.max(rch, wp.float64(4.0) * stride * dprop))
             # Soft contacts within 2 m_max + 4 d_theta cap l_k of link k (slide mode).
             cband0 = zero
             cband1 = zero
@@ -1116,46 +1124,67 @@ def control_kernels(scalar_name: str):
             worst = wp.float64(_BIG)
             for k in range(n):
                 worst = wp.min(worst, link_clearance[sceneid, k])
+            grow = one
+            if strided and dprop > zero:
+                grow = wp.clamp(wp.float64(0.25) * (worst - m_min) / dprop, one, stride)
+                if grow > one:
+                    for k in range(n):
+                        delta[sceneid, k] = delta[sceneid, k] * grow
+            capg = capr * grow
 
             if geometry == 2:
                 # ---- project the proposal onto {g . delta >= -(c - m_min)} for every contact.
-                for _sweep in range(nsweep):
-                    changed = int(0)
-                    for ci in range(ncontact):
-                        j = contact_link[sceneid, ci]
-                        cg = contact_geom[sceneid, ci]
-                        nrm = wp.vec2d(cg[1], cg[2])
-                        bound = -(cg[3] - m_min)
-                        dot = zero
-                        gg = zero
-                        for i in range(j + 1):
-                            ui = direction[sceneid, i]
-                            arm = link_length[sceneid, i]
-                            if i == j:
-                                arm = cg[0]
-                            gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
-                            dot += gi * delta[sceneid, i]
-                            gg += gi * gi
-                        if dot < bound and gg > zero:
-                            f = (bound - dot) / gg
-                            corrections += 1
-                            changed = 1
-                            moved_links = moved_links | (1 << wp.min(j, 30))
+                # With renorm, the projected step is scaled back so its largest turn is d_theta
+                # (times the stride's growth) and projected again: full speed along the contacts.
+                for rpass in range(1 + renorm):
+                    if rpass > 0:
+                        if approach:
+                            break  # the final approach's step is sized to the goal, not d_theta
+                        full = dtheta * grow
+                        bigd = zero
+                        for i in range(n):
+                            bigd = wp.max(bigd, wp.abs(delta[sceneid, i]))
+                        if not (bigd > zero and bigd < wp.float64(0.99) * full):
+                            break
+                        for i in range(n):
+                            delta[sceneid, i] = delta[sceneid, i] * full / bigd
+                    for _sweep in range(nsweep):
+                        changed = int(0)
+                        for ci in range(ncontact):
+                            j = contact_link[sceneid, ci]
+                            cg = contact_geom[sceneid, ci]
+                            nrm = wp.vec2d(cg[1], cg[2])
+                            bound = -(cg[3] - m_min)
+                            dot = zero
+                            gg = zero
                             for i in range(j + 1):
                                 ui = direction[sceneid, i]
                                 arm = link_length[sceneid, i]
                                 if i == j:
                                     arm = cg[0]
                                 gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
-                                delta[sceneid, i] = delta[sceneid, i] + f * gi
-                    for i in range(n):
-                        di = delta[sceneid, i]
-                        dc = wp.clamp(di, -capr, capr)
-                        if dc != di:
-                            changed = 1
-                        delta[sceneid, i] = dc
-                    if changed == 0:
-                        break  # a fixed point: every later sweep would change nothing
+                                dot += gi * delta[sceneid, i]
+                                gg += gi * gi
+                            if dot < bound and gg > zero:
+                                f = (bound - dot) / gg
+                                corrections += 1
+                                changed = 1
+                                moved_links = moved_links | (1 << wp.min(j, 30))
+                                for i in range(j + 1):
+                                    ui = direction[sceneid, i]
+                                    arm = link_length[sceneid, i]
+                                    if i == j:
+                                        arm = cg[0]
+                                    gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
+                                    delta[sceneid, i] = delta[sceneid, i] + f * gi
+                        for i in range(n):
+                            di = delta[sceneid, i]
+                            dc = wp.clamp(di, -capg, capg)
+                            if dc != di:
+                                changed = 1
+                            delta[sceneid, i] = dc
+                        if changed == 0:
+                            break  # a fixed point: every later sweep would change nothing
 
             # ---- safety net, by conservative advancement along the increment's straight path:
             # from t, advance to t + a with a * D_j <= c_j(t) / 2 for every link j, where D_j

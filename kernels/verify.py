@@ -39,6 +39,7 @@ def _verify(
     angle_chunk: wp.array3d(dtype=wp.float64),
     count: wp.array(dtype=wp.int32),
     nsub: int,
+    turn_unit: wp.array(dtype=wp.float64),  # per scene; > 0: nsub states per turn_unit of turn
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
     order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
@@ -51,9 +52,23 @@ def _verify(
     n = int(nlink[sceneid])
     size = envelope_size[sceneid]
     zero = wp.float64(0.0)
+    unit = turn_unit[sceneid]
     for t in range(count[sceneid]):
-        for sub in range(1, nsub + 1):
-            f = wp.float64(sub) / wp.float64(nsub)
+        # States per increment: nsub, or, with a turn unit, nsub for every unit (or part of one)
+        # of the increment's largest turn, so a longer step is checked as densely.
+        nstate = nsub
+        if unit > zero:
+            most = zero
+            for k in range(n):
+                a0 = angle_before[sceneid, k]
+                if t > 0:
+                    a0 = angle_chunk[t - 1, sceneid, k]
+                most = wp.max(most, wp.abs(angle_chunk[t, sceneid, k] - a0))
+            units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
+            if units > wp.float64(1.0):
+                nstate = nsub * int(units)
+        for sub in range(1, nstate + 1):
+            f = wp.float64(sub) / wp.float64(nstate)
             p = base[sceneid]
             bad = int(0)
             for k in range(n):
@@ -115,11 +130,16 @@ def verify(
     start,
     nscene,
     order=None,
+    turn_unit=None,
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
-    nscene - 1); updates collided_at_out in place. `rotation`: `rotations(batch)`."""
+    nscene - 1); updates collided_at_out in place. `rotation`: `rotations(batch)`. turn_unit
+    (nscene,) [rad] or None: where given, an increment whose largest turn is u units is checked
+    at nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
     if order is None:
         order = wp.array(np.arange(batch.nscene, dtype=np.int32), dtype=wp.int32, device=batch.device)
+    if turn_unit is None:
+        turn_unit = wp.zeros(batch.nscene, dtype=wp.float64, device=batch.device)
     wp.launch(
         _verify,
         dim=nscene,
@@ -139,6 +159,7 @@ def verify(
             angle_chunk,
             count,
             nsub,
+            turn_unit,
             first_increment,
             start,
             order,

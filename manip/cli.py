@@ -24,6 +24,7 @@ MODE_NAMES = (
     "slide",
     "slide-eq6",
     "slide-explore",
+    "slide-fast",
     "slide-follow",
     "slide-persist",
     "slide-route",

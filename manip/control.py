@@ -105,6 +105,15 @@ class ControlSettings:
     tip step, once blocked, is all a stalled arm near the goal ever tries)"""
     sweeps: int = 8
     """slide mode: cyclic projection sweeps per increment"""
+    renorm: bool = False
+    """slide mode: after the projection, scale the step back so its largest turn is d_theta
+    again (times the stride's growth) and project once more: full speed along the contacts
+    (the projection alone slows an arm sliding along an obstacle)"""
+    stride: float = 1.0
+    """slide mode: where every link's clearance, less m_min, is at least 4 times the most any
+    point of the step moves, the step grows up to this many times (to the largest turn
+    stride x d_theta); the verifier then checks `substeps` states per cap x d_theta of turn.
+    1 = off"""
     advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
     floor: str = "margin"
@@ -148,12 +157,18 @@ class ControlSettings:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if not (isinstance(self.shake_grow, int | float) and 1.0 <= self.shake_grow <= 10.0):
             problems.append(f"shake_grow must be a number in [1, 10], got {self.shake_grow!r}")
+        if not (isinstance(self.stride, int | float) and 1.0 <= self.stride <= 16.0):
+            problems.append(f"stride must be a number in [1, 16], got {self.stride!r}")
+        if not isinstance(self.renorm, bool):
+            problems.append(f"renorm must be true or false, got {self.renorm!r}")
         for name in ("approach", "cap", "tip_weight", "follow_weight"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 problems.append(f"{name} must be a finite number >= 0, got {v!r}")
         if self.plan is not None and not isinstance(self.plan, PlanSettings):
             problems.append(f"plan must be PlanSettings or None, got {self.plan!r}")
+        if (self.renorm or self.stride != 1.0) and self.mode != "slide":
+            problems.append(f"renorm and stride need mode 'slide', got {self.mode!r}")
         if self.plan is not None and self.mode != "slide":
             problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
@@ -179,6 +194,7 @@ MODES = {
     "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
     "slide-route": dataclasses.replace(_PERSIST, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
+    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0),
 }
 """Named presets (README, "Modes"):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
@@ -198,7 +214,11 @@ MODES = {
   seeds 0-999, checked on seeds 10000-10999);
 - slide-route: slide-persist, and where it does not reach, a planned route (manip/plan.py:
   goal configurations from the reachable sets, a field restricted to a tube round each, the
-  same controller from the same start in each); slow (a minute or more a planned scene)."""
+  same controller from the same start in each); slow (a minute or more a planned scene);
+- slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
+  projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
+  from anything (stride; the verifier checks such steps as densely as the others). Set from
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README)."""
 
 
 @dataclasses.dataclass
@@ -385,7 +405,7 @@ class Controller:
         self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
         approach = s.approach * batch.grid_spacing_np if s.mode == "slide" else np.zeros(n)
         self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
-        biggest_turn = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        biggest_turn = np.array([sc.step * max(1.0, s.cap) * s.stride for sc in scenes])
         self.reach = wp.array(
             3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
             dtype=wp.float64,
@@ -430,6 +450,11 @@ class Controller:
         self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
+        self.turn_unit = None
+        """stride mode: the verifier checks `substeps` states per this much turn [rad]"""
+        if s.stride > 1.0:
+            unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+            self.turn_unit = wp.array(unit, dtype=wp.float64, device=d)
         """the verifier's own (cos, sin) of each obstacle's angle, once per batch"""
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
@@ -546,6 +571,8 @@ class Controller:
                     s.stall,
                     s.budget,
                     s.chunk,
+                    int(s.renorm),
+                    float(s.stride),
                     start,
                     self.order,
                     self.angle,
@@ -587,6 +614,7 @@ class Controller:
                 start,
                 count,
                 self.order,
+                self.turn_unit,
             )
 
         self._split_launch(launch, len(running))

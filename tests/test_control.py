@@ -335,11 +335,11 @@ def example_runs():
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] + [hairpin(50, 35)]
     return {
         mode: run_scenes(scenes, dataclasses.replace(MODES[mode], budget=3000), keep=True)
-        for mode in ("settle", "paper", "slide")
+        for mode in ("settle", "paper", "slide", "slide-fast")
     }
 
 
-@pytest.mark.parametrize("mode", ["paper", "slide"])
+@pytest.mark.parametrize("mode", ["paper", "slide", "slide-fast"])
 def test_no_increment_of_any_example_touches(example_runs, mode):
     """The property the margins and the safety net exist for, re-checked here independently."""
     for res in example_runs[mode].results:
@@ -476,6 +476,21 @@ def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
     assert not any(r.reached for r in example_runs["paper"].results)  # the paper as read: stalls
 
 
+def test_fast_mode_reaches_the_same_examples_sooner(example_runs):
+    """slide-fast reaches Examples 1 and 2 and the width-50 hairpin with links of 35, as slide
+    does, in fewer increments (README: 516, 1302, 1447 against 681, 1623, 1872); renorm alone
+    shortens Example 1 (643) and Example 2 (1303), whose runs slide along obstacles."""
+    slide = {r.scene.name: r for r in example_runs["slide"].results}
+    fast = {r.scene.name: r for r in example_runs["slide-fast"].results}
+    for name in ("example1", "example2", "hairpin_w50_l35"):
+        assert fast[name].reached and not fast[name].collided, name
+        assert fast[name].increments < slide[name].increments, name
+    scenes = [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")]
+    renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True, budget=3000)).results
+    for r in renorm:
+        assert r.reached and not r.collided and r.increments < slide[r.scene.name].increments
+
+
 def test_watched_frames_count_every_increment_once():
     """Frames of a watched scene carry increments 0, 1, ..., T in order, across chunks."""
     sc = load_scene(packaged_scene_path("example1"))
@@ -503,6 +518,69 @@ def test_start_floor_lets_a_tight_start_move():
     assert np.abs(moved.angles[-1] - moved.angles[0]).max() > 0.1
     assert not moved.collided
     assert moved.min_clearance > 0.5 * start
+
+
+def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
+    """slide-fast on random seeds 0-2: some increments turn a link further than d_theta (the
+    stride), and those the projection left alone start at least 4 times their motion (plus
+    m_min) from everything; the runs touch
+    nothing (verifier, and NumPy at 8 states an increment) and take fewer increments than
+    slide; renorm alone leaves runs without contacts as they were; bad values are refused."""
+    scenes = [random_scene(s) for s in (0, 1, 2)]
+    fast = run_scenes(scenes, MODES["slide-fast"], keep=True).results
+    slide = run_scenes(scenes, MODES["slide"]).results
+    renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True)).results
+    strided = 0
+    for r in fast:
+        sc = r.scene
+        assert r.reached and not r.collided, (sc.name, r.status)
+        assert _numpy_substep_collision(sc, r.angles) == -1, sc.name
+        turns = np.abs(np.diff(r.angles, axis=0))
+        long = turns.max(axis=1) > sc.step * (1 + 1e-9)  # grown past the proposal's d_theta
+        strided += long.sum()
+        # Where no contact changed the step, it grew by at most (clearance - m_min) / 4 over its
+        # motion: the start is at least 4 times the step's largest displacement from anything.
+        free = long & (r.corrections_per_increment == 0)
+        motion = turns @ sc.link_length
+        assert np.all(r.clearance[free] - sc.margin[0] >= 4 * motion[free] * (1 - 1e-9)), sc.name
+    assert strided > 100
+    assert sum(r.increments for r in fast) < sum(r.increments for r in slide)
+    assert [r.increments for r in renorm] == [r.increments for r in slide]  # no contact on these
+    with pytest.raises(ValueError, match="stride must be"):
+        ControlSettings(mode="slide", stride=0.5)
+    with pytest.raises(ValueError, match="renorm and stride need mode 'slide'"):
+        ControlSettings(mode="paper", renorm=True)
+
+
+def test_verifier_checks_a_longer_step_as_densely():
+    """One increment swinging 1.2 rad, checked at 1 state: only its end, which is clear; with a
+    turn unit of 0.35 rad it is checked at ceil(1.2 / 0.35) = 4 states, and the upright one
+    between (the second) touches."""
+    things, size, path, _ = SWEPT[0]
+    text = (
+        f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
+        f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
+    )
+    batch = SceneBatch([parse_scene(text, "<swing>")])
+    path = np.array(path)
+    got = []
+    for unit in (None, wp.array([0.35], dtype=wp.float64)):
+        collided = wp.full(1, -1, dtype=wp.int32)
+        vk.verify(
+            batch,
+            vk.rotations(batch),
+            wp.array(path[:1], dtype=wp.float64),
+            wp.array(path[1:][:, None, :], dtype=wp.float64),
+            wp.full(1, 1, dtype=wp.int32),
+            1,
+            wp.zeros(1, dtype=wp.int32),
+            collided,
+            0,
+            1,
+            turn_unit=unit,
+        )
+        got.append(int(collided.numpy()[0]))
+    assert got == [-1, 1]
 
 
 def test_persist_settings():
