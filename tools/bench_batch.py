@@ -3,6 +3,7 @@
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
     python tools/bench_batch.py --sizes 1000 --ab 3   # the launch before and now, same scenes
+    python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -41,6 +42,11 @@ def main(argv=None) -> int:
         metavar="ROUNDS",
         help="instead: batch 1000, the launch before (static halves, lane-view field) and now, interleaved",
     )
+    ap.add_argument(
+        "--versus",
+        choices=sorted(MODES),
+        help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch",
+    )
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
@@ -49,6 +55,9 @@ def main(argv=None) -> int:
     print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
+    if args.ab and args.versus:
+        run_scenes(scenes[:2], MODES[args.versus])
+        return versus(scenes[:1000], MODES[args.versus], control, args.versus, args.mode, args.ab)
     if args.ab:
         return ab(scenes[:1000], control, args.ab)
     print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
@@ -98,6 +107,34 @@ def ab(scenes, control, rounds: int) -> int:
     print("\n| mode | batch | runs/s before | runs/s now | ratio |")
     print("|---|---|---|---|---|")
     print(f"| {control.mode} | {len(scenes)} | {old:.0f} | {new:.0f} | {new / old:.2f}x |")
+    return 0
+
+
+def versus(scenes, base, control, base_name: str, name: str, rounds: int) -> int:
+    """Two modes on the same scenes, interleaved: runs/s, reach, increments and their ratio."""
+    rates = {base_name: [], name: []}
+    stats = {}
+    for _ in range(rounds):
+        for label, c in ((base_name, base), (name, control)):
+            t = time.perf_counter()
+            run = run_scenes(scenes, c)
+            rates[label].append(len(scenes) / (time.perf_counter() - t))
+            res = run.results
+            stats[label] = (
+                sum(r.reached for r in res),
+                sum(r.collided for r in res),
+                sum(r.increments for r in res),
+            )
+            print(f"{label}: {rates[label][-1]:.0f} runs/s", flush=True)
+    print("\n| mode | batch | runs/s | reached | collided | increments | runs/s vs " + base_name + " |")
+    print("|---|---|---|---|---|---|---|")
+    mean = {k: sum(v) / rounds for k, v in rates.items()}
+    for label in (base_name, name):
+        reached, collided, increments = stats[label]
+        print(
+            f"| {label} | {len(scenes)} | {mean[label]:.0f} | {reached} | {collided} | {increments:,} "
+            f"| {mean[label] / mean[base_name]:.2f}x |"
+        )
     return 0
 
 
