@@ -27,6 +27,7 @@ MODE_NAMES = (
     "slide-fast",
     "slide-follow",
     "slide-persist",
+    "slide-persist-stride",
     "slide-route",
     "slide-shake",
 )

@@ -195,6 +195,7 @@ MODES = {
     "slide-route": dataclasses.replace(_PERSIST, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
     "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0),
+    "slide-persist-stride": dataclasses.replace(_PERSIST, renorm=True, stride=4.0),
 }
 """Named presets (README, "Modes"):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
@@ -218,7 +219,10 @@ MODES = {
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
   projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
   from anything (stride; the verifier checks such steps as densely as the others). Set from
-  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README)."""
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README);
+- slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
+  (97.6 % of seeds 0-999 against 97.0; held out 97.3 against 96.5), in a third fewer
+  increments, but no faster (each costs more)."""
 
 
 @dataclasses.dataclass

@@ -335,11 +335,11 @@ def example_runs():
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] + [hairpin(50, 35)]
     return {
         mode: run_scenes(scenes, dataclasses.replace(MODES[mode], budget=3000), keep=True)
-        for mode in ("settle", "paper", "slide", "slide-fast")
+        for mode in ("settle", "paper", "slide", "slide-fast", "slide-persist-stride")
     }
 
 
-@pytest.mark.parametrize("mode", ["paper", "slide", "slide-fast"])
+@pytest.mark.parametrize("mode", ["paper", "slide", "slide-fast", "slide-persist-stride"])
 def test_no_increment_of_any_example_touches(example_runs, mode):
     """The property the margins and the safety net exist for, re-checked here independently."""
     for res in example_runs[mode].results:
