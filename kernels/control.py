@@ -1085,10 +1085,9 @@ def control_kernels(scalar_name: str):
             )
             # Stride (slide): where every link's clearance, less m_min, is at least 4 times the
             # most any point of the step moves (dprop), the step grows, to at most `stride`
-            # times; clearances are then computed exactly out to 4 stride dprop.
+            # times. The clearances are the ones below (exact within rch, rch beyond: a lower
+            # bound), so a step grows at most to (rch - m_min) / 4.
             strided = geometry == 2 and stride > one and pulled == 1 and not approach and shaking == 0
-            if strided:
-                rch = wp.min(reach[sceneid], wp.max(rch, wp.float64(4.0) * stride * dprop))
             # Soft contacts within 2 m_max + 4 d_theta cap l_k of link k (slide mode).
             cband0 = zero
             cband1 = zero

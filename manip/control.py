@@ -221,8 +221,8 @@ MODES = {
   from anything (stride; the verifier checks such steps as densely as the others). Set from
   first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README);
 - slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
-  (97.6 % of seeds 0-999 against 97.0; held out 97.3 against 96.5), in a third fewer
-  increments, but no faster (each costs more)."""
+  (97.7 % of seeds 0-999 against 97.0; held out 97.1 against 96.5), in a third fewer
+  increments, about 1.07x the runs/s."""
 
 
 @dataclasses.dataclass
@@ -409,7 +409,7 @@ class Controller:
         self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
         approach = s.approach * batch.grid_spacing_np if s.mode == "slide" else np.zeros(n)
         self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
-        biggest_turn = np.array([sc.step * max(1.0, s.cap) * s.stride for sc in scenes])
+        biggest_turn = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
         self.reach = wp.array(
             3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
             dtype=wp.float64,

@@ -478,7 +478,7 @@ def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
 
 def test_fast_mode_reaches_the_same_examples_sooner(example_runs):
     """slide-fast reaches Examples 1 and 2 and the width-50 hairpin with links of 35, as slide
-    does, in fewer increments (README: 516, 1302, 1447 against 681, 1623, 1872); renorm alone
+    does, in fewer increments (README: 549, 1302, 1447 against 681, 1623, 1872); renorm alone
     shortens Example 1 (643) and Example 2 (1303), whose runs slide along obstacles."""
     slide = {r.scene.name: r for r in example_runs["slide"].results}
     fast = {r.scene.name: r for r in example_runs["slide-fast"].results}
