@@ -184,6 +184,7 @@ _FOLLOW = dataclasses.replace(_SLIDE, proposal="follow", follow_weight=10.0)
 _PERSIST = dataclasses.replace(
     _SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000
 )
+_PERSIST_STRIDE = dataclasses.replace(_PERSIST, renorm=True, stride=4.0)
 MODES = {
     "settle": ControlSettings(mode="settle", net=False),
     "paper": ControlSettings(mode="paper"),
@@ -192,10 +193,10 @@ MODES = {
     "slide-shake": dataclasses.replace(_SLIDE, shake=(300, 150)),
     "slide-persist": _PERSIST,
     "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
-    "slide-route": dataclasses.replace(_PERSIST, plan=PlanSettings()),
+    "slide-route": dataclasses.replace(_PERSIST_STRIDE, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
     "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0),
-    "slide-persist-stride": dataclasses.replace(_PERSIST, renorm=True, stride=4.0),
+    "slide-persist-stride": _PERSIST_STRIDE,
 }
 """Named presets (README, "Modes"):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
@@ -213,7 +214,7 @@ MODES = {
 - slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
 - slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
   seeds 0-999, checked on seeds 10000-10999);
-- slide-route: slide-persist, and where it does not reach, a planned route (manip/plan.py:
+- slide-route: slide-persist-stride, and where it does not reach, a planned route (manip/plan.py:
   goal configurations from the reachable sets, a field restricted to a tube round each, the
   same controller from the same start in each); slow (a minute or more a planned scene);
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and

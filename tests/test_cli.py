@@ -154,7 +154,7 @@ def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
 
 
 def test_run_slide_route_plans_and_records_the_route(tmp_path, capsys):
-    """A random field slide-persist misses (seed 244): `manip run --mode slide-route` says
+    """A random field slide-persist-stride misses (seed 244): `manip run --mode slide-route` says
     which route it planned, records it, and its replayed frames make a valid recording."""
     from manip.generate import random_scene
 

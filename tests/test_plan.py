@@ -1,5 +1,5 @@
 """manip/plan.py and mode slide-route: the tube of a route field, the route field itself, the
-planner's settings, and that slide-route is slide-persist wherever the field's run reaches."""
+planner's settings, and that slide-route is slide-persist-stride wherever the field's run reaches."""
 
 import dataclasses
 
@@ -76,9 +76,9 @@ def test_plan_needs_slide_mode():
         dataclasses.replace(MODES["paper"], plan=PlanSettings())
 
 
-def test_slide_route_is_slide_persist_where_the_field_reaches():
+def test_slide_route_is_slide_persist_stride_where_the_field_reaches():
     scene = load_scene(packaged_scene_path("example1"))
-    a = run_scenes([scene], MODES["slide-persist"], keep=True).results[0]
+    a = run_scenes([scene], MODES["slide-persist-stride"], keep=True).results[0]
     run = run_scenes([scene], MODES["slide-route"], keep=True)
     b = run.results[0]
     assert a.reached and b.reached and not b.collided
@@ -101,15 +101,15 @@ def test_frames_replayed_from_a_kept_history():
     assert frames[5].clearance == r.clearance[4]
 
 
-def test_slide_route_reaches_a_random_field_that_slide_persist_does_not():
-    """Random field 244 (8 links): slide-persist stalls; the planner's first goal configuration
+def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not():
+    """Random field 244 (8 links): slide-persist-stride stalls; the planner's first goal configuration
     (the roomiest gap, seed 0) gives a route field in which the same controller, from the same
     start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
     from manip.generate import random_scene
     from manip.record import record_arrays
 
     scene = random_scene(244)
-    first = run_scenes([scene], MODES["slide-persist"]).results[0]
+    first = run_scenes([scene], MODES["slide-persist-stride"]).results[0]
     assert not first.reached and not first.collided
     control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))
     run = run_scenes([scene], control, keep=True)

@@ -4,7 +4,7 @@
     python tools/modes.py --random 200 --mode paper --mode slide
     python tools/modes.py --mode slide-route --random 0 --no-hairpin   # the planner, examples only
 
-slide-route is not in the default list: it plans for every scene slide-persist misses, about
+slide-route is not in the default list: it plans for every scene slide-persist-stride misses, about
 a minute each (`manip batch --random 1000 --mode slide-route` measures it on random fields).
 
 Prints markdown tables and writes tools/results/modes.json:
