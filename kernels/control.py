@@ -509,6 +509,24 @@ def chain_clearance(
 
 
 @wp.func
+def _contact_gain(
+    direction: wp.array2d(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    sceneid: int,
+    i: int,
+    j: int,
+    cg: wp.vec4d,
+):
+    """d(clearance of contact cg on link j) / d(theta_i), i <= j: the contact point's velocity
+    along the contact normal per unit turn of link i (arm l_i, or the place along link j)."""
+    ui = direction[sceneid, i]
+    arm = link_length[sceneid, i]
+    if i == j:
+        arm = cg[0]
+    return arm * (-ui[1] * cg[1] + ui[0] * cg[2])
+
+
+@wp.func
 def _away(left: wp.vec2d, normal: wp.vec2d):
     """+1 (turn counter-clockwise) where the link's left side faces along the normal, else -1."""
     if wp.dot(left, normal) < wp.float64(0.0):
@@ -1152,16 +1170,11 @@ def control_kernels(scalar_name: str):
                         for ci in range(ncontact):
                             j = contact_link[sceneid, ci]
                             cg = contact_geom[sceneid, ci]
-                            nrm = wp.vec2d(cg[1], cg[2])
                             bound = -(cg[3] - m_min)
                             dot = zero
                             gg = zero
                             for i in range(j + 1):
-                                ui = direction[sceneid, i]
-                                arm = link_length[sceneid, i]
-                                if i == j:
-                                    arm = cg[0]
-                                gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
+                                gi = _contact_gain(direction, link_length, sceneid, i, j, cg)
                                 dot += gi * delta[sceneid, i]
                                 gg += gi * gi
                             if dot < bound and gg > zero:
@@ -1170,11 +1183,7 @@ def control_kernels(scalar_name: str):
                                 changed = 1
                                 moved_links = moved_links | (1 << wp.min(j, 30))
                                 for i in range(j + 1):
-                                    ui = direction[sceneid, i]
-                                    arm = link_length[sceneid, i]
-                                    if i == j:
-                                        arm = cg[0]
-                                    gi = arm * (-ui[1] * nrm[0] + ui[0] * nrm[1])
+                                    gi = _contact_gain(direction, link_length, sceneid, i, j, cg)
                                     delta[sceneid, i] = delta[sceneid, i] + f * gi
                         for i in range(n):
                             di = delta[sceneid, i]

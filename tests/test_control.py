@@ -23,7 +23,7 @@ from manip.batch import SceneBatch
 from manip.control import MODES, Controller, ControlSettings, default_start, run_scenes
 from manip.field import FieldSettings, solve_field
 from manip.generate import hairpin, random_scene
-from manip.scene import load_scene, packaged_scene_path, parse_scene
+from manip.scene import Scene, load_scene, packaged_scene_path, parse_scene
 
 EXAMPLES = ["example1", "example2", "example3"]
 CLEARANCE_TOL = 1e-6  # relative, against a 400,000-point sampling of the ellipse
@@ -195,6 +195,27 @@ def test_ellipse_direction_rule(p, q, c, r, a, want, what):
     assert out.numpy()[0] == want
 
 
+def _verify_path(batch, path, nsub, rotation=None, turn_unit=None):
+    """kernels/verify.py on one chunk: path (nstep + 1, nscene, nlink_max), the state before
+    the chunk first. Returns each scene's first touching increment (1-based), -1 where none."""
+    ns = batch.nscene
+    collided = wp.full(ns, -1, dtype=wp.int32)
+    vk.verify(
+        batch,
+        vk.rotations(batch) if rotation is None else rotation,
+        wp.array(path[0], dtype=wp.float64),
+        wp.array(path[1:], dtype=wp.float64),
+        wp.full(ns, len(path) - 1, dtype=wp.int32),
+        nsub,
+        wp.zeros(ns, dtype=wp.int32),
+        collided,
+        0,
+        ns,
+        turn_unit=turn_unit,
+    )
+    return collided.numpy().copy()
+
+
 def test_verifier_matches_numpy_geometry():
     """kernels/verify.py against manip.geometry on random states of Example 2, a hairpin and
     five random fields (whose ellipses are rotated: the verifier's box reject is exercised)."""
@@ -208,7 +229,6 @@ def test_verifier_matches_numpy_geometry():
     nstate = 300
     for trial in range(nstate):
         before = np.zeros((ns, nl))
-        chunk = np.zeros((1, ns, nl))
         for sceneid, sc in enumerate(scenes):
             if sc.initial is not None:  # random fields: their start, shaken (near misses and hits)
                 a = sc.initial + rng.normal(0.0, 0.3, sc.nlink)
@@ -217,21 +237,8 @@ def test_verifier_matches_numpy_geometry():
             else:
                 a = np.full(sc.nlink, rng.uniform(0, np.pi))
             before[sceneid, : sc.nlink] = a
-            chunk[0, sceneid, : sc.nlink] = a  # a still motion: the state itself is checked
-        collided = wp.full(ns, -1, dtype=wp.int32)
-        vk.verify(
-            batch,
-            rotation,
-            wp.array(before, dtype=wp.float64),
-            wp.array(chunk, dtype=wp.float64),
-            wp.full(ns, 1, dtype=wp.int32),
-            1,
-            wp.zeros(ns, dtype=wp.int32),
-            collided,
-            0,
-            ns,
-        )
-        got = collided.numpy() >= 0
+        # a still motion: the state itself is checked
+        got = _verify_path(batch, np.stack([before, before]), 1, rotation) >= 0
         for sceneid, sc in enumerate(scenes):
             want = geometry.chain_collision(sc, before[sceneid, : sc.nlink]) is not None
             assert got[sceneid] == want, (trial, sceneid)
@@ -257,20 +264,7 @@ def test_verifier_matches_numpy_on_moving_chunks():
             for t in range(nstep):
                 a = a + rng.uniform(-0.4, 0.4, sc.nlink) * (rng.random(sc.nlink) < 0.5)
                 path[t + 1, sceneid, : sc.nlink] = a
-        collided = wp.full(ns, -1, dtype=wp.int32)
-        vk.verify(
-            batch,
-            rotation,
-            wp.array(path[0], dtype=wp.float64),
-            wp.array(path[1:], dtype=wp.float64),
-            wp.full(ns, nstep, dtype=wp.int32),
-            nsub,
-            wp.zeros(ns, dtype=wp.int32),
-            collided,
-            0,
-            ns,
-        )
-        got = collided.numpy()
+        got = _verify_path(batch, path, nsub, rotation)
         for sceneid, sc in enumerate(scenes):
             want = _numpy_substep_collision(sc, path[:, sceneid, : sc.nlink], nsub)
             assert got[sceneid] == want, (trial, sceneid)
@@ -288,36 +282,27 @@ SWEPT = [
 ]
 
 
+def _swing_scene(things: str, size) -> Scene:
+    """Three links of 20 from (50, 10) in a `size` envelope with `things` (TOML tables)."""
+    text = (
+        f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
+        f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
+    )
+    return parse_scene(text, "<swing>")
+
+
 @pytest.mark.parametrize("things, size, path, what", SWEPT, ids=[s[-1] for s in SWEPT])
 def test_verifier_sees_a_touch_only_between_clear_states(things, size, path, what):
     """Three links of 20 swing from left of upright to right of it: both states are far from
     the thing (no link's box comes near it), the upright state between passes through it
     (link 1, or link 0 where only link 0 swings). The verifier tests the states between an
     increment's ends, so it sees it."""
-    text = (
-        f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
-        f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
-    )
-    sc = parse_scene(text, "<swing>")
+    sc = _swing_scene(things, size)
     path = np.array(path)
     for state in path:
         assert geometry.chain_collision(sc, state) is None, what
     assert _numpy_substep_collision(sc, path, 4) == 1, what
-    batch = SceneBatch([sc])
-    collided = wp.full(1, -1, dtype=wp.int32)
-    vk.verify(
-        batch,
-        vk.rotations(batch),
-        wp.array(path[:1], dtype=wp.float64),
-        wp.array(path[1:][:, None, :], dtype=wp.float64),
-        wp.full(1, 1, dtype=wp.int32),
-        4,
-        wp.zeros(1, dtype=wp.int32),
-        collided,
-        0,
-        1,
-    )
-    assert collided.numpy()[0] == 1, what
+    assert _verify_path(SceneBatch([sc]), path[:, None, :], 4)[0] == 1, what
 
 
 def _numpy_substep_collision(scene, angles, nsub=8):
@@ -557,29 +542,12 @@ def test_verifier_checks_a_longer_step_as_densely():
     turn unit of 0.35 rad it is checked at ceil(1.2 / 0.35) = 4 states, and the upright one
     between (the second) touches."""
     things, size, path, _ = SWEPT[0]
-    text = (
-        f'name = "swing"\n[envelope]\nsize = [{size[0]}, {size[1]}]\n[arm]\nbase = [50.0, 10.0]\n'
-        f"links = [20.0, 20.0, 20.0]\n[goal]\nposition = [80.0, 20.0]\n{things}"
-    )
-    batch = SceneBatch([parse_scene(text, "<swing>")])
-    path = np.array(path)
-    got = []
-    for unit in (None, wp.array([0.35], dtype=wp.float64)):
-        collided = wp.full(1, -1, dtype=wp.int32)
-        vk.verify(
-            batch,
-            vk.rotations(batch),
-            wp.array(path[:1], dtype=wp.float64),
-            wp.array(path[1:][:, None, :], dtype=wp.float64),
-            wp.full(1, 1, dtype=wp.int32),
-            1,
-            wp.zeros(1, dtype=wp.int32),
-            collided,
-            0,
-            1,
-            turn_unit=unit,
-        )
-        got.append(int(collided.numpy()[0]))
+    batch = SceneBatch([_swing_scene(things, size)])
+    path = np.array(path)[:, None, :]
+    got = [
+        int(_verify_path(batch, path, 1, turn_unit=unit)[0])
+        for unit in (None, wp.array([0.35], dtype=wp.float64))
+    ]
     assert got == [-1, 1]
 
 

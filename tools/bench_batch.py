@@ -48,6 +48,8 @@ def main(argv=None) -> int:
         help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch",
     )
     args = ap.parse_args(argv)
+    if args.versus and not args.ab:
+        ap.error("--versus needs --ab ROUNDS")
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
     scenes = [random_scene(seed) for seed in range(max(sizes))]
@@ -56,10 +58,12 @@ def main(argv=None) -> int:
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
     if args.ab and args.versus:
-        run_scenes(scenes[:2], MODES[args.versus])
-        return versus(scenes[:1000], MODES[args.versus], control, args.versus, args.mode, args.ab)
+        baseline = MODES[args.versus]
+        run_scenes(scenes[:2], baseline)
+        arms = [(args.versus, baseline, None), (args.mode, control, None)]
+        return interleave(scenes[:1000], arms, args.ab)
     if args.ab:
-        return ab(scenes[:1000], control, args.ab)
+        return interleave(scenes[:1000], [("before", control, before), ("now", control, None)], args.ab)
     print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
     print("|---|---|---|---|---|---|")
     base = None
@@ -94,46 +98,32 @@ def before(ctl, watch) -> None:
     ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
 
-def ab(scenes, control, rounds: int) -> int:
-    """The launch before and now on the same scenes, interleaved (this machine is noisy)."""
-    rates = {"before": [], "now": []}
-    for _ in range(rounds):
-        for name, hook in (("before", before), ("now", None)):
-            t = time.perf_counter()
-            run_scenes(scenes, control, on_start=hook)
-            rates[name].append(len(scenes) / (time.perf_counter() - t))
-            print(f"{name}: {rates[name][-1]:.0f} runs/s", flush=True)
-    old, new = (sum(rates[k]) / rounds for k in ("before", "now"))
-    print("\n| mode | batch | runs/s before | runs/s now | ratio |")
-    print("|---|---|---|---|---|")
-    print(f"| {control.mode} | {len(scenes)} | {old:.0f} | {new:.0f} | {new / old:.2f}x |")
-    return 0
-
-
-def versus(scenes, base, control, base_name: str, name: str, rounds: int) -> int:
-    """Two modes on the same scenes, interleaved: runs/s, reach, increments and their ratio."""
-    rates = {base_name: [], name: []}
+def interleave(scenes, arms, rounds: int) -> int:
+    """Each arm (label, control, on_start hook) on the same scenes, the arms alternating for
+    `rounds` rounds (this machine is noisy): runs/s, reach, increments, and the ratio against
+    the first arm."""
+    rates = {label: [] for label, _, _ in arms}
     stats = {}
     for _ in range(rounds):
-        for label, c in ((base_name, base), (name, control)):
+        for label, control, hook in arms:
             t = time.perf_counter()
-            run = run_scenes(scenes, c)
+            res = run_scenes(scenes, control, on_start=hook).results
             rates[label].append(len(scenes) / (time.perf_counter() - t))
-            res = run.results
             stats[label] = (
                 sum(r.reached for r in res),
                 sum(r.collided for r in res),
                 sum(r.increments for r in res),
             )
             print(f"{label}: {rates[label][-1]:.0f} runs/s", flush=True)
-    print("\n| mode | batch | runs/s | reached | collided | increments | runs/s vs " + base_name + " |")
+    mean = {label: sum(v) / rounds for label, v in rates.items()}
+    first = arms[0][0]
+    print(f"\n| run | batch | runs/s | reached | collided | increments | runs/s vs {first} |")
     print("|---|---|---|---|---|---|---|")
-    mean = {k: sum(v) / rounds for k, v in rates.items()}
-    for label in (base_name, name):
+    for label, _, _ in arms:
         reached, collided, increments = stats[label]
         print(
             f"| {label} | {len(scenes)} | {mean[label]:.0f} | {reached} | {collided} | {increments:,} "
-            f"| {mean[label] / mean[base_name]:.2f}x |"
+            f"| {mean[label] / mean[first]:.2f}x |"
         )
     return 0
 
