@@ -44,7 +44,7 @@ from manip.kernels import field as field_kernels
 
 wp.set_module_options(MODULE_OPTIONS)
 
-RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION = 0, 1, 2, 3, 4, 5
+RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 3, 4, 5, 6
 """Scene status codes (manip/control.py names them)."""
 
 NCONTACT_MAX = 256
@@ -780,6 +780,7 @@ def control_kernels(scalar_name: str):
         nstep: int,
         renorm: int,  # slide: after projecting, scale the step back to full size and project again
         stride: wp.float64,  # slide: largest step, in d_theta, where the arm is clear (1 = off)
+        freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         # State in / out (nscene, ...):
@@ -789,6 +790,11 @@ def control_kernels(scalar_name: str):
         best_distance: wp.array(dtype=wp.float64),
         best_depth: wp.array(dtype=wp.float64),
         best_at: wp.array(dtype=wp.int32),
+        anchor: wp.array2d(dtype=wp.float64),  # freeze: the angles the arm has stayed near
+        anchor_at: wp.array(dtype=wp.int32),  # freeze: the increment `anchor` was set
+        least_clearance: wp.array(dtype=wp.float64),  # the run's smallest clearance so far
+        total_corrections: wp.array(dtype=wp.int64),  # the run's soft-contact corrections so far
+        total_scaled: wp.array(dtype=wp.int32),  # the run's increments the net scaled down so far
         # Scratch (nscene, ...):
         joint: wp.array2d(dtype=wp.vec2d),
         direction: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each link's angle
@@ -1290,6 +1296,10 @@ def control_kernels(scalar_name: str):
             moved_out[it, sceneid] = moved_links
             margin_out[it, sceneid] = margin_used
             scale_out[it, sceneid] = scale
+            least_clearance[sceneid] = wp.min(least_clearance[sceneid], worst)
+            total_corrections[sceneid] = total_corrections[sceneid] + wp.int64(corrections)
+            if scale < one:
+                total_scaled[sceneid] = total_scaled[sceneid] + 1
 
             # ---- stop conditions.
             tcount = increments[sceneid] + 1
@@ -1328,6 +1338,19 @@ def control_kernels(scalar_name: str):
                     best_at[sceneid] = tcount
                 elif tcount - best_at[sceneid] >= stall_window:
                     status[sceneid] = STALLED
+                if freeze > 0 and status[sceneid] == RUNNING:
+                    # Frozen: for `freeze` increments without progress no angle has left d_theta
+                    # (one step's largest turn: a descent at rest zig-zags by up to that) of the
+                    # anchor, the angles when the arm last made progress or moved that far.
+                    far = zero
+                    for k in range(n):
+                        far = wp.max(far, wp.abs(angle[sceneid, k] - anchor[sceneid, k]))
+                    if better == 1 or far > dtheta:
+                        for k in range(n):
+                            anchor[sceneid, k] = angle[sceneid, k]
+                        anchor_at[sceneid] = tcount
+                    elif tcount - anchor_at[sceneid] >= freeze:
+                        status[sceneid] = FROZEN
             done += 1
         done_out[sceneid] = done
 

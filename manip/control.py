@@ -40,6 +40,7 @@ STATUS = {
     control_kernels.BUDGET: "budget",
     control_kernels.UNREACHABLE: "unreachable",
     control_kernels.NO_DIRECTION: "no direction",
+    control_kernels.FROZEN: "frozen",
 }
 """Why a scene stopped."""
 
@@ -124,6 +125,10 @@ class ControlSettings:
     """stop as stalled after this many increments without the tip getting closer"""
     budget: int = 50_000
     """stop after this many increments"""
+    freeze: int = 0
+    """stop as frozen after this many increments without progress in which no angle has moved
+    more than d_theta (one step's largest turn; a descent at rest zig-zags by up to that) from
+    where it was when the tip last made progress or the arm last moved that far; 0 = off"""
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
     start: str = "along"
@@ -155,6 +160,8 @@ class ControlSettings:
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if not isinstance(self.freeze, int) or isinstance(self.freeze, bool) or self.freeze < 0:
+            problems.append(f"freeze must be an integer >= 0, got {self.freeze!r}")
         if not (isinstance(self.shake_grow, int | float) and 1.0 <= self.shake_grow <= 10.0):
             problems.append(f"shake_grow must be a number in [1, 10], got {self.shake_grow!r}")
         if not (isinstance(self.stride, int | float) and 1.0 <= self.stride <= 16.0):
@@ -195,7 +202,7 @@ MODES = {
     "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
     "slide-route": dataclasses.replace(_PERSIST_STRIDE, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
-    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0),
+    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200),
     "slide-persist-stride": _PERSIST_STRIDE,
 }
 """Named presets (README, "Modes"):
@@ -220,7 +227,10 @@ MODES = {
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
   projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
   from anything (stride; the verifier checks such steps as densely as the others). Set from
-  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README);
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README). An arm that
+  has come to rest (200 increments without progress, no angle more than d_theta from where it
+  was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
+  the same reach there and on 10000-10999, a fifth fewer increments);
 - slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
   (97.7 % of seeds 0-999 against 97.0; held out 97.1 against 96.5), in a third fewer
   increments, about 1.07x the runs/s."""
@@ -404,6 +414,13 @@ class Controller:
         self.best_distance = wp.array(dist, dtype=wp.float64, device=d)
         self.best_depth = wp.full(n, 1e300, dtype=wp.float64, device=d)
         self.best_at = wp.zeros(n, dtype=wp.int32, device=d)
+        self.anchor = wp.array(angle, dtype=wp.float64, device=d)
+        self.anchor_at = wp.zeros(n, dtype=wp.int32, device=d)
+        self.least_clearance = wp.zeros(n, dtype=wp.float64, device=d)
+        """each run's smallest clearance, start included (set by `run`) [units]"""
+        self.total_corrections = wp.zeros(n, dtype=wp.int64, device=d)
+        self.total_scaled = wp.zeros(n, dtype=wp.int32, device=d)
+        """each run's soft-contact corrections and net-scaled increments so far"""
 
         self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
         self.margin = wp.array(np.array([sc.margin for sc in scenes]), dtype=wp.vec2d, device=d)
@@ -578,6 +595,7 @@ class Controller:
                     s.chunk,
                     int(s.renorm),
                     float(s.stride),
+                    s.freeze,
                     start,
                     self.order,
                     self.angle,
@@ -586,6 +604,11 @@ class Controller:
                     self.best_distance,
                     self.best_depth,
                     self.best_at,
+                    self.anchor,
+                    self.anchor_at,
+                    self.least_clearance,
+                    self.total_corrections,
+                    self.total_scaled,
                     self.joint,
                     self.direction,
                     self.delta,
@@ -652,25 +675,21 @@ class Controller:
         self._moved_hist = {i: [] for i in track}
         self._margin_hist = {i: [] for i in track}
         self._keep = keep_ids
-        self._min_clearance = self.start_clearance()
-        self._corrections = np.zeros(n, np.int64)
-        self._net_scaled = np.zeros(n, np.int64)
+        self.least_clearance.assign(self.start_clearance())
+        self.total_corrections.zero_()
+        self.total_scaled.zero_()
         self._started = time.perf_counter()
         nlink = [sc.nlink for sc in self.batch.scenes]
         for sceneid in watch:
             yield self._frame(sceneid, 0, self.initial[sceneid], np.nan, 0, 1.0)
         while self.running:
             before, done = self.advance()
-            clear = self.clearance_out.numpy()
-            corr = self.corrections_out.numpy()
-            scale = self.scale_out.numpy()
-            moved = self.moved_out.numpy()
-            margin = self.margin_out.numpy()
-            steps = np.arange(clear.shape[0])[:, None] < done[None, :]
-            self._min_clearance = np.minimum(self._min_clearance, np.where(steps, clear, np.inf).min(axis=0))
-            self._corrections += np.where(steps, corr, 0).sum(axis=0)
-            self._net_scaled += (steps & (scale < 1.0)).sum(axis=0)
             if track:
+                clear = self.clearance_out.numpy()
+                corr = self.corrections_out.numpy()
+                scale = self.scale_out.numpy()
+                moved = self.moved_out.numpy()
+                margin = self.margin_out.numpy()
                 angles = self.angle_out.numpy()
                 for sceneid in track:
                     m = int(done[sceneid])
@@ -714,13 +733,16 @@ class Controller:
         increments = self.increments.numpy()
         collided_at = self.collided_at.numpy()
         angle = self.angle.numpy()
+        least = self.least_clearance.numpy()
+        corrections = self.total_corrections.numpy()
+        scaled = self.total_scaled.numpy()
         out = []
         for sceneid, sc in enumerate(self.batch.scenes):
             a = angle[sceneid, : sc.nlink]
             tip = geometry.chain_joints(sc.base, sc.link_length, a)[-1]
             hist = self._history.get(sceneid) if sceneid in self._keep else None
             collided = bool(collided_at[sceneid] >= 0)
-            min_clear = 0.0 if collided else float(self._min_clearance[sceneid])
+            min_clear = 0.0 if collided else float(least[sceneid])
             out.append(
                 RunResult(
                     scene=sc,
@@ -731,8 +753,8 @@ class Controller:
                     increments=int(increments[sceneid]),
                     tip_error=float(np.linalg.norm(tip - sc.goal)),
                     min_clearance=min_clear,
-                    corrections=int(self._corrections[sceneid]),
-                    net_scaled=int(self._net_scaled[sceneid]),
+                    corrections=int(corrections[sceneid]),
+                    net_scaled=int(scaled[sceneid]),
                     initial=self.initial[sceneid],
                     angles=np.array(hist) if hist is not None else None,
                     clearance=np.array(self._clear_hist[sceneid]) if hist is not None else None,

@@ -191,7 +191,7 @@ def evaluate(
                     summary.n += 1
                     summary.reached += r.reached
                     summary.collided += r.collided
-                    summary.stalled += r.status == "stalled"
+                    summary.stalled += r.status in ("stalled", "frozen")  # frozen: stalled at rest
                     if r.reached:
                         summary.increments_reached.append(r.increments)
                 if progress:
