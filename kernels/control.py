@@ -41,6 +41,7 @@ from types import SimpleNamespace
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
+from manip.kernels.claim import claim
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -780,9 +781,12 @@ def control_kernels(scalar_name: str):
         nstep: int,
         renorm: int,  # slide: after projecting, scale the step back to full size and project again
         stride: wp.float64,  # slide: largest step, in d_theta, where the arm is clear (1 = off)
+        net_room: wp.float64,  # the net: share of a link's room (clearance less floor) one step may use
         freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
+        claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[claim(claims)] instead
+        nclaim: int,
         # State in / out (nscene, ...):
         angle: wp.array2d(dtype=wp.float64),
         status: wp.array(dtype=wp.int32),
@@ -814,7 +818,12 @@ def control_kernels(scalar_name: str):
         margin_out: wp.array2d(dtype=wp.float64),
         done_out: wp.array(dtype=wp.int32),
     ):
-        sceneid = int(order[wp.tid() + scene_offset])
+        slot = wp.tid() + scene_offset
+        if nclaim > 0:
+            slot = claim(claims)
+            if slot >= nclaim:
+                return
+        sceneid = int(order[slot])
         zero = wp.float64(0.0)
         one = wp.float64(1.0)
         half = wp.float64(0.5)
@@ -1219,7 +1228,7 @@ def control_kernels(scalar_name: str):
                 for k in range(n):
                     lk = link_length[sceneid, k]
                     before += wp.abs(delta[sceneid, k])
-                    room = half * wp.max(link_clearance[sceneid, k] - floor, zero)
+                    room = net_room * wp.max(link_clearance[sceneid, k] - floor, zero)
                     own = lk * wp.abs(delta[sceneid, k])
                     if reachd + own > room:
                         if reachd <= room:
@@ -1279,7 +1288,7 @@ def control_kernels(scalar_name: str):
                         reachd += lk * wp.abs(delta[sceneid, k])
                         if dj > zero:
                             room = wp.max(link_clearance[sceneid, k] - floor, zero)
-                            step_t = wp.min(step_t, half * room / dj)
+                            step_t = wp.min(step_t, net_room * room / dj)
                     t = t + step_t
                     if t >= one:
                         t = one

@@ -15,6 +15,7 @@ rasterizer's (kernels/field.py), which the tests check against manip.geometry in
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
+from manip.kernels.claim import claim
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -43,10 +44,21 @@ def _verify(
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
     order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
+    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[claim(claims)] instead
+    nclaim: int,
+    # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
+    # per state as (cos, sin)
+    direction: wp.array2d(dtype=wp.vec2d),
+    turn: wp.array2d(dtype=wp.vec2d),
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    sceneid = int(order[wp.tid() + scene_offset])
+    slot = wp.tid() + scene_offset
+    if nclaim > 0:
+        slot = claim(claims)
+        if slot >= nclaim:
+            return
+    sceneid = int(order[slot])
     if collided_at_out[sceneid] >= 0:
         return
     n = int(nlink[sceneid])
@@ -67,16 +79,30 @@ def _verify(
             units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
             if units > wp.float64(1.0):
                 nstate = nsub * int(units)
+        # Each link's direction at the increment's start (the last one's end state) and its turn
+        # per state: the states between are reached by rotating by it (no sine or cosine), the
+        # end state from its own angle.
+        for k in range(n):
+            a0 = angle_before[sceneid, k]
+            if t > 0:
+                a0 = angle_chunk[t - 1, sceneid, k]
+            if t == 0:
+                direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
+            da = (angle_chunk[t, sceneid, k] - a0) / wp.float64(nstate)
+            turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
         for sub in range(1, nstate + 1):
-            f = wp.float64(sub) / wp.float64(nstate)
             p = base[sceneid]
             bad = int(0)
             for k in range(n):
-                a0 = angle_before[sceneid, k]
-                if t > 0:
-                    a0 = angle_chunk[t - 1, sceneid, k]
-                a = a0 + f * (angle_chunk[t, sceneid, k] - a0)
-                q = p + link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
+                u = direction[sceneid, k]
+                if sub == nstate:
+                    a = angle_chunk[t, sceneid, k]
+                    u = wp.vec2d(wp.cos(a), wp.sin(a))
+                else:
+                    r = turn[sceneid, k]
+                    u = wp.vec2d(u[0] * r[0] - u[1] * r[1], u[0] * r[1] + u[1] * r[0])
+                direction[sceneid, k] = u
+                q = p + link_length[sceneid, k] * u
                 if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                     bad = int(1)
                 lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
@@ -118,6 +144,12 @@ def rotations(batch) -> wp.array:
     return out
 
 
+def make_scratch(batch) -> tuple[wp.array, wp.array]:
+    """The verifier's scratch: two (nscene, nlink_max) arrays of (cos, sin)."""
+    shape = (batch.nscene, batch.nlink_max)
+    return tuple(wp.zeros(shape, dtype=wp.vec2d, device=batch.device) for _ in range(2))
+
+
 def verify(
     batch,
     rotation,
@@ -131,11 +163,19 @@ def verify(
     nscene,
     order=None,
     turn_unit=None,
+    scratch=None,
+    claims=None,
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
     nscene - 1); updates collided_at_out in place. `rotation`: `rotations(batch)`. turn_unit
     (nscene,) [rad] or None: where given, an increment whose largest turn is u units is checked
-    at nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
+    at nsub * ceil(u) states (stride mode's longer steps as densely as the others). scratch:
+    `scratch(batch)`, made once by a caller that checks chunk after chunk (None: made here).
+    claims: a zeroed one-element counter shared by concurrent calls (kernels/claim.py), each
+    with start 0 and the same nscene: every scene of order[:nscene] is then checked once, by
+    whichever call's thread takes it first (None: the static range)."""
+    if scratch is None:
+        scratch = make_scratch(batch)
     if order is None:
         order = wp.array(np.arange(batch.nscene, dtype=np.int32), dtype=wp.int32, device=batch.device)
     if turn_unit is None:
@@ -163,6 +203,10 @@ def verify(
             first_increment,
             start,
             order,
+            claims if claims is not None else order,
+            nscene if claims is not None else 0,
+            scratch[0],
+            scratch[1],
         ],
         outputs=[collided_at_out],
         device=batch.device,

@@ -115,6 +115,10 @@ class ControlSettings:
     point of the step moves, the step grows up to this many times (to the largest turn
     stride x d_theta); the verifier then checks `substeps` states per cap x d_theta of turn.
     1 = off"""
+    net_room: float = 0.5
+    """safety net: the share of a link's room (its exact clearance less the floor) that any of
+    its points may move through in one advancement step (0.5: half, the default; 1: all of it,
+    which still keeps every clearance at or above the floor all along the motion)"""
     advance: int = 4
     """safety net: conservative-advancement steps per increment (each recomputes clearances)"""
     floor: str = "margin"
@@ -166,6 +170,8 @@ class ControlSettings:
             problems.append(f"shake_grow must be a number in [1, 10], got {self.shake_grow!r}")
         if not (isinstance(self.stride, int | float) and 1.0 <= self.stride <= 16.0):
             problems.append(f"stride must be a number in [1, 16], got {self.stride!r}")
+        if not (isinstance(self.net_room, int | float) and 0.0 < self.net_room <= 1.0):
+            problems.append(f"net_room must be a number in (0, 1], got {self.net_room!r}")
         if not isinstance(self.renorm, bool):
             problems.append(f"renorm must be true or false, got {self.renorm!r}")
         for name in ("approach", "cap", "tip_weight", "follow_weight"):
@@ -202,7 +208,7 @@ MODES = {
     "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
     "slide-route": dataclasses.replace(_PERSIST_STRIDE, plan=PlanSettings()),
     "slide-follow": _FOLLOW,
-    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200),
+    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200, net_room=1.0),
     "slide-persist-stride": _PERSIST_STRIDE,
 }
 """Named presets (README, "Modes"):
@@ -230,7 +236,9 @@ MODES = {
   first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README). An arm that
   has come to rest (200 increments without progress, no angle more than d_theta from where it
   was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
-  the same reach there and on 10000-10999, a fifth fewer increments);
+  the same reach there and on 10000-10999, a fifth fewer increments); the safety net lets a
+  link use all its room to the floor in one advancement step, not half (net_room 1: the
+  guarantee, no clearance below the floor all along the motion, is the same);
 - slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
   (97.7 % of seeds 0-999 against 97.0; held out 97.1 against 96.5), in a third fewer
   increments, about 1.07x the runs/s."""
@@ -468,10 +476,16 @@ class Controller:
         """launch the running scenes only, split evenly across threads (False: every scene, the
         batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
+        self.claims = wp.zeros(2, dtype=wp.int32, device=d)
+        """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
+        self.dynamic = True
+        """CPU threads take the running scenes one at a time (False: each an even share by count;
+        results are the same: tools/bench_batch.py --ab --static compares)"""
         """the running scenes' ids, first, for each chunk's launch"""
         self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
+        self.verify_scratch = verify_kernels.make_scratch(batch)
         self.turn_unit = None
         """stride mode: the verifier checks `substeps` states per this much turn [rad]"""
         if s.stride > 1.0:
@@ -535,8 +549,12 @@ class Controller:
             f.result()
 
     def _launch(self, first: wp.array):
-        """One chunk for the running scenes only, listed in `order` and split evenly across the
-        threads (a static split of the whole batch left one thread idle in the tail)."""
+        """One chunk for the running scenes only, listed in `order`. On a CPU with several
+        threads, each thread's launch takes scenes one at a time from a shared counter until
+        none is left (kernels/claim.py), first the increments, then, once both are done, the
+        verifier's checks: the threads finish together however the scenes' costs vary (an even
+        split by count left one thread idle for a fifth of a chunk). Otherwise (`balance`
+        False, a GPU, one thread) a static split."""
         b, s, k = self.batch, self.settings, self.kernels
         if self.balance:
             running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
@@ -544,8 +562,12 @@ class Controller:
             running = np.arange(b.nscene, dtype=np.int32)
         self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
         self.done.zero_()
+        nrun = len(running)
+        dynamic = self.balance and self.dynamic and self.executor is not None and b.device.is_cpu
+        if dynamic:
+            self.claims.zero_()
 
-        def launch(start, count):
+        def increment(start, count):
             wp.launch(
                 k.increment,
                 dim=count,
@@ -595,9 +617,12 @@ class Controller:
                     s.chunk,
                     int(s.renorm),
                     float(s.stride),
+                    float(s.net_room),
                     s.freeze,
                     start,
                     self.order,
+                    self.claims[0:1],
+                    nrun if dynamic else 0,
                     self.angle,
                     self.status,
                     self.increments,
@@ -630,6 +655,8 @@ class Controller:
                 ],
                 device=b.device,
             )
+
+        def verify(start, count):
             verify_kernels.verify(
                 b,
                 self.verify_rotation,
@@ -643,9 +670,17 @@ class Controller:
                 count,
                 self.order,
                 self.turn_unit,
+                self.verify_scratch,
+                self.claims[1:2] if dynamic else None,
             )
 
-        self._split_launch(launch, len(running))
+        if dynamic:
+            for phase in (increment, verify):  # every thread takes from all nrun scenes
+                futures = [self.executor.submit(phase, 0, nrun) for _ in range(self.executor.nthread)]
+                for f in futures:
+                    f.result()
+        else:
+            self._split_launch(lambda start, count: (increment(start, count), verify(start, count)), nrun)
 
     def advance(self) -> tuple[np.ndarray, np.ndarray]:
         """One chunk of increments for every running scene, then the exact check of its motion.

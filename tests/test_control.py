@@ -538,9 +538,10 @@ def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
 
 
 def test_freeze_stops_an_arm_at_rest_and_only_one():
-    """Random fields 28 (at rest from the start) and 31 (zig-zagging by 0.84 d_theta) stall
-    under slide-fast without its freeze; with it they stop as frozen long before, and their
-    last 200 states lie within d_theta of the one 200 before the end. Field 982, reached after
+    """Random fields 28 (at rest from the start) and 31 (zig-zagging by more than d_theta / 2
+    an increment) stall under slide-fast without its freeze; with it they stop as frozen
+    before (28 after 200 increments), and their last 200 states lie within d_theta of the one
+    200 before the end. Field 982, reached after
     a long stretch without progress in which the arm keeps moving, still reaches (with 3
     d_theta instead of d_theta it froze). Bad values are refused."""
     fast = MODES["slide-fast"]
@@ -551,9 +552,10 @@ def test_freeze_stops_an_arm_at_rest_and_only_one():
     for r, r0 in zip(on[:2], off[:2], strict=True):
         assert r0.status == "stalled" and not r0.reached
         assert r.status == "frozen" and not r.reached and not r.collided
-        assert r.increments < r0.increments - 1000
+        assert r.increments < r0.increments
         rest = r.angles[-201:]
         assert np.abs(rest - rest[0]).max() <= r.scene.step * (1 + 1e-12)
+    assert on[0].increments == 201
     assert np.abs(np.diff(on[1].angles[-201:], axis=0)).max() > 0.5 * on[1].scene.step  # not still
     assert on[2].reached and off[2].reached and on[2].increments == off[2].increments
     for bad in (-1, 1.5, True):

@@ -2,6 +2,7 @@
 
     python tools/bench_control.py            # about a minute on 2 cores
     python tools/bench_control.py --ablate   # where an increment's time goes, random fields
+    python tools/bench_control.py --ablate --mode slide-fast
 
 Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
@@ -9,8 +10,8 @@ budget out of the way), the verifier included. Throughput = increments done / wa
 increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
 same process. The target (issue 3): 1,000,000 scene-increments/s at batch 1000.
 Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
---ablate: slide on random fields (seeds 0..N-1), each held running for 512 increments, with
-one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps
+--ablate: slide (or the first --mode) on random fields (seeds 0..N-1), each held running for
+512 increments, with one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps
 4 -> 1, projection sweeps 8 -> 1, control points 14 -> 4), each against the whole increment in
 the same process; the saving says what that part costs. Results differ between the rows.
 """
@@ -49,12 +50,12 @@ def throughput(mode: str, n: int, increments: int) -> float:
     return done / run.run_s
 
 
-def ablate(n: int) -> None:
+def ablate(n: int, mode: str = "slide") -> None:
     from manip.generate import random_scene
 
     scenes = [random_scene(seed) for seed in range(n)]
     few_points = [sc.replace(control_points=4) for sc in scenes]
-    base = dataclasses.replace(MODES["slide"], budget=512, stall=10**9)
+    base = dataclasses.replace(MODES[mode], budget=512, stall=10**9, freeze=0)
     cuts = [
         ("whole increment", {}, scenes),
         ("verifier sub-steps 4 -> 1", {"substeps": 1}, scenes),
@@ -63,7 +64,7 @@ def ablate(n: int) -> None:
         ("control points 14 -> 4", {}, few_points),
     ]
     run_scenes(scenes[:2], base)  # compile / warm
-    print(f"\n| slide, {n} random fields, 512 increments | scene-increments/s | time vs whole |")
+    print(f"\n| {mode}, {n} random fields, 512 increments | scene-increments/s | time vs whole |")
     print("|---|---|---|")
     whole = None
     for name, changes, batch in cuts:
@@ -80,7 +81,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
     args = ap.parse_args(argv)
     if args.ablate:
-        ablate(args.ablate)
+        ablate(args.ablate, (args.mode or ["slide"])[0])
         return 0
     modes = args.mode or ["paper", "slide"]
     print("| mode | batch | scene-increments/s | vs batch 1 |")
