@@ -1426,22 +1426,3 @@ def control_kernels(scalar_name: str):
         clearance_out[sceneid] = worst
 
     return SimpleNamespace(increment=increment, clearance=clearance, descent=descent, torque=torque)
-
-
-@wp.kernel
-def _rotations(
-    obstacle_angle: wp.array2d(dtype=wp.float64),
-    # Out:
-    obstacle_rotation_out: wp.array2d(dtype=wp.vec2d),
-):
-    sceneid, obstacleid = wp.tid()
-    a = obstacle_angle[sceneid, obstacleid]
-    obstacle_rotation_out[sceneid, obstacleid] = wp.vec2d(wp.cos(a), wp.sin(a))
-
-
-def obstacle_rotations(batch) -> wp.array:
-    """(cos, sin) of every obstacle's angle (nscene, nobstacle_max): once per batch, so the
-    increment's per-link, per-obstacle tests take no trigonometry."""
-    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec2d, device=batch.device)
-    wp.launch(_rotations, dim=out.shape, inputs=[batch.obstacle_angle], outputs=[out], device=batch.device)
-    return out

@@ -119,7 +119,7 @@ def _node_held(
     size: wp.vec2d,
     obstacle_center: wp.array2d(dtype=wp.vec2d),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_angle: wp.array2d(dtype=wp.float64),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each obstacle's angle
     nobstacle: int,
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
@@ -135,11 +135,18 @@ def _node_held(
         reach = wp.max(r[0], r[1]) + h
         if wp.abs(p[0] - c[0]) > reach or wp.abs(p[1] - c[1]) > reach:
             continue
-        ang = obstacle_angle[sceneid, obstacleid]
-        rot = wp.vec2d(wp.cos(ang), wp.sin(ang))
-        if _point_in_ellipse(p, c, r, rot):
+        rot = obstacle_rotation[sceneid, obstacleid]
+        q = _to_unit_disk(p, c, r, rot)
+        qq = wp.dot(q, q)
+        if qq <= wp.float64(1.0):
             return True
         # An ellipse thinner than a cell: a grid edge with both ends outside still crosses it.
+        # In the unit-disk frame every point of an edge from p lies within h / (smaller
+        # semi-axis) of q; farther than that (with a relative 1e-9 against rounding) from the
+        # disk, no edge from p meets it.
+        far = wp.float64(1.0) + h / wp.min(r[0], r[1]) * wp.float64(1.000000001)
+        if qq > far * far:
+            continue
         for k in range(4):
             e = p + _grid_edge(k, h)
             if not _point_in_ellipse(e, c, r, rot):
@@ -177,7 +184,7 @@ def _relax_kernels(dtype: str):
         grid_shape: wp.array(dtype=wp.vec2i),
         obstacle_center: wp.array2d(dtype=wp.vec2d),
         obstacle_radii: wp.array2d(dtype=wp.vec2d),
-        obstacle_angle: wp.array2d(dtype=wp.float64),
+        obstacle_rotation: wp.array2d(dtype=wp.vec2d),
         nobstacle: wp.array(dtype=wp.int32),
         wall_start: wp.array2d(dtype=wp.vec2d),
         wall_end: wp.array2d(dtype=wp.vec2d),
@@ -188,7 +195,8 @@ def _relax_kernels(dtype: str):
         phi_out: wp.array4d(dtype=scalar),
         free_out: wp.array4d(dtype=scalar),
     ):
-        groupid, lane, i = wp.tid()
+        # lane fastest: the 8 lanes of a row's cells share cache lines, written together
+        groupid, i, lane = wp.tid()
         groupid += groupid_start
         sceneid = groupid * nlane + lane
         ny_max = phi_out.shape[2]
@@ -213,7 +221,7 @@ def _relax_kernels(dtype: str):
                     envelope_size[sceneid],
                     obstacle_center,
                     obstacle_radii,
-                    obstacle_angle,
+                    obstacle_rotation,
                     nobstacle[sceneid],
                     wall_start,
                     wall_end,
@@ -489,12 +497,32 @@ def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=())
         f.result()
 
 
+@wp.kernel
+def _rotations(
+    obstacle_angle: wp.array2d(dtype=wp.float64),
+    # Out:
+    obstacle_rotation_out: wp.array2d(dtype=wp.vec2d),
+):
+    sceneid, obstacleid = wp.tid()
+    a = obstacle_angle[sceneid, obstacleid]
+    obstacle_rotation_out[sceneid, obstacleid] = wp.vec2d(wp.cos(a), wp.sin(a))
+
+
+def obstacle_rotations(batch) -> wp.array:
+    """(cos, sin) of every obstacle's angle (nscene, nobstacle_max): once per batch, so the
+    per-node and per-link tests of the rasterizer and the increment take no trigonometry."""
+    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec2d, device=batch.device)
+    wp.launch(_rotations, dim=out.shape, inputs=[batch.obstacle_angle], outputs=[out], device=batch.device)
+    return out
+
+
 def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
     """Write Dirichlet data and free-cell flags for every scene of the batch.
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
     ngroup, nx_max, _, nlane = phi_lane.shape
+    rotation = obstacle_rotations(batch)
     _launch_split(
         _relax_kernels(dtype).rasterize,
         ngroup,
@@ -507,7 +535,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
             batch.grid_shape,
             batch.obstacle_center,
             batch.obstacle_radii,
-            batch.obstacle_angle,
+            rotation,
             batch.nobstacle,
             batch.wall_start,
             batch.wall_end,
@@ -519,7 +547,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
         ],
         executor,
         device,
-        dim_tail=(nlane, nx_max),
+        dim_tail=(nx_max, nlane),
     )
 
 

@@ -28,6 +28,7 @@ from manip import geometry
 from manip.batch import SceneBatch
 from manip.field import Field, FieldSettings, _executor, solve_field
 from manip.kernels import control as control_kernels
+from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
 from manip.kernels.field import _split
 from manip.plan import PlanSettings
@@ -405,12 +406,11 @@ class Controller:
         """absolute link angles (nscene, nlink_max) [rad]"""
 
         status = np.zeros(n, np.int32)
-        tip = np.array(
-            [
-                geometry.chain_joints(sc.base, sc.link_length, a)[-1]
-                for sc, a in zip(scenes, starts, strict=True)
-            ]
-        )
+        lengths = np.zeros((n, nl))
+        for sceneid, sc in enumerate(scenes):
+            lengths[sceneid, : sc.nlink] = sc.link_length
+        # zero-length padding adds exact zeros: each tip is the one of its own chain, bit for bit
+        tip = geometry.chain_joints(np.array([sc.base for sc in scenes]), lengths, angle)[:, -1]
         dist = np.linalg.norm(tip - np.array([sc.goal for sc in scenes]), axis=1)
         reach = np.array([sc.link_length.sum() for sc in scenes])
         base_goal = np.array([np.linalg.norm(sc.goal - sc.base) for sc in scenes])
@@ -482,7 +482,7 @@ class Controller:
         """CPU threads take the running scenes one at a time (False: each an even share by count;
         results are the same: tools/bench_batch.py --ab --static compares)"""
         """the running scenes' ids, first, for each chunk's launch"""
-        self.obstacle_rotation = control_kernels.obstacle_rotations(batch)
+        self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
         self.verify_scratch = verify_kernels.make_scratch(batch)

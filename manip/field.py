@@ -119,7 +119,7 @@ def memory_limit() -> int:
 class Field:
     """Solved fields of a batch, lane-packed on the batch's device (kernels/field.py)."""
 
-    def __init__(self, batch: SceneBatch, settings: FieldSettings):
+    def __init__(self, batch: SceneBatch, settings: FieldSettings, zero: bool = True):
         need, limit = field_bytes(batch, settings.dtype), memory_limit()
         if need > limit:
             nx, ny = batch.grid_shape_np.max(axis=0)
@@ -137,9 +137,10 @@ class Field:
         scalar = field_kernels.SCALAR[self.dtype]
         vec = field_kernels.lane_vector(self.dtype)
         d = batch.device
-        self.phi_lane = wp.zeros((self.ngroup, nx_max, ny_max, self.nlane), dtype=scalar, device=d)
+        make = wp.zeros if zero else wp.empty  # empty: the caller rasterizes, which writes every value
+        self.phi_lane = make((self.ngroup, nx_max, ny_max, self.nlane), dtype=scalar, device=d)
         """field values, lane view (ngroup, nx_max, ny_max, nlane)"""
-        self.free_lane = wp.zeros_like(self.phi_lane)
+        self.free_lane = make((self.ngroup, nx_max, ny_max, self.nlane), dtype=scalar, device=d)
         """1 where a cell is free, 0 where a boundary condition holds it (same shape)"""
         self.phi = self.phi_lane.view(vec)
         """field values, one lane vector a cell (ngroup, nx_max, ny_max)"""
@@ -270,7 +271,7 @@ def relax_field(field: Field) -> None:
 
 def solve_field(batch: SceneBatch, settings: FieldSettings | None = None) -> Field:
     """Rasterize and relax every scene of the batch (see the module docstring)."""
-    field = Field(batch, settings or FieldSettings())
+    field = Field(batch, settings or FieldSettings(), zero=False)  # the rasterizer writes every value
     rasterize_field(field)
     relax_field(field)
     return field
