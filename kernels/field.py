@@ -450,10 +450,26 @@ def _relax_kernels(dtype: str):
         value_out[sceneid, pointid] = b[0]
         gradient_out[sceneid, pointid] = wp.vec2d(b[1] / h, b[2] / h)
 
+    @wp.kernel(module="unique")
+    def to_scene_major(
+        phi_lane: wp.array4d(dtype=scalar),  # (ngroup, nx_max, ny_max, nlane)
+        groupid_start: int,
+        # Out (nscene, nx_max, ny_max, 1):
+        phi_out: wp.array4d(dtype=scalar),
+    ):
+        groupid, i, lane = wp.tid()
+        groupid += groupid_start
+        sceneid = groupid * phi_lane.shape[3] + lane
+        if sceneid >= phi_out.shape[0]:
+            return
+        for j in range(phi_lane.shape[2]):
+            phi_out[sceneid, i, j, 0] = phi_lane[groupid, i, j, lane]
+
     return SimpleNamespace(
         vec=vec,
         scalar=scalar,
         nlane=nlane,
+        to_scene_major=to_scene_major,
         rasterize=rasterize,
         relax_fixed=relax_fixed,
         relax_converge=relax_converge,
@@ -549,6 +565,22 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
         device,
         dim_tail=(nx_max, nlane),
     )
+
+
+def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
+    """A copy of the lane view (ngroup, nx_max, ny_max, nlane) with each scene's values
+    contiguous: (nscene, nx_max, ny_max, 1), the layout the increment samples one scene from."""
+    ngroup, nx_max, ny_max, nlane = phi_lane.shape
+    out = wp.empty((nscene, nx_max, ny_max, 1), dtype=phi_lane.dtype, device=device)
+    _launch_split(
+        _relax_kernels(dtype).to_scene_major,
+        ngroup,
+        lambda start: [phi_lane, start, out],
+        executor,
+        device,
+        dim_tail=(nx_max, nlane),
+    )
+    return out
 
 
 def relax_fixed(dtype, phi, free, group_shape, lane_sweeps, executor, device) -> None:

@@ -410,7 +410,8 @@ class Controller:
         for sceneid, sc in enumerate(scenes):
             lengths[sceneid, : sc.nlink] = sc.link_length
         # zero-length padding adds exact zeros: each tip is the one of its own chain, bit for bit
-        tip = geometry.chain_joints(np.array([sc.base for sc in scenes]), lengths, angle)[:, -1]
+        self._bases, self._lengths = np.array([sc.base for sc in scenes]), lengths
+        tip = geometry.chain_joints(self._bases, lengths, angle)[:, -1]
         dist = np.linalg.norm(tip - np.array([sc.goal for sc in scenes]), axis=1)
         reach = np.array([sc.link_length.sum() for sc in scenes])
         base_goal = np.array([np.linalg.norm(sc.goal - sc.base) for sc in scenes])
@@ -465,9 +466,7 @@ class Controller:
         self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
-        lane = field.phi_lane.numpy()  # (ngroup, nx, ny, nlane)
-        scene_major = np.ascontiguousarray(lane.transpose(0, 3, 1, 2).reshape(-1, *lane.shape[1:3])[:n])
-        self.phi = wp.array(scene_major[..., None], dtype=field.phi_lane.dtype, device=d, copy=not d.is_cpu)
+        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(s.threads), d)
         """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
         samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
         self.phi_nlane = 1
@@ -476,22 +475,22 @@ class Controller:
         """launch the running scenes only, split evenly across threads (False: every scene, the
         batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
+        """the running scenes' ids, first, for each chunk's launch"""
         self.claims = wp.zeros(2, dtype=wp.int32, device=d)
         """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
         self.dynamic = True
         """CPU threads take the running scenes one at a time (False: each an even share by count;
-        results are the same: tools/bench_batch.py --ab --static compares)"""
-        """the running scenes' ids, first, for each chunk's launch"""
+        results are the same: tools/bench_batch.py --ab R --static compares)"""
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
+        """the verifier's own (cos, sin) of each obstacle's angle, once per batch"""
         self.verify_scratch = verify_kernels.make_scratch(batch)
         self.turn_unit = None
         """stride mode: the verifier checks `substeps` states per this much turn [rad]"""
         if s.stride > 1.0:
             unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
             self.turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        """the verifier's own (cos, sin) of each obstacle's angle, once per batch"""
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -772,9 +771,9 @@ class Controller:
         corrections = self.total_corrections.numpy()
         scaled = self.total_scaled.numpy()
         out = []
+        tips = geometry.chain_joints(self._bases, self._lengths, angle)[:, -1]  # padding adds zeros
         for sceneid, sc in enumerate(self.batch.scenes):
-            a = angle[sceneid, : sc.nlink]
-            tip = geometry.chain_joints(sc.base, sc.link_length, a)[-1]
+            tip = tips[sceneid]
             hist = self._history.get(sceneid) if sceneid in self._keep else None
             collided = bool(collided_at[sceneid] >= 0)
             min_clear = 0.0 if collided else float(least[sceneid])

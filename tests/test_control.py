@@ -368,9 +368,11 @@ def test_thread_count_changes_nothing():
 
 
 def test_running_scene_balance_and_scene_major_field_change_nothing():
-    """Launching only the running scenes, split evenly (Controller.balance), from a scene-major
-    copy of the field (Controller.phi), against every scene in static halves from the lane
-    view: the same runs, bit for bit, on scenes that stop at different times."""
+    """Launching only the running scenes (Controller.balance), taken one at a time by the
+    threads from a shared counter (Controller.dynamic), from a scene-major copy of the field
+    (Controller.phi), against every scene in static halves from the lane view and against the
+    running scenes in even shares: the same runs, bit for bit, on scenes that stop at
+    different times."""
     from manip.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
@@ -380,9 +382,17 @@ def test_running_scene_balance_and_scene_major_field_change_nothing():
         ctl.balance = False
         ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (before, None)]
-    assert len({r.increments for r in runs[1]}) > 6
-    for a, b in zip(*runs, strict=True):
+    def static(ctl, watch):  # the running scenes, each thread an even share by count
+        ctl.dynamic = False
+
+    hooks = (before, static, None)
+    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in hooks]
+    assert len({r.increments for r in runs[2]}) > 6
+    for a, b, c in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a.angles, c.angles)
+        np.testing.assert_array_equal(b.angles, c.angles)
+        assert (a.min_clearance, b.min_clearance) == (c.min_clearance, c.min_clearance)
+    for a, b in zip(runs[0], runs[2], strict=True):
         np.testing.assert_array_equal(a.angles, b.angles)
         assert (a.status, a.collided_at, a.corrections, a.net_scaled) == (
             b.status,
@@ -390,6 +400,62 @@ def test_running_scene_balance_and_scene_major_field_change_nothing():
             b.corrections,
             b.net_scaled,
         )
+
+
+@wp.kernel
+def _claim_kernel(counter: wp.array(dtype=wp.int32), n: int, who: int, owner: wp.array(dtype=wp.int32)):
+    from_counter = ck.claim(counter)
+    if from_counter < n:
+        if owner[from_counter] != -1:
+            owner[from_counter] = -2  # taken twice
+        else:
+            owner[from_counter] = who
+        s = wp.float64(0.0)
+        for k in range(200 * (from_counter % 5)):  # uneven work, so the launches interleave
+            s += wp.sin(wp.float64(k))
+        if s > wp.float64(1e300):
+            owner[from_counter] = -3
+
+
+def test_two_concurrent_launches_take_every_item_once():
+    """kernels/claim.py: two CPU launches at once, on two Python threads, each of all n items,
+    take every item exactly once between them (the counter ends at 2 n: every thread took one
+    number), and both take some."""
+    import threading
+
+    n = 20000
+    counter = wp.zeros(1, dtype=wp.int32, device="cpu")
+    owner = wp.full(n, -1, dtype=wp.int32, device="cpu")
+    threads = [
+        threading.Thread(target=wp.launch, args=(_claim_kernel, n, [counter, n, who, owner]))
+        for who in (0, 1)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    got = owner.numpy()
+    assert counter.numpy()[0] == 2 * n
+    assert set(np.unique(got)) <= {0, 1}
+    assert min((got == 0).sum(), (got == 1).sum()) > 0
+
+
+def test_full_room_net_keeps_every_clearance_above_the_floor():
+    """slide-fast's net lets a link use all its room to the floor (net_room 1): on random
+    fields 5, 26, 30 and 39 (where half the room scales hundreds of increments) no recorded
+    state comes nearer anything than the floor, m_min / 2, and the runs are scaled less often
+    and take fewer increments than with half the room; bad values are refused."""
+    scenes = [random_scene(s) for s in (5, 26, 30, 39)]
+    full = run_scenes(scenes, MODES["slide-fast"], keep=True).results
+    half = run_scenes(scenes, dataclasses.replace(MODES["slide-fast"], net_room=0.5)).results
+    for r in full:
+        assert not r.collided
+        assert r.min_clearance >= 0.5 * r.scene.margin[0] * (1 - 1e-12), r.scene.name
+    assert sum(r.increments for r in full) < sum(r.increments for r in half)
+    assert sum(r.net_scaled for r in full) < sum(r.net_scaled for r in half) / 4
+    for bad in (0.0, 1.5, "1"):
+        with pytest.raises(ValueError, match="net_room must be"):
+            ControlSettings(mode="slide", net_room=bad)
 
 
 def _one_increment(scene, settings):

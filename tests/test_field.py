@@ -97,7 +97,35 @@ def reference_red_black(phi, fixed, omega, niter):
 
 # --- rasterization ---------------------------------------------------------------------------
 
-RASTER_SCENES = PACKAGED + [random_scene(s) for s in range(6)] + [hairpin(40, 30), hairpin(80, 60)]
+THIN = parse_scene(
+    """name = "thin_ellipses"
+[envelope]
+size = [300.0, 300.0]
+[arm]
+base = [20.0, 20.0]
+links = [100.0, 100.0, 100.0]
+[goal]
+position = [280.0, 280.0]
+[[obstacle]]
+center = [150.0, 151.3]
+radii = [120.0, 0.4]
+angle = 0.3
+[[obstacle]]
+center = [101.7, 200.0]
+radii = [0.25, 60.0]
+[[obstacle]]
+center = [230.0, 80.0]
+radii = [1.2, 45.0]
+angle = -0.7
+[field]
+grid = 100
+""",
+    "<thin>",
+    "test",
+)
+"""ellipses thinner than a cell (3 units): grid edges cross them between nodes outside"""
+
+RASTER_SCENES = PACKAGED + [random_scene(s) for s in range(6)] + [hairpin(40, 30), hairpin(80, 60), THIN]
 
 
 @pytest.mark.parametrize("scene", RASTER_SCENES, ids=lambda s: s.name)

@@ -4,6 +4,7 @@
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
     python tools/bench_batch.py --sizes 1000 --ab 3   # the launch before and now, same scenes
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
+    python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -43,13 +44,20 @@ def main(argv=None) -> int:
         help="instead: batch 1000, the launch before (static halves, lane-view field) and now, interleaved",
     )
     ap.add_argument(
+        "--static",
+        action="store_true",
+        help="with --ab: the baseline is the same mode with the threads' even split by count",
+    )
+    ap.add_argument(
         "--versus",
         choices=sorted(MODES),
         help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch",
     )
     args = ap.parse_args(argv)
-    if args.versus and not args.ab:
-        ap.error("--versus needs --ab ROUNDS")
+    if (args.versus or args.static) and not args.ab:
+        ap.error("--versus and --static need --ab ROUNDS")
+    if args.versus and args.static:
+        ap.error("--versus and --static are two different baselines: give one")
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
     scenes = [random_scene(seed) for seed in range(max(sizes))]
@@ -62,6 +70,8 @@ def main(argv=None) -> int:
         run_scenes(scenes[:2], baseline)
         arms = [(args.versus, baseline, None), (args.mode, control, None)]
         return interleave(scenes[:1000], arms, args.ab)
+    if args.ab and args.static:
+        return interleave(scenes[:1000], [("static", control, static), ("dynamic", control, None)], args.ab)
     if args.ab:
         return interleave(scenes[:1000], [("before", control, before), ("now", control, None)], args.ab)
     print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
@@ -96,6 +106,12 @@ def before(ctl, watch) -> None:
     halves, the field's lane view); results are the same."""
     ctl.balance = False
     ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
+
+
+def static(ctl, watch) -> None:
+    """run_scenes on_start hook: each thread an even share of the running scenes by count (the
+    launch before the shared counter, kernels/claim.py); results are the same."""
+    ctl.dynamic = False
 
 
 def interleave(scenes, arms, rounds: int) -> int:
