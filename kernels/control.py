@@ -82,6 +82,11 @@ def _hits_unit_disk(a: wp.vec2d, b: wp.vec2d):
 @wp.func
 def _hits_box(a: wp.vec2d, b: wp.vec2d, hx: wp.float64, hy: wp.float64):
     """Does segment ab meet the box [-hx, hx] x [-hy, hy]? (slabs)"""
+    # Both ends beyond one side: no (what the slabs find, without their divisions).
+    if (a[0] > hx and b[0] > hx) or (a[0] < -hx and b[0] < -hx):
+        return False
+    if (a[1] > hy and b[1] > hy) or (a[1] < -hy and b[1] < -hy):
+        return False
     zero = wp.float64(0.0)
     t0 = zero
     t1 = wp.float64(1.0)
