@@ -30,7 +30,7 @@ def _verify(
     envelope_size: wp.array(dtype=wp.vec2d),
     obstacle_center: wp.array2d(dtype=wp.vec2d),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each obstacle's angle
+    obstacle_frame: wp.array2d(dtype=wp.vec4d),  # (cos, sin, bounding half-widths): `rotations`
     nobstacle: wp.array(dtype=wp.int32),
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
@@ -109,14 +109,16 @@ def _verify(
                 hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
                 for o in range(nobstacle[sceneid]):
                     c = obstacle_center[sceneid, o]
-                    r = obstacle_radii[sceneid, o]
-                    # Every point of the ellipse lies within its larger semi-axis of the centre
-                    # (grown by a relative 1e-9 against rounding): a link whose box misses that
-                    # square misses the ellipse.
-                    big = wp.max(r[0], r[1]) * wp.float64(1.000000001)
-                    if lo[0] > c[0] + big or hi[0] < c[0] - big or lo[1] > c[1] + big or hi[1] < c[1] - big:
+                    e = obstacle_frame[sceneid, o]
+                    # A link whose bounding box misses the ellipse's misses the ellipse.
+                    if (
+                        lo[0] > c[0] + e[2]
+                        or hi[0] < c[0] - e[2]
+                        or lo[1] > c[1] + e[3]
+                        or hi[1] < c[1] - e[3]
+                    ):
                         continue
-                    if _segment_hits_ellipse(p, q, c, r, obstacle_rotation[sceneid, o]):
+                    if _segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
                         bad = int(1)
                 for w in range(nwall[sceneid]):
                     if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
@@ -130,17 +132,32 @@ def _verify(
 @wp.kernel
 def _rotations(
     obstacle_angle: wp.array2d(dtype=wp.float64),
-    obstacle_rotation_out: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_frame_out: wp.array2d(dtype=wp.vec4d),
 ):
     sceneid, obstacleid = wp.tid()
     a = obstacle_angle[sceneid, obstacleid]
-    obstacle_rotation_out[sceneid, obstacleid] = wp.vec2d(wp.cos(a), wp.sin(a))
+    r = obstacle_radii[sceneid, obstacleid]
+    c = wp.cos(a)
+    s = wp.sin(a)
+    # Half-widths of the rotated ellipse's bounding box, grown by a relative 1e-9 against rounding.
+    grow = wp.float64(1.000000001)
+    wx = wp.sqrt(r[0] * r[0] * c * c + r[1] * r[1] * s * s) * grow
+    wy = wp.sqrt(r[0] * r[0] * s * s + r[1] * r[1] * c * c) * grow
+    obstacle_frame_out[sceneid, obstacleid] = wp.vec4d(c, s, wx, wy)
 
 
 def rotations(batch) -> wp.array:
-    """(cos, sin) of every obstacle's angle (nscene, nobstacle_max): once per batch."""
-    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec2d, device=batch.device)
-    wp.launch(_rotations, dim=out.shape, inputs=[batch.obstacle_angle], outputs=[out], device=batch.device)
+    """(cos, sin, bounding half-width x, y) of every obstacle (nscene, nobstacle_max): once per
+    batch."""
+    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec4d, device=batch.device)
+    wp.launch(
+        _rotations,
+        dim=out.shape,
+        inputs=[batch.obstacle_angle, batch.obstacle_radii],
+        outputs=[out],
+        device=batch.device,
+    )
     return out
 
 

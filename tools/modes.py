@@ -102,9 +102,10 @@ def randoms(mode: str, n: int) -> dict:
         n=n,
         reached=len(reached),
         collided=sum(r.collided for r in res),
-        stalled=sum(r.status == "stalled" for r in res),
+        stalled=sum(r.status in ("stalled", "frozen") for r in res),
+        frozen=sum(r.status == "frozen" for r in res),
         budget=sum(r.status == "budget" for r in res),
-        other=sum(r.status not in ("reached", "stalled", "budget") for r in res),
+        other=sum(r.status not in ("reached", "stalled", "frozen", "budget") for r in res),
         median_increments=float(np.median([r.increments for r in reached])) if reached else None,
         runs_per_s=n / (run.field_s + run.run_s),
         field_s=run.field_s,
@@ -174,13 +175,13 @@ def main(argv=None) -> int:
                     cells.append(f"{r['longest']:g}{note}{col}")
             print(f"| {mode} | " + " | ".join(cells) + " |")
     if out["random"]:
-        print("\n| mode | scenes | reached | collided | stalled | median increments | runs/s |")
+        print("\n| mode | scenes | reached | collided | stalled (frozen) | median increments | runs/s |")
         print("|---|---|---|---|---|---|---|")
         for r in out["random"]:
             med = f"{r['median_increments']:.0f}" if r["median_increments"] is not None else "-"
             print(
                 f"| {r['mode']} | {r['n']} | {100 * r['reached'] / r['n']:.1f} % | {r['collided']} | "
-                f"{r['stalled']} | {med} | {r['runs_per_s']:.0f} |"
+                f"{r['stalled']} ({r.get('frozen', 0)}) | {med} | {r['runs_per_s']:.0f} |"
             )
     return 0
 
