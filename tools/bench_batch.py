@@ -4,6 +4,7 @@
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
     python tools/bench_batch.py --sizes 1000 --ab 3   # the launch before and now, same scenes
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
+    python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide-fast:freeze=0   # one setting
     python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
@@ -16,12 +17,13 @@ command. Peak RSS (ru_maxrss) is read after every size.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import resource
 import time
 
 import warp as wp
 
-from manip.control import MODES, run_scenes
+from manip.control import MODES, ControlSettings, run_scenes
 from manip.generate import random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -50,10 +52,16 @@ def main(argv=None) -> int:
     )
     ap.add_argument(
         "--versus",
-        choices=sorted(MODES),
-        help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch",
+        metavar="MODE[:KEY=VALUE,...]",
+        help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch; "
+        "KEY=VALUE pairs change its ControlSettings (slide-fast:freeze=0)",
     )
     args = ap.parse_args(argv)
+    if args.versus:
+        try:
+            baseline = settings_from(args.versus)
+        except ValueError as e:
+            ap.error(f"--versus {args.versus}: {e}")
     if (args.versus or args.static) and not args.ab:
         ap.error("--versus and --static need --ab ROUNDS")
     if args.versus and args.static:
@@ -66,7 +74,6 @@ def main(argv=None) -> int:
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
     if args.ab and args.versus:
-        baseline = MODES[args.versus]
         run_scenes(scenes[:2], baseline)
         arms = [(args.versus, baseline, None), (args.mode, control, None)]
         return interleave(scenes[:1000], arms, args.ab)
@@ -106,6 +113,31 @@ def before(ctl, watch) -> None:
     halves, the field's lane view); results are the same."""
     ctl.balance = False
     ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
+
+
+def settings_from(spec: str) -> ControlSettings:
+    """'MODE' or 'MODE:KEY=VALUE,...': a preset, with some of its settings changed (each value
+    read as the setting's own type: int, float or bool)."""
+    mode, _, changes = spec.partition(":")
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r} (one of {', '.join(sorted(MODES))})")
+    base = MODES[mode]
+    fields = {f.name for f in dataclasses.fields(ControlSettings)}
+    values = {}
+    for item in filter(None, changes.split(",")):
+        key, eq, text = item.partition("=")
+        if not eq or key not in fields:
+            raise ValueError(f"{item!r} is not KEY=VALUE with KEY a ControlSettings field")
+        kind = type(getattr(base, key))
+        if kind is bool:
+            if text not in ("true", "false"):
+                raise ValueError(f"{key} takes true or false, got {text!r}")
+            values[key] = text == "true"
+        elif kind in (int, float):
+            values[key] = kind(text)
+        else:
+            raise ValueError(f"{key} cannot be set here")
+    return dataclasses.replace(base, **values)
 
 
 def static(ctl, watch) -> None:
