@@ -114,18 +114,13 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
     radii = rng.uniform(0.02, 0.15, (k, 2)) * longest
     angle = rng.uniform(0, math.pi, k)
     nlink = int(rng.integers(6, 13))
-    obstacles = "".join(
-        f"\n[[obstacle]]\ncenter = {_pair(c)}\nradii = {_pair(r)}\nangle = {_fmt(a)}\n"
-        for c, r, a in zip(center, radii, angle, strict=True)
-    )
+    obstacles = _obstacles_text(center, radii, angle)
     for _ in range(10_000):
         base, goal = rng.uniform([0.02 * w, 0.02 * h], [0.98 * w, 0.98 * h], (2, 2))
         clear = not any(geometry.point_in_ellipse(p, center, radii * 1.05, angle).any() for p in (base, goal))
         if not (clear and np.linalg.norm(goal - base) >= 0.3 * longest):
             continue
-        probe = parse_scene(
-            _random_text(seed, w, h, base, goal, 1.0, nlink, obstacles, grid, None), "<probe>"
-        )
+        probe = _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obstacles)
         route = grid_route_length(probe)
         if route is None:  # base and goal in different pockets: no route to measure
             continue
@@ -139,6 +134,52 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
         except (SceneError, StartError):
             continue
     raise RuntimeError(f"seed {seed}: no free base, goal and start found")
+
+
+def _obstacles_text(center, radii, angle) -> str:
+    return "".join(
+        f"\n[[obstacle]]\ncenter = {_pair(c)}\nradii = {_pair(r)}\nangle = {_fmt(a)}\n"
+        for c, r, a in zip(center, radii, angle, strict=True)
+    )
+
+
+_RANDOM_ITERATIONS = 7
+"""field sweeps a random scene's file asks for"""
+
+
+def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obstacles) -> Scene:
+    """The Scene that parsing the probe's text (links of 1, no start) gives, built without the
+    parse: every number in that text is a float's repr, which reads back as the same float,
+    and the rest are the loader's defaults (tests/test_generate.py compares the two)."""
+    import numpy as np
+
+    from manip.scene import DEFAULTS
+
+    text = _random_text(seed, w, h, base, goal, 1.0, nlink, obstacles, grid, None)
+    size = np.array([float(w), float(h)])
+    control = DEFAULTS["control"]
+    return Scene(
+        name=f"random_{seed:05d}",
+        note=f"random obstacle field, seed {seed} (manip.generate.random_scene_toml)",
+        source="<probe>",
+        text=text,
+        envelope_size=size,
+        base=np.array([float(base[0]), float(base[1])]),
+        link_length=np.full(nlink, 1.0),
+        initial=None,
+        goal=np.array([float(goal[0]), float(goal[1])]),
+        goal_tolerance=float(max(size)) / grid,
+        obstacle_center=np.array(center, float).reshape(-1, 2),
+        obstacle_radii=np.array(radii, float).reshape(-1, 2),
+        obstacle_angle=np.array(angle, float).reshape(-1),
+        wall_start=np.zeros((0, 2)),
+        wall_end=np.zeros((0, 2)),
+        grid=grid,
+        iterations=_RANDOM_ITERATIONS,
+        step=float(control["step"]),
+        margin=(float(control["margin"][0]), float(control["margin"][1])),
+        control_points=control["control_points"],
+    )
 
 
 def _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial) -> str:
@@ -158,7 +199,7 @@ position = {_pair(goal)}
 {obstacles}
 [field]
 grid = {grid}
-iterations = 7
+iterations = {_RANDOM_ITERATIONS}
 """
 
 

@@ -90,3 +90,35 @@ def test_default_start_touches_nothing_and_is_the_random_fields_start():
         assert geometry.chain_collision(scene, start) is None
         assert (start == scene.initial).all()  # the generator wrote the same start
     assert geometry.chain_collision(hairpin(50, 35), default_start(hairpin(50, 35))) is None
+
+
+def test_the_probe_is_what_parsing_its_text_gives():
+    """The generator builds its probe Scene (links of 1, no start) without parsing its text;
+    on 40 random draws, including no obstacles, it equals the parse, field for field."""
+    import dataclasses
+
+    from manip import generate
+    from manip.scene import parse_scene
+
+    rng = np.random.default_rng(7)
+    for seed in range(40):
+        w, h = rng.uniform(400.0, 1000.0, 2)
+        k = int(rng.integers(0, 4))
+        center = rng.uniform([0, 0], [w, h], (k, 2))
+        radii = rng.uniform(0.02, 0.15, (k, 2)) * max(w, h)
+        angle = rng.uniform(0, np.pi, k)
+        while True:  # base and goal outside every ellipse, as the generator draws them
+            base, goal = rng.uniform([1, 1], [w - 1, h - 1], (2, 2))
+            if not any(geometry.point_in_ellipse(p, center, radii, angle).any() for p in (base, goal)):
+                break
+        nlink = int(rng.integers(6, 13))
+        text = generate._obstacles_text(center, radii, angle)
+        probe = generate._probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, 100, text)
+        parsed = parse_scene(probe.text, "<probe>")
+        for f in dataclasses.fields(probe):
+            a, b = getattr(probe, f.name), getattr(parsed, f.name)
+            if isinstance(a, np.ndarray):
+                assert a.dtype == b.dtype and a.shape == b.shape, f.name
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+            else:
+                assert a == b and type(a) is type(b), (f.name, a, b)
