@@ -6,6 +6,7 @@
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide-fast:freeze=0   # one setting
     python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
+    python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -46,6 +47,11 @@ def main(argv=None) -> int:
         help="instead: batch 1000, the launch before (static halves, lane-view field) and now, interleaved",
     )
     ap.add_argument(
+        "--generate-only",
+        action="store_true",
+        help="only make the scenes (the largest size's count) and print the generation rate",
+    )
+    ap.add_argument(
         "--static",
         action="store_true",
         help="with --ab: the baseline is the same mode with the threads' even split by count",
@@ -71,6 +77,8 @@ def main(argv=None) -> int:
     scenes = [random_scene(seed) for seed in range(max(sizes))]
     gen = time.perf_counter() - t0
     print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
+    if args.generate_only:
+        return 0
     control = MODES[args.mode]
     run_scenes(scenes[:2], control)  # compile / warm
     if args.ab and args.versus:
