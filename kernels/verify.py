@@ -2,12 +2,14 @@
 
 A run's `collided` flag comes from here, never from the field or the margin logic. For every
 increment of a chunk it tests the state and `nsub - 1` states in between (absolute angles
-interpolated linearly, the motion model of a run record) for: any link meeting a true
+interpolated linearly, the motion model of a run record: each link's direction turned by equal
+steps from the last state, the end state from its own angle) for: any link meeting a true
 ellipse (segment against the unit disk in the ellipse's own frame: exact at every
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
-It shares no code with kernels/control.py on purpose; its two exact tests are the field
-rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
+It shares no geometry with kernels/control.py on purpose (only the threads' work counter,
+kernels/claim.py); its two exact tests are the field rasterizer's (kernels/field.py), which
+the tests check against manip.geometry in NumPy.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.

@@ -425,6 +425,7 @@ class Controller:
         self.best_at = wp.zeros(n, dtype=wp.int32, device=d)
         self.anchor = wp.array(angle, dtype=wp.float64, device=d)
         self.anchor_at = wp.zeros(n, dtype=wp.int32, device=d)
+        """freeze: the angles each arm has stayed near, and the increment they were set"""
         self.least_clearance = wp.zeros(n, dtype=wp.float64, device=d)
         """each run's smallest clearance, start included (set by `run`) [units]"""
         self.total_corrections = wp.zeros(n, dtype=wp.int64, device=d)
@@ -484,8 +485,9 @@ class Controller:
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         self.verify_rotation = verify_kernels.rotations(batch)
-        """the verifier's own (cos, sin) of each obstacle's angle, once per batch"""
+        """the verifier's own (cos, sin, bounding half-widths) of each obstacle, once per batch"""
         self.verify_scratch = verify_kernels.make_scratch(batch)
+        """the verifier's per-link directions and turns, allocated once"""
         self.turn_unit = None
         """stride mode: the verifier checks `substeps` states per this much turn [rad]"""
         if s.stride > 1.0:
