@@ -1,7 +1,10 @@
 """Scene generators: the hairpin benchmark (paper §4.2, Fig. 13; SPEC §6).
 
-Generators write TOML text and read it back through the scene loader, so a generated scene
-is validated exactly like a file and its record carries a file that reproduces it.
+Generators write TOML text and return the Scene that reading it back gives, so a generated
+scene's record carries a file that reproduces it. The hairpin is read back through the scene
+loader; random fields, made by the thousand, build their Scene from the numbers they write (every
+one a float's repr, which reads back exactly) and pass the loader's placement checks
+(`check_placement`); tests/test_generate.py compares both with the loader's parse.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from manip.scene import Scene, SceneError, parse_scene
+from manip.scene import Scene, SceneError, check_placement, parse_scene
 
 
 def _fmt(x: float) -> str:
@@ -130,7 +133,16 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
         try:
             initial = default_start(sized, goal - base)
             text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
-            return text, parse_scene(text, f"<random seed={seed}>", "random")
+            # What reading `text` back gives (every number in it is a float's repr), checked
+            # as the loader checks a file (tests/test_generate.py compares it with the parse).
+            scene = dataclasses.replace(
+                sized,
+                source=f"<random seed={seed}>",
+                text=text,
+                initial=np.array([float(a) for a in initial]),
+            )
+            check_placement(scene)
+            return text, scene
         except (SceneError, StartError):
             continue
     raise RuntimeError(f"seed {seed}: no free base, goal and start found")
@@ -206,6 +218,6 @@ iterations = {_RANDOM_ITERATIONS}
 def random_scene(
     seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
 ) -> Scene:
-    """A seeded random obstacle field as a validated Scene, read back from its TOML text
-    (`_random_scene` documents the distribution)."""
+    """A seeded random obstacle field as a validated Scene, the one its TOML text reads back
+    as (`_random_scene` documents the distribution)."""
     return _random_scene(seed, grid, nobstacle_max, size)[1]

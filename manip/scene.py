@@ -283,13 +283,20 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
         margin=(float(margin[0]), float(margin[1])),
         control_points=control_points,
     )
-    _check_point_free(scene, "arm.base", base)
-    _check_point_free(scene, "goal.position", goal)
-    if initial is not None:
-        why = geometry.chain_collision(scene, initial)
-        if why is not None:
-            raise SceneError(source, "arm.initial", f"the initial configuration collides: {why}")
+    check_placement(scene)
     return scene
+
+
+def check_placement(scene: Scene) -> None:
+    """The checks a file's numbers alone cannot pass: base and goal strictly inside the
+    envelope and in free space, and the initial configuration (if any) touching nothing.
+    Raises SceneError naming the key. `parse_scene` runs them on every scene it builds."""
+    _check_point_free(scene, "arm.base", scene.base)
+    _check_point_free(scene, "goal.position", scene.goal)
+    if scene.initial is not None:
+        why = geometry.chain_collision(scene, scene.initial)
+        if why is not None:
+            raise SceneError(scene.source, "arm.initial", f"the initial configuration collides: {why}")
 
 
 def _check_point_free(scene: Scene, key: str, point: np.ndarray) -> None:

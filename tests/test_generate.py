@@ -95,8 +95,6 @@ def test_default_start_touches_nothing_and_is_the_random_fields_start():
 def test_the_probe_is_what_parsing_its_text_gives():
     """The generator builds its probe Scene (links of 1, no start) without parsing its text;
     on 40 random draws, including no obstacles, it equals the parse, field for field."""
-    import dataclasses
-
     from manip import generate
     from manip.scene import parse_scene
 
@@ -114,11 +112,44 @@ def test_the_probe_is_what_parsing_its_text_gives():
         nlink = int(rng.integers(6, 13))
         text = generate._obstacles_text(center, radii, angle)
         probe = generate._probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, 100, text)
-        parsed = parse_scene(probe.text, "<probe>")
-        for f in dataclasses.fields(probe):
-            a, b = getattr(probe, f.name), getattr(parsed, f.name)
-            if isinstance(a, np.ndarray):
-                assert a.dtype == b.dtype and a.shape == b.shape, f.name
-                np.testing.assert_array_equal(a, b, err_msg=f.name)
-            else:
-                assert a == b and type(a) is type(b), (f.name, a, b)
+        _assert_same_scene(probe, parse_scene(probe.text, "<probe>"))
+
+
+def _assert_same_scene(a, b):
+    import dataclasses
+
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert isinstance(y, np.ndarray) and x.dtype == y.dtype and x.shape == y.shape, f.name
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y and type(x) is type(y), (f.name, x, y)
+
+
+def test_a_random_scene_is_what_reading_its_text_back_gives():
+    """random_scene builds its Scene from the numbers it writes, checked as the loader checks a
+    file; on seeds 0-29 it equals parse_scene of its own text, field for field (a one-off
+    compared seeds 0-2999)."""
+    from manip.scene import parse_scene
+
+    for seed in range(30):
+        scene = random_scene(seed)
+        _assert_same_scene(scene, parse_scene(scene.text, f"<random seed={seed}>", "random"))
+
+
+def test_the_generator_checks_a_start_as_the_loader_does():
+    """check_placement, which parse_scene and the generator share, refuses a colliding start
+    and a goal inside an obstacle, naming the key."""
+    import dataclasses
+
+    from manip.scene import SceneError, check_placement
+
+    scene = random_scene(3)
+    check_placement(scene)
+    with pytest.raises(SceneError, match="arm.initial"):
+        check_placement(dataclasses.replace(scene, initial=np.zeros(scene.nlink)))
+    inside = scene.obstacle_center[0] if scene.nobstacle else None
+    if inside is not None:
+        with pytest.raises(SceneError, match="goal.position"):
+            check_placement(dataclasses.replace(scene, goal=inside.copy()))
