@@ -23,3 +23,15 @@ _SNIPPET = """
 def claim(counter: wp.array(dtype=wp.int32)) -> int:
     """The next work item's index (counter[0] before it was raised by one), atomically."""
     ...
+
+
+@wp.func
+def take(slot: int, counter: wp.array(dtype=wp.int32), ntake: int) -> int:
+    """The work item of a thread whose own item is `slot`: with ntake > 0, the next one from
+    the shared counter instead, and -1 once all ntake are taken (the thread has nothing to do)."""
+    if ntake > 0:
+        got = claim(counter)
+        if got >= ntake:
+            return -1
+        return got
+    return slot

@@ -23,9 +23,10 @@ launches chunks of increments and turns the history into frames. Per increment:
 
 Safety net (geometry 1 and 2), conservative advancement: a whole increment moves every point
 of link j by at most D_j = sum_{i<j} l_i |dtheta_i| + l_j |dtheta_j| along the straight
-joint-space path. From t (start 0) the increment may advance to t + a with a D_j <= c_j(t) / 2
-for every link, c_j(t) link j's exact clearance at t less a floor of m_min / 2 (so the
-gap never shrinks to rounding: a Zeno approach would); clearances are recomputed there, up to
+joint-space path. From t (start 0) the increment may advance to t + a with a D_j <=
+net_room c_j(t) for every link (net_room 1/2 by default, at most 1), c_j(t) link j's exact
+clearance at t less a floor of m_min / 2 (so the gap never shrinks to rounding: a Zeno
+approach would); clearances are recomputed there, up to
 `nadvance` times; the increment stops where t got to (1 when the way is clear). So no motion
 between two states can reach a true obstacle (a proof, checked again by kernels/verify.py).
 
@@ -41,7 +42,7 @@ from types import SimpleNamespace
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
-from manip.kernels.claim import claim
+from manip.kernels.claim import take
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -790,7 +791,7 @@ def control_kernels(scalar_name: str):
         freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
-        claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[claim(claims)] instead
+        claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
         nclaim: int,
         # State in / out (nscene, ...):
         angle: wp.array2d(dtype=wp.float64),
@@ -823,11 +824,9 @@ def control_kernels(scalar_name: str):
         margin_out: wp.array2d(dtype=wp.float64),
         done_out: wp.array(dtype=wp.int32),
     ):
-        slot = wp.tid() + scene_offset
-        if nclaim > 0:
-            slot = claim(claims)
-            if slot >= nclaim:
-                return
+        slot = take(wp.tid() + scene_offset, claims, nclaim)
+        if slot < 0:
+            return
         sceneid = int(order[slot])
         zero = wp.float64(0.0)
         one = wp.float64(1.0)
@@ -1215,14 +1214,15 @@ def control_kernels(scalar_name: str):
                             break  # a fixed point: every later sweep would change nothing
 
             # ---- safety net, by conservative advancement along the increment's straight path:
-            # from t, advance to t + a with a * D_j <= c_j(t) / 2 for every link j, where D_j
+            # from t, advance to t + a with a * D_j <= net_room * (c_j(t) - floor) for every
+            # link j (net_room 1/2 by default), where D_j
             # bounds how far the whole increment moves any point of link j; recompute the exact
             # clearances at the new t; stop at t = 1 or after nadvance steps.
             scale = one
             if net == 2 and geometry != 0:
                 # Per link: proximal to distal, link k's bound D_k = R + l_k |dtheta_k|
-                # (R from the links before it) must stay within half its room (clearance less
-                # the floor); where it does not, link k's own turn shrinks, or, if the links
+                # (R from the links before it) must stay within net_room of its room (clearance
+                # less the floor); where it does not, link k's own turn shrinks, or, if the links
                 # before it already use the room, they all shrink by one factor and link k
                 # stands still. Shrinking only lowers every bound, so the whole straight path
                 # stays safe, and links beyond a blocked one keep moving.

@@ -15,6 +15,7 @@ import functools
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import control as control_kernels
+from manip.kernels import field as field_kernels
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -148,12 +149,13 @@ def _route_kernel(dtype: str):
     return route
 
 
-def route_measure(dtype, batch, phi_lane, nlane, measure_out, start, count) -> None:
-    """The environment measure of scenes [start, start + count) into measure_out (nscene, 5)."""
-    wp.launch(
+def route_measure(dtype, batch, phi_lane, nlane, measure_out, executor=None) -> None:
+    """The environment measure of every scene into measure_out (nscene, 5), the scenes split
+    across the executor's CPU threads (kernels/field.py `_launch_split`)."""
+    field_kernels._launch_split(
         _route_kernel(dtype),
-        dim=count,
-        inputs=[
+        batch.nscene,
+        lambda start: [
             batch.base,
             batch.goal,
             batch.goal_tolerance,
@@ -170,7 +172,8 @@ def route_measure(dtype, batch, phi_lane, nlane, measure_out, start, count) -> N
             phi_lane,
             nlane,
             start,
+            measure_out,
         ],
-        outputs=[measure_out],
-        device=batch.device,
+        executor,
+        batch.device,
     )

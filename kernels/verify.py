@@ -17,7 +17,7 @@ the tests check against manip.geometry in NumPy.
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.claim import claim
+from manip.kernels.claim import take
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -46,7 +46,7 @@ def _verify(
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
     order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
-    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[claim(claims)] instead
+    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
     nclaim: int,
     # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
     # per state as (cos, sin)
@@ -55,11 +55,9 @@ def _verify(
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    slot = wp.tid() + scene_offset
-    if nclaim > 0:
-        slot = claim(claims)
-        if slot >= nclaim:
-            return
+    slot = take(wp.tid() + scene_offset, claims, nclaim)
+    if slot < 0:
+        return
     sceneid = int(order[slot])
     if collided_at_out[sceneid] >= 0:
         return

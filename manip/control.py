@@ -479,6 +479,7 @@ class Controller:
         """the running scenes' ids, first, for each chunk's launch"""
         self.claims = wp.zeros(2, dtype=wp.int32, device=d)
         """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
+        self._claim_increment, self._claim_check = self.claims[0:1], self.claims[1:2]
         self.dynamic = True
         """CPU threads take the running scenes one at a time (False: each an even share by count;
         results are the same: tools/bench_batch.py --ab R --static compares)"""
@@ -537,15 +538,15 @@ class Controller:
         )
         return out.numpy().copy()
 
-    def _split_launch(self, launch_for, n: int):
-        """launch_for(start, count) over `order[0:n]`, split evenly across the CPU threads."""
+    def _split_launch(self, launch_for, n: int, whole: bool = False):
+        """launch_for(start, count) over `order[0:n]` on the CPU threads: an even share each,
+        or with `whole` all n each (the kernels then take scenes from a shared counter)."""
         if self.executor is None or not self.batch.device.is_cpu:
             launch_for(0, n)
             return
-        futures = [
-            self.executor.submit(launch_for, start, count)
-            for start, count in _split(n, self.executor.nthread)
-        ]
+        nthread = self.executor.nthread
+        pieces = [(0, n)] * nthread if whole else _split(n, nthread)
+        futures = [self.executor.submit(launch_for, start, count) for start, count in pieces]
         for f in futures:
             f.result()
 
@@ -622,7 +623,7 @@ class Controller:
                     s.freeze,
                     start,
                     self.order,
-                    self.claims[0:1],
+                    self._claim_increment,
                     nrun if dynamic else 0,
                     self.angle,
                     self.status,
@@ -672,14 +673,12 @@ class Controller:
                 self.order,
                 self.turn_unit,
                 self.verify_scratch,
-                self.claims[1:2] if dynamic else None,
+                self._claim_check if dynamic else None,
             )
 
         if dynamic:
-            for phase in (increment, verify):  # every thread takes from all nrun scenes
-                futures = [self.executor.submit(phase, 0, nrun) for _ in range(self.executor.nthread)]
-                for f in futures:
-                    f.result()
+            for phase in (increment, verify):  # the checks start once every increment is done
+                self._split_launch(phase, nrun, whole=True)
         else:
             self._split_launch(lambda start, count: (increment(start, count), verify(start, count)), nrun)
 

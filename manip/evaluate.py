@@ -64,21 +64,11 @@ def route_measures(run) -> np.ndarray:
     """(nscene, 5): arrived, length, narrowest clearance, total turning, tightest bend (the
     scenes split across the CPU threads, as the run's kernels are)."""
     from manip.field import _executor
-    from manip.kernels.field import _split
 
     batch, field = run.field.batch, run.field
     out = wp.zeros((batch.nscene, 5), dtype=wp.float64, device=batch.device)
-
-    def part(start, count):
-        route_kernels.route_measure(field.dtype, batch, field.phi_lane, field.nlane, out, start, count)
-
     executor = _executor(run.control.threads)
-    if executor is None or not batch.device.is_cpu:
-        part(0, batch.nscene)
-    else:
-        futures = [executor.submit(part, *piece) for piece in _split(batch.nscene, executor.nthread)]
-        for f in futures:
-            f.result()
+    route_kernels.route_measure(field.dtype, batch, field.phi_lane, field.nlane, out, executor)
     return out.numpy()
 
 

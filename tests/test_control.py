@@ -17,6 +17,7 @@ import pytest
 import warp as wp
 from manip.kernels import control as ck
 from manip.kernels import verify as vk
+from manip.kernels.claim import take
 
 from manip import geometry
 from manip.batch import SceneBatch
@@ -404,8 +405,8 @@ def test_running_scene_balance_and_scene_major_field_change_nothing():
 
 @wp.kernel
 def _claim_kernel(counter: wp.array(dtype=wp.int32), n: int, who: int, owner: wp.array(dtype=wp.int32)):
-    from_counter = ck.claim(counter)
-    if from_counter < n:
+    from_counter = take(wp.tid(), counter, n)
+    if from_counter >= 0:
         if owner[from_counter] != -1:
             owner[from_counter] = -2  # taken twice
         else:
@@ -417,17 +418,28 @@ def _claim_kernel(counter: wp.array(dtype=wp.int32), n: int, who: int, owner: wp
             owner[from_counter] = -3
 
 
+@wp.kernel
+def _own_item_kernel(counter: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
+    out[wp.tid()] = take(wp.tid() + 3, counter, 0)
+
+
 def test_two_concurrent_launches_take_every_item_once():
     """kernels/claim.py: two CPU launches at once, on two Python threads, each of all n items,
     take every item exactly once between them (the counter ends at 2 n: every thread took one
-    number), and both take some."""
+    number), and both take some; with no shared count each thread keeps its own item."""
     import threading
 
     n = 20000
+    # Load the kernel first: on a cold kernel cache the first launch compiles it while the
+    # other thread waits, and would then find every item taken.
+    scratch = [wp.zeros(1, dtype=wp.int32, device="cpu"), 1, 0, wp.full(1, -1, dtype=wp.int32, device="cpu")]
+    wp.launch(_claim_kernel, 1, scratch, device="cpu")
     counter = wp.zeros(1, dtype=wp.int32, device="cpu")
     owner = wp.full(n, -1, dtype=wp.int32, device="cpu")
     threads = [
-        threading.Thread(target=wp.launch, args=(_claim_kernel, n, [counter, n, who, owner]))
+        threading.Thread(
+            target=wp.launch, args=(_claim_kernel, n, [counter, n, who, owner]), kwargs={"device": "cpu"}
+        )
         for who in (0, 1)
     ]
     for t in threads:
@@ -438,6 +450,10 @@ def test_two_concurrent_launches_take_every_item_once():
     assert counter.numpy()[0] == 2 * n
     assert set(np.unique(got)) <= {0, 1}
     assert min((got == 0).sum(), (got == 1).sum()) > 0
+    # Without a shared count a thread keeps its own item and the counter is left alone.
+    own = wp.zeros(5, dtype=wp.int32, device="cpu")
+    wp.launch(_own_item_kernel, 5, [counter, own], device="cpu")
+    assert own.numpy().tolist() == [3, 4, 5, 6, 7] and counter.numpy()[0] == 2 * n
 
 
 def test_full_room_net_keeps_every_clearance_above_the_floor():
@@ -529,7 +545,7 @@ def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
 
 def test_fast_mode_reaches_the_same_examples_sooner(example_runs):
     """slide-fast reaches Examples 1 and 2 and the width-50 hairpin with links of 35, as slide
-    does, in fewer increments (README: 549, 1302, 1447 against 681, 1623, 1872); renorm alone
+    does, in fewer increments (511, 860, 1447 against 681, 1623, 1872); renorm alone
     shortens Example 1 (643) and Example 2 (1303), whose runs slide along obstacles."""
     slide = {r.scene.name: r for r in example_runs["slide"].results}
     fast = {r.scene.name: r for r in example_runs["slide-fast"].results}

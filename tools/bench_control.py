@@ -3,6 +3,7 @@
     python tools/bench_control.py            # about a minute on 2 cores
     python tools/bench_control.py --ablate   # where an increment's time goes, random fields
     python tools/bench_control.py --ablate --mode slide-fast
+    python tools/bench_control.py --single --mode slide-fast   # one thread, best of 6
 
 Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
@@ -74,12 +75,34 @@ def ablate(n: int, mode: str = "slide") -> None:
         print(f"| {name} | {rate:,.0f} | {whole / rate:.2f} |", flush=True)
 
 
+def single(mode: str, n: int = 150, increments: int = 400, rounds: int = 6) -> None:
+    """One thread, random fields 0..n-1 held running for `increments`, best of `rounds`: the
+    steadiest figure this machine gives, for comparing a kernel before and after a change."""
+    from manip.generate import random_scene
+
+    scenes = [random_scene(seed) for seed in range(n)]
+    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, freeze=0, threads=1, plan=None)
+    run_scenes(scenes[:2], control)  # compile / warm
+    best = 0.0
+    for _ in range(rounds):
+        run = run_scenes(scenes, control)
+        best = max(best, sum(r.increments for r in run.results) / run.run_s)
+    print(
+        f"| {mode} | {n} random fields x {increments} increments | one thread, best of {rounds} "
+        f"| {best:,.0f} scene-increments/s | {1e6 / best:.2f} us an increment |"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--increments", type=int, default=1024)
     ap.add_argument("--mode", action="append", choices=sorted(MODES))
     ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
+    ap.add_argument("--single", action="store_true", help="the one-thread best-of-6 figure only")
     args = ap.parse_args(argv)
+    if args.single:
+        single((args.mode or ["slide-fast"])[0])
+        return 0
     if args.ablate:
         ablate(args.ablate, (args.mode or ["slide"])[0])
         return 0

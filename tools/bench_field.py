@@ -2,6 +2,7 @@
 
     python tools/bench_field.py                 # batches 1, 100, 1000; prints a Markdown table
     python tools/bench_field.py --batches 1000 --iterations 200
+    python tools/bench_field.py --rasterize      # the rasterizer alone, best of 7
 
 Rows: the package's red-black SOR (lane-packed Warp kernels, all CPU cores), the same on one
 thread, a scalar Warp kernel with one thread per scene (the obvious design, defined here as a
@@ -129,13 +130,38 @@ def bench_batch(scenes_all, nscene, niter, omega, ncell, numpy_max_cells):
         )
 
 
+def rasterize_only(n: int = 1000, rounds: int = 7) -> None:
+    """The rasterizer alone on random fields 0..n-1 (their own sizes), best of `rounds`, into
+    the same arrays (no first-touch page faults) and into fresh ones."""
+    batch = SceneBatch([random_scene(seed) for seed in range(n)])
+    field = Field(batch, FieldSettings(), zero=False)
+    rasterize_field(field)  # compile / warm
+    same, fresh = [], []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        rasterize_field(field)
+        same.append(time.perf_counter() - t)
+        new = Field(batch, FieldSettings(), zero=False)
+        t = time.perf_counter()
+        rasterize_field(new)
+        fresh.append(time.perf_counter() - t)
+    print(
+        f"rasterize {n} random fields, best of {rounds}: {1e3 * min(same):.1f} ms into the same arrays, "
+        f"{1e3 * min(fresh):.1f} ms into fresh ones"
+    )
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 100, 1000])
     ap.add_argument("--iterations", type=int, default=200, help="SOR iterations per solve")
     ap.add_argument("--numpy-max-cells", type=float, default=2e8, help="cap NumPy's cell-updates per row")
+    ap.add_argument("--rasterize", action="store_true", help="the rasterizer alone (random fields)")
     args = ap.parse_args(argv)
     wp.init()
+    if args.rasterize:
+        rasterize_only()
+        return
     niter, omega = args.iterations, 1.9
     scenes_all = [random_scene(seed, size=(1000.0, 1000.0)) for seed in range(max(args.batches))]
     ncell = (np.array(scenes_all[0].grid_shape) - 2).prod()
