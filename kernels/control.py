@@ -437,33 +437,37 @@ def chain_clearance(
     rch: wp.float64,
     band0: wp.float64,
     band1: wp.float64,
+    first: int,
+    last: int,
     # Out:
     joint_out: wp.array2d(dtype=wp.vec2d),
     link_clearance_out: wp.array2d(dtype=wp.float64),
     contact_link_out: wp.array2d(dtype=wp.int32),
     contact_geom_out: wp.array2d(dtype=wp.vec4d),
 ):
-    """Exact clearance of every link at angles + t * delta; where band0 > 0, also the soft
-    contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
+    """Exact clearance of links first .. last - 1 at angles + t * delta; where band0 > 0, also
+    the soft contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
     Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
     box grown by rch holds every point within rch of it. cached = 1: the state is `angle`
     itself (t is not read) and `direction` holds (cos, sin) of its angles, so no sine or
-    cosine is computed. Returns the number of contacts."""
+    cosine is computed; cached = 2: `joint_out` already holds this state's joints (an earlier
+    call at the same t). Returns the number of contacts."""
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
     nw = int(nwall[sceneid])
-    joint_out[sceneid, 0] = base[sceneid]
-    for k in range(n):
-        u = wp.vec2d(zero, zero)
-        if cached == 1:
-            u = direction[sceneid, k]
-        else:
-            a = angle[sceneid, k] + t * delta[sceneid, k]
-            u = wp.vec2d(wp.cos(a), wp.sin(a))
-        joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * u
+    if cached != 2:
+        joint_out[sceneid, 0] = base[sceneid]
+        for k in range(n):
+            u = wp.vec2d(zero, zero)
+            if cached == 1:
+                u = direction[sceneid, k]
+            else:
+                a = angle[sceneid, k] + t * delta[sceneid, k]
+                u = wp.vec2d(wp.cos(a), wp.sin(a))
+            joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * u
     ncontact = int(0)
-    for k in range(n):
+    for k in range(first, last):
         pk = joint_out[sceneid, k]
         qk = joint_out[sceneid, k + 1]
         lk = link_length[sceneid, k]
@@ -789,6 +793,7 @@ def control_kernels(scalar_name: str):
         stride: wp.float64,  # slide: largest step, in d_theta, where the arm is clear (1 = off)
         net_room: wp.float64,  # the net: share of a link's room (clearance less floor) one step may use
         freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
+        lazy_net: int,  # the net computes only the links that limit its steps (0: every link, the reference)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
@@ -810,6 +815,7 @@ def control_kernels(scalar_name: str):
         direction: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each link's angle
         delta: wp.array2d(dtype=wp.float64),
         link_clearance: wp.array2d(dtype=wp.float64),
+        clearance_t: wp.array2d(dtype=wp.float64),  # the net: the t each link_clearance is exact at
         contact_link: wp.array2d(dtype=wp.int32),
         contact_geom: wp.array2d(dtype=wp.vec4d),
         target: wp.array2d(dtype=wp.vec2d),
@@ -1152,6 +1158,8 @@ def control_kernels(scalar_name: str):
                 rch,
                 cband0,
                 cband1,
+                0,
+                n,
                 joint,
                 link_clearance,
                 contact_link,
@@ -1255,10 +1263,21 @@ def control_kernels(scalar_name: str):
                     delta[sceneid, k] = delta[sceneid, k] / scale if scale > zero else zero
                 # (delta is multiplied by scale below; the division keeps the limited turns exact)
             if net == 1 and geometry != 0:
+                # Lazily: a link's clearance at t is at least its exact clearance at the t' it was
+                # last computed (capped at rch, as the bound beyond rch is), less (t - t') D_k, for
+                # D_k bounds its points' motion per unit t. Each step takes the least room over
+                # these bounds, and where the link that limits it is only bounded, computes that
+                # link exactly at t and takes the least again, until the limiting link's value is
+                # exact: the step of computing every link at t, for one or two links' work.
                 t = wp.float64(0.0)
                 floor = net_floor[sceneid]
+                for k in range(n):
+                    clearance_t[sceneid, k] = zero
                 for adv in range(nadvance):
-                    if adv > 0:
+                    step_t = one - t
+                    joints_at_t = int(0)
+                    if adv > 0 and lazy_net == 0:
+                        # the reference the tests hold the lazy steps to: every link at every t
                         chain_clearance(
                             base,
                             link_length,
@@ -1280,20 +1299,65 @@ def control_kernels(scalar_name: str):
                             rch,
                             zero,
                             zero,
+                            0,
+                            n,
                             joint,
                             link_clearance,
                             contact_link,
                             contact_geom,
                         )
-                    step_t = one - t
-                    reachd = zero
-                    for k in range(n):
-                        lk = link_length[sceneid, k]
-                        dj = reachd + lk * wp.abs(delta[sceneid, k])
-                        reachd += lk * wp.abs(delta[sceneid, k])
-                        if dj > zero:
-                            room = wp.max(link_clearance[sceneid, k] - floor, zero)
-                            step_t = wp.min(step_t, net_room * room / dj)
+                        for k in range(n):
+                            clearance_t[sceneid, k] = t
+                    for _probe in range(n + 1):
+                        step_t = one - t
+                        limit = int(-1)
+                        reachd = zero
+                        for k in range(n):
+                            lk = link_length[sceneid, k]
+                            dj = reachd + lk * wp.abs(delta[sceneid, k])
+                            reachd += lk * wp.abs(delta[sceneid, k])
+                            if dj > zero:
+                                ck = link_clearance[sceneid, k]
+                                tk = clearance_t[sceneid, k]
+                                if tk != t:
+                                    ck = wp.min(ck, rch) - (t - tk) * dj
+                                room = wp.max(ck - floor, zero)
+                                sk = net_room * room / dj
+                                if sk < step_t:
+                                    step_t = sk
+                                    limit = k
+                        if limit < 0 or clearance_t[sceneid, limit] == t:
+                            break
+                        chain_clearance(
+                            base,
+                            link_length,
+                            envelope_size,
+                            obstacle_center,
+                            obstacle_radii,
+                            obstacle_rotation,
+                            nobstacle,
+                            wall_start,
+                            wall_end,
+                            nwall,
+                            sceneid,
+                            n,
+                            angle,
+                            delta,
+                            direction,
+                            2 * joints_at_t,
+                            t,
+                            rch,
+                            zero,
+                            zero,
+                            limit,
+                            limit + 1,
+                            joint,
+                            link_clearance,
+                            contact_link,
+                            contact_geom,
+                        )
+                        joints_at_t = 1
+                        clearance_t[sceneid, limit] = t
                     t = t + step_t
                     if t >= one:
                         t = one
@@ -1420,6 +1484,8 @@ def control_kernels(scalar_name: str):
             reach[sceneid],
             wp.float64(0.0),
             wp.float64(0.0),
+            0,
+            n,
             joint,
             link_clearance,
             contact_link,

@@ -450,6 +450,7 @@ class Controller:
         self.direction = wp.zeros((n, nl), dtype=wp.vec2d, device=d)
         """(cos, sin) of each link's angle, the kernel's cache within a chunk"""
         self.link_clearance = wp.zeros((n, nl), dtype=wp.float64, device=d)
+        self.clearance_t = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
         self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
@@ -480,6 +481,9 @@ class Controller:
         self.claims = wp.zeros(2, dtype=wp.int32, device=d)
         """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
         self._claim_increment, self._claim_check = self.claims[0:1], self.claims[1:2]
+        self.lazy_net = True
+        """the safety net computes exactly only the links whose bound limits a step (False: every
+        link at every step; the steps are the same, tests/test_control.py checks)"""
         self.dynamic = True
         """CPU threads take the running scenes one at a time (False: each an even share by count;
         results are the same: tools/bench_batch.py --ab R --static compares)"""
@@ -621,6 +625,7 @@ class Controller:
                     float(s.stride),
                     float(s.net_room),
                     s.freeze,
+                    int(self.lazy_net),
                     start,
                     self.order,
                     self._claim_increment,
@@ -640,6 +645,7 @@ class Controller:
                     self.direction,
                     self.delta,
                     self.link_clearance,
+                    self.clearance_t,
                     self.contact_link,
                     self.contact_geom,
                     self.target,
