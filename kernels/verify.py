@@ -49,9 +49,12 @@ def _verify(
     claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
     nclaim: int,
     # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
-    # per state as (cos, sin)
+    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o, -1:
+    # every one), whether it may reach a wall (bit 1) or a joint the envelope (bit 0)
     direction: wp.array2d(dtype=wp.vec2d),
     turn: wp.array2d(dtype=wp.vec2d),
+    near_obstacle: wp.array2d(dtype=wp.int32),
+    near_edge: wp.array2d(dtype=wp.int32),
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
@@ -90,6 +93,67 @@ def _verify(
                 direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
             da = (angle_chunk[t, sceneid, k] - a0) / wp.float64(nstate)
             turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
+        # What each link's motion may reach: over the increment, joint k + 1 moves at most
+        # R = sum_{i <= k} l_i |turn_i| from its start, so link k stays in its start's bounding
+        # box grown by R (and a slack far above the rounding of the states below). An obstacle
+        # whose box misses that, a wall whose box misses it, an envelope it lies inside: no
+        # state of the increment can touch them, and their tests are skipped (the verdicts are
+        # the tests' own).
+        slack = wp.float64(1e-9) * (size[0] + size[1])
+        p = base[sceneid]
+        sweep = zero
+        anything = int(0)
+        nobs = nobstacle[sceneid]
+        for k in range(n):
+            a0 = angle_before[sceneid, k]
+            if t > 0:
+                a0 = angle_chunk[t - 1, sceneid, k]
+            lk = link_length[sceneid, k]
+            sweep += lk * wp.abs(angle_chunk[t, sceneid, k] - a0)
+            slack += wp.float64(1e-9) * lk
+            q = p + lk * direction[sceneid, k]
+            grow = sweep + slack
+            lo = wp.vec2d(wp.min(p[0], q[0]) - grow, wp.min(p[1], q[1]) - grow)
+            hi = wp.vec2d(wp.max(p[0], q[0]) + grow, wp.max(p[1], q[1]) + grow)
+            edge = int(0)
+            if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
+                edge = 1
+            for w in range(nwall[sceneid]):
+                ws = wall_start[sceneid, w]
+                we = wall_end[sceneid, w]
+                if not (
+                    wp.min(ws[0], we[0]) > hi[0]
+                    or wp.max(ws[0], we[0]) < lo[0]
+                    or wp.min(ws[1], we[1]) > hi[1]
+                    or wp.max(ws[1], we[1]) < lo[1]
+                ):
+                    edge = edge | 2
+            mask = int(0)
+            if nobs > 30:
+                mask = -1
+            else:
+                for o in range(nobs):
+                    c = obstacle_center[sceneid, o]
+                    e = obstacle_frame[sceneid, o]
+                    if not (
+                        lo[0] > c[0] + e[2]
+                        or hi[0] < c[0] - e[2]
+                        or lo[1] > c[1] + e[3]
+                        or hi[1] < c[1] - e[3]
+                    ):
+                        mask = mask | (1 << o)
+            near_obstacle[sceneid, k] = mask
+            near_edge[sceneid, k] = edge
+            if mask != 0 or edge != 0:
+                anything = 1
+            p = q
+        if anything == 0:
+            # nothing within reach: the states between need no test; the next increment starts
+            # from this one's end state
+            for k in range(n):
+                a = angle_chunk[t, sceneid, k]
+                direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
+            continue
         for sub in range(1, nstate + 1):
             p = base[sceneid]
             bad = int(0)
@@ -103,26 +167,33 @@ def _verify(
                     u = wp.vec2d(u[0] * r[0] - u[1] * r[1], u[0] * r[1] + u[1] * r[0])
                 direction[sceneid, k] = u
                 q = p + link_length[sceneid, k] * u
-                if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
-                    bad = int(1)
-                lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
-                hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
-                for o in range(nobstacle[sceneid]):
-                    c = obstacle_center[sceneid, o]
-                    e = obstacle_frame[sceneid, o]
-                    # A link whose bounding box misses the ellipse's misses the ellipse.
-                    if (
-                        lo[0] > c[0] + e[2]
-                        or hi[0] < c[0] - e[2]
-                        or lo[1] > c[1] + e[3]
-                        or hi[1] < c[1] - e[3]
-                    ):
-                        continue
-                    if _segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
+                edge = near_edge[sceneid, k]
+                mask = near_obstacle[sceneid, k]
+                if (edge & 1) != 0:
+                    if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                         bad = int(1)
-                for w in range(nwall[sceneid]):
-                    if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
-                        bad = int(1)
+                if mask != 0:
+                    lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
+                    hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
+                    for o in range(nobs):
+                        if mask != -1 and (mask & (1 << o)) == 0:
+                            continue
+                        c = obstacle_center[sceneid, o]
+                        e = obstacle_frame[sceneid, o]
+                        # A link whose bounding box misses the ellipse's misses the ellipse.
+                        if (
+                            lo[0] > c[0] + e[2]
+                            or hi[0] < c[0] - e[2]
+                            or lo[1] > c[1] + e[3]
+                            or hi[1] < c[1] - e[3]
+                        ):
+                            continue
+                        if _segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
+                            bad = int(1)
+                if (edge & 2) != 0:
+                    for w in range(nwall[sceneid]):
+                        if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
+                            bad = int(1)
                 p = q
             if bad != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
@@ -161,10 +232,11 @@ def rotations(batch) -> wp.array:
     return out
 
 
-def make_scratch(batch) -> tuple[wp.array, wp.array]:
-    """The verifier's scratch: two (nscene, nlink_max) arrays of (cos, sin)."""
+def make_scratch(batch) -> tuple[wp.array, ...]:
+    """The verifier's scratch: two (nscene, nlink_max) arrays of (cos, sin), two of int32."""
     shape = (batch.nscene, batch.nlink_max)
-    return tuple(wp.zeros(shape, dtype=wp.vec2d, device=batch.device) for _ in range(2))
+    cs = tuple(wp.zeros(shape, dtype=wp.vec2d, device=batch.device) for _ in range(2))
+    return cs + tuple(wp.zeros(shape, dtype=wp.int32, device=batch.device) for _ in range(2))
 
 
 def verify(
@@ -222,8 +294,7 @@ def verify(
             order,
             claims if claims is not None else order,
             nscene if claims is not None else 0,
-            scratch[0],
-            scratch[1],
+            *scratch,
         ],
         outputs=[collided_at_out],
         device=batch.device,
