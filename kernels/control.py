@@ -239,9 +239,20 @@ def segment_ellipse_clearance_cs(
     du = ub - ua
     duu = wp.dot(du, du)
     line_cuts = False
+    # The distance along the line is convex, least at the interior minimum (or zero along the
+    # chord where the line cuts the ellipse): where that lies before the segment's start the
+    # start is the nearer endpoint, past its end the end; only the nearer one is computed.
+    first = int(0)
+    last = int(2)
     if duu > zero:
         cr = ua[0] * du[1] - ua[1] * du[0]
         line_cuts = cr * cr < duu
+        if line_cuts:
+            tm = -wp.dot(ua, du) / duu  # the chord's middle
+            if tm < zero:
+                last = 1
+            elif tm > one:
+                first = 1
     if dd > zero and not line_cuts:
         # tangent (-e0 sin t, e1 cos t) parallel to d: tan t = -e1 dx / (e0 dy)
         th = wp.atan2(-radii[1] * d[0], radii[0] * d[1])
@@ -255,6 +266,10 @@ def segment_ellipse_clearance_cs(
         if wp.abs(s2) < wp.abs(s1):
             x = x2
         t = wp.dot(x - a, d) / dd
+        if t <= zero:
+            last = 1
+        elif t >= one:
+            first = 1
         if t > zero and t < one:
             foot = a + t * d
             gap = foot - x
@@ -264,7 +279,7 @@ def segment_ellipse_clearance_cs(
             if dist > zero:
                 bn = gap / dist
     if best == wp.float64(_BIG):
-        for e in range(2):
+        for e in range(first, last):
             y = a
             te = zero
             if e == 1:
