@@ -125,11 +125,14 @@ def _node_held(
     wall_end: wp.array2d(dtype=wp.vec2d),
     nwall: int,
     sceneid: int,
+    row: int,  # the obstacles whose x test below passes for this node's column x (bit o; -1: all)
 ):
     zero = wp.float64(0.0)
     if p[0] <= zero or p[0] >= size[0] or p[1] <= zero or p[1] >= size[1]:
         return True
     for obstacleid in range(nobstacle):
+        if row != -1 and (row & (1 << obstacleid)) == 0:
+            continue
         c = obstacle_center[sceneid, obstacleid]
         r = obstacle_radii[sceneid, obstacleid]
         reach = wp.max(r[0], r[1]) + h
@@ -210,6 +213,16 @@ def _relax_kernels(dtype: str):
         g = goal[sceneid]
         gi = wp.clamp(int(wp.floor(g[0] / h + wp.float64(0.5))), 1, shape[0] - 2)
         gj = wp.clamp(int(wp.floor(g[1] / h + wp.float64(0.5))), 1, shape[1] - 2)
+        # The obstacles near this x (the node test's own first check, which depends on x alone)
+        nobs = nobstacle[sceneid]
+        row = int(-1)
+        if nobs <= 30:
+            row = int(0)
+            x = wp.float64(i) * h
+            for o in range(nobs):
+                r = obstacle_radii[sceneid, o]
+                if not (wp.abs(x - obstacle_center[sceneid, o][0]) > wp.max(r[0], r[1]) + h):
+                    row = row | (1 << o)
         for j in range(ny_max):
             value = wp.float64(0.0)
             free = wp.float64(0.0)
@@ -227,6 +240,7 @@ def _relax_kernels(dtype: str):
                     wall_end,
                     nwall[sceneid],
                     sceneid,
+                    row,
                 )
                 # The outer ring always: its last node can lie within rounding of the
                 # envelope edge, inside it, and relaxation never updates the ring anyway.
