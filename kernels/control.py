@@ -454,6 +454,7 @@ def chain_clearance(
     band1: wp.float64,
     first: int,
     last: int,
+    have: int,
     # Out:
     joint_out: wp.array2d(dtype=wp.vec2d),
     link_clearance_out: wp.array2d(dtype=wp.float64),
@@ -465,22 +466,22 @@ def chain_clearance(
     Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
     box grown by rch holds every point within rch of it. cached = 1: the state is `angle`
     itself (t is not read) and `direction` holds (cos, sin) of its angles, so no sine or
-    cosine is computed; cached = 2: `joint_out` already holds this state's joints (an earlier
-    call at the same t). Returns the number of contacts."""
+    cosine is computed. Joints 0 .. have already hold this state's (an earlier call at the same
+    t); joints up to last are computed. Returns the number of contacts."""
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
     nw = int(nwall[sceneid])
-    if cached != 2:
+    if have == 0:
         joint_out[sceneid, 0] = base[sceneid]
-        for k in range(n):
-            u = wp.vec2d(zero, zero)
-            if cached == 1:
-                u = direction[sceneid, k]
-            else:
-                a = angle[sceneid, k] + t * delta[sceneid, k]
-                u = wp.vec2d(wp.cos(a), wp.sin(a))
-            joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * u
+    for k in range(have, last):
+        u = wp.vec2d(zero, zero)
+        if cached == 1:
+            u = direction[sceneid, k]
+        else:
+            a = angle[sceneid, k] + t * delta[sceneid, k]
+            u = wp.vec2d(wp.cos(a), wp.sin(a))
+        joint_out[sceneid, k + 1] = joint_out[sceneid, k] + link_length[sceneid, k] * u
     ncontact = int(0)
     for k in range(first, last):
         pk = joint_out[sceneid, k]
@@ -1175,6 +1176,7 @@ def control_kernels(scalar_name: str):
                 cband1,
                 0,
                 n,
+                0,
                 joint,
                 link_clearance,
                 contact_link,
@@ -1290,7 +1292,7 @@ def control_kernels(scalar_name: str):
                     clearance_t[sceneid, k] = zero
                 for adv in range(nadvance):
                     step_t = one - t
-                    joints_at_t = int(0)
+                    joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
                     if adv > 0 and lazy_net == 0:
                         # the reference the tests hold the lazy steps to: every link at every t
                         chain_clearance(
@@ -1316,6 +1318,7 @@ def control_kernels(scalar_name: str):
                             zero,
                             0,
                             n,
+                            0,
                             joint,
                             link_clearance,
                             contact_link,
@@ -1359,19 +1362,20 @@ def control_kernels(scalar_name: str):
                             angle,
                             delta,
                             direction,
-                            2 * joints_at_t,
+                            0,
                             t,
                             rch,
                             zero,
                             zero,
                             limit,
                             limit + 1,
+                            joints_at_t,
                             joint,
                             link_clearance,
                             contact_link,
                             contact_geom,
                         )
-                        joints_at_t = 1
+                        joints_at_t = wp.max(joints_at_t, limit + 1)
                         clearance_t[sceneid, limit] = t
                     t = t + step_t
                     if t >= one:
@@ -1501,6 +1505,7 @@ def control_kernels(scalar_name: str):
             wp.float64(0.0),
             0,
             n,
+            0,
             joint,
             link_clearance,
             contact_link,
