@@ -476,19 +476,22 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
 
 def test_lazy_net_takes_the_steps_of_computing_every_link():
     """The safety net computes exactly only the link whose lower bound (its exact clearance at
-    an earlier t, less the motion since) limits a step, until that link is exact
-    (Controller.lazy_net): the same runs, bit for bit, as computing every link at every step,
-    on random fields where the net steps more than once (0-11, and 5, 26, 30, 39, where half
-    the room scaled hundreds of increments)."""
-    scenes = [random_scene(s) for s in (*range(12), 5, 26, 30, 39)]
-    control = dataclasses.replace(MODES["slide-fast"], net_room=0.5)
+    an earlier t, less the motion since) limits a step, until that link is exact, and only the
+    joints up to it (Controller.lazy_net): the same runs, bit for bit, as computing every link
+    at every step, on random fields where the net steps more than once (0-11, and 5, 26, 30,
+    39, where half the room scaled hundreds of increments; 31 and 58, where a step computes a
+    link beyond the one before it at the same t), with half the room and the full room."""
+    scenes = [random_scene(s) for s in (*range(12), 5, 26, 30, 39, 31, 58)]
 
     def eager(ctl, watch):
         ctl.lazy_net = False
 
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (eager, None)]
+    runs = []
+    for room in (0.5, 1.0):
+        control = dataclasses.replace(MODES["slide-fast"], net_room=room)
+        runs += [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (eager, None)]
     assert sum(r.net_scaled for r in runs[0]) > 100
-    for a, b in zip(*runs, strict=True):
+    for a, b in [*zip(runs[0], runs[1], strict=True), *zip(runs[2], runs[3], strict=True)]:
         np.testing.assert_array_equal(a.angles, b.angles)
         assert (a.status, a.min_clearance, a.corrections, a.net_scaled) == (
             b.status,
