@@ -837,7 +837,7 @@ def control_kernels(scalar_name: str):
         target: wp.array2d(dtype=wp.vec2d),
         tip_path: wp.array2d(dtype=wp.vec2d),
         tip_count: wp.array(dtype=wp.int32),
-        # Out, per increment of this chunk (nstep, nscene, ...):
+        # Out, per increment of this chunk, each scene's contiguous (nscene, nstep, ...):
         angle_out: wp.array3d(dtype=wp.float64),
         clearance_out: wp.array2d(dtype=wp.float64),
         corrections_out: wp.array2d(dtype=wp.int32),
@@ -1387,12 +1387,12 @@ def control_kernels(scalar_name: str):
                 if not wp.isfinite(dk):  # guard: a non-finite turn never reaches the state
                     dk = zero
                 angle[sceneid, k] = angle[sceneid, k] + dk
-                angle_out[it, sceneid, k] = angle[sceneid, k]
-            clearance_out[it, sceneid] = worst
-            corrections_out[it, sceneid] = corrections
-            moved_out[it, sceneid] = moved_links
-            margin_out[it, sceneid] = margin_used
-            scale_out[it, sceneid] = scale
+                angle_out[sceneid, it, k] = angle[sceneid, k]
+            clearance_out[sceneid, it] = worst
+            corrections_out[sceneid, it] = corrections
+            moved_out[sceneid, it] = moved_links
+            margin_out[sceneid, it] = margin_used
+            scale_out[sceneid, it] = scale
             least_clearance[sceneid] = wp.min(least_clearance[sceneid], worst)
             total_corrections[sceneid] = total_corrections[sceneid] + wp.int64(corrections)
             if scale < one:

@@ -37,7 +37,8 @@ def _verify(
     wall_start: wp.array2d(dtype=wp.vec2d),
     wall_end: wp.array2d(dtype=wp.vec2d),
     nwall: wp.array(dtype=wp.int32),
-    # Motion in: the state before the chunk, the chunk's states, how many are real:
+    # Motion in: the state before the chunk, the chunk's states (nscene, nstep, nlink_max), how
+    # many are real:
     angle_before: wp.array2d(dtype=wp.float64),
     angle_chunk: wp.array3d(dtype=wp.float64),
     count: wp.array(dtype=wp.int32),
@@ -77,8 +78,8 @@ def _verify(
             for k in range(n):
                 a0 = angle_before[sceneid, k]
                 if t > 0:
-                    a0 = angle_chunk[t - 1, sceneid, k]
-                most = wp.max(most, wp.abs(angle_chunk[t, sceneid, k] - a0))
+                    a0 = angle_chunk[sceneid, t - 1, k]
+                most = wp.max(most, wp.abs(angle_chunk[sceneid, t, k] - a0))
             units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
             if units > wp.float64(1.0):
                 nstate = nsub * int(units)
@@ -88,10 +89,10 @@ def _verify(
         for k in range(n):
             a0 = angle_before[sceneid, k]
             if t > 0:
-                a0 = angle_chunk[t - 1, sceneid, k]
+                a0 = angle_chunk[sceneid, t - 1, k]
             if t == 0:
                 direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
-            da = (angle_chunk[t, sceneid, k] - a0) / wp.float64(nstate)
+            da = (angle_chunk[sceneid, t, k] - a0) / wp.float64(nstate)
             turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
         # What each link's motion may reach: over the increment, joint k + 1 moves at most
         # R = sum_{i <= k} l_i |turn_i| from its start, so link k stays in its start's bounding
@@ -107,9 +108,9 @@ def _verify(
         for k in range(n):
             a0 = angle_before[sceneid, k]
             if t > 0:
-                a0 = angle_chunk[t - 1, sceneid, k]
+                a0 = angle_chunk[sceneid, t - 1, k]
             lk = link_length[sceneid, k]
-            sweep += lk * wp.abs(angle_chunk[t, sceneid, k] - a0)
+            sweep += lk * wp.abs(angle_chunk[sceneid, t, k] - a0)
             slack += wp.float64(1e-9) * lk
             q = p + lk * direction[sceneid, k]
             grow = sweep + slack
@@ -151,7 +152,7 @@ def _verify(
             # nothing within reach: the states between need no test; the next increment starts
             # from this one's end state
             for k in range(n):
-                a = angle_chunk[t, sceneid, k]
+                a = angle_chunk[sceneid, t, k]
                 direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
             continue
         for sub in range(1, nstate + 1):
@@ -160,7 +161,7 @@ def _verify(
             for k in range(n):
                 u = direction[sceneid, k]
                 if sub == nstate:
-                    a = angle_chunk[t, sceneid, k]
+                    a = angle_chunk[sceneid, t, k]
                     u = wp.vec2d(wp.cos(a), wp.sin(a))
                 else:
                     r = turn[sceneid, k]
@@ -256,7 +257,8 @@ def verify(
     claims=None,
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
-    nscene - 1); updates collided_at_out in place. `rotation`: `rotations(batch)`. turn_unit
+    nscene - 1); updates collided_at_out in place. angle_chunk: (nscene, nstep, nlink_max), each
+    scene's states contiguous, as the increment writes them. `rotation`: `rotations(batch)`. turn_unit
     (nscene,) [rad] or None: where given, an increment whose largest turn is u units is checked
     at nsub * ceil(u) states (stride mode's longer steps as densely as the others). scratch:
     `scratch(batch)`, made once by a caller that checks chunk after chunk (None: made here).

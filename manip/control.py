@@ -459,13 +459,13 @@ class Controller:
         """the tip's past path, a ring of NPATH points (follow proposal) [units]"""
         self.tip_count = wp.zeros(n, dtype=wp.int32, device=d)
         c = s.chunk
-        self.angle_out = wp.zeros((c, n, nl), dtype=wp.float64, device=d)
-        self.clearance_out = wp.zeros((c, n), dtype=wp.float64, device=d)
-        self.corrections_out = wp.zeros((c, n), dtype=wp.int32, device=d)
-        self.scale_out = wp.zeros((c, n), dtype=wp.float64, device=d)
-        self.moved_out = wp.zeros((c, n), dtype=wp.int32, device=d)
+        self.angle_out = wp.zeros((n, c, nl), dtype=wp.float64, device=d)
+        self.clearance_out = wp.zeros((n, c), dtype=wp.float64, device=d)
+        self.corrections_out = wp.zeros((n, c), dtype=wp.int32, device=d)
+        self.scale_out = wp.zeros((n, c), dtype=wp.float64, device=d)
+        self.moved_out = wp.zeros((n, c), dtype=wp.int32, device=d)
         """links the soft-contact layer moved in each increment, a bit per link (link 30 on: bit 30)"""
-        self.margin_out = wp.zeros((c, n), dtype=wp.float64, device=d)
+        self.margin_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
         self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(s.threads), d)
@@ -734,24 +734,24 @@ class Controller:
                 angles = self.angle_out.numpy()
                 for sceneid in track:
                     m = int(done[sceneid])
-                    a = angles[:m, sceneid, : nlink[sceneid]].copy()  # .numpy() is a view on CPU
+                    a = angles[sceneid, :m, : nlink[sceneid]].copy()  # .numpy() is a view on CPU
                     self._history[sceneid].extend(a)
-                    self._clear_hist[sceneid].extend(clear[:m, sceneid])
-                    self._corr_hist[sceneid].extend(corr[:m, sceneid])
-                    self._moved_hist[sceneid].extend(moved[:m, sceneid])
-                    self._margin_hist[sceneid].extend(margin[:m, sceneid])
+                    self._clear_hist[sceneid].extend(clear[sceneid, :m])
+                    self._corr_hist[sceneid].extend(corr[sceneid, :m])
+                    self._moved_hist[sceneid].extend(moved[sceneid, :m])
+                    self._margin_hist[sceneid].extend(margin[sceneid, :m])
                     if sceneid in watch:
                         for t in range(m):
                             frame = self._frame(
                                 sceneid,
                                 int(before[sceneid]) + t + 1,
                                 a[t],
-                                float(clear[t, sceneid]),
-                                int(corr[t, sceneid]),
-                                float(scale[t, sceneid]),
+                                float(clear[sceneid, t]),
+                                int(corr[sceneid, t]),
+                                float(scale[sceneid, t]),
                             )
-                            frame.moved_links = int(moved[t, sceneid])
-                            frame.margin = float(margin[t, sceneid])
+                            frame.moved_links = int(moved[sceneid, t])
+                            frame.margin = float(margin[sceneid, t])
                             yield frame
         self.wall_s = time.perf_counter() - self._started
 

@@ -205,7 +205,7 @@ def _verify_path(batch, path, nsub, rotation=None, turn_unit=None):
         batch,
         vk.rotations(batch) if rotation is None else rotation,
         wp.array(path[0], dtype=wp.float64),
-        wp.array(path[1:], dtype=wp.float64),
+        wp.array(np.ascontiguousarray(np.swapaxes(path[1:], 0, 1)), dtype=wp.float64),
         wp.full(ns, len(path) - 1, dtype=wp.int32),
         nsub,
         wp.zeros(ns, dtype=wp.int32),
