@@ -103,7 +103,7 @@ def _verify(
         slack = wp.float64(1e-9) * (size[0] + size[1])
         p = base[sceneid]
         sweep = zero
-        anything = int(0)
+        nnear = int(0)  # links up to the last one whose motion may reach something
         nobs = nobstacle[sceneid]
         for k in range(n):
             a0 = angle_before[sceneid, k]
@@ -146,19 +146,19 @@ def _verify(
             near_obstacle[sceneid, k] = mask
             near_edge[sceneid, k] = edge
             if mask != 0 or edge != 0:
-                anything = 1
+                nnear = k + 1
             p = q
-        if anything == 0:
-            # nothing within reach: the states between need no test; the next increment starts
-            # from this one's end state
-            for k in range(n):
-                a = angle_chunk[sceneid, t, k]
-                direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
-            continue
+        # The links beyond the last that may reach something need no state between: the next
+        # increment starts from their end state (every link's where nothing is within reach).
+        for k in range(nnear, n):
+            a = angle_chunk[sceneid, t, k]
+            direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
         for sub in range(1, nstate + 1):
+            if nnear == 0:
+                break
             p = base[sceneid]
             bad = int(0)
-            for k in range(n):
+            for k in range(nnear):
                 u = direction[sceneid, k]
                 if sub == nstate:
                     a = angle_chunk[sceneid, t, k]
