@@ -9,7 +9,9 @@ orientation), any link meeting a wall segment (orientation tests, touching count
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
 It shares no geometry with kernels/control.py on purpose (only the threads' work counter,
 kernels/claim.py); its two exact tests are the field rasterizer's (kernels/field.py), which
-the tests check against manip.geometry in NumPy.
+the tests check against manip.geometry in NumPy. `check_scene` is the whole check of one
+scene's chunk: the `_verify` kernel runs it for a batch, and the increment kernel calls it
+(this code, unchanged) right after each scene's increments, while their states are in cache.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -23,8 +25,9 @@ from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 wp.set_module_options(MODULE_OPTIONS)
 
 
-@wp.kernel
-def _verify(
+@wp.func
+def check_scene(
+    sceneid: int,
     # Scene:
     base: wp.array(dtype=wp.vec2d),
     link_length: wp.array2d(dtype=wp.float64),
@@ -41,14 +44,10 @@ def _verify(
     # many are real:
     angle_before: wp.array2d(dtype=wp.float64),
     angle_chunk: wp.array3d(dtype=wp.float64),
-    count: wp.array(dtype=wp.int32),
+    count: int,
     nsub: int,
     turn_unit: wp.array(dtype=wp.float64),  # per scene; > 0: nsub states per turn_unit of turn
     first_increment: wp.array(dtype=wp.int32),
-    scene_offset: int,
-    order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
-    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
-    nclaim: int,
     # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
     # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o, -1:
     # every one), whether it may reach a wall (bit 1) or a joint the envelope (bit 0)
@@ -59,17 +58,15 @@ def _verify(
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    slot = take(wp.tid() + scene_offset, claims, nclaim)
-    if slot < 0:
-        return
-    sceneid = int(order[slot])
+    """One scene's chunk of `count` increments (the kernel below, or the increment kernel
+    right after the scene's increments, its states still in cache)."""
     if collided_at_out[sceneid] >= 0:
         return
     n = int(nlink[sceneid])
     size = envelope_size[sceneid]
     zero = wp.float64(0.0)
     unit = turn_unit[sceneid]
-    for t in range(count[sceneid]):
+    for t in range(count):
         # States per increment: nsub, or, with a turn unit, nsub for every unit (or part of one)
         # of the increment's largest turn, so a longer step is checked as densely.
         nstate = nsub
@@ -199,6 +196,69 @@ def _verify(
             if bad != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
                 return
+
+
+@wp.kernel
+def _verify(
+    # Scene:
+    base: wp.array(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    nlink: wp.array(dtype=wp.int32),
+    envelope_size: wp.array(dtype=wp.vec2d),
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_frame: wp.array2d(dtype=wp.vec4d),
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    # Motion in:
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    count: wp.array(dtype=wp.int32),
+    nsub: int,
+    turn_unit: wp.array(dtype=wp.float64),
+    first_increment: wp.array(dtype=wp.int32),
+    scene_offset: int,
+    order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
+    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
+    nclaim: int,
+    # Scratch, out: as check_scene's
+    direction: wp.array2d(dtype=wp.vec2d),
+    turn: wp.array2d(dtype=wp.vec2d),
+    near_obstacle: wp.array2d(dtype=wp.int32),
+    near_edge: wp.array2d(dtype=wp.int32),
+    collided_at_out: wp.array(dtype=wp.int32),
+):
+    slot = take(wp.tid() + scene_offset, claims, nclaim)
+    if slot < 0:
+        return
+    sceneid = int(order[slot])
+    check_scene(
+        sceneid,
+        base,
+        link_length,
+        nlink,
+        envelope_size,
+        obstacle_center,
+        obstacle_radii,
+        obstacle_frame,
+        nobstacle,
+        wall_start,
+        wall_end,
+        nwall,
+        angle_before,
+        angle_chunk,
+        count[sceneid],
+        nsub,
+        turn_unit,
+        first_increment,
+        direction,
+        turn,
+        near_obstacle,
+        near_edge,
+        collided_at_out,
+    )
 
 
 @wp.kernel

@@ -498,6 +498,9 @@ class Controller:
         if s.stride > 1.0:
             unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
             self.turn_unit = wp.array(unit, dtype=wp.float64, device=d)
+        self._turn_unit_or_zeros = self.turn_unit
+        if self.turn_unit is None:
+            self._turn_unit_or_zeros = wp.zeros(n, dtype=wp.float64, device=d)
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -557,10 +560,11 @@ class Controller:
     def _launch(self, first: wp.array):
         """One chunk for the running scenes only, listed in `order`. On a CPU with several
         threads, each thread's launch takes scenes one at a time from a shared counter until
-        none is left (kernels/claim.py), first the increments, then, once both are done, the
-        verifier's checks: the threads finish together however the scenes' costs vary (an even
-        split by count left one thread idle for a fifth of a chunk). Otherwise (`balance`
-        False, a GPU, one thread) a static split."""
+        none is left (kernels/claim.py), each scene's exact check (kernels/verify.py
+        check_scene) right after its increments, while its states are in cache: the threads
+        finish together however the scenes' costs vary (an even split by count left one
+        thread idle for a fifth of a chunk). Otherwise (`balance` False, a GPU, one thread) a
+        static split, and the verifier's own kernel after the increments."""
         b, s, k = self.batch, self.settings, self.kernels
         if self.balance:
             running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
@@ -651,6 +655,14 @@ class Controller:
                     self.target,
                     self.tip_path,
                     self.tip_count,
+                    int(dynamic),
+                    self.verify_rotation,
+                    self.angle_before,
+                    s.substeps,
+                    self._turn_unit_or_zeros,
+                    first,
+                    *self.verify_scratch,
+                    self.collided_at,
                 ],
                 outputs=[
                     self.angle_out,
@@ -682,9 +694,8 @@ class Controller:
                 self._claim_check if dynamic else None,
             )
 
-        if dynamic:
-            for phase in (increment, verify):  # the checks start once every increment is done
-                self._split_launch(phase, nrun, whole=True)
+        if dynamic:  # each thread checks a scene's chunk right after its increments, in cache
+            self._split_launch(increment, nrun, whole=True)
         else:
             self._split_launch(lambda start, count: (increment(start, count), verify(start, count)), nrun)
 

@@ -474,6 +474,23 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
             ControlSettings(mode="slide", net_room=bad)
 
 
+def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
+    """With the threads taking scenes from the shared counter, each scene's chunk is checked
+    in the increment's own launch, right after its increments (kernels/verify.py check_scene);
+    the even split runs the verifier's kernel after them. Settling alone collides on most of
+    these fields: the same first touching increment either way, and the same runs."""
+    scenes = [random_scene(s) for s in range(16)]
+    control = dataclasses.replace(MODES["settle"], chunk=4)  # a check that missed a chunk end would show
+
+    def static(ctl, watch):
+        ctl.dynamic = False
+
+    runs = [run_scenes(scenes, control, on_start=hook).results for hook in (static, None)]
+    assert sum(r.collided for r in runs[0]) >= 8
+    assert [r.collided_at for r in runs[0]] == [r.collided_at for r in runs[1]]
+    assert [(r.increments, r.status) for r in runs[0]] == [(r.increments, r.status) for r in runs[1]]
+
+
 def test_lazy_net_takes_the_steps_of_computing_every_link():
     """The safety net computes exactly only the link whose lower bound (its exact clearance at
     an earlier t, less the motion since) limits a step, until that link is exact, and only the
