@@ -7,6 +7,7 @@
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide-fast:freeze=0   # one setting
     python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
     python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
+    python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 5   # median, best, CPU
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import resource
+import statistics
 import time
 
 import warp as wp
@@ -39,6 +41,14 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="1,100,1000,10000")
     ap.add_argument("--mode", default="slide", choices=sorted(MODES))
     ap.add_argument("--chunk", type=int, default=1000)
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="R",
+        help="time each batch size R times: runs/s is the median, with the best and the process "
+        "CPU time (not advanced while another tenant holds the core) beside it",
+    )
     ap.add_argument(
         "--ab",
         type=int,
@@ -89,28 +99,33 @@ def main(argv=None) -> int:
         return interleave(scenes[:1000], [("static", control, static), ("dynamic", control, None)], args.ab)
     if args.ab:
         return interleave(scenes[:1000], [("before", control, before), ("now", control, None)], args.ab)
-    print("\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |")
-    print("|---|---|---|---|---|---|")
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
+    extra = " best runs/s | CPU core-s per 1000 runs |" if args.repeat > 1 else ""
+    print(f"\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |{extra}")
+    print("|---|---|---|---|---|---|" + ("---|---|" if args.repeat > 1 else ""))
     base = None
     for n in sizes:
-        if n == 1:
-            count = min(50, len(scenes))
-            t = time.perf_counter()
-            reached = sum(run_scenes([s], control).results[0].reached for s in scenes[:count])
-            rate = count / (time.perf_counter() - t)
-            frac = reached / count
-        else:
-            t = time.perf_counter()
-            reached = 0
-            for start in range(0, n, args.chunk):
-                run = run_scenes(scenes[start : min(n, start + args.chunk)], control)
-                reached += sum(r.reached for r in run.results)
-            rate = n / (time.perf_counter() - t)
-            frac = reached / n
+        rates, cpus = [], []
+        for _ in range(args.repeat):
+            t, c = time.perf_counter(), time.process_time()
+            if n == 1:
+                count = min(50, len(scenes))
+                reached = sum(run_scenes([s], control).results[0].reached for s in scenes[:count])
+            else:
+                count, reached = n, 0
+                for start in range(0, n, args.chunk):
+                    run = run_scenes(scenes[start : min(n, start + args.chunk)], control)
+                    reached += sum(r.reached for r in run.results)
+            rates.append(count / (time.perf_counter() - t))
+            cpus.append(1000 * (time.process_time() - c) / count)
+        rate = statistics.median(rates)
+        frac = reached / count
         base = base or rate
+        more = f" {max(rates):,.0f} | {statistics.median(cpus):.2f} |" if args.repeat > 1 else ""
         print(
             f"| {args.mode} | {n} | {rate:,.0f} | {rate / base:.1f}x | {100 * frac:.1f} % "
-            f"| {rss_mib():.0f} |",
+            f"| {rss_mib():.0f} |{more}",
             flush=True,
         )
     return 0
