@@ -810,7 +810,7 @@ def control_kernels(scalar_name: str):
         stride: wp.float64,  # slide: largest step, in d_theta, where the arm is clear (1 = off)
         net_room: wp.float64,  # the net: share of a link's room (clearance less floor) one step may use
         freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
-        lazy_net: int,  # the net computes only the links that limit its steps (0: every link, the reference)
+        shortcuts: int,  # 1: the lazy net, the settled contacts skipped; 0: the long way (the reference)
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
@@ -1223,9 +1223,16 @@ def control_kernels(scalar_name: str):
                             break
                         for i in range(n):
                             delta[sceneid, i] = delta[sceneid, i] * full / bigd
+                    settled = int(-1)
                     for _sweep in range(nsweep):
                         changed = int(0)
+                        last = int(-1)
                         for ci in range(ncontact):
+                            if shortcuts == 1 and last < 0 and settled >= 0 and ci > settled:
+                                # Nothing has moved since the last sweep checked these contacts
+                                # (after its last correction, its clamp changing nothing): each
+                                # would find what it found then, satisfied.
+                                break
                             j = contact_link[sceneid, ci]
                             cg = contact_geom[sceneid, ci]
                             bound = -(cg[3] - m_min)
@@ -1239,15 +1246,18 @@ def control_kernels(scalar_name: str):
                                 f = (bound - dot) / gg
                                 corrections += 1
                                 changed = 1
+                                last = ci
                                 moved_links = moved_links | (1 << wp.min(j, 30))
                                 for i in range(j + 1):
                                     gi = _contact_gain(direction, link_length, sceneid, i, j, cg)
                                     delta[sceneid, i] = delta[sceneid, i] + f * gi
+                        settled = last
                         for i in range(n):
                             di = delta[sceneid, i]
                             dc = wp.clamp(di, -capg, capg)
                             if dc != di:
                                 changed = 1
+                                settled = -1
                             delta[sceneid, i] = dc
                         if changed == 0:
                             break  # a fixed point: every later sweep would change nothing
@@ -1307,7 +1317,7 @@ def control_kernels(scalar_name: str):
                 for adv in range(nadvance):
                     step_t = one - t
                     joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
-                    if adv > 0 and lazy_net == 0:
+                    if adv > 0 and shortcuts == 0:
                         # the reference the tests hold the lazy steps to: every link at every t
                         chain_clearance(
                             base,

@@ -481,9 +481,10 @@ class Controller:
         self.claims = wp.zeros(2, dtype=wp.int32, device=d)
         """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
         self._claim_increment, self._claim_check = self.claims[0:1], self.claims[1:2]
-        self.lazy_net = True
-        """the safety net computes exactly only the links whose bound limits a step (False: every
-        link at every step; the steps are the same, tests/test_control.py checks)"""
+        self.shortcuts = True
+        """shortcuts that change no result: the safety net computes exactly only the links whose
+        bound limits a step, and the projection skips contacts that nothing has moved since they
+        were found satisfied (False: the long way; tests/test_control.py holds them bit for bit)"""
         self.dynamic = True
         """CPU threads take the running scenes one at a time (False: each an even share by count;
         results are the same: tools/bench_batch.py --ab R --static compares)"""
@@ -629,7 +630,7 @@ class Controller:
                     float(s.stride),
                     float(s.net_room),
                     s.freeze,
-                    int(self.lazy_net),
+                    int(self.shortcuts),
                     start,
                     self.order,
                     self._claim_increment,

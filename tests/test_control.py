@@ -491,31 +491,33 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     assert [(r.increments, r.status) for r in runs[0]] == [(r.increments, r.status) for r in runs[1]]
 
 
-def test_lazy_net_takes_the_steps_of_computing_every_link():
-    """The safety net computes exactly only the link whose lower bound (its exact clearance at
-    an earlier t, less the motion since) limits a step, until that link is exact, and only the
-    joints up to it (Controller.lazy_net): the same runs, bit for bit, as computing every link
-    at every step, on random fields where the net steps more than once (0-11, and 5, 26, 30,
-    39, where half the room scaled hundreds of increments; 31 and 58, where a step computes a
-    link beyond the one before it at the same t), with half the room and the full room."""
+def test_shortcuts_take_the_steps_of_the_long_way():
+    """Controller.shortcuts: the safety net computes exactly only the link whose lower bound
+    (its exact clearance at an earlier t, less the motion since) limits a step, until that link
+    is exact, and only the joints up to it; the projection stops a sweep at the contacts that
+    nothing has moved since the last sweep found them satisfied. The same runs, bit for bit,
+    as the long way (every link at every step, every contact in every sweep), on random fields
+    where the net steps more than once (0-11, and 5, 26, 30, 39, where half the room scaled
+    hundreds of increments; 31 and 58, where a step computes a link beyond the one before it
+    at the same t), with half the room and the full room, and in `slide`."""
     scenes = [random_scene(s) for s in (*range(12), 5, 26, 30, 39, 31, 58)]
 
-    def eager(ctl, watch):
-        ctl.lazy_net = False
+    def long_way(ctl, watch):
+        ctl.shortcuts = False
 
-    runs = []
-    for room in (0.5, 1.0):
-        control = dataclasses.replace(MODES["slide-fast"], net_room=room)
-        runs += [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (eager, None)]
-    assert sum(r.net_scaled for r in runs[0]) > 100
-    for a, b in [*zip(runs[0], runs[1], strict=True), *zip(runs[2], runs[3], strict=True)]:
-        np.testing.assert_array_equal(a.angles, b.angles)
-        assert (a.status, a.min_clearance, a.corrections, a.net_scaled) == (
-            b.status,
-            b.min_clearance,
-            b.corrections,
-            b.net_scaled,
-        )
+    controls = [dataclasses.replace(MODES["slide-fast"], net_room=room) for room in (0.5, 1.0)]
+    controls.append(MODES["slide"])
+    for control in controls:
+        runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (long_way, None)]
+        assert sum(r.net_scaled for r in runs[0]) > 100
+        for a, b in zip(*runs, strict=True):
+            np.testing.assert_array_equal(a.angles, b.angles)
+            assert (a.status, a.min_clearance, a.corrections, a.net_scaled) == (
+                b.status,
+                b.min_clearance,
+                b.corrections,
+                b.net_scaled,
+            )
 
 
 def _one_increment(scene, settings):
