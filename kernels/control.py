@@ -1314,42 +1314,9 @@ def control_kernels(scalar_name: str):
                 floor = net_floor[sceneid]
                 for k in range(n):
                     clearance_t[sceneid, k] = zero
-                for adv in range(nadvance):
+                for _adv in range(nadvance):
                     step_t = one - t
                     joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
-                    if adv > 0 and shortcuts == 0:
-                        # the reference the tests hold the lazy steps to: every link at every t
-                        chain_clearance(
-                            base,
-                            link_length,
-                            envelope_size,
-                            obstacle_center,
-                            obstacle_radii,
-                            obstacle_rotation,
-                            nobstacle,
-                            wall_start,
-                            wall_end,
-                            nwall,
-                            sceneid,
-                            n,
-                            angle,
-                            delta,
-                            direction,
-                            0,
-                            t,
-                            rch,
-                            zero,
-                            zero,
-                            0,
-                            n,
-                            0,
-                            joint,
-                            link_clearance,
-                            contact_link,
-                            contact_geom,
-                        )
-                        for k in range(n):
-                            clearance_t[sceneid, k] = t
                     for _probe in range(n + 1):
                         step_t = one - t
                         limit = int(-1)
@@ -1370,6 +1337,13 @@ def control_kernels(scalar_name: str):
                                     limit = k
                         if limit < 0 or clearance_t[sceneid, limit] == t:
                             break
+                        first = limit
+                        last = limit + 1
+                        have = joints_at_t
+                        if shortcuts == 0:  # the long way, the tests' reference: every link at t
+                            first = 0
+                            last = n
+                            have = 0
                         chain_clearance(
                             base,
                             link_length,
@@ -1391,16 +1365,17 @@ def control_kernels(scalar_name: str):
                             rch,
                             zero,
                             zero,
-                            limit,
-                            limit + 1,
-                            joints_at_t,
+                            first,
+                            last,
+                            have,
                             joint,
                             link_clearance,
                             contact_link,
                             contact_geom,
                         )
-                        joints_at_t = wp.max(joints_at_t, limit + 1)
-                        clearance_t[sceneid, limit] = t
+                        joints_at_t = wp.max(joints_at_t, last)
+                        for k in range(first, last):
+                            clearance_t[sceneid, k] = t
                     t = t + step_t
                     if t >= one:
                         t = one
