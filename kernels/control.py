@@ -43,7 +43,7 @@ import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
 from manip.kernels.claim import take
-from manip.kernels.verify import check_scene
+from manip.kernels.verify import Check, check_scene
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -841,15 +841,9 @@ def control_kernels(scalar_name: str):
         # The exact check of the scene's chunk, right after it (kernels/verify.py check_scene;
         # check 0: the host launches the verifier on its own):
         check: int,
-        check_frame: wp.array2d(dtype=wp.vec4d),
+        check_state: Check,
         angle_before: wp.array2d(dtype=wp.float64),
-        nsub: int,
-        turn_unit: wp.array(dtype=wp.float64),
         first_increment: wp.array(dtype=wp.int32),
-        check_direction: wp.array2d(dtype=wp.vec2d),
-        check_turn: wp.array2d(dtype=wp.vec2d),
-        near_obstacle: wp.array2d(dtype=wp.int32),
-        near_edge: wp.array2d(dtype=wp.int32),
         collided_at: wp.array(dtype=wp.int32),  # in / out: the first touching increment, -1
         # Out, per increment of this chunk, each scene's contiguous (nscene, nstep, ...):
         angle_out: wp.array3d(dtype=wp.float64),
@@ -1450,31 +1444,7 @@ def control_kernels(scalar_name: str):
             done += 1
         done_out[sceneid] = done
         if check == 1:
-            check_scene(
-                sceneid,
-                base,
-                link_length,
-                nlink,
-                envelope_size,
-                obstacle_center,
-                obstacle_radii,
-                check_frame,
-                nobstacle,
-                wall_start,
-                wall_end,
-                nwall,
-                angle_before,
-                angle_out,
-                done,
-                nsub,
-                turn_unit,
-                first_increment,
-                check_direction,
-                check_turn,
-                near_obstacle,
-                near_edge,
-                collided_at,
-            )
+            check_scene(sceneid, check_state, angle_before, angle_out, done, first_increment, collided_at)
 
     @wp.kernel(module="unique")
     def clearance(

@@ -7,11 +7,11 @@ steps from the last state, the end state from its own angle) for: any link meeti
 ellipse (segment against the unit disk in the ellipse's own frame: exact at every
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
-It shares no geometry with kernels/control.py on purpose (only the threads' work counter,
-kernels/claim.py); its two exact tests are the field rasterizer's (kernels/field.py), which
-the tests check against manip.geometry in NumPy. `check_scene` is the whole check of one
-scene's chunk: the `_verify` kernel runs it for a batch, and the increment kernel calls it
-(this code, unchanged) right after each scene's increments, while their states are in cache.
+It shares no geometry with kernels/control.py on purpose; its two exact tests are the field
+rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
+`check_scene` is the whole check of one scene's chunk: the `_verify` kernel runs it for a
+batch, and the increment kernel calls it (this code, unchanged) right after each scene's
+increments, while their states are in cache. `Check` holds what it reads besides the motion.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -19,47 +19,70 @@ scene's chunk: the `_verify` kernel runs it for a batch, and the increment kerne
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.claim import take
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
 
 
+@wp.struct
+class Check:
+    """What the check of a batch reads besides the motion, and its scratch: made once a batch
+    (`check_state`), for the verifier's kernel and for the increment's launch alike."""
+
+    base: wp.array(dtype=wp.vec2d)
+    link_length: wp.array2d(dtype=wp.float64)
+    nlink: wp.array(dtype=wp.int32)
+    envelope_size: wp.array(dtype=wp.vec2d)
+    obstacle_center: wp.array2d(dtype=wp.vec2d)
+    obstacle_radii: wp.array2d(dtype=wp.vec2d)
+    frame: wp.array2d(dtype=wp.vec4d)  # each obstacle's (cos, sin, bounding half-widths)
+    nobstacle: wp.array(dtype=wp.int32)
+    wall_start: wp.array2d(dtype=wp.vec2d)
+    wall_end: wp.array2d(dtype=wp.vec2d)
+    nwall: wp.array(dtype=wp.int32)
+    nsub: int  # states an increment (per turn unit, where one is given)
+    turn_unit: wp.array(dtype=wp.float64)  # per scene; > 0: nsub states per turn_unit of turn
+    # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
+    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o, -1:
+    # every one), whether it may reach a wall (bit 1) or a joint the envelope (bit 0)
+    direction: wp.array2d(dtype=wp.vec2d)
+    turn: wp.array2d(dtype=wp.vec2d)
+    near_obstacle: wp.array2d(dtype=wp.int32)
+    near_edge: wp.array2d(dtype=wp.int32)
+
+
 @wp.func
 def check_scene(
     sceneid: int,
-    # Scene:
-    base: wp.array(dtype=wp.vec2d),
-    link_length: wp.array2d(dtype=wp.float64),
-    nlink: wp.array(dtype=wp.int32),
-    envelope_size: wp.array(dtype=wp.vec2d),
-    obstacle_center: wp.array2d(dtype=wp.vec2d),
-    obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_frame: wp.array2d(dtype=wp.vec4d),  # (cos, sin, bounding half-widths): `rotations`
-    nobstacle: wp.array(dtype=wp.int32),
-    wall_start: wp.array2d(dtype=wp.vec2d),
-    wall_end: wp.array2d(dtype=wp.vec2d),
-    nwall: wp.array(dtype=wp.int32),
+    chk: Check,
     # Motion in: the state before the chunk, the chunk's states (nscene, nstep, nlink_max), how
     # many are real:
     angle_before: wp.array2d(dtype=wp.float64),
     angle_chunk: wp.array3d(dtype=wp.float64),
     count: int,
-    nsub: int,
-    turn_unit: wp.array(dtype=wp.float64),  # per scene; > 0: nsub states per turn_unit of turn
     first_increment: wp.array(dtype=wp.int32),
-    # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
-    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o, -1:
-    # every one), whether it may reach a wall (bit 1) or a joint the envelope (bit 0)
-    direction: wp.array2d(dtype=wp.vec2d),
-    turn: wp.array2d(dtype=wp.vec2d),
-    near_obstacle: wp.array2d(dtype=wp.int32),
-    near_edge: wp.array2d(dtype=wp.int32),
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
     """One scene's chunk of `count` increments (the kernel below, or the increment kernel
     right after the scene's increments, its states still in cache)."""
+    base = chk.base
+    link_length = chk.link_length
+    nlink = chk.nlink
+    envelope_size = chk.envelope_size
+    obstacle_center = chk.obstacle_center
+    obstacle_radii = chk.obstacle_radii
+    obstacle_frame = chk.frame
+    nobstacle = chk.nobstacle
+    wall_start = chk.wall_start
+    wall_end = chk.wall_end
+    nwall = chk.nwall
+    nsub = chk.nsub
+    turn_unit = chk.turn_unit
+    direction = chk.direction
+    turn = chk.turn
+    near_obstacle = chk.near_obstacle
+    near_edge = chk.near_edge
     if collided_at_out[sceneid] >= 0:
         return
     n = int(nlink[sceneid])
@@ -200,65 +223,17 @@ def check_scene(
 
 @wp.kernel
 def _verify(
-    # Scene:
-    base: wp.array(dtype=wp.vec2d),
-    link_length: wp.array2d(dtype=wp.float64),
-    nlink: wp.array(dtype=wp.int32),
-    envelope_size: wp.array(dtype=wp.vec2d),
-    obstacle_center: wp.array2d(dtype=wp.vec2d),
-    obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_frame: wp.array2d(dtype=wp.vec4d),
-    nobstacle: wp.array(dtype=wp.int32),
-    wall_start: wp.array2d(dtype=wp.vec2d),
-    wall_end: wp.array2d(dtype=wp.vec2d),
-    nwall: wp.array(dtype=wp.int32),
-    # Motion in:
+    chk: Check,
     angle_before: wp.array2d(dtype=wp.float64),
     angle_chunk: wp.array3d(dtype=wp.float64),
     count: wp.array(dtype=wp.int32),
-    nsub: int,
-    turn_unit: wp.array(dtype=wp.float64),
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
     order: wp.array(dtype=wp.int32),  # thread t checks scene order[scene_offset + t]
-    claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
-    nclaim: int,
-    # Scratch, out: as check_scene's
-    direction: wp.array2d(dtype=wp.vec2d),
-    turn: wp.array2d(dtype=wp.vec2d),
-    near_obstacle: wp.array2d(dtype=wp.int32),
-    near_edge: wp.array2d(dtype=wp.int32),
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    slot = take(wp.tid() + scene_offset, claims, nclaim)
-    if slot < 0:
-        return
-    sceneid = int(order[slot])
-    check_scene(
-        sceneid,
-        base,
-        link_length,
-        nlink,
-        envelope_size,
-        obstacle_center,
-        obstacle_radii,
-        obstacle_frame,
-        nobstacle,
-        wall_start,
-        wall_end,
-        nwall,
-        angle_before,
-        angle_chunk,
-        count[sceneid],
-        nsub,
-        turn_unit,
-        first_increment,
-        direction,
-        turn,
-        near_obstacle,
-        near_edge,
-        collided_at_out,
-    )
+    sceneid = int(order[wp.tid() + scene_offset])
+    check_scene(sceneid, chk, angle_before, angle_chunk, count[sceneid], first_increment, collided_at_out)
 
 
 @wp.kernel
@@ -293,71 +268,63 @@ def rotations(batch) -> wp.array:
     return out
 
 
-def make_scratch(batch) -> tuple[wp.array, ...]:
-    """The verifier's scratch: two (nscene, nlink_max) arrays of (cos, sin), two of int32."""
+def check_state(batch, nsub: int, rotation=None, turn_unit=None) -> Check:
+    """The check's inputs and scratch for a batch (`Check`), made once by a caller that checks
+    chunk after chunk. rotation: `rotations(batch)` (None: computed here). turn_unit (nscene,)
+    [rad] or None: where given, an increment whose largest turn is u units is checked at
+    nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
+    d = batch.device
     shape = (batch.nscene, batch.nlink_max)
-    cs = tuple(wp.zeros(shape, dtype=wp.vec2d, device=batch.device) for _ in range(2))
-    return cs + tuple(wp.zeros(shape, dtype=wp.int32, device=batch.device) for _ in range(2))
+    chk = Check()
+    chk.base, chk.link_length, chk.nlink = batch.base, batch.link_length, batch.nlink
+    chk.envelope_size = batch.envelope_size
+    chk.obstacle_center, chk.obstacle_radii = batch.obstacle_center, batch.obstacle_radii
+    chk.frame = rotations(batch) if rotation is None else rotation
+    chk.nobstacle, chk.wall_start, chk.wall_end, chk.nwall = (
+        batch.nobstacle,
+        batch.wall_start,
+        batch.wall_end,
+        batch.nwall,
+    )
+    chk.nsub = int(nsub)
+    chk.turn_unit = wp.zeros(batch.nscene, dtype=wp.float64, device=d) if turn_unit is None else turn_unit
+    chk.direction = wp.zeros(shape, dtype=wp.vec2d, device=d)
+    chk.turn = wp.zeros(shape, dtype=wp.vec2d, device=d)
+    chk.near_obstacle = wp.zeros(shape, dtype=wp.int32, device=d)
+    chk.near_edge = wp.zeros(shape, dtype=wp.int32, device=d)
+    return chk
 
 
 def verify(
-    batch,
-    rotation,
+    chk: Check,
     angle_before,
     angle_chunk,
     count,
-    nsub,
     first_increment,
     collided_at_out,
     start,
     nscene,
     order=None,
-    turn_unit=None,
-    scratch=None,
-    claims=None,
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
-    nscene - 1); updates collided_at_out in place. angle_chunk: (nscene, nstep, nlink_max), each
-    scene's states contiguous, as the increment writes them. `rotation`: `rotations(batch)`. turn_unit
-    (nscene,) [rad] or None: where given, an increment whose largest turn is u units is checked
-    at nsub * ceil(u) states (stride mode's longer steps as densely as the others). scratch:
-    `scratch(batch)`, made once by a caller that checks chunk after chunk (None: made here).
-    claims: a zeroed one-element counter shared by concurrent calls (kernels/claim.py), each
-    with start 0 and the same nscene: every scene of order[:nscene] is then checked once, by
-    whichever call's thread takes it first (None: the static range)."""
-    if scratch is None:
-        scratch = make_scratch(batch)
+    nscene - 1) of the batch `chk` was made for (`check_state`); updates collided_at_out in
+    place. angle_chunk: (nscene, nstep, nlink_max), each scene's states contiguous, as the
+    increment writes them."""
+    device = chk.base.device
     if order is None:
-        order = wp.array(np.arange(batch.nscene, dtype=np.int32), dtype=wp.int32, device=batch.device)
-    if turn_unit is None:
-        turn_unit = wp.zeros(batch.nscene, dtype=wp.float64, device=batch.device)
+        order = wp.array(np.arange(chk.base.shape[0], dtype=np.int32), dtype=wp.int32, device=device)
     wp.launch(
         _verify,
         dim=nscene,
         inputs=[
-            batch.base,
-            batch.link_length,
-            batch.nlink,
-            batch.envelope_size,
-            batch.obstacle_center,
-            batch.obstacle_radii,
-            rotation,
-            batch.nobstacle,
-            batch.wall_start,
-            batch.wall_end,
-            batch.nwall,
+            chk,
             angle_before,
             angle_chunk,
             count,
-            nsub,
-            turn_unit,
             first_increment,
             start,
             order,
-            claims if claims is not None else order,
-            nscene if claims is not None else 0,
-            *scratch,
         ],
         outputs=[collided_at_out],
-        device=batch.device,
+        device=device,
     )

@@ -478,9 +478,8 @@ class Controller:
         batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
         """the running scenes' ids, first, for each chunk's launch"""
-        self.claims = wp.zeros(2, dtype=wp.int32, device=d)
-        """the shared counters the threads take scenes from: increments, checks (kernels/claim.py)"""
-        self._claim_increment, self._claim_check = self.claims[0:1], self.claims[1:2]
+        self.claims = wp.zeros(1, dtype=wp.int32, device=d)
+        """the shared counter the threads take scenes from (kernels/claim.py)"""
         self.shortcuts = True
         """shortcuts that change no result: the safety net computes exactly only the links whose
         bound limits a step, and the projection skips contacts that nothing has moved since they
@@ -490,18 +489,12 @@ class Controller:
         results are the same: tools/bench_batch.py --ab R --static compares)"""
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
-        self.verify_rotation = verify_kernels.rotations(batch)
-        """the verifier's own (cos, sin, bounding half-widths) of each obstacle, once per batch"""
-        self.verify_scratch = verify_kernels.make_scratch(batch)
-        """the verifier's per-link directions and turns, allocated once"""
-        self.turn_unit = None
-        """stride mode: the verifier checks `substeps` states per this much turn [rad]"""
-        if s.stride > 1.0:
+        turn_unit = None
+        if s.stride > 1.0:  # stride mode: `substeps` states per this much turn [rad]
             unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
-            self.turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        self._turn_unit_or_zeros = self.turn_unit
-        if self.turn_unit is None:
-            self._turn_unit_or_zeros = wp.zeros(n, dtype=wp.float64, device=d)
+            turn_unit = wp.array(unit, dtype=wp.float64, device=d)
+        self.check = verify_kernels.check_state(batch, s.substeps, turn_unit=turn_unit)
+        """the exact check's inputs and scratch (kernels/verify.py), made once a batch"""
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -633,7 +626,7 @@ class Controller:
                     int(self.shortcuts),
                     start,
                     self.order,
-                    self._claim_increment,
+                    self.claims,
                     nrun if dynamic else 0,
                     self.angle,
                     self.status,
@@ -657,12 +650,9 @@ class Controller:
                     self.tip_path,
                     self.tip_count,
                     int(dynamic),
-                    self.verify_rotation,
+                    self.check,
                     self.angle_before,
-                    s.substeps,
-                    self._turn_unit_or_zeros,
                     first,
-                    *self.verify_scratch,
                     self.collided_at,
                 ],
                 outputs=[
@@ -679,20 +669,15 @@ class Controller:
 
         def verify(start, count):
             verify_kernels.verify(
-                b,
-                self.verify_rotation,
+                self.check,
                 self.angle_before,
                 self.angle_out,
                 self.done,
-                s.substeps,
                 first,
                 self.collided_at,
                 start,
                 count,
                 self.order,
-                self.turn_unit,
-                self.verify_scratch,
-                self._claim_check if dynamic else None,
             )
 
         if dynamic:  # each thread checks a scene's chunk right after its increments, in cache

@@ -202,17 +202,14 @@ def _verify_path(batch, path, nsub, rotation=None, turn_unit=None):
     ns = batch.nscene
     collided = wp.full(ns, -1, dtype=wp.int32)
     vk.verify(
-        batch,
-        vk.rotations(batch) if rotation is None else rotation,
+        vk.check_state(batch, nsub, rotation, turn_unit),
         wp.array(path[0], dtype=wp.float64),
         wp.array(np.ascontiguousarray(np.swapaxes(path[1:], 0, 1)), dtype=wp.float64),
         wp.full(ns, len(path) - 1, dtype=wp.int32),
-        nsub,
         wp.zeros(ns, dtype=wp.int32),
         collided,
         0,
         ns,
-        turn_unit=turn_unit,
     )
     return collided.numpy().copy()
 
