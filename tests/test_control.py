@@ -361,8 +361,26 @@ def test_thread_count_changes_nothing():
         run_scenes(scenes, dataclasses.replace(MODES["paper"], budget=400, threads=t), keep=True).results
         for t in (1, 2)
     ]
-    for a, b in zip(*runs, strict=True):
-        np.testing.assert_array_equal(a.angles, b.angles)
+    _assert_same_runs(*runs)
+
+
+def _assert_same_runs(runs_a, runs_b):
+    """Two lists of RunResults are the same runs, bit for bit: every kept angle history, and
+    each run's status, increments, first touching increment, least clearance, tip error,
+    corrections and net-scaled count."""
+    for a, b in zip(runs_a, runs_b, strict=True):
+        if a.angles is not None or b.angles is not None:
+            np.testing.assert_array_equal(a.angles, b.angles)
+        fields = (
+            "status",
+            "increments",
+            "collided_at",
+            "min_clearance",
+            "tip_error",
+            "corrections",
+            "net_scaled",
+        )
+        assert [getattr(a, f) for f in fields] == [getattr(b, f) for f in fields], a.scene.name
 
 
 def test_running_scene_balance_and_scene_major_field_change_nothing():
@@ -386,18 +404,8 @@ def test_running_scene_balance_and_scene_major_field_change_nothing():
     hooks = (before, static, None)
     runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in hooks]
     assert len({r.increments for r in runs[2]}) > 6
-    for a, b, c in zip(*runs, strict=True):
-        np.testing.assert_array_equal(a.angles, c.angles)
-        np.testing.assert_array_equal(b.angles, c.angles)
-        assert (a.min_clearance, b.min_clearance) == (c.min_clearance, c.min_clearance)
-    for a, b in zip(runs[0], runs[2], strict=True):
-        np.testing.assert_array_equal(a.angles, b.angles)
-        assert (a.status, a.collided_at, a.corrections, a.net_scaled) == (
-            b.status,
-            b.collided_at,
-            b.corrections,
-            b.net_scaled,
-        )
+    _assert_same_runs(runs[0], runs[2])
+    _assert_same_runs(runs[1], runs[2])
 
 
 @wp.kernel
@@ -484,8 +492,7 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
 
     runs = [run_scenes(scenes, control, on_start=hook).results for hook in (static, None)]
     assert sum(r.collided for r in runs[0]) >= 8
-    assert [r.collided_at for r in runs[0]] == [r.collided_at for r in runs[1]]
-    assert [(r.increments, r.status) for r in runs[0]] == [(r.increments, r.status) for r in runs[1]]
+    _assert_same_runs(runs[0], runs[1])
 
 
 def test_shortcuts_take_the_steps_of_the_long_way():
@@ -507,14 +514,7 @@ def test_shortcuts_take_the_steps_of_the_long_way():
     for control in controls:
         runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (long_way, None)]
         assert sum(r.net_scaled for r in runs[0]) > 100
-        for a, b in zip(*runs, strict=True):
-            np.testing.assert_array_equal(a.angles, b.angles)
-            assert (a.status, a.min_clearance, a.corrections, a.net_scaled) == (
-                b.status,
-                b.min_clearance,
-                b.corrections,
-                b.net_scaled,
-            )
+        _assert_same_runs(*runs)
 
 
 def _one_increment(scene, settings):
