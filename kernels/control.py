@@ -838,9 +838,7 @@ def control_kernels(scalar_name: str):
         target: wp.array2d(dtype=wp.vec2d),
         tip_path: wp.array2d(dtype=wp.vec2d),
         tip_count: wp.array(dtype=wp.int32),
-        # The exact check of the scene's chunk, right after it (kernels/verify.py check_scene;
-        # check 0: the host launches the verifier on its own):
-        check: int,
+        # The exact check of the scene's chunk, right after it (kernels/verify.py check_scene):
         check_state: Check,
         angle_before: wp.array2d(dtype=wp.float64),
         first_increment: wp.array(dtype=wp.int32),
@@ -1443,8 +1441,7 @@ def control_kernels(scalar_name: str):
                         status[sceneid] = FROZEN
             done += 1
         done_out[sceneid] = done
-        if check == 1:
-            check_scene(sceneid, check_state, angle_before, angle_out, done, first_increment, collided_at)
+        check_scene(sceneid, check_state, angle_before, angle_out, done, first_increment, collided_at)
 
     @wp.kernel(module="unique")
     def clearance(

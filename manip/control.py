@@ -558,7 +558,7 @@ class Controller:
         check_scene) right after its increments, while its states are in cache: the threads
         finish together however the scenes' costs vary (an even split by count left one
         thread idle for a fifth of a chunk). Otherwise (`balance` False, a GPU, one thread) a
-        static split, and the verifier's own kernel after the increments."""
+        static split, each scene checked the same way."""
         b, s, k = self.batch, self.settings, self.kernels
         if self.balance:
             running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
@@ -649,7 +649,6 @@ class Controller:
                     self.target,
                     self.tip_path,
                     self.tip_count,
-                    int(dynamic),
                     self.check,
                     self.angle_before,
                     first,
@@ -667,23 +666,7 @@ class Controller:
                 device=b.device,
             )
 
-        def verify(start, count):
-            verify_kernels.verify(
-                self.check,
-                self.angle_before,
-                self.angle_out,
-                self.done,
-                first,
-                self.collided_at,
-                start,
-                count,
-                self.order,
-            )
-
-        if dynamic:  # each thread checks a scene's chunk right after its increments, in cache
-            self._split_launch(increment, nrun, whole=True)
-        else:
-            self._split_launch(lambda start, count: (increment(start, count), verify(start, count)), nrun)
+        self._split_launch(increment, nrun, whole=dynamic)
 
     def advance(self) -> tuple[np.ndarray, np.ndarray]:
         """One chunk of increments for every running scene, then the exact check of its motion.

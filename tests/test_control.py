@@ -480,19 +480,25 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
 
 
 def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
-    """With the threads taking scenes from the shared counter, each scene's chunk is checked
-    in the increment's own launch, right after its increments (kernels/verify.py check_scene);
-    the even split runs the verifier's kernel after them. Settling alone collides on most of
-    these fields: the same first touching increment either way, and the same runs."""
+    """Each scene's chunk is checked in the increment's own launch, right after its increments
+    (kernels/verify.py check_scene), in chunks of 4 (a check that missed a chunk's end would
+    show). Settling alone collides on most of these fields: the verifier's own kernel, run on
+    each whole kept history as one chunk, finds the same first touching increment, both with
+    the threads taking scenes from the shared counter and with the even split."""
     scenes = [random_scene(s) for s in range(16)]
-    control = dataclasses.replace(MODES["settle"], chunk=4)  # a check that missed a chunk end would show
+    control = dataclasses.replace(MODES["settle"], chunk=4)
 
     def static(ctl, watch):
         ctl.dynamic = False
 
-    runs = [run_scenes(scenes, control, on_start=hook).results for hook in (static, None)]
-    assert sum(r.collided for r in runs[0]) >= 8
-    _assert_same_runs(runs[0], runs[1])
+    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (static, None)]
+    assert sum(r.collided for r in runs[1]) >= 8
+    _assert_same_runs(*runs)
+    for r in runs[1]:
+        path = r.angles[:, None, :]  # (nstep + 1, 1 scene, nlink)
+        assert int(_verify_path(SceneBatch([r.scene]), path, control.substeps)[0]) == r.collided_at, (
+            r.scene.name
+        )
 
 
 def test_shortcuts_take_the_steps_of_the_long_way():
