@@ -803,6 +803,7 @@ def control_kernels(scalar_name: str):
         shake_len: int,
         shake_grow: wp.float64,
         shake_near: int,
+        shake_seed: int,  # slide: seeds the shake's random directions with the scene's own key
         stall_window: int,
         budget: int,
         nstep: int,
@@ -953,7 +954,7 @@ def control_kernels(scalar_name: str):
                             wp.abs(g[0]) * wp.float64(977.0) + wp.abs(base[sceneid][1]) * wp.float64(613.0)
                         )
                     )
-                    rng = wp.rand_init(7919, (key % 1000003) * 131 + best_at[sceneid] * 17 + window)
+                    rng = wp.rand_init(shake_seed, (key % 1000003) * 131 + best_at[sceneid] * 17 + window)
                     for k in range(n):
                         delta[sceneid, k] = dtheta * (wp.float64(2.0) * wp.float64(wp.randf(rng)) - one)
                     pulled = 1

@@ -18,20 +18,13 @@ import numpy as np
 from manip.record import save_npz_atomic
 
 EXIT_BAD_INPUT = 2
-MODE_NAMES = (
-    "paper",
-    "settle",
-    "slide",
-    "slide-eq6",
-    "slide-explore",
-    "slide-fast",
-    "slide-follow",
-    "slide-persist",
-    "slide-persist-stride",
-    "slide-route",
-    "slide-shake",
+METHOD_NAMES = ("default", "paper", "settle")
+"""manip.method.METHOD_NAMES, named here so the parser needs no Warp import (a test holds the two
+equal)."""
+METHOD_HELP = (
+    "default: the project's method (fast pass, then a persistent pass, field variants and the planner "
+    "on the scenes not yet reached); paper: the paper's method as read; settle: settling alone"
 )
-"""manip.control.MODES, named here so the parser needs no Warp import."""
 
 
 class BadInput(Exception):
@@ -67,14 +60,16 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one scene and write its run record")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     r.add_argument("--out", help="output run record .npz (default: none written)")
+    r.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
     r.add_argument(
-        "--mode",
-        choices=MODE_NAMES,
-        default="paper",
-        help="paper: the method as read (default); slide: improved soft contact; settle: settling alone",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a control setting for experiments (repeatable; docs/presets.md)",
     )
     r.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --mode settle)"
+        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
     )
     r.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
     r.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides the scene)")
@@ -97,9 +92,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
-    b.add_argument("--mode", choices=MODE_NAMES, default="paper")
+    b.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
     b.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --mode settle)"
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a control setting"
+    )
+    b.add_argument(
+        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
     )
     b.add_argument("--converge", action="store_true", help="solve fields to the contract's tolerance")
     b.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides every scene)")
@@ -202,15 +200,16 @@ def cmd_field(args) -> int:
 
 def cmd_run(args) -> int:
 
-    from manip.control import StartError, run_scenes
+    from manip.control import StartError
     from manip.field import FieldMemoryError, FieldSettings
+    from manip.method import solve
     from manip.record import record_arrays
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
     scene = _scene_from_args(args)
     device = _device(args.device)
-    mode, control = _control_from_args(args)
+    how = _method_from_args(args)
     field_settings = FieldSettings(dtype=args.dtype, converge=args.converge)
     viewer = None
     if rrd or args.spawn:
@@ -218,9 +217,9 @@ def cmd_run(args) -> int:
 
         viewer = viewer_mod.RunViewer(f"manip run {scene.name}", path=rrd, spawn=args.spawn)
     try:
-        run = run_scenes(
+        run = solve(
             [scene],
-            control,
+            how,
             field_settings,
             device=device,
             keep=True,
@@ -239,28 +238,41 @@ def cmd_run(args) -> int:
             out,
             **record_arrays(res, run.settings_json(), int(run.field.iterations[0]), run.field_s, run.run_s),
         )
-    how = "reached" if res.reached else res.status
+    how_ended = "reached" if res.reached else res.status
+    if res.status == "infeasible":
+        how_ended += f" (the tip's reachable set misses the goal by {res.infeasible_gap:.1f})"
+    stage = (
+        f" ({res.stage} stage{', ' + res.planned if res.planned else ''})" if how.name == "default" else ""
+    )
     print(
-        f"{scene.name}: {mode}: {how} after {res.increments} increments, "
+        f"{scene.name}: {how.name}{stage}: {how_ended} after {res.increments} increments, "
         f"{'COLLIDED at increment ' + str(res.collided_at) if res.collided else 'no collision'}, "
         f"tip {res.tip_error:.1f} from goal, min clearance {res.min_clearance:.2f}, "
-        f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms"
-        + (f", planned route ({res.planned})" if res.planned else "")
-        + (f" -> {out}" if out else "")
+        f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms" + (f" -> {out}" if out else "")
     )
-    return 0
+    return 0 if res.reached and not res.collided else 1
 
 
-def _control_from_args(args):
-    import dataclasses
+def _method_from_args(args):
+    from manip.method import method, parse_set
 
-    from manip.control import MODES
-
-    mode = "settle" if args.settle_only else args.mode
-    changes = {k: v for k, v in (("budget", args.budget), ("stall", args.stall)) if v is not None}
-    if changes.get("budget") == 0 or changes.get("stall") == 0:
-        raise BadInput("--budget and --stall must be >= 1")
-    return mode, dataclasses.replace(MODES[mode], **changes)
+    name = "settle" if args.settle_only else args.method
+    if args.settle_only and args.method not in ("default", "settle"):
+        raise BadInput(f"--settle-only: conflicts with --method {args.method}")
+    try:
+        changes = parse_set(args.set)
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    for flag, key in (("--budget", "budget"), ("--stall", "stall")):
+        value = getattr(args, key)
+        if value is not None:
+            if value == 0:
+                raise BadInput(f"{flag}: must be >= 1")
+            changes[key] = value
+    try:
+        return method(name, changes)
+    except ValueError as err:
+        raise BadInput(err if str(err).startswith("--set") else f"--set: {err}") from None
 
 
 def _overrides(args) -> dict:
@@ -293,7 +305,7 @@ def cmd_batch(args) -> int:
             raise BadInput(f"--records {records}: is not a folder")
         if not records.parent.is_dir() if str(records.parent) else False:
             raise BadInput(f"--records {records}: folder {records.parent} does not exist")
-    mode, control = _control_from_args(args)
+    how = _method_from_args(args)
     device = _device(args.device)
     changes = _overrides(args)
     if args.random is not None:
@@ -319,7 +331,7 @@ def cmd_batch(args) -> int:
         from manip import viewer as viewer_mod
 
         watch = _watch_filter(args.watch or "failures")
-        viewer = viewer_mod.RunViewer(f"manip batch ({mode})", path=rrd, spawn=args.spawn)
+        viewer = viewer_mod.RunViewer(f"manip batch ({how.name})", path=rrd, spawn=args.spawn)
         seen = [0]
 
         def on_chunk(run, results):
@@ -334,7 +346,7 @@ def cmd_batch(args) -> int:
         summary = evaluate(
             scenes,
             out,
-            control,
+            how,
             FieldSettings(dtype=args.dtype, converge=args.converge),
             chunk=chunk,
             records=records,
@@ -347,7 +359,7 @@ def cmd_batch(args) -> int:
         raise BadInput(str(err)) from None
     if watch:
         viewer.close()
-    print(f"{mode}: {summary.line()} -> {out}")
+    print(f"{how.name}: {summary.line()} -> {out}")
     return 130 if summary.interrupted else 0
 
 

@@ -102,6 +102,9 @@ class ControlSettings:
     shake_grow: float = 1.0
     """slide mode: each shake window (and the descent window after it) is this many times
     longer than the one before; 1 = all `shake[1]` long"""
+    shake_seed: int = 7919
+    """slide mode: the seed of the shake's random directions (each scene's own key, from its base
+    and goal, is mixed in, so a run is the same in any batch)"""
     shake_near: bool = False
     """slide mode: shake within the final approach's radius too (else the approach's straight
     tip step, once blocked, is all a stalled arm near the goal ever tries)"""
@@ -162,6 +165,12 @@ class ControlSettings:
             problems.append(f"floor must be one of {FLOORS}, got {self.floor!r}")
         if self.carry not in CARRIES:
             problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
+        if (
+            not isinstance(self.shake_seed, int)
+            or isinstance(self.shake_seed, bool)
+            or not 0 <= self.shake_seed < 2**31
+        ):
+            problems.append(f"shake_seed must be an integer in [0, 2^31), got {self.shake_seed!r}")
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
@@ -297,7 +306,13 @@ class RunResult:
     margin: np.ndarray | None = None
     """(T,) largest margin in use per increment, when kept [units]"""
     planned: str = ""
-    """slide-route: the planned route the run followed ('' for the field's own)"""
+    """the planned route or field variant the run followed ('' for the scene's own field)"""
+    stage: str = ""
+    """the method's stage whose run this is (manip/method.py); '' outside a method"""
+    stage_s: dict = dataclasses.field(default_factory=dict)
+    """this scene's share of each stage's wall time, by stage name [s]"""
+    infeasible_gap: float | None = None
+    """status 'infeasible': how far the tip's reachable set stays from the goal tolerance [units]"""
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
@@ -616,6 +631,7 @@ class Controller:
                     int(s.shake[1]),
                     float(s.shake_grow),
                     int(s.shake_near),
+                    s.shake_seed,
                     s.stall,
                     s.budget,
                     s.chunk,

@@ -21,22 +21,27 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from manip.control import ControlSettings, RunResult, run_scenes
+from manip.control import RunResult
 from manip.field import FieldSettings
 from manip.kernels import route as route_kernels
+from manip.method import STAGE_NAMES as STAGES
+from manip.method import Method, solve
 from manip.scene import Scene
 
 COLUMNS = [
     "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
     "status", "collided_at", "corrections", "net_scaled", "field_iterations",
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
-    "mode", "source", "planned",
+    "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "infeasible_gap",
 ]  # fmt: skip
 """CSV columns: the contract's eight first, then the stop reason, the verifier's first touching
 increment (-1: none), soft-contact corrections, safety-net activations, field iterations, and
 the environment measure along the field's descent line: arrived (the line reached the goal),
-length, narrowest clearance, total turning [rad], tightest bend radius; then the mode, the
-scene's source, and the planned route the run followed (slide-route; empty for the field's own)."""
+length, narrowest clearance, total turning [rad], tightest bend radius; then the method, the
+scene's source, the planned route or field variant the run followed (empty for the scene's own
+field), the default method's stage whose run the row is, the scene's share of each stage's wall
+time (empty where the scene did not enter the stage), and for status `infeasible` how far the
+tip's reachable set stays from the goal."""
 
 
 @dataclasses.dataclass
@@ -72,7 +77,7 @@ def route_measures(run) -> np.ndarray:
     return out.numpy()
 
 
-def rows_for(run, wall_s: float, mode: str) -> list[dict]:
+def rows_for(run, wall_s: float, method: str) -> list[dict]:
     measure = route_measures(run)
     rows = []
     for sceneid, r in enumerate(run.results):
@@ -97,9 +102,12 @@ def rows_for(run, wall_s: float, mode: str) -> list[dict]:
                 "route_clearance": f"{m[2]:.6g}",
                 "route_turning": f"{m[3]:.6g}",
                 "route_bend": f"{m[4]:.6g}" if m[4] < 1e299 else "inf",
-                "mode": mode,
+                "method": method,
                 "source": r.scene.source,
                 "planned": r.planned,
+                "stage": r.stage,
+                **{f"{st}_s": (f"{r.stage_s[st]:.6g}" if st in r.stage_s else "") for st in STAGES},
+                "infeasible_gap": "" if r.infeasible_gap is None else f"{r.infeasible_gap:.6g}",
             }
         )
     return rows
@@ -148,7 +156,7 @@ def _progress(done: int, total: int | None, started: float) -> None:
 def evaluate(
     scenes: Iterable[Scene | Callable[[], Scene]],
     out: Path,
-    control: ControlSettings,
+    how: Method,
     field_settings: FieldSettings | None = None,
     chunk: int = 1000,
     records: Path | None = None,
@@ -174,9 +182,9 @@ def evaluate(
         try:
             for batch in _made(_chunks(scenes, chunk)):
                 t0 = time.perf_counter()
-                run = run_scenes(batch, control, field_settings, device=device, keep=keep)
+                run = solve(batch, how, field_settings, device=device, keep=keep)
                 wall = time.perf_counter() - t0
-                rows = rows_for(run, wall, control.mode)
+                rows = rows_for(run, wall, how.name)
                 if records is not None:
                     for sceneid, r in enumerate(run.results):
                         arrays = record_arrays(

@@ -221,3 +221,64 @@ def random_scene(
     """A seeded random obstacle field as a validated Scene, the one its TOML text reads back
     as (`_random_scene` documents the distribution)."""
     return _random_scene(seed, grid, nobstacle_max, size)[1]
+
+
+def scene_toml(scene: Scene, name: str | None = None, note: str | None = None) -> str:
+    """A scene file that reads back as `scene` (every number a float's repr; each wall segment
+    written as a two-point wall)."""
+    start = "" if scene.initial is None else f"initial = [{', '.join(_fmt(a) for a in scene.initial)}]\n"
+    walls = "".join(
+        f"\n[[wall]]\npoints = [{_pair(a)}, {_pair(b)}]\n"
+        for a, b in zip(scene.wall_start, scene.wall_end, strict=True)
+    )
+    lo, hi = scene.margin
+    return f"""name = "{name or scene.name}"
+note = "{note if note is not None else scene.note}"
+
+[envelope]
+size = {_pair(scene.envelope_size)}
+
+[arm]
+base = {_pair(scene.base)}
+links = [{", ".join(_fmt(x) for x in scene.link_length)}]
+{start}
+[goal]
+position = {_pair(scene.goal)}
+tolerance = {_fmt(scene.goal_tolerance)}
+{_obstacles_text(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle)}{walls}
+[field]
+grid = {scene.grid}
+iterations = {scene.iterations}
+
+[control]
+step = {_fmt(scene.step)}
+margin = [{_fmt(lo)}, {_fmt(hi)}]
+control_points = {scene.control_points}
+"""
+
+
+def mirror(scene: Scene) -> Scene:
+    """The scene's mirror image in the envelope's vertical centre line (x -> W - x): the same
+    problem drawn the other way round, read back through the loader."""
+    import numpy as np
+
+    w = float(scene.envelope_size[0])
+
+    def flip(p):
+        p = np.array(p, float).reshape(-1, 2)
+        return np.stack([w - p[:, 0], p[:, 1]], axis=1)
+
+    image = dataclasses.replace(
+        scene,
+        base=flip(scene.base)[0],
+        goal=flip(scene.goal)[0],
+        obstacle_center=flip(scene.obstacle_center),
+        obstacle_angle=-scene.obstacle_angle,
+        wall_start=flip(scene.wall_start),
+        wall_end=flip(scene.wall_end),
+        initial=None if scene.initial is None else math.pi - scene.initial,
+    )
+    text = scene_toml(
+        image, f"{scene.name}_mirror", f"mirror image (x -> W - x) of {scene.name}: {scene.note}"
+    )
+    return parse_scene(text, f"mirror of {scene.source}")

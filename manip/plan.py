@@ -252,6 +252,9 @@ class Plan:
     seconds: float
     configuration: np.ndarray | None = None
     """the chosen variant's goal configuration (absolute link angles), None if none reached"""
+    infeasible_gap: float | None = None
+    """where the true scene's reachable sets exclude the goal (a proof that no clear
+    configuration puts the tip there): how far the tip's set stays from the goal tolerance [units]"""
 
 
 def plan_scene(
@@ -286,4 +289,12 @@ def plan_scene(
             return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
         if found >= settings.configurations:
             break
-    return Plan(False, None, "", found, variants, time.perf_counter() - t0)
+    gap = None
+    if not found:  # no configuration at any kept gap: does one exist at all?
+        from manip.field import _executor
+        from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
+
+        fwd = reachable_cells(scene, settings.cell, settings.angles, _executor(None))
+        if goal_excluded(scene, fwd, settings.cell):
+            gap = goal_gap(scene, fwd, settings.cell)
+    return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)

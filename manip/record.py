@@ -3,14 +3,18 @@
 Contract keys: angles (T+1, n), joints (T+1, n+1, 2), reached, collided, scene (TOML text),
 settings (JSON). Extra keys: status, increments, tip_error, min_clearance, collided_at,
 clearance (T,), corrections (T,), moved_links (T,) bit masks and margin (T,) per increment,
-corrections_total, net_scaled, field_iterations, field_s, run_s, planned (slide-route: the planned
-route the run followed, '' for the field's own). Motion between two recorded
+corrections_total, net_scaled, field_iterations, field_s, run_s, planned (the planned route or
+field variant the run followed, '' for the scene's own field), method, stage (the default
+method's stage whose run this is), stage_s (JSON: the scene's share of each stage's wall time
+[s]), infeasible_gap (status infeasible: how far the tip's reachable set stays from the goal;
+NaN otherwise). Motion between two recorded
 states is the straight line in absolute link angles; that is what the verifier checked.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -53,6 +57,10 @@ def record_arrays(
         "field_s": np.float64(field_s),
         "run_s": np.float64(run_s),
         "planned": np.str_(result.planned),
+        "method": np.str_(json.loads(settings_json).get("method", "")),
+        "stage": np.str_(result.stage),
+        "stage_s": np.str_(json.dumps(result.stage_s, sort_keys=True)),
+        "infeasible_gap": np.float64(np.nan if result.infeasible_gap is None else result.infeasible_gap),
     }
 
 

@@ -38,13 +38,14 @@ def _read(path):
 
 
 def _strip_time(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    return [{k: v for k, v in r.items() if not k.endswith("_s")} for r in rows]
 
 
 def test_folder_of_scenes_with_records(tmp_path, capsys):
     out, records = tmp_path / "r.csv", tmp_path / "records"
     scenes = packaged_scene_path("example1").parent
-    assert main(["batch", str(scenes), "--out", str(out), "--records", str(records), "--budget", "300"]) == 0
+    args = ["batch", str(scenes), "--method", "paper", "--out", str(out), "--records", str(records)]
+    assert main([*args, "--budget", "300"]) == 0
     summary = capsys.readouterr().out.strip().splitlines()[-1]
     assert summary.startswith("paper: 4 scenes: reached")
     rows = _read(out)
@@ -64,7 +65,18 @@ def test_folder_of_scenes_with_records(tmp_path, capsys):
 
 def test_random_batch_is_reproducible_and_order_free(tmp_path):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    args = ["batch", "--random", "12", "--seed", "5", "--mode", "slide", "--budget", "400", "--quiet"]
+    args = [
+        "batch",
+        "--random",
+        "12",
+        "--seed",
+        "5",
+        "--set",
+        "stages=fast,persist",
+        "--budget",
+        "400",
+        "--quiet",
+    ]
     assert main([*args, "--out", str(a)]) == 0
     assert main([*args, "--out", str(b), "--chunk", "5"]) == 0
     rows_a, rows_b = _strip_time(_read(a)), _strip_time(_read(b))
@@ -101,7 +113,7 @@ def test_random_fields_never_collide(mode):
 
 def test_watch_failures_records_exactly_the_failures(tmp_path):
     out, rrd = tmp_path / "r.csv", tmp_path / "w.rrd"
-    args = ["batch", "--random", "16", "--mode", "paper", "--budget", "300", "--rerun", str(rrd)]
+    args = ["batch", "--random", "16", "--method", "paper", "--budget", "300", "--rerun", str(rrd)]
     assert main([*args, "--watch", "failures", "--out", str(out), "--quiet"]) == 0
     rows = _read(out)
     failed = {

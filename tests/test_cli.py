@@ -58,8 +58,16 @@ def test_field_overrides_and_float32(tmp_path):
         (["run", "--step", "-1"], "--step: must be a finite number > 0"),
         (["run", "--step", "nan"], "--step"),
         (["run", "--budget", "x"], "--budget"),
-        (["run", "--budget", "0"], "--budget and --stall must be >= 1"),
-        (["run", "--mode", "fly"], "--mode"),
+        (["run", "--budget", "0"], "--budget: must be >= 1"),
+        (["run", "--method", "fly"], "--method"),
+        (["run", "--mode", "slide"], "unrecognized arguments"),
+        (["run", "--set", "stride"], "--set 'stride': expected KEY=VALUE"),
+        (["run", "--set", "warp=9"], "--set warp: unknown setting"),
+        (["run", "--set", "stall=soon"], "--set stall=soon: not a valid int"),
+        (["run", "--set", "stride=99"], "stride must be a number in [1, 16]"),
+        (["run", "--set", "stages=fast,guess"], "--set stages=fast,guess"),
+        (["run", "--method", "paper", "--set", "stages=fast"], "only the default method has stages"),
+        (["run", "--method", "paper", "--settle-only"], "--settle-only: conflicts with --method paper"),
         (["run", "--out", "{tmp}/r.csv"], "must end in .npz"),
         (["run", "--out", "{tmp}/no/r.npz"], "does not exist"),
         (["run", "--rerun", "{tmp}/r.npz"], "r.npz: must end in .rrd"),
@@ -102,9 +110,9 @@ CONTRACT_RECORD = {
 
 def test_run_default_scene_writes_a_contract_record(tmp_path, capsys):
     out = tmp_path / "r.npz"
-    assert main(["run", "--out", str(out), "--budget", "300"]) == 0
+    assert main(["run", "--method", "paper", "--out", str(out), "--budget", "300"]) == 1  # not reached
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert line.startswith("example2: paper: ") and "-> " in line
+    assert line.startswith("example2: paper: budget after 300") and "-> " in line
     with np.load(out) as d:
         for key, (dtype, ndim) in CONTRACT_RECORD.items():
             assert d[key].ndim == ndim and d[key].dtype.type == dtype, key
@@ -114,7 +122,9 @@ def test_run_default_scene_writes_a_contract_record(tmp_path, capsys):
         np.testing.assert_allclose(d["joints"][:, 0], np.broadcast_to([400.0, 50.0], (t1, 2)))
         assert "[[obstacle]]" in str(d["scene"])
         settings = json.loads(str(d["settings"]))
-        assert settings["control"]["mode"] == "paper" and settings["field"]["converge"] is False
+        assert settings["method"] == "paper" and settings["field"]["converge"] is False
+        assert settings["stages"][0]["variants"][0]["control"]["mode"] == "paper"
+        assert str(d["method"]) == "paper" and str(d["stage"]) == "paper"
         assert not bool(d["collided"])
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
 
@@ -123,12 +133,12 @@ def test_run_settle_only_and_overrides(tmp_path, capsys):
     out = tmp_path / "r.npz"
     args = ["run", "--settle-only", "--iterations", "100", "--step", "0.01", "--budget", "200"]
     args += ["--out", str(out)]
-    assert main(args) == 0
+    assert main(args) == 1  # settling alone does not reach Example 2 in 200 increments
     assert ": settle: " in capsys.readouterr().out
     with np.load(out) as d:
         text = str(d["scene"])
         assert "iterations = 7" in text  # the file as given; what ran is in settings
-        assert json.loads(str(d["settings"]))["control"]["mode"] == "settle"
+        assert json.loads(str(d["settings"]))["method"] == "settle"
         assert int(d["field_iterations"]) == 100
         steps = np.abs(np.diff(d["angles"], axis=0))
         assert steps.max() == pytest.approx(0.01)
@@ -136,7 +146,7 @@ def test_run_settle_only_and_overrides(tmp_path, capsys):
 
 def test_run_rerun_recording_verifies(tmp_path, capsys):
     rrd = tmp_path / "r.rrd"
-    assert main(["run", "--rerun", str(rrd), "--budget", "50"]) == 0
+    assert main(["run", "--method", "paper", "--rerun", str(rrd), "--budget", "50"]) == 1
     assert [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
@@ -145,31 +155,33 @@ def test_run_rerun_recording_verifies(tmp_path, capsys):
 
 def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
     out = tmp_path / "r.npz"
-    assert main(["run", "--budget", "30", "--out", str(out)]) == 0
+    assert main(["run", "--method", "paper", "--budget", "30", "--out", str(out)]) == 1
     first = load_record(out)
-    assert main(["run", "--budget", "60", "--out", str(out)]) == 0
+    assert main(["run", "--method", "paper", "--budget", "60", "--out", str(out)]) == 1
     second = load_record(out)
     assert len(first["angles"]) == 31 and len(second["angles"]) == 61
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
 
 
-def test_run_slide_route_plans_and_records_the_route(tmp_path, capsys):
-    """A random field slide-persist-stride misses (seed 244): `manip run --mode slide-route` says
-    which route it planned, records it, and its replayed frames make a valid recording."""
+def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
+    """A random field the fast and persistent passes miss (seed 244): `manip run` says which
+    stage and field variant reached, the record says so too, and its replayed frames make a valid
+    recording."""
     from manip.generate import random_scene
 
     scene = tmp_path / "s244.toml"
     scene.write_text(random_scene(244).text)
     out, rrd = tmp_path / "r.npz", tmp_path / "r.rrd"
-    assert main(["run", str(scene), "--mode", "slide-route", "--out", str(out), "--rerun", str(rrd)]) == 0
+    assert main(["run", str(scene), "--out", str(out), "--rerun", str(rrd)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert ": slide-route: reached after " in line and "no collision" in line
-    assert ", planned route (gap " in line
+    assert ": default (variants stage, " in line and ": reached after " in line and "no collision" in line
     with np.load(out) as d:
-        assert str(d["planned"]).startswith("gap ") and str(d["planned"]) in line
-        assert bool(d["reached"]) and not bool(d["collided"])
-        plan = json.loads(str(d["settings"]))["control"]["plan"]
-        assert plan["gaps"] == [2.0, 1.5, 1.2, 1.0]
+        assert str(d["stage"]) == "variants" and str(d["planned"]) in line and str(d["planned"])
+        assert bool(d["reached"]) and not bool(d["collided"]) and str(d["method"]) == "default"
+        settings = json.loads(str(d["settings"]))
+        assert [st["name"] for st in settings["stages"]] == ["fast", "persist", "variants"]
+        stage_s = json.loads(str(d["stage_s"]))
+        assert set(stage_s) == {"fast", "persist", "variants"}
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

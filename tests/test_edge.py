@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from manip.cli import MODE_NAMES
+from manip.cli import METHOD_NAMES
 from manip.control import MODES, STATUS, run_scenes
 from manip.scene import parse_scene
 
@@ -78,8 +78,10 @@ def test_goal_walled_off_ends_at_once():
     assert res.status == "no direction" and res.increments == 1
 
 
-def test_mode_names_match_the_presets():
-    assert set(MODE_NAMES) == set(MODES)
+def test_method_names_match_the_methods():
+    from manip import method
+
+    assert METHOD_NAMES == method.METHOD_NAMES
 
 
 def test_no_nan_reaches_a_record():

@@ -22,7 +22,9 @@ def _rows(path):
 
 def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
     rrd, out = tmp_path / "r.rrd", tmp_path / "r.npz"
-    assert main(["run", "--mode", "slide", "--budget", "120", "--rerun", str(rrd), "--out", str(out)]) == 0
+    assert (
+        main(["run", "--set", "stages=fast", "--budget", "120", "--rerun", str(rrd), "--out", str(out)]) == 1
+    )
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

@@ -1,0 +1,421 @@
+"""Methods: how `manip run`, `manip batch` and `manip.run` move an arm (CONTRACT.md `--method`).
+
+- `default`: the project's method. It escalates over the batch, each stage taking only the
+  scenes that no earlier stage reached:
+  1. `fast`: the slide controller at full speed (descent proposal, soft contacts, renorm,
+     stride, freeze) in the scene's own field;
+  2. `persist`: the slide controller that keeps trying (random pushes out of local minima,
+     longer stall window) in the same field;
+  3. `variants`: the persistent controller in cheap field variants, all in one batch: fields
+     whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
+     the arm cannot pass), on twice the grid, converged or not; the reached run with the
+     fewest increments is kept;
+  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py): goal configurations from the reachable sets, route
+     fields round them, the persistent controller in each. Where the reachable sets prove
+     that no configuration of the arm touches the goal, the scene ends `infeasible`.
+  Every stage runs with the exact verifier and the safety net; a scene's result is one whole
+  run from its start, the run of the stage that reached (`stage`), or the last stage's where
+  none did. A scene that gives no start gets the default start in each variant's own field.
+- `paper`: the method as SPEC reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
+  the exact safety net.
+- `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
+
+`method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
+every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
+`solve(scenes, method)` runs it and returns a `MethodRun`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import typing
+from collections.abc import Sequence
+
+import numpy as np
+
+from manip import geometry
+from manip.batch import SceneBatch
+from manip.control import MODES, BatchRun, Controller, ControlSettings, RunResult, frames_of
+from manip.field import FieldSettings, solve_field
+from manip.plan import PlanSettings, plan_scene
+from manip.scene import Scene
+
+METHOD_NAMES = ("default", "paper", "settle")
+"""The methods of `--method`; `default` is what a bare command uses."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """One controller in one kind of field."""
+
+    control: ControlSettings
+    grow: float = 0.0
+    """field only: every ellipse grown by this many times the scene's largest margin (an
+    ellipse whose growth would cover the base or the goal is left as it is)"""
+    grid: int = 1
+    """field and controller: the scene's grid times this"""
+    converge: bool = False
+    """solve the field to convergence"""
+
+    @property
+    def label(self) -> str:
+        parts = [f"grown {self.grow:g} m_max"] if self.grow else []
+        parts += [f"grid x{self.grid}"] if self.grid != 1 else []
+        parts += ["converged"] if self.converge else []
+        return ", ".join(parts) or "scene's field"
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    name: str
+    variants: tuple[Variant, ...] = ()
+    plan: PlanSettings | None = None
+    """the planner's settings (the plan stage); its controller is `variants[0].control`"""
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    name: str
+    stages: tuple[Stage, ...]
+    overrides: dict = dataclasses.field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {
+            "method": self.name,
+            "overrides": {k: _jsonable(v) for k, v in self.overrides.items()},
+            "stages": [
+                {
+                    "name": st.name,
+                    "variants": [
+                        {
+                            "control": v.control.to_json(),
+                            "grow": v.grow,
+                            "grid": v.grid,
+                            "converge": v.converge,
+                        }
+                        for v in st.variants
+                    ],
+                    "plan": dataclasses.asdict(st.plan) if st.plan is not None else None,
+                }
+                for st in self.stages
+            ],
+        }
+
+
+def _jsonable(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+FAST = dataclasses.replace(MODES["slide-fast"])
+"""the fast pass's controller (ControlSettings, see manip/control.py)"""
+PERSIST = MODES["slide-persist-stride"]
+"""the persistent pass's controller"""
+VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
+"""(grow, grid, converge) of the variants stage: chosen on random seeds 0-999 as the smallest set
+that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
+reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
+(docs/results.md)"""
+STAGE_NAMES = ("fast", "persist", "variants", "plan")
+"""the stages `--set stages=...` may name, in their order"""
+DEFAULT_STAGES = ("fast", "persist", "variants")
+"""the stages the default method runs: the planner is opt-in (`--set stages=fast,persist,variants,plan`),
+as it takes 5 s to a minute a scene and reached none of the random fields the variants miss
+(docs/results.md)"""
+
+
+def _default_stages(overrides: dict) -> dict[str, Stage]:
+    fast = dataclasses.replace(FAST, **overrides)
+    persist = dataclasses.replace(PERSIST, **overrides)
+    return {
+        "fast": Stage("fast", (Variant(fast),)),
+        "persist": Stage("persist", (Variant(persist),)),
+        "variants": Stage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
+        "plan": Stage("plan", (Variant(persist),), PlanSettings()),
+    }
+
+
+def control_fields() -> dict[str, type]:
+    """ControlSettings fields that `--set` may change, with their types."""
+    hints = typing.get_type_hints(ControlSettings)
+    return {
+        f.name: hints[f.name] for f in dataclasses.fields(ControlSettings) if f.name not in ("mode", "plan")
+    }
+
+
+def parse_set(items: Sequence[str]) -> dict:
+    """`--set KEY=VALUE` items to a dict of typed values; ValueError names the bad item."""
+    fields = control_fields()
+    out: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key, text = key.strip(), text.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        if key == "stages":
+            names = tuple(x.strip() for x in text.split(",") if x.strip())
+            bad = [x for x in names if x not in STAGE_NAMES]
+            if not names or bad:
+                raise ValueError(f"--set stages={text}: stages are a comma list of {', '.join(STAGE_NAMES)}")
+            out[key] = names
+            continue
+        if key not in fields:
+            raise ValueError(f"--set {key}: unknown setting (known: stages, {', '.join(sorted(fields))})")
+        out[key] = _parse_value(key, text, fields[key])
+    return out
+
+
+def _parse_value(key: str, text: str, kind):
+    def bad():
+        return ValueError(f"--set {key}={text}: not a valid {getattr(kind, '__name__', kind)}")
+
+    origin = typing.get_origin(kind)
+    if kind is bool:
+        low = text.lower()
+        if low in ("true", "1", "yes", "on"):
+            return True
+        if low in ("false", "0", "no", "off"):
+            return False
+        raise bad()
+    if kind is int:
+        try:
+            return int(text)
+        except ValueError:
+            raise bad() from None
+    if kind is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise bad() from None
+    if origin is tuple:
+        try:
+            return tuple(int(x) for x in text.split(","))
+        except ValueError:
+            raise bad() from None
+    if kind is str:
+        return text
+    if type(None) in typing.get_args(kind):  # int | None
+        if text.lower() == "none":
+            return None
+        inner = next(a for a in typing.get_args(kind) if a is not type(None))
+        return _parse_value(key, text, inner)
+    raise bad()
+
+
+def method(name: str = "default", overrides: dict | None = None) -> Method:
+    """The method `name` with `overrides` applied (ValueError for an unknown name or a bad
+    value, naming the key)."""
+    overrides = dict(overrides or {})
+    stages = overrides.pop("stages", None)
+    if name not in METHOD_NAMES:
+        raise ValueError(f"method must be one of {', '.join(METHOD_NAMES)}, got {name!r}")
+    if name in ("paper", "settle"):
+        if stages is not None:
+            raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
+        control = dataclasses.replace(MODES[name], **overrides)
+        return Method(name, (Stage(name, (Variant(control),)),), overrides)
+    table = _default_stages(overrides)
+    picked = tuple(table[s] for s in (stages or DEFAULT_STAGES))
+    if stages is not None:
+        overrides["stages"] = stages
+    return Method(name, picked, overrides)
+
+
+@dataclasses.dataclass
+class MethodRun(BatchRun):
+    """`BatchRun` of a method: `results[i].stage` says which stage reached scene i."""
+
+    method: Method | None = None
+    stage_s: dict = dataclasses.field(default_factory=dict)
+    """wall time of each stage over the whole batch [s]"""
+
+    def settings_json(self) -> str:
+        return json.dumps(
+            {"field": dataclasses.asdict(self.field_settings), **self.method.to_json()}, sort_keys=True
+        )
+
+
+def _grown_for_field(scene: Scene, grow: float) -> Scene:
+    """The scene whose field a grown variant solves: each ellipse grown by grow x m_max, except
+    one that would then cover the base or the goal."""
+    if not grow or not scene.nobstacle:
+        return scene
+    g = grow * float(scene.margin[1])
+    radii = scene.obstacle_radii + g
+    covers = geometry.point_in_ellipse(
+        scene.base, scene.obstacle_center, radii, scene.obstacle_angle
+    ) | geometry.point_in_ellipse(scene.goal, scene.obstacle_center, radii, scene.obstacle_angle)
+    radii = np.where(covers[:, None], scene.obstacle_radii, radii)
+    return dataclasses.replace(scene, obstacle_radii=radii)
+
+
+def _run_variants(
+    scenes: Sequence[Scene],
+    variants: Sequence[Variant],
+    field_settings: FieldSettings,
+    device,
+    keep: set,
+) -> list[list[RunResult]]:
+    """Every variant on every scene; out[v][i] is variant v's run of scene i (with scene i as
+    given). Variants that share a controller and a field mode run in one batch: the controller's
+    batch holds the true scenes (on the variant's grid), its field is solved on the variant's
+    field scenes, slot for slot."""
+    groups: dict = {}
+    for v_id, v in enumerate(variants):
+        groups.setdefault((v.control, v.converge), []).append(v_id)
+    results: dict = {}
+    for (control, converge), v_ids in groups.items():
+        items = [(v_id, i) for v_id in v_ids for i in range(len(scenes))]
+        true = [scenes[i].replace(grid=scenes[i].grid * variants[v].grid) for v, i in items]
+        grown = [_grown_for_field(s, variants[v].grow) for s, (v, _) in zip(true, items, strict=True)]
+        batch = SceneBatch(true, device)
+        fs = dataclasses.replace(field_settings, converge=field_settings.converge or converge)
+        field = solve_field(SceneBatch(grown, device), fs)
+        # the scene's own start where it gives one, else the default start in this variant's field
+        ctl = Controller(batch, field, control)
+        for _ in ctl.run(keep=[k for k, (_, i) in enumerate(items) if i in keep]):
+            pass
+        for k, r in enumerate(ctl.results()):
+            results[items[k]] = dataclasses.replace(r, scene=scenes[items[k][1]])
+    return [[results[(v_id, i)] for i in range(len(scenes))] for v_id in range(len(variants))]
+
+
+def solve(
+    scenes: Sequence[Scene],
+    how: Method | str = "default",
+    field_settings: FieldSettings | None = None,
+    device: str | None = None,
+    keep: bool | Sequence[int] = False,
+    watch: Sequence[int] = (),
+    on_frame=None,
+    on_start=None,
+) -> MethodRun:
+    """Run `how` on every scene (one batch a stage) and return the results. Watched scenes'
+    frames come as the first stage runs for a one-stage method, else after the last stage,
+    replayed from the run each scene ended with."""
+    how = method(how) if isinstance(how, str) else how
+    field_settings = field_settings or FieldSettings()
+    n = len(scenes)
+    keep_ids = set(range(n)) if keep is True else set(keep or ())
+    track = keep_ids | set(watch)
+    first = how.stages[0]
+    one_stage = len(how.stages) == 1 and len(first.variants) == 1 and first.plan is None
+    batch = SceneBatch(list(scenes), device)
+    t0 = time.perf_counter()
+    field = solve_field(batch, field_settings)
+    t1 = time.perf_counter()
+    ctl = Controller(batch, field, first.variants[0].control)
+    if on_start is not None:
+        on_start(ctl, watch)
+    if one_stage:
+        for frame in ctl.run(watch=watch, keep=keep):
+            if on_frame is not None:
+                on_frame(frame)
+    else:
+        for _ in ctl.run(keep=track):
+            pass
+    t2 = time.perf_counter()
+    results = [dataclasses.replace(r, stage=first.name) for r in ctl.results()]
+    starts = ctl.initial
+    stage_s = {first.name: (t1 - t0) + (t2 - t1)}
+    share = {i: {first.name: stage_s[first.name] / max(n, 1)} for i in range(n)}
+    for stage in how.stages[1:]:
+        todo = [
+            i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
+        ]
+        if not todo:
+            break
+        ts = time.perf_counter()
+        if stage.plan is not None:
+            for i in todo:
+                tp = time.perf_counter()
+                r = _plan(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
+                if r is not None:
+                    results[i] = r
+                share[i][stage.name] = time.perf_counter() - tp
+        else:
+            runs = _run_variants(
+                [scenes[i] for i in todo], stage.variants, field_settings,
+                batch.device.alias, {k for k, i in enumerate(todo) if i in track},
+            )  # fmt: skip
+            for k, i in enumerate(todo):
+                got = [runs[v][k] for v in range(len(stage.variants))]
+                good = [r for r in got if r.reached and not r.collided]
+                label = [v.label for v in stage.variants]
+                if good:
+                    best = min(
+                        range(len(got)),
+                        key=lambda v: (not (got[v].reached and not got[v].collided), got[v].increments),
+                    )
+                    results[i] = dataclasses.replace(
+                        got[best], stage=stage.name, planned="" if len(label) == 1 else label[best]
+                    )
+                else:
+                    # none reached: keep the run that ended nearest the goal
+                    near = min(range(len(got)), key=lambda v: got[v].tip_error)
+                    results[i] = dataclasses.replace(
+                        got[near], stage=stage.name, planned="" if len(label) == 1 else label[near]
+                    )
+            wall = time.perf_counter() - ts
+            for i in todo:
+                share[i][stage.name] = wall / len(todo)
+        stage_s[stage.name] = time.perf_counter() - ts
+    t3 = time.perf_counter()
+    results = [dataclasses.replace(r, stage_s=share[i]) for i, r in enumerate(results)]
+    if not one_stage:
+        for sceneid in watch:
+            if on_frame is not None:
+                for frame in frames_of(results[sceneid], sceneid):
+                    on_frame(frame)
+        results = [r if i in keep_ids else _without_history(r) for i, r in enumerate(results)]
+    return MethodRun(
+        results, field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s
+    )
+
+
+def _without_history(r: RunResult) -> RunResult:
+    return dataclasses.replace(
+        r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
+    )
+
+
+def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: bool) -> RunResult | None:
+    """The plan stage for one scene: the planned run where one reached; an `infeasible` result
+    where the reachable sets exclude the goal; None where the planner found nothing."""
+    plan = plan_scene(result.scene, start, stage.variants[0].control, field_settings, stage.plan, device)
+    if plan.reached:
+        r = dataclasses.replace(plan.result, initial=result.initial, planned=plan.route, stage=stage.name)
+        return r if keep else _without_history(r)
+    if plan.infeasible_gap is not None:
+        return dataclasses.replace(
+            result, status="infeasible", infeasible_gap=plan.infeasible_gap, stage=stage.name
+        )
+    return None
+
+
+_SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")
+PRESETS = {
+    "paper": ("--method paper",),
+    "settle": ("--method settle",),
+    "slide-fast": ("stages=fast",),
+    "slide": _SLIDE_SET,
+    "slide-eq6": (*_SLIDE_SET, "proposal=settle", "tip_weight=1"),
+    "slide-follow": (*_SLIDE_SET, "proposal=follow", "follow_weight=10"),
+    "slide-shake": (*_SLIDE_SET, "shake=300,150"),
+    "slide-explore": (*_SLIDE_SET, "proposal=follow", "follow_weight=10", "shake=200,400"),
+    "slide-persist-stride": ("stages=persist",),
+    "slide-persist": ("stages=persist", "renorm=false", "stride=1"),
+    "slide-route": ("stages=persist,plan",),
+}
+"""The named controller presets of manip.control.MODES as command lines: `--method NAME` or the
+default method's `--set KEY=VALUE` items (docs/presets.md; tests/test_method.py holds each to its
+preset)."""
+
+
+def preset(name: str) -> Method:
+    """The Method that runs preset `name` (PRESETS) as its first stage."""
+    lines = PRESETS[name]
+    if lines[0].startswith("--method "):
+        return method(lines[0].split()[1])
+    return method("default", parse_set(lines))

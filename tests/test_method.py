@@ -1,0 +1,216 @@
+"""Methods (manip/method.py): the default's escalation, `--set`, and the paper's method kept as
+it reads."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from manip import geometry
+from manip.control import MODES, run_scenes
+from manip.generate import mirror, random_scene
+from manip.method import METHOD_NAMES, method, parse_set, solve
+from manip.scene import load_scene, packaged_scene_path, parse_scene
+
+
+def _same(a, b):
+    assert (a.status, a.increments, a.collided_at) == (b.status, b.increments, b.collided_at)
+    assert a.min_clearance == b.min_clearance and a.tip_error == b.tip_error
+    np.testing.assert_array_equal(a.angles, b.angles)
+
+
+def _no_touch(result, substeps: int = 8):
+    """NumPy re-check of a kept history: every recorded state and `substeps` - 1 between."""
+    a = result.angles
+    for t in range(len(a) - 1):
+        for s in range(1 if t else 0, substeps + 1):
+            state = a[t] + (a[t + 1] - a[t]) * s / substeps
+            assert geometry.chain_collision(result.scene, state) is None, (t, s)
+
+
+@pytest.mark.parametrize(
+    "name, mirrored",
+    [
+        ("example1", False),
+        ("example1", True),
+        ("example2", False),
+        ("example2", True),
+        pytest.param("example3", False, marks=pytest.mark.slow),
+        pytest.param("example3", True, marks=pytest.mark.slow),
+    ],
+)
+def test_default_reaches_the_examples_and_their_mirror_images(name, mirrored):
+    scene = load_scene(packaged_scene_path(name))
+    scene = mirror(scene) if mirrored else scene
+    r = solve([scene], "default", keep=True).results[0]
+    assert r.reached and not r.collided, (r.status, r.stage, r.tip_error)
+    assert r.stage in ("fast", "persist", "variants")
+    assert len(r.angles) == r.increments + 1
+    _no_touch(dataclasses.replace(r, angles=r.angles[:: max(1, len(r.angles) // 400)]), substeps=2)
+
+
+def test_mirror_image_reads_back_and_mirrors_back():
+    for name in ("example1", "example3", "hairpin"):
+        scene = load_scene(packaged_scene_path(name))
+        image = mirror(scene)
+        w = scene.envelope_size[0]
+        np.testing.assert_allclose(image.base, [w - scene.base[0], scene.base[1]])
+        np.testing.assert_allclose(image.obstacle_angle, -scene.obstacle_angle)
+        back = mirror(image)
+        for key in (
+            "base",
+            "goal",
+            "obstacle_center",
+            "obstacle_radii",
+            "wall_start",
+            "wall_end",
+            "link_length",
+        ):
+            np.testing.assert_allclose(getattr(back, key), getattr(scene, key), err_msg=key)
+        assert back.goal_tolerance == scene.goal_tolerance and back.margin == scene.margin
+
+
+def test_fast_stage_is_the_fast_controller_bit_for_bit():
+    """Scenes the fast stage reaches come out exactly as the fast controller's own batch run."""
+    scenes = [random_scene(s) for s in range(16)]
+    ref = run_scenes(scenes, MODES["slide-fast"], keep=True).results
+    got = solve(scenes, method("default", {"stages": ("fast", "persist")}), keep=True).results
+    fast = [i for i, r in enumerate(ref) if r.reached]
+    assert len(fast) >= 12
+    for i in fast:
+        assert got[i].stage == "fast"
+        _same(got[i], ref[i])
+
+
+def test_later_stages_take_only_the_scenes_not_yet_reached():
+    """Seed 31 is one the fast and persistent passes miss and a field variant reaches."""
+    scenes = [random_scene(s) for s in (0, 31)]
+    run = solve(scenes, "default", keep=True)
+    r0, r31 = run.results
+    assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}
+    assert r31.stage == "variants" and r31.reached and not r31.collided
+    assert set(r31.stage_s) == {"fast", "persist", "variants"} and r31.planned
+    persist = run_scenes([scenes[1]], MODES["slide-persist-stride"]).results[0]
+    assert not persist.reached  # the persistent pass alone misses it
+    assert set(run.stage_s) == {"fast", "persist", "variants"}
+
+
+@pytest.mark.parametrize("name", ["paper", "settle"])
+def test_paper_and_settle_are_the_methods_as_read(name):
+    scenes = [random_scene(s) for s in range(6)] + [load_scene(packaged_scene_path("example2"))]
+    control = dataclasses.replace(MODES[name], budget=1500)
+    ref = run_scenes(scenes, control, keep=True).results
+    got = solve(scenes, method(name, {"budget": 1500}), keep=True).results
+    for a, b in zip(got, ref, strict=True):
+        _same(a, b)
+        assert a.stage == name
+
+
+TOO_SHORT = """name = "too_short"
+note = "a wall of an ellipse the arm cannot reach round"
+[envelope]
+size = [400.0, 400.0]
+[arm]
+base = [50.0, 200.0]
+links = [80.0, 80.0, 80.0, 80.0]
+[goal]
+position = [350.0, 200.0]
+[[obstacle]]
+center = [200.0, 200.0]
+radii = [20.0, 185.0]
+"""
+
+
+@pytest.mark.slow
+def test_a_goal_no_clear_arm_can_touch_is_proven_infeasible():
+    """The arm (320 long) is longer than the base-goal distance (300) but every way round the
+    ellipse is longer than the arm: the planner's reachable sets prove it."""
+    scene = parse_scene(TOO_SHORT, "<test>")
+    r = solve([scene], method("default", {"stages": ("fast", "plan")})).results[0]
+    assert r.status == "infeasible" and r.stage == "plan" and not r.reached
+    # The tip's set must stay at least (shortest way round - arm length) short of the goal,
+    # less what the over-approximation adds (a cell and the angular slack per link).
+    assert r.infeasible_gap > 0
+
+
+@pytest.mark.parametrize(
+    "items, expected",
+    [
+        (["stall=600"], {"stall": 600}),
+        (["renorm=false", "stride=2.5"], {"renorm": False, "stride": 2.5}),
+        (["shake=300,150"], {"shake": (300, 150)}),
+        (["proposal=settle"], {"proposal": "settle"}),
+        (["threads=none"], {"threads": None}),
+        (["threads=1"], {"threads": 1}),
+        (["stages=fast,variants"], {"stages": ("fast", "variants")}),
+    ],
+)
+def test_set_parses_typed_values(items, expected):
+    assert parse_set(items) == expected
+
+
+@pytest.mark.parametrize(
+    "items, needle",
+    [
+        (["stall"], "expected KEY=VALUE"),
+        (["=3"], "expected KEY=VALUE"),
+        (["nope=1"], "--set nope: unknown setting"),
+        (["mode=slide"], "--set mode: unknown setting"),
+        (["renorm=maybe"], "--set renorm=maybe: not a valid bool"),
+        (["stall=1.5"], "--set stall=1.5: not a valid int"),
+        (["shake=a,b"], "--set shake=a,b"),
+        (["stages=fast,later"], "--set stages=fast,later"),
+        (["stages="], "--set stages="),
+    ],
+)
+def test_set_refuses_bad_items(items, needle):
+    with pytest.raises(ValueError, match=None) as err:
+        parse_set(items)
+    assert needle in str(err.value)
+
+
+def test_set_values_reach_every_stage_and_are_checked():
+    how = method("default", parse_set(["stall=700", "sweeps=4"]))
+    controls = [v.control for st in how.stages for v in st.variants]
+    assert controls and all(c.stall == 700 and c.sweeps == 4 for c in controls)
+    assert how.to_json()["overrides"] == {"stall": 700, "sweeps": 4}
+    with pytest.raises(ValueError, match="stride must be"):
+        method("default", {"stride": 99.0})
+    with pytest.raises(ValueError, match="method must be one of"):
+        method("slide-fast")
+    assert METHOD_NAMES == ("default", "paper", "settle")
+
+
+@pytest.mark.parametrize("name", sorted(MODES))
+def test_every_preset_is_a_command_line(name):
+    from manip.method import PRESETS, preset
+    from manip.plan import PlanSettings
+
+    assert set(PRESETS) == set(MODES)
+    how = preset(name)
+    want = MODES[name]
+    first = how.stages[0]
+    if name == "slide-route":
+        assert first.variants[0].control == dataclasses.replace(want, plan=None)
+        assert [st.name for st in how.stages] == ["persist", "plan"] and how.stages[1].plan == PlanSettings()
+    else:
+        assert len(how.stages) == 1 and first.variants[0].control == want
+
+
+def test_presets_page_lists_the_presets():
+    """docs/presets.md's table rows are PRESETS, item for item."""
+    from pathlib import Path
+
+    from manip.method import PRESETS
+
+    page = Path(__file__).parent.parent / "docs" / "presets.md"
+    rows = {}
+    for line in page.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 2 and cells[0].startswith("`") and cells[0].endswith("`"):
+            rows[cells[0].strip("`")] = cells[1]
+    for name, items in PRESETS.items():
+        want = items[0] if items[0].startswith("--method") else " ".join(f"--set {x}" for x in items)
+        assert rows.get(name) == f"`{want}`", name
