@@ -10,7 +10,8 @@
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py): goal configurations from the reachable sets, route
+  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py):
+     goal configurations from the reachable sets, route
      fields round them, the persistent controller in each. Where the reachable sets prove
      that no configuration of the arm touches the goal, the scene ends `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
