@@ -21,13 +21,14 @@ def _same(a, b):
     np.testing.assert_array_equal(a.angles, b.angles)
 
 
-def _no_touch(result, substeps: int = 8):
-    """NumPy re-check of a kept history: every recorded state and `substeps` - 1 between."""
+def _no_touch(result, substeps: int = 4):
+    """NumPy re-check of a kept history: every recorded state and `substeps` - 1 between each
+    two (the straight line in absolute link angles that the arm moves along)."""
     a = result.angles
-    for t in range(len(a) - 1):
-        for s in range(1 if t else 0, substeps + 1):
-            state = a[t] + (a[t + 1] - a[t]) * s / substeps
-            assert geometry.chain_collision(result.scene, state) is None, (t, s)
+    f = np.arange(substeps)[:, None, None] / substeps
+    states = (a[:-1][None] + f * (a[1:] - a[:-1])[None]).reshape(-1, a.shape[1])
+    clear = geometry.chains_clear(result.scene, np.concatenate([states, a[-1:]]))
+    assert clear.all(), np.flatnonzero(~clear)[:5]
 
 
 @pytest.mark.parametrize(
@@ -48,7 +49,7 @@ def test_default_reaches_the_examples_and_their_mirror_images(name, mirrored):
     assert r.reached and not r.collided, (r.status, r.stage, r.tip_error)
     assert r.stage in ("fast", "persist", "variants")
     assert len(r.angles) == r.increments + 1
-    _no_touch(dataclasses.replace(r, angles=r.angles[:: max(1, len(r.angles) // 400)]), substeps=2)
+    _no_touch(r)
 
 
 def test_mirror_image_reads_back_and_mirrors_back():
