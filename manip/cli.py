@@ -1,4 +1,4 @@
-"""The command line (CONTRACT.md): `manip run`, `manip field`.
+"""The command line: `manip run`, `manip batch`, `manip field` (console script `manip`).
 
 Bad input of any kind (a scene file, a flag, an output path) ends with one line on stderr
 naming the file or flag, the key and the problem, exit code 2, and nothing written.
@@ -7,6 +7,7 @@ naming the file or flag, the key and the problem, exit code 2, and nothing writt
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -34,6 +35,50 @@ MODE_NAMES = (
 """manip.control.MODES, named here so the parser needs no Warp import."""
 
 
+DESCRIPTION = """\
+Move highly redundant planar manipulators (snake arms) through cluttered 2D scenes to a goal
+without touching anything (Conkur & Buckingham's Laplacian field, settling and soft contact),
+and evaluate that over many scenes at once. Every run is checked by an exact verifier.
+
+A scene is a TOML file or a packaged name: example1, example2, example3, hairpin."""
+
+EPILOG = """\
+examples:
+  manip run                                   the packaged default scene (example2)
+  manip run example1 --out run.npz --rerun run.rrd
+  manip batch example1 example2 --out results.csv
+  manip batch --random 1000 --seed 0 --out random.csv
+  manip field example3 --converge --out field.npz
+
+'manip COMMAND --help' describes each command's flags."""
+
+HELP = {
+    "run": (
+        "run one scene and print a one-line summary",
+        "Run one scene (a TOML file or a packaged name; default: example2) and print one line:\n"
+        "reached or why not, collision, tip error, clearance, times. --out writes the run record,\n"
+        "--rerun a Rerun recording. Exit code: 0 reached, 1 not reached, 2 bad input, 130 interrupted.",
+        "example:\n  manip run example1 --out run.npz --rerun run.rrd",
+    ),
+    "batch": (
+        "run many scenes in one batched run, one CSV row each",
+        "Run many scenes together: files, folders (their *.toml), globs and packaged names, or\n"
+        "--random N generated obstacle fields. Writes one CSV row per scene and prints a summary.\n"
+        "Exit code: 0 done (a scene that fails to reach is a result), 2 bad input, 130 interrupted\n"
+        "(the finished rows are kept).",
+        "examples:\n  manip batch example1 example2 example3 --out examples.csv\n"
+        "  manip batch --random 1000 --seed 0 --out random.csv --records records/",
+    ),
+    "field": (
+        "solve and save a scene's potential field",
+        "Solve one scene's Laplacian potential field and save it (.npz: phi, spacing, origin, fixed).\n"
+        "Exit code: 0 done, 2 bad input, 130 interrupted.",
+        "example:\n  manip field example2 --converge --out field.npz",
+    ),
+}
+"""Each command's one-line help, description and example (`manip COMMAND --help`)."""
+
+
 class BadInput(Exception):
     """A problem with what the user asked for; str() is the message."""
 
@@ -54,9 +99,18 @@ def _positive_int(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="manip", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    f = sub.add_parser("field", help="solve and save a scene's potential field")
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = _Parser(prog="manip", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)
+    p.add_argument("--version", action="version", version=f"manip {_version()}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    def command(name):
+        short, long, example = HELP[name]
+        return sub.add_parser(name, help=short, description=long, epilog=example, formatter_class=fmt)
+
+    r = command("run")
+    b = command("batch")
+    f = command("field")
     f.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     f.add_argument("--out", required=True, help="output .npz: phi, spacing, origin, fixed")
     f.add_argument("--converge", action="store_true", help="solve to the contract's tolerance")
@@ -64,7 +118,6 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides the scene)")
     f.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     f.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
-    r = sub.add_parser("run", help="run one scene and write its run record")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     r.add_argument("--out", help="output run record .npz (default: none written)")
     r.add_argument(
@@ -91,7 +144,6 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("--rerun", help="save a Rerun recording to this .rrd")
     r.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
-    b = sub.add_parser("batch", help="run many scenes in one batched run, to a CSV")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table .csv")
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
@@ -115,7 +167,17 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the watched scenes")
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
+    for s in (r, b, f):
+        s.add_argument(
+            "--verbose", action="store_true", help="show Warp's start-up and kernel-loading messages"
+        )
     return p
+
+
+def _version() -> str:
+    from manip import __version__
+
+    return __version__
 
 
 def _positive_float(text: str) -> float:
@@ -170,6 +232,7 @@ def cmd_field(args) -> int:
     scene = _scene_from_args(args)
     device = _device(args.device)
     settings = FieldSettings(dtype=args.dtype, converge=args.converge)
+    _load_kernels(args, ("field",))
     t0 = time.perf_counter()
     try:
         field = solve_field(SceneBatch([scene], device), settings)
@@ -208,10 +271,12 @@ def cmd_run(args) -> int:
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
+    _check_spawn(args.spawn)
     scene = _scene_from_args(args)
     device = _device(args.device)
     mode, control = _control_from_args(args)
     field_settings = FieldSettings(dtype=args.dtype, converge=args.converge)
+    _load_kernels(args, ("field", "run"))
     viewer = None
     if rrd or args.spawn:
         from manip import viewer as viewer_mod
@@ -247,6 +312,7 @@ def cmd_run(args) -> int:
         f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms"
         + (f", planned route ({res.planned})" if res.planned else "")
         + (f" -> {out}" if out else "")
+        + (f"{',' if out else ' ->'} recording {rrd}" if rrd else "")
     )
     return 0
 
@@ -265,21 +331,31 @@ def _control_from_args(args):
 
 def _overrides(args) -> dict:
     """Scene settings given on the command line (`manip field` has no --step or --control-points)."""
+    from manip.scene import SceneError, check_settings
+
     names = ("iterations", "grid", "step", "control_points")
-    return {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
+    changes = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
+    try:
+        return check_settings(changes, "command line")
+    except SceneError as err:  # blame the flag, not the scene file it overrides
+        flag = "--" + err.key.split(".")[-1].replace("_", "-")
+        raise BadInput(f"{flag} {changes[err.key.split('.')[-1]]}: {err.problem}") from None
 
 
 def cmd_batch(args) -> int:
     import functools
 
     from manip.control import StartError
-    from manip.evaluate import evaluate, expand_paths
+    from manip.evaluate import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import random_scene
     from manip.scene import load_scene
 
     out = _check_out(args.out, ".csv")
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
+    _check_spawn(args.spawn)
+    if args.random == 0:
+        raise BadInput("--random 0: nothing to run; give N >= 1")
     if args.random is None and not args.scenes:
         raise BadInput("batch: give scene files, folders or globs, or --random N")
     if args.random is not None and args.scenes:
@@ -312,8 +388,6 @@ def cmd_batch(args) -> int:
         if changes:
             scenes = [s.replace(**changes) for s in scenes]
         total = len(scenes)
-    if records is not None:
-        records.mkdir(exist_ok=True)
     watch = None
     if rrd or args.spawn:
         from manip import viewer as viewer_mod
@@ -326,10 +400,11 @@ def cmd_batch(args) -> int:
             for sceneid, r in enumerate(results):
                 index = seen[0] + sceneid
                 if watch(index, r):
-                    viewer.log_history(run, sceneid, f"{index:05d}_{r.scene.name}")
+                    viewer.log_history(run, sceneid, f"{index:05d}_{scene_key(r.scene)}")
             seen[0] += len(results)
 
     chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
+    _load_kernels(args, ("field", "run"))
     try:
         summary = evaluate(
             scenes,
@@ -347,8 +422,21 @@ def cmd_batch(args) -> int:
         raise BadInput(str(err)) from None
     if watch:
         viewer.close()
-    print(f"{mode}: {summary.line()} -> {out}")
+    print(f"{mode}: {summary.line()} -> {out}" + (f", recording {rrd}" if rrd else ""))
     return 130 if summary.interrupted else 0
+
+
+def _check_spawn(spawn: bool) -> None:
+    """--spawn needs a display for the viewer's window; without one, say so at once."""
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+    if spawn and headless:
+        raise BadInput(
+            "--spawn: no display here (DISPLAY and WAYLAND_DISPLAY are unset); save a recording with "
+            "--rerun FILE.rrd and open it with 'rerun FILE.rrd', or in a browser with "
+            "'rerun --serve-web FILE.rrd'"
+        )
 
 
 def _watch_filter(spec: str):
@@ -358,9 +446,51 @@ def _watch_filter(spec: str):
         raise BadInput("--watch: give indices, names or 'failures'")
     if items == ["failures"]:
         return lambda index, r: (not r.reached) or r.collided
+    from manip.evaluate import scene_key
+
     indices = {int(x) for x in items if x.isdigit()}
     names = {x for x in items if not x.isdigit()}
-    return lambda index, r: index in indices or r.scene.name in names
+    return lambda index, r: index in indices or bool({r.scene.name, scene_key(r.scene)} & names)
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Send file descriptor 2 to the null device for a while: Warp's native start-up messages
+    (such as the missing CUDA driver's warning) are written there, below Python's sys.stderr."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _init_warp(verbose: bool, device: str) -> None:
+    """Start Warp quietly unless --verbose, or a CUDA device, asks to hear from it."""
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING  # banner, kernel loads
+    if verbose or str(device).startswith("cuda"):
+        wp.init()
+        return
+    with _quiet_stderr():
+        wp.init()
+
+
+def _load_kernels(args, parts: tuple[str, ...]) -> None:
+    """Compile or load the kernels before anything is timed; say so when that takes a while."""
+    import warp as wp
+
+    from manip.warmup import COMPILE_NOTICE, load_kernels
+
+    def notice():
+        cache = wp.config.kernel_cache_dir
+        print(f"manip: {COMPILE_NOTICE.format(cache=cache)} ...", file=sys.stderr, flush=True)
+
+    load_kernels(args.dtype, args.device, parts, on_slow=notice)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -370,9 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         import signal
 
-        import warp as wp
-
-        wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
+        _init_warp(args.verbose, args.device)
 
         def _terminate(signum, frame):  # SIGTERM finishes like Ctrl-C: completed rows kept
             raise KeyboardInterrupt

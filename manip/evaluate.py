@@ -10,6 +10,7 @@ the field's descent line (kernels/route.py) and is the same for every mode.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import math
@@ -32,31 +33,57 @@ COLUMNS = [
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
     "mode", "source", "planned",
 ]  # fmt: skip
-"""CSV columns: the contract's eight first, then the stop reason, the verifier's first touching
-increment (-1: none), soft-contact corrections, safety-net activations, field iterations, and
-the environment measure along the field's descent line: arrived (the line reached the goal),
-length, narrowest clearance, total turning [rad], tightest bend radius; then the mode, the
-scene's source, and the planned route the run followed (slide-route; empty for the field's own)."""
+"""CSV columns (docs/csv.md): the contract's eight first, then the stop reason, the verifier's
+first touching increment (empty: none), soft-contact corrections, safety-net activations, field
+iterations, and the environment measure along the field's descent line: arrived (the line
+reached the goal), length, narrowest clearance, total turning [rad], tightest bend radius; then
+the mode, the scene's source, and the planned route the run followed (slide-route; empty for
+the field's own)."""
+
+
+OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "no direction")
+"""How a run ends, for the summary: `collided` where the verifier flagged any increment (whatever
+the stop reason), else the run's status; so `reached` counts runs that reached with no collision."""
 
 
 @dataclasses.dataclass
 class Summary:
+    """A batch's runs counted by outcome (OUTCOMES; each run once), with the reached runs' median
+    increments and the batch's wall time."""
+
     n: int = 0
-    reached: int = 0
-    collided: int = 0
-    stalled: int = 0
+    outcomes: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(OUTCOMES, 0))
     increments_reached: list = dataclasses.field(default_factory=list)
     wall_s: float = 0.0
     interrupted: bool = False
+
+    @property
+    def reached(self) -> int:
+        """runs that reached the goal with no collision"""
+        return self.outcomes["reached"]
+
+    @property
+    def collided(self) -> int:
+        """runs the verifier flagged, reached or not"""
+        return self.outcomes["collided"]
+
+    def add(self, r: RunResult) -> None:
+        outcome = "collided" if r.collided else r.status
+        self.outcomes[outcome] = self.outcomes.get(outcome, 0) + 1
+        self.n += 1
+        if r.reached and not r.collided:
+            self.increments_reached.append(r.increments)
 
     def line(self) -> str:
         med = f"{np.median(self.increments_reached):.0f}" if self.increments_reached else "-"
         rate = self.n / self.wall_s if self.wall_s > 0 else float("nan")
         pct = 100.0 * self.reached / self.n if self.n else 0.0
         head = "INTERRUPTED after " if self.interrupted else ""
+        ends = ", ".join(f"{k} {v}" for k, v in self.outcomes.items() if k not in ("reached", "collided"))
         return (
-            f"{head}{self.n} scenes: reached {self.reached} ({pct:.1f} %), collided {self.collided}, "
-            f"stalled {self.stalled}, median increments (reached) {med}, {rate:.3g} runs/s"
+            f"{head}{self.n} scenes: reached without collision {self.reached} ({pct:.1f} %), "
+            f"collided {self.collided}; not reached: {ends}; "
+            f"median increments (reached) {med}, {rate:.3g} runs/s"
         )
 
 
@@ -79,7 +106,7 @@ def rows_for(run, wall_s: float, mode: str) -> list[dict]:
         m = measure[sceneid]
         rows.append(
             {
-                "scene": r.scene.name,
+                "scene": scene_key(r.scene),
                 "links": r.scene.nlink,
                 "reached": int(r.reached),
                 "collided": int(r.collided),
@@ -88,7 +115,7 @@ def rows_for(run, wall_s: float, mode: str) -> list[dict]:
                 "min_clearance": f"{r.min_clearance:.6g}",
                 "tip_error": f"{r.tip_error:.6g}",
                 "status": r.status,
-                "collided_at": r.collided_at,
+                "collided_at": r.collided_at if r.collided else "",
                 "corrections": r.corrections,
                 "net_scaled": r.net_scaled,
                 "field_iterations": int(run.field.iterations[sceneid]),
@@ -136,13 +163,11 @@ def _made(chunks: Iterator[list]) -> Iterator[list]:
             yield pending.result()
 
 
-def _progress(done: int, total: int | None, started: float) -> None:
-    if total:
-        width = 30
-        filled = int(width * done / total)
-        rate = done / max(time.perf_counter() - started, 1e-9)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {rate:.0f} runs/s")
-        sys.stderr.flush()
+def _progress_bar(total: int | None):
+    """A tqdm bar on stderr counting runs."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True, leave=True)
 
 
 def evaluate(
@@ -167,7 +192,10 @@ def evaluate(
     summary = Summary()
     started = time.perf_counter()
     keep = records is not None or on_chunk is not None
-    with atomic_file(out, "w", newline="") as fh:
+    bar = _progress_bar(total) if progress else None
+    with contextlib.ExitStack() as stack, atomic_file(out, "w", newline="") as fh:
+        if bar is not None:
+            stack.callback(bar.close)
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
         writer.writeheader()
         fh.flush()
@@ -178,6 +206,7 @@ def evaluate(
                 wall = time.perf_counter() - t0
                 rows = rows_for(run, wall, control.mode)
                 if records is not None:
+                    records.mkdir(exist_ok=True)  # made by the first finished chunk: nothing before
                     for sceneid, r in enumerate(run.results):
                         arrays = record_arrays(
                             r,
@@ -186,30 +215,25 @@ def evaluate(
                             run.field_s / len(batch),
                             run.run_s / len(batch),
                         )
-                        save_npz_atomic(records / f"{_stem(r.scene)}.npz", **arrays)
+                        save_npz_atomic(records / f"{scene_key(r.scene)}.npz", **arrays)
                 if on_chunk is not None:
                     on_chunk(run, run.results)
                 writer.writerows(rows)
                 fh.flush()
                 for r in run.results:
-                    summary.n += 1
-                    summary.reached += r.reached
-                    summary.collided += r.collided
-                    summary.stalled += r.status in ("stalled", "frozen")  # frozen: stalled at rest
-                    if r.reached:
-                        summary.increments_reached.append(r.increments)
-                if progress:
-                    _progress(summary.n, total, started)
+                    summary.add(r)
+                if bar is not None:
+                    bar.update(len(run.results))
         except KeyboardInterrupt:  # the finished rows are kept: the file is still published
             summary.interrupted = True
-    if progress:
-        sys.stderr.write("\n")
     summary.wall_s = time.perf_counter() - started
     return summary
 
 
-def _stem(scene: Scene) -> str:
-    """Record file name: the scene file's stem, or the generated scene's name."""
+def scene_key(scene: Scene) -> str:
+    """A scene's name in a batch: the scene file's stem (`hairpin` for hairpin.toml, whatever its
+    `name`), or a generated scene's name (`random_00042`). The CSV's `scene` column and the record
+    file `<key>.npz` both use it."""
     src = Path(scene.source)
     if src.suffix == ".toml":
         return src.stem
@@ -217,13 +241,18 @@ def _stem(scene: Scene) -> str:
 
 
 def expand_paths(patterns: Sequence[str]) -> list[Path]:
-    """Files, folders (their *.toml, sorted) and globs, in the order given, no duplicates."""
+    """Files, folders (their *.toml, sorted), globs and packaged scene names (`example2`, where no
+    file of that name exists), in the order given, no duplicates."""
     import glob
+
+    from manip.scene import packaged_names, packaged_scene_path
 
     out: list[Path] = []
     for pattern in patterns:
         p = Path(pattern)
-        if p.is_dir():
+        if not p.exists() and pattern in packaged_names():
+            found = [packaged_scene_path(pattern)]
+        elif p.is_dir():
             found = sorted(p.glob("*.toml"))
         elif any(ch in pattern for ch in "*?["):
             found = sorted(Path(x) for x in glob.glob(pattern, recursive=True))

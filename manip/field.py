@@ -103,9 +103,9 @@ def field_bytes(batch: SceneBatch, dtype: str) -> int:
     """Bytes the lane-packed field arrays of a batch take (values and free flags)."""
     nlane = field_kernels.NLANE[dtype]
     ngroup = -(-batch.nscene // nlane)
-    nx_max, ny_max = batch.grid_shape_np.max(axis=0)
+    nx_max, ny_max = (int(v) for v in batch.grid_shape_np.max(axis=0))  # Python ints: no int32 wrap
     itemsize = 8 if dtype == "float64" else 4
-    return int(2 * ngroup * nx_max * ny_max * nlane * itemsize)
+    return 2 * ngroup * nx_max * ny_max * nlane * itemsize
 
 
 def memory_limit() -> int:

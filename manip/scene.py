@@ -137,16 +137,20 @@ class Scene:
 
     def replace(self, **changes) -> Scene:
         """A copy with settings changed (validated like a file's)."""
-        checks = {
-            "grid": lambda v: _check_int(self.source, "field.grid", v, 2, MAX_GRID),
-            "iterations": lambda v: _check_int(self.source, "field.iterations", v, 0, 10**7),
-            "step": lambda v: _check_step(self.source, "control.step", v),
-            "control_points": lambda v: _check_int(self.source, "control.control_points", v, 1),
-        }
-        for key, value in changes.items():
-            if key in checks:
-                changes[key] = checks[key](value)
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **check_settings(changes, self.source))
+
+
+def check_settings(changes: dict, source: str) -> dict:
+    """Scene settings (grid, iterations, step, control_points) validated as a file's keys are;
+    other attributes pass unchecked. A bad value raises SceneError naming `source` and the
+    file key (`field.grid`)."""
+    checks = {
+        "grid": lambda v: _check_int(source, "field.grid", v, 2, MAX_GRID),
+        "iterations": lambda v: _check_int(source, "field.iterations", v, 0, 10**7),
+        "step": lambda v: _check_step(source, "control.step", v),
+        "control_points": lambda v: _check_int(source, "control.control_points", v, 1),
+    }
+    return {key: checks[key](value) if key in checks else value for key, value in changes.items()}
 
 
 def load_scene(path: str | Path) -> Scene:

@@ -46,16 +46,15 @@ def test_folder_of_scenes_with_records(tmp_path, capsys):
     scenes = packaged_scene_path("example1").parent
     assert main(["batch", str(scenes), "--out", str(out), "--records", str(records), "--budget", "300"]) == 0
     summary = capsys.readouterr().out.strip().splitlines()[-1]
-    assert summary.startswith("paper: 4 scenes: reached")
+    assert summary.startswith("paper: 4 scenes: reached without collision ")
     rows = _read(out)
     assert list(rows[0])[: len(CONTRACT_COLUMNS)] == CONTRACT_COLUMNS and list(rows[0]) == COLUMNS
-    assert [r["scene"] for r in rows] == ["example1", "example2", "example3", "hairpin_w50_l35"]
-    assert sorted(p.name for p in records.iterdir()) == [
-        "example1.npz", "example2.npz", "example3.npz", "hairpin.npz",
-    ]  # fmt: skip
+    # the CSV's scene names are the record files' names: the file stems (hairpin.toml's own
+    # name is hairpin_w50_l35)
+    assert [r["scene"] for r in rows] == ["example1", "example2", "example3", "hairpin"]
+    assert sorted(p.name for p in records.iterdir()) == [f"{r['scene']}.npz" for r in rows]
     for r in rows:
-        stem = "hairpin" if r["scene"].startswith("hairpin") else r["scene"]
-        rec = load_record(records / f"{stem}.npz")
+        rec = load_record(records / f"{r['scene']}.npz")
         assert int(r["increments"]) + 1 == len(rec["angles"])
         assert int(r["collided"]) == int(rec["collided"])
         for key in ("min_clearance", "tip_error", "route_length", "route_clearance", "route_turning"):
@@ -162,6 +161,9 @@ def test_interrupted_batch_keeps_complete_rows(tmp_path):
         (["batch", "--random", "3", "--out", "{tmp}/r.txt"], "must end in .csv"),
         (["batch", "--random", "3", "--chunk", "0", "--out", "{tmp}/r.csv"], "--chunk"),
         (["batch", "--random", "x", "--out", "{tmp}/r.csv"], "--random"),
+        (["batch", "--random", "0", "--out", "{tmp}/r.csv"], "--random 0: nothing to run"),
+        (["batch", "--random", "2", "--grid", "5000", "--out", "{tmp}/r.csv"], "--grid 5000: must satisfy"),
+        (["batch", "example9", "--out", "{tmp}/r.csv"], "example9: no such file"),
         (
             ["batch", "--random", "3", "--watch", ",", "--rerun", "{tmp}/w.rrd", "--out", "{tmp}/r.csv"],
             "--watch",
@@ -185,3 +187,79 @@ def test_one_bad_file_among_many_stops_before_anything_runs(tmp_path, capsys):
     assert main(["batch", str(tmp_path), "--out", str(out)]) == 2
     assert "b.toml: field.grid" in capsys.readouterr().err
     assert list(out.parent.iterdir()) == []
+
+
+def test_packaged_names_from_any_folder_and_empty_cells_for_no_collision(tmp_path, monkeypatch, capsys):
+    """`manip batch example2 r1.toml` in a folder with no scenes/: a packaged name is found as
+    `manip run` finds it; collided_at is the first touching increment where the verifier flagged
+    one and an empty cell where it flagged none (settling alone: example2 collides, random
+    field 1 is reached cleanly)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "r1.toml").write_text(random_scene(1).text)
+    assert main(["batch", "example2", "r1.toml", "--settle-only", "--out", "r.csv", "--quiet"]) == 0
+    rows = {r["scene"]: r for r in _read(tmp_path / "r.csv")}
+    assert list(rows) == ["example2", "r1"]
+    assert rows["example2"]["collided"] == "1" and int(rows["example2"]["collided_at"]) >= 1
+    assert rows["r1"]["collided"] == "0" and rows["r1"]["collided_at"] == ""
+    assert rows["r1"]["reached"] == "1"
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert ": 2 scenes: reached without collision 1 (50.0 %), collided 1; not reached: stalled 0," in summary
+
+
+def test_summary_counts_each_outcome_apart():
+    """A run that reached but collided counts as collided, never as reached."""
+    from types import SimpleNamespace as Run
+
+    from manip.evaluate import Summary
+
+    summary = Summary()
+    for reached, collided, status in [
+        (True, False, "reached"), (True, False, "reached"), (True, True, "reached"), (False, True, "stalled"),
+        (False, False, "stalled"), (False, False, "frozen"), (False, False, "budget"),
+        (False, False, "unreachable"),
+    ]:  # fmt: skip
+        summary.add(Run(reached=reached, collided=collided, status=status, increments=10))
+    summary.wall_s = 2.0
+    assert summary.n == 8 and summary.reached == 2 and summary.collided == 2
+    assert summary.line() == (
+        "8 scenes: reached without collision 2 (25.0 %), collided 2; not reached: stalled 1, frozen 1, "
+        "budget 1, unreachable 1, no direction 0; median increments (reached) 10, 4 runs/s"
+    )
+
+
+def test_progress_bar_counts_runs(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    out = tmp_path / "r.csv"
+    assert (
+        main(["batch", "--random", "3", "--settle-only", "--budget", "20", "--chunk", "2", "--out", str(out)])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "3/3" in err and "run/s" in err, err
+
+
+def test_field_bytes_do_not_wrap_at_the_largest_grid():
+    """250 scenes on 4097 x 4097 grids: 64 GiB, past what int32 arithmetic can hold."""
+    from manip.batch import SceneBatch
+    from manip.field import field_bytes
+    from manip.scene import MAX_GRID
+
+    scene = random_scene(0).replace(grid=MAX_GRID)
+    nx, ny = scene.grid_shape
+    ngroup = -(-250 // 8)
+    assert field_bytes(SceneBatch([scene] * 250), "float64") == 2 * ngroup * nx * ny * 8 * 8 > 2**32
+
+
+def test_memory_guard_refuses_the_largest_grid_before_allocating(tmp_path, capsys):
+    """`manip batch --random 1000 --grid 4096` at its real size: exit 2, one line, nothing written
+    (the first chunk's 250 fields need about 64 GiB; the guard allows half the machine's memory)."""
+    from manip.field import memory_limit
+
+    if memory_limit() >= 64 * 2**30:
+        pytest.skip("this machine has the memory for it")
+    out, records = tmp_path / "r.csv", tmp_path / "records"
+    args = ["batch", "--random", "1000", "--grid", "4096", "--out", str(out), "--records", str(records)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "GiB" in err and "--chunk" in err, err
+    assert list(tmp_path.iterdir()) == []

@@ -1,6 +1,7 @@
 """The command line (CONTRACT.md): `manip run`, `manip field`, and bad input's one message and exit 2."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -50,7 +51,11 @@ def test_field_overrides_and_float32(tmp_path):
         (["field", "--out", "{tmp}/f.txt"], "must end in .npz"),
         (["field", "--iterations", "-2", "--out", "{tmp}/f.npz"], "--iterations"),
         (["field", "--iterations", "x", "--out", "{tmp}/f.npz"], "--iterations"),
-        (["field", "--grid", "1", "--out", "{tmp}/f.npz"], "field.grid"),
+        (["field", "--grid", "1", "--out", "{tmp}/f.npz"], "--grid 1: must satisfy 2 <= grid"),
+        (
+            ["field", "--grid", "100000", "--out", "{tmp}/f.npz"],
+            "--grid 100000: must satisfy 2 <= grid <= 4096",
+        ),
         (["field", "--dtype", "float16", "--out", "{tmp}/f.npz"], "--dtype"),
         (["field", "--device", "cuda:9", "--out", "{tmp}/f.npz"], "--device cuda:9"),
         (["field", "--out", "{tmp}/f.npz", "--frobnicate"], "unrecognized arguments"),
@@ -64,7 +69,9 @@ def test_field_overrides_and_float32(tmp_path):
         (["run", "--out", "{tmp}/no/r.npz"], "does not exist"),
         (["run", "--rerun", "{tmp}/r.npz"], "r.npz: must end in .rrd"),
         (["run", "missing.toml"], "missing.toml: no such file"),
-        (["run", "--control-points", "0"], "control.control_points"),
+        (["run", "--control-points", "0"], "--control-points 0: must satisfy 1 <= control_points"),
+        (["run", "--grid", "5000"], "--grid 5000: must satisfy 2 <= grid <= 4096"),
+        (["run", "--step", "0.9"], "--step 0.9: must lie in (0, 0.5] rad"),
     ],
 )
 def test_bad_command_line(tmp_path, capsys, args, needle):
@@ -137,6 +144,8 @@ def test_run_settle_only_and_overrides(tmp_path, capsys):
 def test_run_rerun_recording_verifies(tmp_path, capsys):
     rrd = tmp_path / "r.rrd"
     assert main(["run", "--rerun", str(rrd), "--budget", "50"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.endswith(f" -> recording {rrd}"), line  # says where the recording went
     assert [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
@@ -173,3 +182,118 @@ def test_run_slide_route_plans_and_records_the_route(tmp_path, capsys):
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]
     proc = subprocess.run(verify, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_run_says_where_both_outputs_went(tmp_path, capsys):
+    out, rrd = tmp_path / "r.npz", tmp_path / "r.rrd"
+    assert main(["run", "--settle-only", "--budget", "20", "--out", str(out), "--rerun", str(rrd)]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.endswith(f" -> {out}, recording {rrd}"), line
+    assert out.exists() and rrd.exists()
+
+
+@pytest.mark.parametrize("command", [["run"], ["batch", "--random", "2", "--out", "{tmp}/r.csv"]])
+def test_spawn_without_a_display_fails_at_once(tmp_path, capsys, monkeypatch, command):
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    args = [a.replace("{tmp}", str(tmp_path)) for a in [*command, "--spawn"]]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("manip: error: --spawn: no display"), err
+    assert "--rerun FILE.rrd" in err and "rerun --serve-web FILE.rrd" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_help_describes_the_tool_and_every_command(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    assert "CONTRACT" not in text and "snake arms" in text
+    for command in ("run", "batch", "field"):
+        assert f"    {command} " in text, command  # listed with its one-line help
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        sub = capsys.readouterr().out
+        example = sub.rsplit("\nexample", 1)[-1]
+        assert f"usage: manip {command}" in sub and f"\n  manip {command} " in example, command
+        assert "Exit code" in sub and "--verbose" in sub
+
+
+def _manip(args, cwd, env=None):
+    return subprocess.run(
+        [sys.executable, "-m", "manip", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+    )
+
+
+def test_warp_start_up_messages_only_when_asked(tmp_path):
+    """No Warp banner or driver warning on stderr or stdout unless --verbose asks for them."""
+    quiet = _manip(["field", "--out", "f.npz"], tmp_path)
+    assert quiet.returncode == 0, quiet.stderr
+    assert "Warp" not in quiet.stderr + quiet.stdout, quiet.stderr + quiet.stdout
+    loud = _manip(["field", "--out", "f.npz", "--verbose"], tmp_path)
+    assert loud.returncode == 0, loud.stderr
+    assert "Warp " in loud.stdout + loud.stderr and "initialized" in loud.stdout + loud.stderr
+
+
+def test_kernels_loaded_up_front_cover_every_launch(tmp_path):
+    """After manip.warmup.load_kernels, a batch (field, increments, verifier, environment
+    measure) loads no further Warp module, so no compile time falls inside the timed run."""
+    code = """
+import dataclasses, warp as wp
+wp.config.log_level = wp.LOG_WARNING
+from manip.warmup import load_kernels
+load_kernels("float64", "cpu")
+print("LOADED", flush=True)
+wp.config.log_level = wp.LOG_INFO
+from manip.control import ControlSettings, run_scenes
+from manip.evaluate import route_measures
+from manip.generate import random_scene
+run = run_scenes([random_scene(s) for s in range(3)], ControlSettings(budget=30))
+route_measures(run)
+print("DONE", flush=True)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    after = proc.stdout.split("LOADED", 1)[1]
+    assert "DONE" in after and "load on device" not in after, after
+
+
+def test_load_kernels_says_once_when_it_is_slow(monkeypatch):
+    """A load still going after slow_s calls on_slow once; a quick one never does."""
+    import time
+
+    import warp as wp
+
+    from manip import warmup
+
+    calls = []
+    warmup.load_kernels("float64", "cpu", ("field",), on_slow=lambda: calls.append("warm"), slow_s=60.0)
+    force_load = wp.force_load
+
+    def slow_load(**kw):  # a cold cache, without compiling anything
+        time.sleep(0.5)
+        force_load(**kw)
+
+    monkeypatch.setattr(wp, "force_load", slow_load)
+    warmup.load_kernels("float64", "cpu", ("field",), on_slow=lambda: calls.append("cold"), slow_s=0.1)
+    assert calls == ["cold"]
+
+
+@pytest.mark.slow
+def test_first_run_on_an_empty_kernel_cache_says_it_compiles(tmp_path):
+    """A cold kernel cache: one line on stderr says the kernels are being compiled; the run
+    still succeeds and its summary line follows."""
+    proc = _manip(
+        ["run", "--settle-only", "--budget", "20"], tmp_path, env={"WARP_CACHE_PATH": str(tmp_path / "cache")}
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "compiling the Warp kernels" in lines[0], proc.stderr
+    assert str(tmp_path / "cache") in lines[0]
+    assert proc.stdout.startswith("example2: settle: ")
