@@ -14,7 +14,7 @@ launches chunks of increments and turns the history into frames. Per increment:
   bounded by a counter (§4.1.2). Dynamic margin (eq 13): m_k = clamp(d_theta l_t, m_min,
   m_max), and where d_theta l_t exceeds m_max link k turns by m_max / l_t instead ("slows
   down as the device extends").
-- geometry 2, "slide" (issue 8): settling proposes a turn for every link; each link whose
+- geometry 2, "slide" (our soft contact): settling proposes a turn for every link; each link whose
   true clearance to something is under the activation distance contributes a linear
   constraint "this clearance may shrink at most to m_min"; the proposal is projected onto
   those half-spaces (cyclic projections, clipped to a per-link cap), so a link meeting an

@@ -10,7 +10,7 @@ Modes (ControlSettings.mode; SPEC §3-4, §8):
 - "settle": Graham's settling alone (paper Fig. 9d): no geometric layer, no safety net;
 - "paper": the paper's method as read: settling, margin ellipses (u + m, v + m), ELLIPSE,
   BACK (eq 14 as SPEC §4 reads it), dynamic margins (eq 13), and an exact safety net;
-- "slide": issue 8's soft contact that keeps the arm moving (see kernels/control.py).
+- "slide": our soft contact that keeps the arm moving (see kernels/control.py).
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class ControlSettings:
     """How the arm is driven. Every default is stated here and recorded with a run."""
 
     mode: str = "paper"
-    """'settle' (settling alone), 'paper' (the method as read) or 'slide' (issue 8)"""
+    """'settle' (settling alone), 'paper' (the method as read) or 'slide' (our soft contact)"""
     margin_shape: str = "grown"
     """'grown': margin ellipse with semi-axes (u + m, v + m), the paper's; 'offset': every
     point closer than m to the true ellipse (a true gap m, also at the ends of thin ellipses)"""

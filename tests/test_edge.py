@@ -1,4 +1,4 @@
-"""Numerical edge cases (issue 7): every case ends with a stated reason, finite numbers, and no
+"""Numerical edge cases: every case ends with a stated reason, finite numbers, and no
 collision in the geometric modes."""
 
 import dataclasses

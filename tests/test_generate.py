@@ -129,8 +129,8 @@ def _assert_same_scene(a, b):
 
 def test_a_random_scene_is_what_reading_its_text_back_gives():
     """random_scene builds its Scene from the numbers it writes, checked as the loader checks a
-    file; on seeds 0-29 it equals parse_scene of its own text, field for field (a one-off
-    compared seeds 0-2999)."""
+    file; on seeds 0-29 it equals parse_scene of its own text, field for field (the same
+    comparison holds on seeds 0-2999; too slow for the test suite)."""
     from manip.scene import parse_scene
 
     for seed in range(30):

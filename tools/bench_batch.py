@@ -2,7 +2,7 @@
 
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
     python tools/bench_batch.py --sizes 1,100,1000 --mode paper
-    python tools/bench_batch.py --sizes 1000 --ab 3   # the launch before and now, same scenes
+    python tools/bench_batch.py --sizes 1000 --ab 3   # static halves and lane view vs the launch
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
     python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide-fast:freeze=0   # one setting
     python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
@@ -54,7 +54,8 @@ def main(argv=None) -> int:
         type=int,
         default=0,
         metavar="ROUNDS",
-        help="instead: batch 1000, the launch before (static halves, lane-view field) and now, interleaved",
+        help="instead: batch 1000, a baseline launch (static halves, lane-view field) and the package's, "
+        "interleaved",
     )
     ap.add_argument(
         "--generate-only",
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--versus",
         metavar="MODE[:KEY=VALUE,...]",
-        help="with --ab: the baseline is this mode (same scenes, interleaved), not the old launch; "
+        help="with --ab: the baseline is this mode (same scenes, interleaved), not the halves launch; "
         "KEY=VALUE pairs change its ControlSettings (slide-fast:freeze=0)",
     )
     args = ap.parse_args(argv)
@@ -98,7 +99,7 @@ def main(argv=None) -> int:
     if args.ab and args.static:
         return interleave(scenes[:1000], [("static", control, static), ("dynamic", control, None)], args.ab)
     if args.ab:
-        return interleave(scenes[:1000], [("before", control, before), ("now", control, None)], args.ab)
+        return interleave(scenes[:1000], [("halves", control, halves), ("manip", control, None)], args.ab)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
     extra = " best runs/s | CPU core-s per 1000 runs |" if args.repeat > 1 else ""
@@ -131,9 +132,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def before(ctl, watch) -> None:
-    """run_scenes on_start hook: the controller's launch as it was before (every scene in static
-    halves, the field's lane view); results are the same."""
+def halves(ctl, watch) -> None:
+    """run_scenes on_start hook: a simpler launch as a baseline (every scene in static halves,
+    the field read through its lane view); results are the same."""
     ctl.balance = False
     ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
@@ -164,8 +165,8 @@ def settings_from(spec: str) -> ControlSettings:
 
 
 def static(ctl, watch) -> None:
-    """run_scenes on_start hook: each thread an even share of the running scenes by count (the
-    launch before the shared counter, kernels/claim.py); results are the same."""
+    """run_scenes on_start hook: each thread an even share of the running scenes by count,
+    instead of taking them from the shared counter (kernels/claim.py); results are the same."""
     ctl.dynamic = False
 
 

@@ -9,7 +9,7 @@ Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle ce
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
 budget out of the way), the verifier included. Throughput = increments done / wall time of the
 increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
-same process. The target (issue 3): 1,000,000 scene-increments/s at batch 1000.
+same process. The target: 1,000,000 scene-increments/s at batch 1000.
 Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
 --ablate: slide (or the first --mode) on random fields (seeds 0..N-1), each held running for
 512 increments, with one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps

@@ -1,7 +1,7 @@
-"""Run a script with `manip` imported from another checkout: old and new code compared in turn.
+"""Run a script with `manip` imported from another checkout: two versions of the code timed in turn.
 
-    git worktree add /tmp/s6 ac44d84          # session 6's tree
-    python tools/with_tree.py /tmp/s6 tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 4
+    git worktree add /tmp/other COMMIT        # any commit of this repository
+    python tools/with_tree.py /tmp/other tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 4
     python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 4     # this tree
 
 The package is installed in editable mode from one tree; this puts a finder first on
