@@ -212,7 +212,7 @@ MODES = {
     "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200, net_room=1.0),
     "slide-persist-stride": _PERSIST_STRIDE,
 }
-"""Named presets (README, "Modes"):
+"""Named presets (docs/method.md, "Methods"; docs/results.md):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
 - paper: the method as read: settling, ELLIPSE, BACK, dynamic margins, plus the exact net;
 - slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
@@ -234,7 +234,7 @@ MODES = {
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
   projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
   from anything (stride; the verifier checks such steps as densely as the others). Set from
-  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README). An arm that
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (docs/results.md). An arm that
   has come to rest (200 increments without progress, no angle more than d_theta from where it
   was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
   the same reach there and on 10000-10999, a fifth fewer increments); the safety net lets a
@@ -327,9 +327,9 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
       alpha (alternating, so the fold does not drift sideways), alpha 0.3, 0.5, 0.2, 0.8 rad;
     - "across": a zigzag across psi whose joints alternate between two lines beside the
       base's line, a = opening * l / 2 either side, each link nearly across the field.
-    Measured (README): "along" reaches Examples 1 and 2 and every hairpin link length up to
-    0.9 w; "across" reaches Example 1 only and misses some short hairpin links; random fields
-    alike (91.6 against 92.2 % with `slide`).
+    Measured (docs/method.md, "The start"): "along" reaches Examples 1 and 2 and every hairpin
+    link length up to 0.9 w; "across" reaches Example 1 only and misses some short hairpin
+    links; random fields alike (91.6 against 92.2 % with `slide`).
     The first fold whose links keep a gap of twice the largest margin from every obstacle,
     wall and the envelope is taken (the asked-for shape first, then the other); failing that,
     the first that touches nothing.

@@ -41,7 +41,7 @@ the mode, the scene's source, and the planned route the run followed (slide-rout
 the field's own)."""
 
 
-OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "no direction")
+OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
 """How a run ends, for the summary: `collided` where the verifier flagged any increment (whatever
 the stop reason), else the run's status; so `reached` counts runs that reached with no collision."""
 

@@ -30,7 +30,7 @@ class FieldSettings:
     """How to solve a field. Every default is stated here and recorded with a run."""
 
     dtype: str = "float64"
-    """'float64' (default) or 'float32' (see README: where float32 underflows)"""
+    """'float64' (default) or 'float32' (docs/method.md: where float32 underflows)"""
     converge: bool = False
     """solve to the CONTRACT.md tolerance instead of a fixed sweep count"""
     iterations: int | None = None
@@ -125,8 +125,8 @@ class Field:
             nx, ny = batch.grid_shape_np.max(axis=0)
             raise FieldMemoryError(
                 f"field: {batch.nscene} scene(s) on grids up to {nx} x {ny} need {need / 2**30:.1f} GiB, "
-                f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid or "
-                "fewer scenes a batch (--chunk)"
+                f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid "
+                "(--grid) or fewer scenes a batch (--chunk)"
             )
         self.batch = batch
         self.settings = settings

@@ -223,7 +223,7 @@ def test_summary_counts_each_outcome_apart():
     assert summary.n == 8 and summary.reached == 2 and summary.collided == 2
     assert summary.line() == (
         "8 scenes: reached without collision 2 (25.0 %), collided 2; not reached: stalled 1, frozen 1, "
-        "budget 1, unreachable 1, no direction 0; median increments (reached) 10, 4 runs/s"
+        "budget 1, unreachable 1, infeasible 0, no direction 0; median increments (reached) 10, 4 runs/s"
     )
 
 

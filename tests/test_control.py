@@ -582,8 +582,8 @@ def test_unreachable_goal_ends_at_once():
 
 
 def test_slide_reaches_examples_1_2_and_the_paper_hairpin(example_runs):
-    """End to end where the method gets through (README): Examples 1 (our reconstruction) and 2,
-    and the width-50 hairpin with the paper's 35-unit links. Example 3 stalls (README)."""
+    """End to end where the method gets through (docs/results.md): Examples 1 (our reconstruction) and 2,
+    and the width-50 hairpin with the paper's 35-unit links. Example 3 stalls (docs/results.md)."""
     by_name = {r.scene.name: r for r in example_runs["slide"].results}
     for name in ("example1", "example2", "hairpin_w50_l35"):
         r = by_name[name]
