@@ -185,10 +185,14 @@ def test_run_slide_route_plans_and_records_the_route(tmp_path, capsys):
 
 
 def test_run_says_where_both_outputs_went(tmp_path, capsys):
-    out, rrd = tmp_path / "r.npz", tmp_path / "r.rrd"
-    assert main(["run", "--settle-only", "--budget", "20", "--out", str(out), "--rerun", str(rrd)]) == 0
+    """Settling alone reaches random field 1 cleanly."""
+    from manip.generate import random_scene
+
+    scene, out, rrd = tmp_path / "r1.toml", tmp_path / "r.npz", tmp_path / "r.rrd"
+    scene.write_text(random_scene(1).text)
+    assert main(["run", str(scene), "--settle-only", "--out", str(out), "--rerun", str(rrd)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert line.endswith(f" -> {out}, recording {rrd}"), line
+    assert line.endswith(f" -> {out}, recording {rrd}") and ": reached after " in line, line
     assert out.exists() and rrd.exists()
 
 
