@@ -10,7 +10,7 @@ Modes (ControlSettings.mode; SPEC §3-4, §8):
 - "settle": Graham's settling alone (paper Fig. 9d): no geometric layer, no safety net;
 - "paper": the paper's method as read: settling, margin ellipses (u + m, v + m), ELLIPSE,
   BACK (eq 14 as SPEC §4 reads it), dynamic margins (eq 13), and an exact safety net;
-- "slide": issue 8's soft contact that keeps the arm moving (see kernels/control.py).
+- "slide": our soft contact that keeps the arm moving (see kernels/control.py).
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class ControlSettings:
     """How the arm is driven. Every default is stated here and recorded with a run."""
 
     mode: str = "paper"
-    """'settle' (settling alone), 'paper' (the method as read) or 'slide' (issue 8)"""
+    """'settle' (settling alone), 'paper' (the method as read) or 'slide' (our soft contact)"""
     margin_shape: str = "grown"
     """'grown': margin ellipse with semi-axes (u + m, v + m), the paper's; 'offset': every
     point closer than m to the true ellipse (a true gap m, also at the ends of thin ellipses)"""
@@ -221,7 +221,7 @@ MODES = {
     "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200, net_room=1.0),
     "slide-persist-stride": _PERSIST_STRIDE,
 }
-"""Named presets (README, "Modes"):
+"""Named presets (docs/method.md, "Methods"; docs/results.md):
 - settle: Graham's settling alone, eq 6 (paper Fig. 9d);
 - paper: the method as read: settling, ELLIPSE, BACK, dynamic margins, plus the exact net;
 - slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
@@ -243,7 +243,7 @@ MODES = {
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
   projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
   from anything (stride; the verifier checks such steps as densely as the others). Set from
-  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (README). An arm that
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (docs/results.md). An arm that
   has come to rest (200 increments without progress, no angle more than d_theta from where it
   was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
   the same reach there and on 10000-10999, a fifth fewer increments); the safety net lets a
@@ -342,9 +342,9 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
       alpha (alternating, so the fold does not drift sideways), alpha 0.3, 0.5, 0.2, 0.8 rad;
     - "across": a zigzag across psi whose joints alternate between two lines beside the
       base's line, a = opening * l / 2 either side, each link nearly across the field.
-    Measured (README): "along" reaches Examples 1 and 2 and every hairpin link length up to
-    0.9 w; "across" reaches Example 1 only and misses some short hairpin links; random fields
-    alike (91.6 against 92.2 % with `slide`).
+    Measured (docs/method.md, "The start"): "along" reaches Examples 1 and 2 and every hairpin
+    link length up to 0.9 w; "across" reaches Example 1 only and misses some short hairpin
+    links; random fields alike (91.6 against 92.2 % with `slide`).
     The first fold whose links keep a gap of twice the largest margin from every obstacle,
     wall and the envelope is taken (the asked-for shape first, then the other); failing that,
     the first that touches nothing.

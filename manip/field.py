@@ -30,7 +30,7 @@ class FieldSettings:
     """How to solve a field. Every default is stated here and recorded with a run."""
 
     dtype: str = "float64"
-    """'float64' (default) or 'float32' (see README: where float32 underflows)"""
+    """'float64' (default) or 'float32' (docs/method.md: where float32 underflows)"""
     converge: bool = False
     """solve to the CONTRACT.md tolerance instead of a fixed sweep count"""
     iterations: int | None = None
@@ -103,9 +103,9 @@ def field_bytes(batch: SceneBatch, dtype: str) -> int:
     """Bytes the lane-packed field arrays of a batch take (values and free flags)."""
     nlane = field_kernels.NLANE[dtype]
     ngroup = -(-batch.nscene // nlane)
-    nx_max, ny_max = batch.grid_shape_np.max(axis=0)
+    nx_max, ny_max = (int(v) for v in batch.grid_shape_np.max(axis=0))  # Python ints: no int32 wrap
     itemsize = 8 if dtype == "float64" else 4
-    return int(2 * ngroup * nx_max * ny_max * nlane * itemsize)
+    return 2 * ngroup * nx_max * ny_max * nlane * itemsize
 
 
 def memory_limit() -> int:
@@ -125,8 +125,8 @@ class Field:
             nx, ny = batch.grid_shape_np.max(axis=0)
             raise FieldMemoryError(
                 f"field: {batch.nscene} scene(s) on grids up to {nx} x {ny} need {need / 2**30:.1f} GiB, "
-                f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid or "
-                "fewer scenes a batch (--chunk)"
+                f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); use a smaller grid "
+                "(--grid) or fewer scenes a batch (--chunk)"
             )
         self.batch = batch
         self.settings = settings

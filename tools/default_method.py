@@ -156,7 +156,8 @@ def main() -> None:
         print("examples:")
         report["examples"] = examples()
         print(
-            "\n| scene | reached | stage | increments | collided | field + run [ms] |\n|---|---|---|---|---|---|"
+            "\n| scene | reached | stage | increments | collided | field + run [ms] |"
+            "\n|---|---|---|---|---|---|"
         )
         for r in report["examples"]:
             stage = r["stage"] + (f" ({r['variant']})" if r["variant"] else "")
