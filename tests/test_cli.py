@@ -304,11 +304,11 @@ def test_load_kernels_says_once_when_it_is_slow(monkeypatch):
 @pytest.mark.slow
 def test_first_run_on_an_empty_kernel_cache_says_it_compiles(tmp_path):
     """A cold kernel cache: one line on stderr says the kernels are being compiled; the run
-    still succeeds and its summary line follows."""
+    still runs and its summary line follows."""
     proc = _manip(
         ["run", "--settle-only", "--budget", "20"], tmp_path, env={"WARP_CACHE_PATH": str(tmp_path / "cache")}
     )
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == 1, proc.stderr  # ran, and did not reach in 20 increments
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "compiling the Warp kernels" in lines[0], proc.stderr
     assert str(tmp_path / "cache") in lines[0]

@@ -126,8 +126,8 @@ def test_the_fuzzers_writer_round_trips_a_valid_scene():
 )
 @given(mutated())
 def test_mutated_files_through_the_command_line(tmp_path_factory, text):
-    """`manip run` on a mutated file: a run and a record (exit 0), or exit 2 with one line naming
-    the file, and nothing written. Never a traceback."""
+    """`manip run` on a mutated file: a run and a record (exit 0 reached, 1 not), or exit 2 with
+    one line naming the file, and nothing written. Never a traceback."""
     import contextlib
     import io
 
@@ -146,7 +146,7 @@ def test_mutated_files_through_the_command_line(tmp_path_factory, text):
         assert message.startswith(f"manip: error: {scene}") and len(message.splitlines()) == 1, message
         assert not out.exists()
     else:
-        assert code == 0 and out.exists(), message
+        assert code in (0, 1) and out.exists(), message
         with np.load(out) as d:
             assert np.isfinite(d["angles"]).all() and np.isfinite(d["joints"]).all()
             assert np.isfinite(d["min_clearance"]) and np.isfinite(d["tip_error"])
