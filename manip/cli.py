@@ -359,7 +359,7 @@ def cmd_batch(args) -> int:
     import functools
 
     from manip.control import StartError
-    from manip.evaluate import evaluate, expand_paths, scene_key
+    from manip.evaluation import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import random_scene
     from manip.scene import load_scene
@@ -459,7 +459,7 @@ def _watch_filter(spec: str):
         raise BadInput("--watch: give indices, names or 'failures'")
     if items == ["failures"]:
         return lambda index, r: (not r.reached) or r.collided
-    from manip.evaluate import scene_key
+    from manip.evaluation import scene_key
 
     indices = {int(x) for x in items if x.isdigit()}
     names = {x for x in items if not x.isdigit()}

@@ -313,6 +313,14 @@ class RunResult:
     """this scene's share of each stage's wall time, by stage name [s]"""
     infeasible_gap: float | None = None
     """status 'infeasible': how far the tip's reachable set stays from the goal tolerance [units]"""
+    settings_json: str = ""
+    """JSON of every setting the run used (the record's `settings`); set by manip.method.solve"""
+    field_iterations: int = 0
+    """iterations the scene's own field received"""
+    field_s: float = 0.0
+    """the scene's share of the field solve's wall time [s]"""
+    run_s: float = 0.0
+    """the scene's share of the run's wall time, every stage [s]"""
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:

@@ -363,16 +363,27 @@ def solve(
                 share[i][stage.name] = wall / len(todo)
         stage_s[stage.name] = time.perf_counter() - ts
     t3 = time.perf_counter()
-    results = [dataclasses.replace(r, stage_s=share[i]) for i, r in enumerate(results)]
+    out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s)
+    settings = out.settings_json()
+    results = [
+        dataclasses.replace(
+            r,
+            stage_s=share[i],
+            settings_json=settings,
+            field_iterations=int(field.iterations[i]),
+            field_s=(t1 - t0) / max(n, 1),
+            run_s=sum(share[i].values()) - (t1 - t0) / max(n, 1),
+        )  # fmt: skip
+        for i, r in enumerate(results)
+    ]
     if not one_stage:
         for sceneid in watch:
             if on_frame is not None:
                 for frame in frames_of(results[sceneid], sceneid):
                     on_frame(frame)
         results = [r if i in keep_ids else _without_history(r) for i, r in enumerate(results)]
-    return MethodRun(
-        results, field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s
-    )
+    out.results = results
+    return out
 
 
 def _without_history(r: RunResult) -> RunResult:

@@ -15,7 +15,7 @@ import rerun.chunk as rc
 
 from manip.cli import main
 from manip.control import MODES, run_scenes
-from manip.evaluate import COLUMNS
+from manip.evaluation import COLUMNS
 from manip.generate import random_scene
 from manip.record import load_record
 from manip.scene import packaged_scene_path
@@ -222,7 +222,7 @@ def test_summary_counts_each_outcome_apart():
     """A run that reached but collided counts as collided, never as reached."""
     from types import SimpleNamespace as Run
 
-    from manip.evaluate import Summary
+    from manip.evaluation import Summary
 
     summary = Summary()
     for reached, collided, status in [

@@ -268,7 +268,7 @@ load_kernels("float64", "cpu")
 print("LOADED", flush=True)
 wp.config.log_level = wp.LOG_INFO
 from manip.control import ControlSettings, run_scenes
-from manip.evaluate import route_measures
+from manip.evaluation import route_measures
 from manip.generate import random_scene
 run = run_scenes([random_scene(s) for s in range(3)], ControlSettings(budget=30))
 route_measures(run)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import io
 import math
 import sys
 import time
@@ -179,7 +180,7 @@ def _progress_bar(total: int | None):
 
 def evaluate(
     scenes: Iterable[Scene | Callable[[], Scene]],
-    out: Path,
+    out: Path | None,
     how: Method,
     field_settings: FieldSettings | None = None,
     chunk: int = 1000,
@@ -188,11 +189,13 @@ def evaluate(
     progress: bool = False,
     on_chunk: Callable[[object, Sequence[RunResult]], None] | None = None,
     device: str | None = None,
+    on_rows: Callable[[list[dict]], None] | None = None,
 ) -> Summary:
     """Run every scene, write the CSV (and records), return the summary.
 
     `scenes` may hold callables that make a scene (generated fields are made a chunk at a
-    time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it)."""
+    time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it), `on_rows(rows)`
+    its rows. `out` None writes no file."""
     from manip.record import atomic_file, record_arrays, save_npz_atomic
 
     field_settings = field_settings or FieldSettings()
@@ -200,7 +203,10 @@ def evaluate(
     started = time.perf_counter()
     keep = records is not None or on_chunk is not None
     bar = _progress_bar(total) if progress else None
-    with contextlib.ExitStack() as stack, atomic_file(out, "w", newline="") as fh:
+    with (
+        contextlib.ExitStack() as stack,
+        atomic_file(out, "w", newline="") if out is not None else contextlib.nullcontext(io.StringIO()) as fh,
+    ):
         if bar is not None:
             stack.callback(bar.close)
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
@@ -227,6 +233,8 @@ def evaluate(
                     on_chunk(run, run.results)
                 writer.writerows(rows)
                 fh.flush()
+                if on_rows is not None:
+                    on_rows(rows)
                 for r in run.results:
                     summary.add(r)
                 if bar is not None:

@@ -1,0 +1,120 @@
+"""The Python API (README "Python API"): load scenes, run a method, evaluate a batch, save and
+watch records. The command line is a thin layer over the same functions.
+
+    import manip
+    scene = manip.load_scene("example2")            # a TOML path or a packaged name
+    result = manip.run(scene)                        # the default method; a RunResult
+    manip.save_record(result, "run.npz")             # the run record (CONTRACT.md)
+    rows = manip.evaluate(manip.random_scenes(100))  # one dict a scene, the CSV's columns
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+from manip.control import RunResult
+from manip.evaluation import COLUMNS
+from manip.evaluation import evaluate as _evaluate
+from manip.field import FieldSettings
+from manip.generate import random_scene
+from manip.method import Method, parse_set
+from manip.method import method as _method
+from manip.record import record_arrays, save_npz_atomic
+from manip.scene import Scene, packaged_names, packaged_scene_path
+from manip.scene import load_scene as _load_scene
+
+
+def load_scene(path_or_name: str | Path) -> Scene:
+    """A scene from a TOML file, or a packaged scene by name (`example1`, `example2`,
+    `example3`, `hairpin`). A bad file raises manip.scene.SceneError naming the key."""
+    p = Path(path_or_name)
+    if not p.exists() and str(path_or_name) in packaged_names():
+        p = packaged_scene_path(str(path_or_name))
+    return _load_scene(p)
+
+
+def random_scenes(n: int, seed: int = 0) -> list[Scene]:
+    """n seeded random obstacle fields, seeds seed .. seed + n - 1 (manip.generate.random_scene)."""
+    return [random_scene(seed + i) for i in range(n)]
+
+
+def _how(how: str | Method, settings: Mapping | Sequence[str] | None) -> Method:
+    if isinstance(how, Method):
+        if settings:
+            raise ValueError("give settings with a method name, not with a built Method")
+        return how
+    if settings is None:
+        changes = {}
+    elif isinstance(settings, Mapping):
+        changes = dict(settings)
+    else:
+        changes = parse_set(list(settings))
+    return _method(how, changes)
+
+
+def run(
+    scene: Scene,
+    method: str | Method = "default",
+    settings: Mapping | Sequence[str] | None = None,
+    field: FieldSettings | None = None,
+    device: str | None = None,
+) -> RunResult:
+    """Run one scene with `method` ('default', 'paper' or 'settle'); `settings` overrides control
+    settings as a dict ({'stall': 1000}) or as `--set` items (['stall=1000']). The result holds
+    the record's fields, its history included (`angles`), and saves with `save_record`."""
+    from manip.method import solve
+
+    run_ = solve([scene], _how(method, settings), field, device=device, keep=True)
+    return run_.results[0]
+
+
+def save_record(result: RunResult, path: str | Path) -> None:
+    """Write a result's run record (CONTRACT.md RUN.npz), atomically."""
+    arrays = record_arrays(
+        result, result.settings_json, result.field_iterations, result.field_s, result.run_s
+    )
+    save_npz_atomic(Path(path), **arrays)
+
+
+class Rows(list):
+    """Rows of `evaluate`: one dict a scene with the CSV's columns; numbers as int or float,
+    empty cells as None, the rest as str."""
+
+    def to_arrow(self):
+        """The rows as a pyarrow Table (needs pyarrow)."""
+        import pyarrow as pa
+
+        return pa.Table.from_pylist(list(self)).select(COLUMNS)
+
+
+def _typed(cell):
+    if isinstance(cell, int | float) or cell is None:
+        return cell
+    if cell == "":
+        return None
+    for kind in (int, float):
+        try:
+            return kind(cell)
+        except ValueError:
+            pass
+    return cell
+
+
+def evaluate(
+    scenes: Iterable[Scene],
+    method: str | Method = "default",
+    settings: Mapping | Sequence[str] | None = None,
+    field: FieldSettings | None = None,
+    chunk: int = 250,
+    out: str | Path | None = None,
+    device: str | None = None,
+) -> Rows:
+    """Run many scenes, `chunk` a batch, and return one row per scene (the CSV's columns);
+    with `out`, also write the CSV."""
+    rows = Rows()
+    _evaluate(
+        scenes, Path(out) if out else None, _how(method, settings), field, chunk=chunk, device=device,
+        on_rows=lambda chunk: rows.extend({k: _typed(v) for k, v in r.items()} for r in chunk),
+    )  # fmt: skip
+    return rows
