@@ -158,7 +158,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--control-points", type=_positive_int, help="control points per link (overrides)")
     b.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
     b.add_argument("--stall", type=_positive_int, help="increments without progress before stopping")
-    b.add_argument("--chunk", type=_positive_int, default=250, help="scenes per batch (memory bound)")
+    b.add_argument(
+        "--chunk",
+        type=_positive_int,
+        default=1000,
+        help="scenes a batch (default 1000; at most 250 with --records or --rerun: histories need memory)",
+    )
     b.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     b.add_argument("--device", default="cpu")
     b.add_argument("--rerun", help="save a Rerun recording of the watched scenes to this .rrd")

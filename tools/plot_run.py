@@ -2,6 +2,11 @@
 
     pip install matplotlib
     python tools/plot_run.py example2 hairpin --mode slide --out tools/figures/runs.png
+    python tools/plot_run.py example1 example2 example3 hairpin --method paper --method default
+    python tools/plot_run.py random:144 random:190 --method default --out tools/figures/missed.png
+
+Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror) or `random:SEED`. Rows
+are methods (`--method`, manip.method) or presets (`--mode`, manip.control.MODES).
 
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
 their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
@@ -26,6 +31,8 @@ import warp as wp  # noqa: E402
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
+from manip.generate import mirror, random_scene  # noqa: E402
+from manip.method import METHOD_NAMES, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -74,6 +81,8 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
         route = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)
         ax.plot(route[:, 0], route[:, 1], "--", color="green", lw=1.2, label="planned shape")
     state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
+    if res.stage and res.stage not in ("paper", "settle"):
+        state += f"\n{res.stage} stage" + (f" ({res.planned})" if res.planned else "")
     ax.set_title(f"{title or f'{scene.name} ({run.control.mode})'}\n{state}", fontsize=9)
 
 
@@ -86,22 +95,37 @@ def save(fig, out, dpi: int = 110) -> None:
     print(f"wrote {path}")
 
 
+def scene_of(spec: str):
+    """A file, a packaged name, `mirror:NAME` or `random:SEED`."""
+    if spec.startswith("mirror:"):
+        return mirror(scene_of(spec.split(":", 1)[1]))
+    if spec.startswith("random:"):
+        return random_scene(int(spec.split(":", 1)[1]))
+    return load_scene(packaged_scene_path(spec) if spec in packaged_names() else spec)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenes", nargs="+", help=f"scene files or packaged names {packaged_names()}")
-    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="repeat for several rows")
+    ap.add_argument("scenes", nargs="+", help=f"scene files, {packaged_names()}, mirror:NAME or random:SEED")
+    ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a row per method")
+    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="a row per preset")
     ap.add_argument("--converge", action="store_true")
     ap.add_argument("--out", default="tools/figures/runs.png")
     args = ap.parse_args(argv)
-    modes = args.mode or ["paper"]
-    scenes = [load_scene(packaged_scene_path(s) if s in packaged_names() else s) for s in args.scenes]
+    rows = [("method", m) for m in args.method or []] + [("mode", m) for m in args.mode or []]
+    rows = rows or [("method", "default")]
+    scenes = [scene_of(s) for s in args.scenes]
     fig, axes = plt.subplots(
-        len(modes), len(scenes), figsize=(3.6 * len(scenes), 4.2 * len(modes)), squeeze=False
+        len(rows), len(scenes), figsize=(3.6 * len(scenes), 4.4 * len(rows)), squeeze=False
     )
-    for row, mode in enumerate(modes):
-        run = run_scenes(scenes, MODES[mode], FieldSettings(converge=args.converge), keep=True)
+    field = FieldSettings(converge=args.converge)
+    for row, (kind, name) in enumerate(rows):
+        if kind == "method":
+            run = solve(scenes, name, field, keep=True)
+        else:
+            run = run_scenes(scenes, MODES[name], field, keep=True)
         for col in range(len(scenes)):
-            draw_run(axes[row, col], run, col, title=f"{scenes[col].name} ({mode})")
+            draw_run(axes[row, col], run, col, title=f"{scenes[col].name} ({name})")
     save(fig, args.out)
     return 0
 
