@@ -14,6 +14,7 @@ import contextlib
 import csv
 import dataclasses
 import io
+import json
 import math
 import sys
 import time
@@ -35,6 +36,7 @@ COLUMNS = [
     "status", "collided_at", "corrections", "net_scaled", "field_iterations",
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
     "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "infeasible_gap",
+    "set",
 ]  # fmt: skip
 """CSV columns (docs/csv.md): the contract's eight first, then the stop reason, the verifier's
 first touching increment (empty: none), soft-contact corrections, safety-net activations, field
@@ -43,7 +45,8 @@ reached the goal), length, narrowest clearance, total turning [rad], tightest be
 the method, the scene's source, the planned route or field variant the run followed (empty for
 the scene's own field), the default method's stage whose run the row is, the scene's share of
 each stage's wall time (empty where the scene did not enter the stage), and for status
-`infeasible` how far the tip's reachable set stays from the goal."""
+`infeasible` how far the tip's reachable set stays from the goal, and the `--set` overrides as
+JSON (with `method` they give every setting: manip.method.method(method, overrides))."""
 
 
 OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
@@ -105,6 +108,8 @@ def route_measures(run) -> np.ndarray:
 
 
 def rows_for(run, wall_s: float, method: str) -> list[dict]:
+    how = getattr(run, "method", None)
+    overrides = json.dumps(how.to_json()["overrides"], sort_keys=True) if how is not None else "{}"
     measure = route_measures(run)
     rows = []
     for sceneid, r in enumerate(run.results):
@@ -135,6 +140,7 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
                 "stage": r.stage,
                 **{f"{st}_s": (f"{r.stage_s[st]:.6g}" if st in r.stage_s else "") for st in STAGES},
                 "infeasible_gap": "" if r.infeasible_gap is None else f"{r.infeasible_gap:.6g}",
+                "set": overrides,
             }
         )
     return rows

@@ -28,7 +28,7 @@ def test_readme_example_runs(tmp_path):
     assert [s.name for s in scenes] == [f"random_{s:05d}" for s in range(3, 9)]
     rows = manip.evaluate(scenes, method="paper", settings={"budget": 300})
     assert [r["scene"] for r in rows] == [s.name for s in scenes] and list(rows[0]) == COLUMNS
-    assert {r["method"] for r in rows} == {"paper"}
+    assert {r["method"] for r in rows} == {"paper"} and {r["set"] for r in rows} == {'{"budget": 300}'}
 
 
 def test_run_takes_settings_as_set_items_and_refuses_bad_ones():
