@@ -147,3 +147,63 @@ def chains_clear(scene, link_angle: np.ndarray, gap: float = 0.0) -> np.ndarray:
             bad |= near < gap
         ok &= ~bad.any(axis=-1)
     return ok
+
+
+SELF_CONTACT_TOL = 1e-9
+"""Two links of one arm touch where they come within this share of their summed lengths of
+each other; two neighbours, which always share their joint, where the turn between them is
+within this many radians of an odd multiple of pi (folded onto each other, a collinear
+overlap). Angles, not joint positions, are an arm's state: a chain built to touch exactly
+(a triangle closing on its base) lands a few rounding errors of its length off, and 1e-9 of
+a length is far above those (about 1e-16 a link) and far below any gap that matters."""
+
+
+def segment_distance(p, q, a, b) -> np.ndarray:
+    """Euclidean distance between closed segments pq and ab, 0 where they share a point.
+    Broadcasts."""
+    p, q, a, b = (np.asarray(x, float) for x in (p, q, a, b))
+    ends = np.minimum(
+        np.minimum(point_segment_distance(p, a, b), point_segment_distance(q, a, b)),
+        np.minimum(point_segment_distance(a, p, q), point_segment_distance(b, p, q)),
+    )
+    return np.where(segment_hits_segment(p, q, a, b), 0.0, ends)
+
+
+def turn_folds(turn_from, turn_to, tol: float = SELF_CONTACT_TOL) -> np.ndarray:
+    """Where a turn between neighbouring links, moving straight from `turn_from` to `turn_to`
+    [rad], comes within `tol` of an odd multiple of pi (the links folded onto each other).
+    Broadcasts."""
+    lo = np.minimum(turn_from, turn_to) - tol
+    hi = np.maximum(turn_from, turn_to) + tol
+    fold = np.pi + 2.0 * np.pi * np.ceil((lo - np.pi) / (2.0 * np.pi))
+    return fold <= hi
+
+
+def self_contact_pairs(base, link_length, link_angle, tol: float = SELF_CONTACT_TOL) -> np.ndarray:
+    """Which pairs of an arm's links touch, for configurations (..., nlink): (..., nlink,
+    nlink) bool, [i, j] set for i < j only. Non-neighbours (j >= i + 2) by exact segment
+    distance (`segment_distance` <= tol (l_i + l_j)); neighbours (j = i + 1) where folded
+    onto each other (`turn_folds` of their turn)."""
+    link_angle = np.asarray(link_angle, float)
+    link_length = np.asarray(link_length, float)
+    joints = chain_joints(base, link_length, link_angle)
+    p, q = joints[..., :-1, :], joints[..., 1:, :]
+    n = link_angle.shape[-1]
+    dist = segment_distance(p[..., :, None, :], q[..., :, None, :], p[..., None, :, :], q[..., None, :, :])
+    scale = link_length[..., :, None] + link_length[..., None, :]
+    i, j = np.indices((n, n))
+    out = (dist <= tol * scale) & (j >= i + 2)
+    turn = link_angle[..., 1:] - link_angle[..., :-1]
+    k = np.arange(n - 1)
+    out[..., k, k + 1] = turn_folds(turn, turn, tol)
+    return out
+
+
+def chain_self_contact(base, link_length, link_angle) -> tuple[int, int] | None:
+    """The first pair of links (i, j), i < j, of one configuration (nlink,) that touch
+    (`self_contact_pairs`), in order of i then j; None if no two do."""
+    pairs = self_contact_pairs(base, link_length, link_angle)
+    if not pairs.any():
+        return None
+    i, j = np.argwhere(pairs)[0]
+    return int(i), int(j)
