@@ -7,6 +7,13 @@ steps from the last state, the end state from its own angle) for: any link meeti
 ellipse (segment against the unit disk in the ellipse's own frame: exact at every
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
+Self-contact, apart: two links of the arm that touch (`segment_distance`, exact, within
+SELF_CONTACT_TOL of their summed lengths; manip/geometry.py says why the tolerance), at the same
+states, for every pair of non-neighbours whose boxes grown by their motion bound meet, and two
+neighbours whose turn passes an odd multiple of pi (folded onto each other: a collinear overlap)
+anywhere along the increment's straight motion, not only at its states. It is reported
+(`self_collided_at`), never acted on, and changes no obstacle verdict; `check_start` tests a
+run's start, which the chunks' check never sees.
 It shares no geometry with kernels/control.py on purpose; its two exact tests are the field
 rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
 `check_scene` is the whole check of one scene's chunk: the `_verify` kernel runs it for a
@@ -22,6 +29,11 @@ from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
+
+SELF_CONTACT_TOL = wp.constant(wp.float64(1e-9))
+"""manip.geometry.SELF_CONTACT_TOL: links within this share of their summed lengths touch;
+neighbours within this many radians of folded onto each other"""
+PI = wp.constant(wp.float64(np.pi))
 
 
 @wp.struct
@@ -49,6 +61,81 @@ class Check:
     turn: wp.array2d(dtype=wp.vec2d)
     near_obstacle: wp.array2d(dtype=wp.int32)
     near_edge: wp.array2d(dtype=wp.int32)
+    # Self-contact. Out (nscene,): the first increment whose motion had two links touching (0:
+    # the start, `check_start`), -1 while none. Scratch: each link's box over the increment
+    # grown by its motion bound (lo x, lo y, hi x, hi y) (nscene, nlink_max); the last link j
+    # >= i + 2 whose box meets link i's (-1: none) (nscene, nlink_max); the joints of the
+    # state being checked (nscene, nlink_max + 1)
+    self_collided_at: wp.array(dtype=wp.int32)
+    self_all: int  # 1: keep testing after the first self-contact (benchmarks: a clear run's cost)
+    box: wp.array2d(dtype=wp.vec4d)
+    pair_last: wp.array2d(dtype=wp.int32)
+    joint: wp.array2d(dtype=wp.vec2d)
+
+
+@wp.func
+def _point_segment_distance2(c: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    zero = wp.float64(0.0)
+    d = b - a
+    dd = wp.dot(d, d)
+    t = zero
+    if dd > zero:
+        t = wp.clamp(wp.dot(c - a, d) / dd, zero, wp.float64(1.0))
+    e = c - (a + t * d)
+    return wp.dot(e, e)
+
+
+@wp.func
+def segment_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """Euclidean distance between the closed segments pq and ab, 0 where they share a point
+    (manip.geometry.segment_distance)."""
+    if _segment_hits_segment(p, q, a, b):
+        return wp.float64(0.0)
+    d = wp.min(
+        wp.min(_point_segment_distance2(p, a, b), _point_segment_distance2(q, a, b)),
+        wp.min(_point_segment_distance2(a, p, q), _point_segment_distance2(b, p, q)),
+    )
+    return wp.sqrt(d)
+
+
+@wp.func
+def turn_folds(turn_from: wp.float64, turn_to: wp.float64):
+    """The turn between neighbouring links, moving straight from turn_from to turn_to [rad],
+    comes within SELF_CONTACT_TOL of an odd multiple of pi (manip.geometry.turn_folds)."""
+    lo = wp.min(turn_from, turn_to) - SELF_CONTACT_TOL
+    hi = wp.max(turn_from, turn_to) + SELF_CONTACT_TOL
+    two_pi = wp.float64(2.0) * PI
+    return PI + two_pi * wp.ceil((lo - PI) / two_pi) <= hi
+
+
+@wp.func
+def _pairs_touch(sceneid: int, chk: Check, nself: int):
+    """Whether two non-neighbouring links of the state in chk.joint touch: link i against links
+    i + 2 .. pair_last[i], for i < nself (a pair whose boxes, grown by the tolerance, miss each
+    other is skipped)."""
+    joint = chk.joint
+    link_length = chk.link_length
+    for i in range(nself):
+        last = chk.pair_last[sceneid, i]
+        if last < i + 2:
+            continue
+        p = joint[sceneid, i]
+        q = joint[sceneid, i + 1]
+        li = link_length[sceneid, i]
+        for j in range(i + 2, last + 1):
+            a = joint[sceneid, j]
+            b = joint[sceneid, j + 1]
+            e = SELF_CONTACT_TOL * (li + link_length[sceneid, j])
+            if (
+                wp.min(p[0], q[0]) > wp.max(a[0], b[0]) + e
+                or wp.min(a[0], b[0]) > wp.max(p[0], q[0]) + e
+                or wp.min(p[1], q[1]) > wp.max(a[1], b[1]) + e
+                or wp.min(a[1], b[1]) > wp.max(p[1], q[1]) + e
+            ):
+                continue
+            if segment_distance(p, q, a, b) <= e:
+                return True
+    return False
 
 
 @wp.func
@@ -65,7 +152,8 @@ def check_scene(
     collided_at_out: wp.array(dtype=wp.int32),
 ):
     """One scene's chunk of `count` increments (the kernel below, or the increment kernel
-    right after the scene's increments, its states still in cache)."""
+    right after the scene's increments, its states still in cache): obstacles, walls and the
+    envelope into collided_at_out, self-contact into chk.self_collided_at, each until found."""
     base = chk.base
     link_length = chk.link_length
     nlink = chk.nlink
@@ -83,12 +171,24 @@ def check_scene(
     turn = chk.turn
     near_obstacle = chk.near_obstacle
     near_edge = chk.near_edge
-    if collided_at_out[sceneid] >= 0:
+    self_collided_at = chk.self_collided_at
+    box = chk.box
+    pair_last = chk.pair_last
+    joint = chk.joint
+    # what is still looked for: obstacle contact (things), self-contact (links)
+    things = int(0)
+    if collided_at_out[sceneid] < 0:
+        things = 1
+    links = int(0)
+    if self_collided_at[sceneid] < 0 or chk.self_all != 0:
+        links = 1
+    if things == 0 and links == 0:
         return
     n = int(nlink[sceneid])
     size = envelope_size[sceneid]
     zero = wp.float64(0.0)
     unit = turn_unit[sceneid]
+    joint[sceneid, 0] = base[sceneid]
     for t in range(count):
         # States per increment: nsub, or, with a turn unit, nsub for every unit (or part of one)
         # of the increment's largest turn, so a longer step is checked as densely.
@@ -117,9 +217,9 @@ def check_scene(
         # What each link's motion may reach: over the increment, joint k + 1 moves at most
         # R = sum_{i <= k} l_i |turn_i| from its start, so link k stays in its start's bounding
         # box grown by R (and a slack far above the rounding of the states below). An obstacle
-        # whose box misses that, a wall whose box misses it, an envelope it lies inside: no
-        # state of the increment can touch them, and their tests are skipped (the verdicts are
-        # the tests' own).
+        # whose box misses that, a wall whose box misses it, an envelope it lies inside, a link
+        # whose grown box misses it: no state of the increment can touch them, and their tests
+        # are skipped (the verdicts are the tests' own).
         slack = wp.float64(1e-9) * (size[0] + size[1])
         p = base[sceneid]
         sweep = zero
@@ -131,54 +231,87 @@ def check_scene(
                 a0 = angle_chunk[sceneid, t - 1, k]
             lk = link_length[sceneid, k]
             sweep += lk * wp.abs(angle_chunk[sceneid, t, k] - a0)
-            slack += wp.float64(1e-9) * lk
+            slack += wp.float64(1e-9) * lk  # also >= the self-contact tolerance's share, 1e-9 l_k
             q = p + lk * direction[sceneid, k]
             grow = sweep + slack
             lo = wp.vec2d(wp.min(p[0], q[0]) - grow, wp.min(p[1], q[1]) - grow)
             hi = wp.vec2d(wp.max(p[0], q[0]) + grow, wp.max(p[1], q[1]) + grow)
             edge = int(0)
-            if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
-                edge = 1
-            for w in range(nwall[sceneid]):
-                ws = wall_start[sceneid, w]
-                we = wall_end[sceneid, w]
-                if not (
-                    wp.min(ws[0], we[0]) > hi[0]
-                    or wp.max(ws[0], we[0]) < lo[0]
-                    or wp.min(ws[1], we[1]) > hi[1]
-                    or wp.max(ws[1], we[1]) < lo[1]
-                ):
-                    edge = edge | 2
             mask = int(0)
-            if nobs > 30:
-                mask = -1
-            else:
-                for o in range(nobs):
-                    c = obstacle_center[sceneid, o]
-                    e = obstacle_frame[sceneid, o]
+            if things != 0:
+                if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
+                    edge = 1
+                for w in range(nwall[sceneid]):
+                    ws = wall_start[sceneid, w]
+                    we = wall_end[sceneid, w]
                     if not (
-                        lo[0] > c[0] + e[2]
-                        or hi[0] < c[0] - e[2]
-                        or lo[1] > c[1] + e[3]
-                        or hi[1] < c[1] - e[3]
+                        wp.min(ws[0], we[0]) > hi[0]
+                        or wp.max(ws[0], we[0]) < lo[0]
+                        or wp.min(ws[1], we[1]) > hi[1]
+                        or wp.max(ws[1], we[1]) < lo[1]
                     ):
-                        mask = mask | (1 << o)
+                        edge = edge | 2
+                if nobs > 30:
+                    mask = -1
+                else:
+                    for o in range(nobs):
+                        c = obstacle_center[sceneid, o]
+                        e = obstacle_frame[sceneid, o]
+                        if not (
+                            lo[0] > c[0] + e[2]
+                            or hi[0] < c[0] - e[2]
+                            or lo[1] > c[1] + e[3]
+                            or hi[1] < c[1] - e[3]
+                        ):
+                            mask = mask | (1 << o)
             near_obstacle[sceneid, k] = mask
             near_edge[sceneid, k] = edge
             if mask != 0 or edge != 0:
                 nnear = k + 1
+            box[sceneid, k] = wp.vec4d(lo[0], lo[1], hi[0], hi[1])
             p = q
+        # Self-contact's broad phase: neighbours fold over each other somewhere along the
+        # straight motion (decided here, for the whole increment), or the pairs of
+        # non-neighbours whose grown boxes meet, tested at the states below.
+        nself = int(0)  # links up to the last one in such a pair
+        if links != 0:
+            folded = int(0)
+            for k in range(n - 1):
+                a0 = angle_before[sceneid, k]
+                b0 = angle_before[sceneid, k + 1]
+                if t > 0:
+                    a0 = angle_chunk[sceneid, t - 1, k]
+                    b0 = angle_chunk[sceneid, t - 1, k + 1]
+                if turn_folds(b0 - a0, angle_chunk[sceneid, t, k + 1] - angle_chunk[sceneid, t, k]):
+                    folded = 1
+            if folded != 0:
+                if self_collided_at[sceneid] < 0:
+                    self_collided_at[sceneid] = first_increment[sceneid] + t + 1
+                if chk.self_all == 0:
+                    links = 0
+            if links != 0:
+                for i in range(n):
+                    bi = box[sceneid, i]
+                    last = int(-1)
+                    for j in range(i + 2, n):
+                        bj = box[sceneid, j]
+                        if not (bi[0] > bj[2] or bj[0] > bi[2] or bi[1] > bj[3] or bj[1] > bi[3]):
+                            last = j
+                    pair_last[sceneid, i] = last
+                    if last >= nself:
+                        nself = last + 1
+        nmove = wp.max(nnear, nself)  # links whose states between are stepped
         # The links beyond the last that may reach something need no state between: the next
         # increment starts from their end state (every link's where nothing is within reach).
-        for k in range(nnear, n):
+        for k in range(nmove, n):
             a = angle_chunk[sceneid, t, k]
             direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
         for sub in range(1, nstate + 1):
-            if nnear == 0:
+            if nmove == 0:
                 break
             p = base[sceneid]
             bad = int(0)
-            for k in range(nnear):
+            for k in range(nmove):
                 u = direction[sceneid, k]
                 if sub == nstate:
                     a = angle_chunk[sceneid, t, k]
@@ -188,6 +321,7 @@ def check_scene(
                     u = wp.vec2d(u[0] * r[0] - u[1] * r[1], u[0] * r[1] + u[1] * r[0])
                 direction[sceneid, k] = u
                 q = p + link_length[sceneid, k] * u
+                joint[sceneid, k + 1] = q
                 edge = near_edge[sceneid, k]
                 mask = near_obstacle[sceneid, k]
                 if (edge & 1) != 0:
@@ -216,9 +350,19 @@ def check_scene(
                         if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                             bad = int(1)
                 p = q
-            if bad != 0:
+            if bad != 0 and things != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
+                things = 0
+            if links != 0 and nself > 0:
+                if _pairs_touch(sceneid, chk, nself):
+                    if self_collided_at[sceneid] < 0:
+                        self_collided_at[sceneid] = first_increment[sceneid] + t + 1
+                    if chk.self_all == 0:
+                        links = 0
+            if things == 0 and links == 0:
                 return
+        if things == 0 and links == 0:
+            return
 
 
 @wp.kernel
@@ -234,6 +378,26 @@ def _verify(
 ):
     sceneid = int(order[wp.tid() + scene_offset])
     check_scene(sceneid, chk, angle_before, angle_chunk, count[sceneid], first_increment, collided_at_out)
+
+
+@wp.kernel
+def _check_start(chk: Check, angle: wp.array2d(dtype=wp.float64)):
+    sceneid = wp.tid()
+    n = int(chk.nlink[sceneid])
+    p = chk.base[sceneid]
+    chk.joint[sceneid, 0] = p
+    folded = int(0)
+    for k in range(n):
+        a = angle[sceneid, k]
+        p = p + chk.link_length[sceneid, k] * wp.vec2d(wp.cos(a), wp.sin(a))
+        chk.joint[sceneid, k + 1] = p
+        chk.pair_last[sceneid, k] = n - 1  # every pair
+        if k > 0:
+            r = a - angle[sceneid, k - 1]
+            if turn_folds(r, r):
+                folded = 1
+    if folded != 0 or _pairs_touch(sceneid, chk, n):
+        chk.self_collided_at[sceneid] = 0
 
 
 @wp.kernel
@@ -292,7 +456,19 @@ def check_state(batch, nsub: int, rotation=None, turn_unit=None) -> Check:
     chk.turn = wp.zeros(shape, dtype=wp.vec2d, device=d)
     chk.near_obstacle = wp.zeros(shape, dtype=wp.int32, device=d)
     chk.near_edge = wp.zeros(shape, dtype=wp.int32, device=d)
+    chk.self_collided_at = wp.full(batch.nscene, -1, dtype=wp.int32, device=d)
+    chk.self_all = 0
+    chk.box = wp.zeros(shape, dtype=wp.vec4d, device=d)
+    chk.pair_last = wp.zeros(shape, dtype=wp.int32, device=d)
+    chk.joint = wp.zeros((batch.nscene, batch.nlink_max + 1), dtype=wp.vec2d, device=d)
     return chk
+
+
+def check_start(chk: Check, angle: wp.array) -> None:
+    """Self-contact of each scene's state `angle` (nscene, nlink_max) [rad], a run's start:
+    chk.self_collided_at is set to 0 where two of its links touch (the chunks' check tests the
+    states after a chunk's first)."""
+    wp.launch(_check_start, dim=angle.shape[0], inputs=[chk, angle], device=chk.base.device)
 
 
 def verify(
@@ -308,8 +484,8 @@ def verify(
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
     nscene - 1) of the batch `chk` was made for (`check_state`); updates collided_at_out in
-    place. angle_chunk: (nscene, nstep, nlink_max), each scene's states contiguous, as the
-    increment writes them."""
+    place, and chk.self_collided_at. angle_chunk: (nscene, nstep, nlink_max), each scene's
+    states contiguous, as the increment writes them."""
     device = chk.base.device
     if order is None:
         order = wp.array(np.arange(chk.base.shape[0], dtype=np.int32), dtype=wp.int32, device=device)

@@ -288,6 +288,12 @@ class RunResult:
     """from the exact verifier (kernels/verify.py), at every increment and between"""
     collided_at: int
     """first increment whose motion touched something, -1 if none"""
+    self_collided: bool
+    """from the exact verifier: two links of the arm touched (non-neighbours within a 1e-9
+    share of their lengths, neighbours folded onto each other), at the start or at any
+    increment and between; reported, not acted on (no mode keeps links apart)"""
+    self_collided_at: int
+    """first increment whose motion had two links touching (0: the start), -1 if none"""
     increments: int
     tip_error: float
     """final tip-to-goal distance [units]"""
@@ -517,7 +523,9 @@ class Controller:
             unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
             turn_unit = wp.array(unit, dtype=wp.float64, device=d)
         self.check = verify_kernels.check_state(batch, s.substeps, turn_unit=turn_unit)
-        """the exact check's inputs and scratch (kernels/verify.py), made once a batch"""
+        """the exact check's inputs and scratch (kernels/verify.py), made once a batch; its
+        `self_collided_at` (nscene,) is each run's first self-contact (0: the start)"""
+        verify_kernels.check_start(self.check, self.angle)
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
@@ -777,6 +785,7 @@ class Controller:
         status = self.status.numpy()
         increments = self.increments.numpy()
         collided_at = self.collided_at.numpy()
+        self_collided_at = self.check.self_collided_at.numpy()
         angle = self.angle.numpy()
         least = self.least_clearance.numpy()
         corrections = self.total_corrections.numpy()
@@ -795,6 +804,8 @@ class Controller:
                     reached=bool(status[sceneid] == control_kernels.REACHED),
                     collided=collided,
                     collided_at=int(collided_at[sceneid]),
+                    self_collided=bool(self_collided_at[sceneid] >= 0),
+                    self_collided_at=int(self_collided_at[sceneid]),
                     increments=int(increments[sceneid]),
                     tip_error=float(np.linalg.norm(tip - sc.goal)),
                     min_clearance=min_clear,

@@ -37,6 +37,7 @@ COLUMNS = [
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
     "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "infeasible_gap",
     "set",
+    "self_collided", "self_collided_at",
 ]  # fmt: skip
 """CSV columns (docs/csv.md): the contract's eight first, then the stop reason, the verifier's
 first touching increment (empty: none), soft-contact corrections, safety-net activations, field
@@ -44,9 +45,11 @@ iterations, and the environment measure along the field's descent line: arrived 
 reached the goal), length, narrowest clearance, total turning [rad], tightest bend radius; then
 the method, the scene's source, the planned route or field variant the run followed (empty for
 the scene's own field), the default method's stage whose run the row is, the scene's share of
-each stage's wall time (empty where the scene did not enter the stage), and for status
-`infeasible` how far the tip's reachable set stays from the goal, and the `--set` overrides as
-JSON (with `method` they give every setting: manip.method.method(method, overrides))."""
+each stage's wall time (empty where the scene did not enter the stage), for status
+`infeasible` how far the tip's reachable set stays from the goal, the `--set` overrides as JSON
+(with `method` they give every setting: manip.method.method(method, overrides)), and
+self-contact from the exact verifier: two links of the arm touched (1/0), and the first
+increment they did (0: the start; empty: never)."""
 
 
 OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
@@ -141,6 +144,8 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
                 **{f"{st}_s": (f"{r.stage_s[st]:.6g}" if st in r.stage_s else "") for st in STAGES},
                 "infeasible_gap": "" if r.infeasible_gap is None else f"{r.infeasible_gap:.6g}",
                 "set": overrides,
+                "self_collided": int(r.self_collided),
+                "self_collided_at": r.self_collided_at if r.self_collided else "",
             }
         )
     return rows

@@ -7,8 +7,9 @@ corrections_total, net_scaled, field_iterations, field_s, run_s, planned (the pl
 field variant the run followed, '' for the scene's own field), method, stage (the default
 method's stage whose run this is), stage_s (JSON: the scene's share of each stage's wall time
 [s]), infeasible_gap (status infeasible: how far the tip's reachable set stays from the goal;
-NaN otherwise). Motion between two recorded
-states is the straight line in absolute link angles; that is what the verifier checked.
+NaN otherwise), self_collided and self_collided_at (two links of the arm touched, from the
+exact verifier, and the first increment they did: 0 the start, -1 never). Motion between two
+recorded states is the straight line in absolute link angles; that is what the verifier checked.
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ def record_arrays(
         "stage": np.str_(result.stage),
         "stage_s": np.str_(json.dumps(result.stage_s, sort_keys=True)),
         "infeasible_gap": np.float64(np.nan if result.infeasible_gap is None else result.infeasible_gap),
+        "self_collided": np.bool_(result.self_collided),
+        "self_collided_at": np.int64(result.self_collided_at),
     }
 
 
