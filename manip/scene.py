@@ -288,6 +288,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
         control_points=control_points,
     )
     check_placement(scene)
+    check_start_crossing(scene)
     return scene
 
 
@@ -301,6 +302,35 @@ def check_placement(scene: Scene) -> None:
         why = geometry.chain_collision(scene, scene.initial)
         if why is not None:
             raise SceneError(scene.source, "arm.initial", f"the initial configuration collides: {why}")
+
+
+def check_start_crossing(scene: Scene) -> None:
+    """The initial configuration (if any) must not cross itself: no two links touching
+    (geometry.chain_self_contact: non-neighbours within a 1e-9 share of their lengths,
+    neighbours folded onto each other). Raises SceneError naming arm.initial and the two links.
+    The controller's own default start for the scene (manip.control.default_start toward the
+    goal, the accordion, which crosses itself) is let through: random fields write it into
+    their files, and the default start is run with its self-contact counted, not refused.
+    `parse_scene` runs this on every scene it builds; the generator, which writes that start,
+    does not."""
+    if scene.initial is None:
+        return
+    pair = geometry.chain_self_contact(scene.base, scene.link_length, scene.initial)
+    if pair is None:
+        return
+    from manip.control import StartError, default_start
+
+    try:
+        own = default_start(scene, scene.goal - scene.base)
+    except StartError:
+        own = None
+    if own is not None and np.array_equal(own, scene.initial):
+        return
+    i, j = pair
+    how = "fold onto each other" if j == i + 1 else "touch"
+    raise SceneError(
+        scene.source, "arm.initial", f"the initial configuration crosses itself: links {i} and {j} {how}"
+    )
 
 
 def _check_point_free(scene: Scene, key: str, point: np.ndarray) -> None:

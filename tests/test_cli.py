@@ -105,6 +105,23 @@ def test_bad_scene_file_from_the_shell(tmp_path):
     assert "Traceback" not in proc.stderr and not out.exists()
 
 
+def test_a_start_that_crosses_itself_is_refused(tmp_path, capsys):
+    """manip run on a scene whose arm.initial crosses itself: exit 2, one line naming the file,
+    arm.initial and the two links, nothing written."""
+    path = tmp_path / "crossing.toml"
+    path.write_text(
+        "[envelope]\nsize = [100.0, 80.0]\n[arm]\nbase = [10.0, 10.0]\nlinks = [8.0, 3.0, 8.0, 6.0]\n"
+        "initial = [0.0, 1.5707963267948966, 3.141592653589793, -1.27]\n[goal]\nposition = [90.0, 70.0]\n"
+    )
+    out = tmp_path / "r.npz"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    problem = "the initial configuration crosses itself: links 0 and 3 touch"
+    assert err == f"manip: error: {path}: arm.initial: {problem}"
+    assert not out.exists()
+
+
 CONTRACT_RECORD = {
     "angles": (np.float64, 2),
     "joints": (np.float64, 3),

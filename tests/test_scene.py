@@ -170,6 +170,21 @@ BAD = [
         "arm.initial",
         "collides",
     ),
+    (
+        "initial crosses itself",
+        _edit(
+            "links = [20.0, 20.0]",
+            "links = [8.0, 3.0, 8.0, 6.0]\ninitial = [0.0, 1.5707963267948966, 3.141592653589793, -1.27]",
+        ),
+        "arm.initial",
+        "crosses itself: links 0 and 3 touch",
+    ),
+    (
+        "initial folds two links onto each other",
+        _edit("links = [20.0, 20.0]", "links = [8.0, 12.0, 5.0]\ninitial = [0.5, 3.641592653589793, 2.0]"),
+        "arm.initial",
+        "crosses itself: links 0 and 1 fold onto each other",
+    ),
     ("name not string", _edit('name = "t"', "name = 3"), "name", "string"),
     ("envelope not table", _edit("[envelope]\nsize = [100, 80]", 'envelope = "big"'), "envelope", "table"),
 ]
@@ -190,6 +205,25 @@ def test_bad_scene_is_refused_with_file_key_and_problem(tmp_path, text, key, pro
 def test_valid_initial_configuration_is_accepted():
     scene = parse_scene(_edit("links = [20.0, 20.0]", "links = [20.0, 20.0]\ninitial = [1.2, 1.0]"), "<t>")
     assert scene.initial is not None and scene.initial.shape == (2,)
+
+
+def test_the_default_start_written_into_a_file_is_let_through():
+    """Random fields write the controller's default start (the accordion, which crosses itself)
+    into their files: reading one back gives its start. The same start with one angle moved by
+    1e-12 rad is not the default start, still crosses itself, and is refused."""
+    from manip import geometry
+    from manip.generate import random_scene
+
+    scene = random_scene(5)
+    assert geometry.chain_self_contact(scene.base, scene.link_length, scene.initial) is not None
+    np.testing.assert_array_equal(parse_scene(scene.text, "<r>").initial, scene.initial)
+    moved = scene.initial.copy()
+    moved[-1] += 1e-12
+    line = next(x for x in scene.text.splitlines() if x.startswith("initial = "))
+    text = scene.text.replace(line, f"initial = [{', '.join(repr(float(a)) for a in moved)}]")
+    assert geometry.chain_self_contact(scene.base, scene.link_length, moved) is not None
+    with pytest.raises(SceneError, match="<r>: arm.initial: the initial configuration crosses itself: links"):
+        parse_scene(text, "<r>")
 
 
 def test_missing_and_folder_paths(tmp_path):
