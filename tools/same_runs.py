@@ -1,0 +1,109 @@
+"""Are two checkouts' runs the same, bit for bit? A digest of every run, written by one tree and
+compared by another.
+
+    python tools/with_tree.py /work/main tools/same_runs.py --out /tmp/main.json   # the other tree
+    python tools/same_runs.py --against /tmp/main.json                             # this tree
+
+Runs random fields (manip.generate.random_scene, seeds --seeds, default 0-299) with each --mode
+(default slide-fast and paper), in batches of --chunk scenes, through `run_scenes` with every
+history kept. Each run's digest: status, increments, collided, collided_at, min_clearance and
+tip_error (as float reprs, which read back exactly), corrections, net_scaled, and a SHA-256 of
+its whole angle history. --out writes the digests as JSON; --against compares this tree's with
+a file's and lists every run and field that differs (exit 1 if any does, 0 if none). Only the
+keys both digests have are compared, so a tree that reports more still compares.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+
+import numpy as np
+import warp as wp
+
+from manip.control import MODES, run_scenes
+from manip.generate import random_scene
+
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
+
+FIELDS = ("status", "increments", "collided", "collided_at", "corrections", "net_scaled")
+FLOATS = ("min_clearance", "tip_error")
+
+
+def seed_range(text: str) -> list[int]:
+    """'0-299' or '5' or '1,4,9-12' as a list of seeds."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def digest(mode: str, seeds: list[int], chunk: int) -> dict:
+    """{scene name: {field: value}} for every seed's run in `mode`."""
+    control = MODES[mode]
+    out = {}
+    for start in range(0, len(seeds), chunk):
+        scenes = [random_scene(s) for s in seeds[start : start + chunk]]
+        for r in run_scenes(scenes, control, keep=True).results:
+            row = {f: getattr(r, f) for f in FIELDS}
+            row.update({f: repr(float(getattr(r, f))) for f in FLOATS})
+            history = np.ascontiguousarray(r.angles, np.float64).tobytes()
+            row["angles_sha256"] = hashlib.sha256(history).hexdigest()
+            out[r.scene.name] = row
+    return out
+
+
+def compare(mine: dict, theirs: dict) -> list[str]:
+    """Every difference between two digests {mode: {scene: row}}, as lines."""
+    lines = []
+    for mode in sorted(set(mine) | set(theirs)):
+        a, b = mine.get(mode), theirs.get(mode)
+        if a is None or b is None:
+            lines.append(f"{mode}: only in {'the file' if a is None else 'this tree'}")
+            continue
+        for name in sorted(set(a) | set(b)):
+            if name not in a or name not in b:
+                lines.append(f"{mode} {name}: only in {'the file' if name not in a else 'this tree'}")
+                continue
+            for key in sorted(set(a[name]) & set(b[name])):
+                if a[name][key] != b[name][key]:
+                    mine_v, theirs_v = a[name][key], b[name][key]
+                    lines.append(f"{mode} {name} {key}: this tree {mine_v!r}, the file {theirs_v!r}")
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="default: slide-fast and paper")
+    ap.add_argument("--seeds", default="0-299", help="random fields, e.g. 0-299 or 1,4,9-12")
+    ap.add_argument("--chunk", type=int, default=100, help="scenes a batch (bounds the kept histories)")
+    ap.add_argument("--out", help="write this tree's digests here (JSON)")
+    ap.add_argument("--against", help="compare this tree's digests with this file's")
+    args = ap.parse_args(argv)
+    if not args.out and not args.against:
+        ap.error("give --out, --against or both")
+    modes = args.mode or ["slide-fast", "paper"]
+    seeds = seed_range(args.seeds)
+    mine = {mode: digest(mode, seeds, args.chunk) for mode in modes}
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(mine, fh, indent=0, sort_keys=True)
+    if args.against:
+        with open(args.against) as fh:
+            theirs = json.load(fh)
+        lines = compare(mine, theirs)
+        for line in lines[:50]:
+            print(line)
+        nrun = sum(len(v) for v in mine.values())
+        if lines:
+            print(f"{len(lines)} differences over {nrun} runs ({', '.join(modes)}; seeds {args.seeds})")
+            return 1
+        print(f"the same, bit for bit: {nrun} runs ({', '.join(modes)}; seeds {args.seeds})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
