@@ -246,7 +246,14 @@ def _clear_start(ctl, watch):
     ctl.check.self_collided_at.fill_(-1)
 
 
-@pytest.mark.parametrize("mode", ["slide-fast", "paper", "settle"])
+@pytest.mark.parametrize(
+    "mode",
+    [
+        "slide-fast",
+        pytest.param("paper", marks=pytest.mark.slow),
+        pytest.param("settle", marks=pytest.mark.slow),
+    ],
+)
 def test_a_runs_self_contact_matches_numpy_on_its_history(mode):
     """Runs of random fields from the "across" start (most clear of themselves at the start; some
     runs touch later) and Example 1, 2 and the hairpin from the default start (which crosses

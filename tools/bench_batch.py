@@ -8,12 +8,15 @@
     python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
     python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
     python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 5   # median, best, CPU
+    python tools/bench_batch.py --sizes 1000 --mode slide-fast --self-all   # self-contact all along
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
 `run_scenes` (field + controller + verifier) in chunks of at most 1000, as `manip batch` does;
 a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
-command. Peak RSS (ru_maxrss) is read after every size.
+command. Peak RSS (ru_maxrss) is read after every size. --self-all: the verifier's self-contact
+test keeps testing after a run's first contact (the cost a run that never touches itself pays;
+bench_control.py `self_all`).
 """
 
 from __future__ import annotations
@@ -73,7 +76,15 @@ def main(argv=None) -> int:
         help="with --ab: the baseline is this mode (same scenes, interleaved), not the halves launch; "
         "KEY=VALUE pairs change its ControlSettings (slide-fast:freeze=0)",
     )
+    ap.add_argument(
+        "--self-all",
+        action="store_true",
+        help="the self-contact test keeps testing after a run's first contact",
+    )
     args = ap.parse_args(argv)
+    hook = self_all if args.self_all else None
+    if args.self_all and args.ab:
+        ap.error("--self-all is for the sizes table, not --ab")
     if args.versus:
         try:
             baseline = settings_from(args.versus)
@@ -112,11 +123,13 @@ def main(argv=None) -> int:
             t, c = time.perf_counter(), time.process_time()
             if n == 1:
                 count = min(50, len(scenes))
-                reached = sum(run_scenes([s], control).results[0].reached for s in scenes[:count])
+                reached = sum(
+                    run_scenes([s], control, on_start=hook).results[0].reached for s in scenes[:count]
+                )
             else:
                 count, reached = n, 0
                 for start in range(0, n, args.chunk):
-                    run = run_scenes(scenes[start : min(n, start + args.chunk)], control)
+                    run = run_scenes(scenes[start : min(n, start + args.chunk)], control, on_start=hook)
                     reached += sum(r.reached for r in run.results)
             rates.append(count / (time.perf_counter() - t))
             cpus.append(1000 * (time.process_time() - c) / count)
@@ -130,6 +143,13 @@ def main(argv=None) -> int:
             flush=True,
         )
     return 0
+
+
+def self_all(ctl, watch) -> None:
+    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
+    if hasattr(ctl.check, "self_all"):
+        ctl.check.self_all = 1
 
 
 def halves(ctl, watch) -> None:

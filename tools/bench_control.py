@@ -4,6 +4,7 @@
     python tools/bench_control.py --ablate   # where an increment's time goes, random fields
     python tools/bench_control.py --ablate --mode slide-fast
     python tools/bench_control.py --single --mode slide-fast   # one thread, best of 6
+    python tools/bench_control.py --single --mode slide-fast --self-all   # self-contact all along
 
 Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
@@ -11,6 +12,9 @@ budget out of the way), the verifier included. Throughput = increments done / wa
 increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
 same process. The target: 1,000,000 scene-increments/s at batch 1000.
 Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
+--self-all: the verifier's self-contact test keeps testing after a run's first contact (the
+default start crosses itself, so a run's test otherwise ends at its start): the cost a run that
+never touches itself pays; results the same (a tree without the test ignores it).
 --ablate: slide (or the first --mode) on random fields (seeds 0..N-1), each held running for
 512 increments, with one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps
 4 -> 1, projection sweeps 8 -> 1, control points 14 -> 4), each against the whole increment in
@@ -75,17 +79,24 @@ def ablate(n: int, mode: str = "slide") -> None:
         print(f"| {name} | {rate:,.0f} | {whole / rate:.2f} |", flush=True)
 
 
-def single(mode: str, n: int = 150, increments: int = 400, rounds: int = 6) -> None:
+def self_all(ctl, watch) -> None:
+    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
+    if hasattr(ctl.check, "self_all"):
+        ctl.check.self_all = 1
+
+
+def single(mode: str, n: int = 150, increments: int = 400, rounds: int = 6, hook=None) -> None:
     """One thread, random fields 0..n-1 held running for `increments`, best of `rounds`: the
     steadiest figure this machine gives, for comparing a kernel before and after a change."""
     from manip.generate import random_scene
 
     scenes = [random_scene(seed) for seed in range(n)]
     control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, freeze=0, threads=1, plan=None)
-    run_scenes(scenes[:2], control)  # compile / warm
+    run_scenes(scenes[:2], control, on_start=hook)  # compile / warm
     best = 0.0
     for _ in range(rounds):
-        run = run_scenes(scenes, control)
+        run = run_scenes(scenes, control, on_start=hook)
         best = max(best, sum(r.increments for r in run.results) / run.run_s)
     print(
         f"| {mode} | {n} random fields x {increments} increments | one thread, best of {rounds} "
@@ -99,9 +110,12 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", action="append", choices=sorted(MODES))
     ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
     ap.add_argument("--single", action="store_true", help="the one-thread best-of-6 figure only")
+    ap.add_argument("--self-all", action="store_true", help="with --single: self-contact tested all along")
     args = ap.parse_args(argv)
+    if args.self_all and not args.single:
+        ap.error("--self-all needs --single")
     if args.single:
-        single((args.mode or ["slide-fast"])[0])
+        single((args.mode or ["slide-fast"])[0], hook=self_all if args.self_all else None)
         return 0
     if args.ablate:
         ablate(args.ablate, (args.mode or ["slide"])[0])
