@@ -10,7 +10,10 @@ history kept. Each run's digest: status, increments, collided, collided_at, min_
 tip_error (as float reprs, which read back exactly), corrections, net_scaled, and a SHA-256 of
 its whole angle history. --out writes the digests as JSON; --against compares this tree's with
 a file's and lists every run and field that differs (exit 1 if any does, 0 if none). Only the
-keys both digests have are compared, so a tree that reports more still compares.
+keys both digests have are compared, so a tree that reports more still compares. --self-all:
+the verifier's self-contact test keeps testing after a run's first contact (most starts cross
+themselves, so it otherwise stops at the start): the runs, obstacle verdicts included, must
+still be the other tree's.
 """
 
 from __future__ import annotations
@@ -41,13 +44,20 @@ def seed_range(text: str) -> list[int]:
     return out
 
 
-def digest(mode: str, seeds: list[int], chunk: int) -> dict:
-    """{scene name: {field: value}} for every seed's run in `mode`."""
+def self_all(ctl, watch) -> None:
+    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
+    if hasattr(ctl.check, "self_all"):
+        ctl.check.self_all = 1
+
+
+def digest(mode: str, seeds: list[int], chunk: int, hook=None) -> dict:
+    """{scene name: {field: value}} for every seed's run in `mode` (hook: run_scenes on_start)."""
     control = MODES[mode]
     out = {}
     for start in range(0, len(seeds), chunk):
         scenes = [random_scene(s) for s in seeds[start : start + chunk]]
-        for r in run_scenes(scenes, control, keep=True).results:
+        for r in run_scenes(scenes, control, keep=True, on_start=hook).results:
             row = {f: getattr(r, f) for f in FIELDS}
             row.update({f: repr(float(getattr(r, f))) for f in FLOATS})
             history = np.ascontiguousarray(r.angles, np.float64).tobytes()
@@ -82,12 +92,14 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk", type=int, default=100, help="scenes a batch (bounds the kept histories)")
     ap.add_argument("--out", help="write this tree's digests here (JSON)")
     ap.add_argument("--against", help="compare this tree's digests with this file's")
+    ap.add_argument("--self-all", action="store_true", help="self-contact tested all along the runs")
     args = ap.parse_args(argv)
     if not args.out and not args.against:
         ap.error("give --out, --against or both")
     modes = args.mode or ["slide-fast", "paper"]
     seeds = seed_range(args.seeds)
-    mine = {mode: digest(mode, seeds, args.chunk) for mode in modes}
+    hook = self_all if args.self_all else None
+    mine = {mode: digest(mode, seeds, args.chunk, hook) for mode in modes}
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(mine, fh, indent=0, sort_keys=True)
