@@ -34,6 +34,8 @@ SELF_CONTACT_TOL = wp.constant(wp.float64(1e-9))
 """manip.geometry.SELF_CONTACT_TOL: links within this share of their summed lengths touch;
 neighbours within this many radians of folded onto each other"""
 PI = wp.constant(wp.float64(np.pi))
+BLOCK = wp.constant(8)
+"""links a block in self-contact's broad phase"""
 
 
 @wp.struct
@@ -64,12 +66,14 @@ class Check:
     # Self-contact. Out (nscene,): the first increment whose motion had two links touching (0:
     # the start, `check_start`), -1 while none. Scratch: each link's box over the increment
     # grown by its motion bound (lo x, lo y, hi x, hi y) (nscene, nlink_max); the last link j
-    # >= i + 2 whose box meets link i's (-1: none) (nscene, nlink_max); the joints of the
-    # state being checked (nscene, nlink_max + 1)
+    # >= i + 2 whose box meets link i's (-1: none) (nscene, nlink_max); the union of each
+    # block of BLOCK links' boxes (nscene, ceil(nlink_max / BLOCK)); the joints of the state
+    # being checked (nscene, nlink_max + 1)
     self_collided_at: wp.array(dtype=wp.int32)
     self_all: int  # 1: keep testing after the first self-contact (benchmarks: a clear run's cost)
     box: wp.array2d(dtype=wp.vec4d)
     pair_last: wp.array2d(dtype=wp.int32)
+    block_box: wp.array2d(dtype=wp.vec4d)
     joint: wp.array2d(dtype=wp.vec2d)
 
 
@@ -174,6 +178,7 @@ def check_scene(
     self_collided_at = chk.self_collided_at
     box = chk.box
     pair_last = chk.pair_last
+    block_box = chk.block_box
     joint = chk.joint
     # what is still looked for: obstacle contact (things), self-contact (links)
     things = int(0)
@@ -290,16 +295,41 @@ def check_scene(
                 if chk.self_all == 0:
                     links = 0
             if links != 0:
+                # Links in blocks of BLOCK along the arm, each block's box the union of its
+                # links': only the links of two blocks whose boxes meet are paired (a long arm
+                # has few such blocks once it is not folded up).
+                nblock = (n + BLOCK - 1) // BLOCK
+                for blockid in range(nblock):
+                    ubox = box[sceneid, blockid * BLOCK]
+                    for k in range(blockid * BLOCK + 1, wp.min(blockid * BLOCK + BLOCK, n)):
+                        v = box[sceneid, k]
+                        ubox = wp.vec4d(
+                            wp.min(ubox[0], v[0]),
+                            wp.min(ubox[1], v[1]),
+                            wp.max(ubox[2], v[2]),
+                            wp.max(ubox[3], v[3]),
+                        )
+                    block_box[sceneid, blockid] = ubox
                 for i in range(n):
-                    bi = box[sceneid, i]
-                    last = int(-1)
-                    for j in range(i + 2, n):
-                        bj = box[sceneid, j]
-                        if not (bi[0] > bj[2] or bj[0] > bi[2] or bi[1] > bj[3] or bj[1] > bi[3]):
-                            last = j
-                    pair_last[sceneid, i] = last
-                    if last >= nself:
-                        nself = last + 1
+                    pair_last[sceneid, i] = -1
+                for blockid in range(nblock):
+                    ub = block_box[sceneid, blockid]
+                    for otherid in range(blockid, nblock):
+                        uc = block_box[sceneid, otherid]
+                        if ub[0] > uc[2] or uc[0] > ub[2] or ub[1] > uc[3] or uc[1] > ub[3]:
+                            continue
+                        for i in range(blockid * BLOCK, wp.min(blockid * BLOCK + BLOCK, n)):
+                            bi = box[sceneid, i]
+                            last = pair_last[sceneid, i]
+                            for j in range(
+                                wp.max(i + 2, otherid * BLOCK), wp.min(otherid * BLOCK + BLOCK, n)
+                            ):
+                                bj = box[sceneid, j]
+                                if not (bi[0] > bj[2] or bj[0] > bi[2] or bi[1] > bj[3] or bj[1] > bi[3]):
+                                    last = j
+                            pair_last[sceneid, i] = last
+                            if last >= nself:
+                                nself = last + 1
         nmove = wp.max(nnear, nself)  # links whose states between are stepped
         # The links beyond the last that may reach something need no state between: the next
         # increment starts from their end state (every link's where nothing is within reach).
@@ -460,6 +490,8 @@ def check_state(batch, nsub: int, rotation=None, turn_unit=None) -> Check:
     chk.self_all = 0
     chk.box = wp.zeros(shape, dtype=wp.vec4d, device=d)
     chk.pair_last = wp.zeros(shape, dtype=wp.int32, device=d)
+    nblock = max(1, -(-batch.nlink_max // 8))
+    chk.block_box = wp.zeros((batch.nscene, nblock), dtype=wp.vec4d, device=d)
     chk.joint = wp.zeros((batch.nscene, batch.nlink_max + 1), dtype=wp.vec2d, device=d)
     return chk
 
