@@ -5,6 +5,7 @@
     python tools/bench_control.py --ablate --mode slide-fast
     python tools/bench_control.py --single --mode slide-fast   # one thread, best of 6
     python tools/bench_control.py --single --mode slide-fast --self-all   # self-contact all along
+    python tools/bench_control.py --single --hairpin 5 --self-all   # 8 hairpin arms of 150 links
 
 Batches of perturbed copies of Example 2 (6 links, 4 obstacles; each obstacle centre moved by
 up to 10 units, seeded), every scene held running for a fixed number of increments (stall and
@@ -15,6 +16,8 @@ Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm k
 --self-all: the verifier's self-contact test keeps testing after a run's first contact (the
 default start crosses itself, so a run's test otherwise ends at its start): the cost a run that
 never touches itself pays; results the same (a tree without the test ignores it).
+--hairpin L: --single on 8 copies of the width-50 hairpin with links of L (ceil(750 / L) links)
+instead of the random fields: long arms.
 --ablate: slide (or the first --mode) on random fields (seeds 0..N-1), each held running for
 512 increments, with one part of the increment cut at a time (verifier sub-steps 4 -> 1, net advancement steps
 4 -> 1, projection sweeps 8 -> 1, control points 14 -> 4), each against the whole increment in
@@ -86,12 +89,21 @@ def self_all(ctl, watch) -> None:
         ctl.check.self_all = 1
 
 
-def single(mode: str, n: int = 150, increments: int = 400, rounds: int = 6, hook=None) -> None:
-    """One thread, random fields 0..n-1 held running for `increments`, best of `rounds`: the
-    steadiest figure this machine gives, for comparing a kernel before and after a change."""
+def single(
+    mode: str, n: int = 150, increments: int = 400, rounds: int = 6, hook=None, hairpin: float | None = None
+) -> None:
+    """One thread, random fields 0..n-1 (or 8 hairpins with links of `hairpin`) held running for
+    `increments`, best of `rounds`: the steadiest figure this machine gives, for comparing a
+    kernel before and after a change."""
+    from manip.generate import hairpin as hairpin_scene
     from manip.generate import random_scene
 
-    scenes = [random_scene(seed) for seed in range(n)]
+    if hairpin is None:
+        scenes = [random_scene(seed) for seed in range(n)]
+        what = f"{n} random fields"
+    else:
+        scenes = [hairpin_scene(50.0, hairpin)] * 8
+        what = f"8 hairpins of {scenes[0].nlink} links"
     control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, freeze=0, threads=1, plan=None)
     run_scenes(scenes[:2], control, on_start=hook)  # compile / warm
     best = 0.0
@@ -99,7 +111,7 @@ def single(mode: str, n: int = 150, increments: int = 400, rounds: int = 6, hook
         run = run_scenes(scenes, control, on_start=hook)
         best = max(best, sum(r.increments for r in run.results) / run.run_s)
     print(
-        f"| {mode} | {n} random fields x {increments} increments | one thread, best of {rounds} "
+        f"| {mode} | {what} x {increments} increments | one thread, best of {rounds} "
         f"| {best:,.0f} scene-increments/s | {1e6 / best:.2f} us an increment |"
     )
 
@@ -111,11 +123,16 @@ def main(argv=None) -> int:
     ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
     ap.add_argument("--single", action="store_true", help="the one-thread best-of-6 figure only")
     ap.add_argument("--self-all", action="store_true", help="with --single: self-contact tested all along")
+    ap.add_argument("--hairpin", type=float, metavar="L", help="with --single: 8 hairpins, links of L")
     args = ap.parse_args(argv)
-    if args.self_all and not args.single:
-        ap.error("--self-all needs --single")
+    if (args.self_all or args.hairpin) and not args.single:
+        ap.error("--self-all and --hairpin need --single")
+    if args.hairpin is not None and not (0 < args.hairpin <= 100):
+        ap.error(f"--hairpin must lie in (0, 100], got {args.hairpin}")
     if args.single:
-        single((args.mode or ["slide-fast"])[0], hook=self_all if args.self_all else None)
+        single(
+            (args.mode or ["slide-fast"])[0], hook=self_all if args.self_all else None, hairpin=args.hairpin
+        )
         return 0
     if args.ablate:
         ablate(args.ablate, (args.mode or ["slide"])[0])
