@@ -199,9 +199,8 @@ def _numpy_self_contact_at(scene, path, nsub, unit=0.0):
 
 def test_verifier_matches_numpy_on_moving_chunks():
     """Random chains in Example 2, hairpins (15 and 60 links: the broad phase's blocks of 8) and
-    random fields, 3 increments of random turns a chunk: the kernel names the same first self-touching increment as NumPy at the same states
-    (and at 8 states an increment: a denser check finds nothing the kernel's 4 missed where the
-    motion is small)."""
+    random fields, 3 increments of random turns a chunk: the kernel names the same first
+    self-touching increment as NumPy at the same states, or none where NumPy finds none."""
     rng = np.random.default_rng(22)
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50), hairpin(50, 12.5)]
     scenes += [random_scene(seed) for seed in (3, 4, 6)]
