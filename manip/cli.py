@@ -316,7 +316,8 @@ def cmd_run(args) -> int:
     )
     print(
         f"{scene.name}: {how.name}{stage}: {how_ended} after {res.increments} increments, "
-        f"{'COLLIDED at increment ' + str(res.collided_at) if res.collided else 'no collision'}, "
+        f"{'COLLIDED at increment ' + str(res.collided_at) if res.collided else 'no collision'}"
+        f"{f' (links cross each other from increment {res.self_collided_at})' if res.self_collided else ''}, "
         f"tip {res.tip_error:.1f} from goal, min clearance {res.min_clearance:.2f}, "
         f"field {run.field_s * 1e3:.0f} ms + run {run.run_s * 1e3:.0f} ms"
         + (f" -> {out}" if out else "")
