@@ -122,7 +122,7 @@ STAGE_NAMES = ("fast", "persist", "variants", "plan")
 """the stages `--set stages=...` may name, in their order"""
 DEFAULT_STAGES = ("fast", "persist", "variants")
 """the stages the default method runs: the planner is opt-in (`--set stages=fast,persist,variants,plan`),
-as it takes 5 s to a minute a scene and reached none of the random fields the variants miss
+as it takes 13 s to over a minute a scene and reached none of the random fields the variants miss
 (docs/results.md)"""
 
 
