@@ -864,7 +864,8 @@ def frames_of(result: RunResult, sceneid: int) -> Iterator[Frame]:
         )
 
 
-def _without_history(r: RunResult) -> RunResult:
+def without_history(r: RunResult) -> RunResult:
+    """The result without its per-increment history (what a batch keeps of unwatched scenes)."""
     return dataclasses.replace(
         r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
     )
@@ -922,7 +923,7 @@ def run_scenes(
                 for frame in frames_of(results[sceneid], sceneid):
                     on_frame(frame)
         results = [
-            r if (keep is True or sceneid in keep_ids) else _without_history(r)
+            r if (keep is True or sceneid in keep_ids) else without_history(r)
             for sceneid, r in enumerate(results)
         ]
     t2 = time.perf_counter()

@@ -282,3 +282,64 @@ def mirror(scene: Scene) -> Scene:
         image, f"{scene.name}_mirror", f"mirror image (x -> W - x) of {scene.name}: {scene.note}"
     )
     return parse_scene(text, f"mirror of {scene.source}")
+
+
+def horn_toml(n: int) -> str:
+    """OMPL's horn (ompl demos/KinematicChainBenchmark.cpp `createHornEnvironment`) for n links,
+    shifted so the base sits at the centre of a 2.2 x 2.2 envelope (the arm is 1 long).
+
+    n links of 1/n from the base at (0, 0) (before the shift); two wall polylines of n - 1
+    segments with headings k pi / n (k = 1 .. n - 1), from (1/n, -e) with segments
+    (1 + pi e) / n and from (1/n, +e) with segments (1 - pi e) / n, e = ln n / n: a half-turn
+    channel of width 2e, open at both ends. The start lies along the channel (relative joint
+    angles 0, pi/n, ..., pi/n); the goal is the tip of the arm laid straight out to the left of
+    the base (OMPL's goal state, first joint pi - 0.001), a point here with a tolerance of a
+    tenth of the channel's width. Margins [e / 20, e / 8]; the grid puts six cells across the
+    channel (at least 100)."""
+    e = math.log(n) / n
+    w = 1.0 / n
+    shift = 1.1
+    walls = []
+    for sign, scale in ((-1.0, 1.0 + math.pi * e), (1.0, 1.0 - math.pi * e)):
+        x, y, theta = w, sign * e, 0.0
+        points = [(x, y)]
+        for _ in range(n - 1):
+            theta += math.pi / n
+            x, y = x + math.cos(theta) * w * scale, y + math.sin(theta) * w * scale
+            points.append((x, y))
+        walls.append(points)
+    initial = [k * math.pi / n for k in range(n)]  # absolute angles: link k turned k pi / n
+    goal_angle = math.pi - 0.001
+    goal = (shift + math.cos(goal_angle), shift + math.sin(goal_angle))
+    grid = max(100, math.ceil(2.2 / (e / 3.0)))
+    wall_text = "".join(
+        f"\n[[wall]]\npoints = [{', '.join(_pair((px + shift, py + shift)) for px, py in pts)}]\n"
+        for pts in walls
+    )
+    return f"""name = "horn_{n}"
+note = "OMPL's horn (KinematicChainBenchmark) for {n} links of 1/{n}, shifted by (1.1, 1.1)"
+
+[envelope]
+size = [2.2, 2.2]
+
+[arm]
+base = {_pair((shift, shift))}
+links = [{", ".join([_fmt(w)] * n)}]
+initial = [{", ".join(_fmt(a) for a in initial)}]
+
+[goal]
+position = {_pair(goal)}
+tolerance = {_fmt(0.2 * e)}
+{wall_text}
+[field]
+grid = {grid}
+iterations = 7
+
+[control]
+margin = [{_fmt(e / 20)}, {_fmt(e / 8)}]
+"""
+
+
+def horn(n: int) -> Scene:
+    """OMPL's horn for n links as a validated Scene (`horn_toml`)."""
+    return parse_scene(horn_toml(n), f"<horn n={n}>")

@@ -38,7 +38,15 @@ import numpy as np
 
 from manip import geometry
 from manip.batch import SceneBatch
-from manip.control import MODES, BatchRun, Controller, ControlSettings, RunResult, frames_of
+from manip.control import (
+    MODES,
+    BatchRun,
+    Controller,
+    ControlSettings,
+    RunResult,
+    frames_of,
+    without_history,
+)
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings, plan_scene
 from manip.scene import Scene
@@ -341,23 +349,7 @@ def solve(
                 batch.device.alias, {k for k, i in enumerate(todo) if i in track},
             )  # fmt: skip
             for k, i in enumerate(todo):
-                got = [runs[v][k] for v in range(len(stage.variants))]
-                good = [r for r in got if r.reached and not r.collided]
-                label = [v.label for v in stage.variants]
-                if good:
-                    best = min(
-                        range(len(got)),
-                        key=lambda v: (not (got[v].reached and not got[v].collided), got[v].increments),
-                    )
-                    results[i] = dataclasses.replace(
-                        got[best], stage=stage.name, planned="" if len(label) == 1 else label[best]
-                    )
-                else:
-                    # none reached: keep the run that ended nearest the goal
-                    near = min(range(len(got)), key=lambda v: got[v].tip_error)
-                    results[i] = dataclasses.replace(
-                        got[near], stage=stage.name, planned="" if len(label) == 1 else label[near]
-                    )
+                results[i] = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
             wall = time.perf_counter() - ts
             for i in todo:
                 share[i][stage.name] = wall / len(todo)
@@ -381,15 +373,21 @@ def solve(
             if on_frame is not None:
                 for frame in frames_of(results[sceneid], sceneid):
                     on_frame(frame)
-        results = [r if i in keep_ids else _without_history(r) for i, r in enumerate(results)]
+        results = [r if i in keep_ids else without_history(r) for i, r in enumerate(results)]
     out.results = results
     return out
 
 
-def _without_history(r: RunResult) -> RunResult:
-    return dataclasses.replace(
-        r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
-    )
+def _pick(runs: Sequence[RunResult], stage: Stage) -> RunResult:
+    """A scene's result from its runs in a stage's variants: the reached run with no collision
+    and the fewest increments, or where none reached the run that ended nearest the goal."""
+    good = [v for v, r in enumerate(runs) if r.reached and not r.collided]
+    if good:
+        v = min(good, key=lambda v: runs[v].increments)
+    else:
+        v = min(range(len(runs)), key=lambda v: runs[v].tip_error)
+    label = stage.variants[v].label if len(stage.variants) > 1 else ""
+    return dataclasses.replace(runs[v], stage=stage.name, planned=label)
 
 
 def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: bool) -> RunResult | None:
@@ -398,7 +396,7 @@ def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: 
     plan = plan_scene(result.scene, start, stage.variants[0].control, field_settings, stage.plan, device)
     if plan.reached:
         r = dataclasses.replace(plan.result, initial=result.initial, planned=plan.route, stage=stage.name)
-        return r if keep else _without_history(r)
+        return r if keep else without_history(r)
     if plan.infeasible_gap is not None:
         return dataclasses.replace(
             result, status="infeasible", infeasible_gap=plan.infeasible_gap, stage=stage.name

@@ -129,6 +129,7 @@ def test_segment_ellipse_clearance_cases(p, q, c, r, a, what):
     assert 0.0 <= got[1] <= 1.0 and abs(np.hypot(got[2], got[3]) - 1) < 1e-9
 
 
+@pytest.mark.slow
 def test_segment_ellipse_clearance_random():
     rng = np.random.default_rng(7)
     n = 200
@@ -322,6 +323,7 @@ def example_runs():
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["paper", "slide", "slide-fast", "slide-persist-stride"])
 def test_no_increment_of_any_example_touches(example_runs, mode):
     """The property the margins and the safety net exist for, re-checked here independently."""

@@ -153,3 +153,30 @@ def test_the_generator_checks_a_start_as_the_loader_does():
     if inside is not None:
         with pytest.raises(SceneError, match="goal.position"):
             check_placement(dataclasses.replace(scene, goal=inside.copy()))
+
+
+@pytest.mark.parametrize("n", [10, 20, 50])
+def test_horn_is_ompls_channel(n):
+    """manip.generate.horn(n): OMPL's horn shifted by (1.1, 1.1): two polylines of n - 1
+    segments 2e apart at the mouth, headings k pi / n, segment lengths (1 +- pi e) / n; the start
+    along the channel touches nothing, and the goal is the tip of the arm laid straight left."""
+    import math
+
+    from manip import geometry
+    from manip.generate import horn
+
+    scene = horn(n)
+    e, w = math.log(n) / n, 1.0 / n
+    assert scene.nlink == n and np.allclose(scene.link_length, w) and scene.nwall == 2 * (n - 1)
+    outer, inner = scene.wall_start[: n - 1], scene.wall_start[n - 1 :]
+    np.testing.assert_allclose(outer[0], [1.1 + w, 1.1 - e])
+    np.testing.assert_allclose(inner[0], [1.1 + w, 1.1 + e])
+    seg = scene.wall_end - scene.wall_start
+    np.testing.assert_allclose(np.linalg.norm(seg[: n - 1], axis=1), w * (1 + math.pi * e))
+    np.testing.assert_allclose(np.linalg.norm(seg[n - 1 :], axis=1), w * (1 - math.pi * e))
+    heading = np.arctan2(seg[: n - 1, 1], seg[: n - 1, 0])
+    np.testing.assert_allclose(np.unwrap(heading), math.pi / n * np.arange(1, n))
+    assert geometry.chain_collision(scene, scene.initial) is None
+    straight = np.full(n, math.pi - 0.001)
+    tip = geometry.chain_joints(scene.base, scene.link_length, straight)[-1]
+    np.testing.assert_allclose(tip, scene.goal, atol=1e-12)

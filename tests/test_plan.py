@@ -101,6 +101,7 @@ def test_frames_replayed_from_a_kept_history():
     assert frames[5].clearance == r.clearance[4]
 
 
+@pytest.mark.slow
 def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not():
     """Random field 244 (8 links): slide-persist-stride stalls; the planner's first goal configuration
     (the roomiest gap, seed 0) gives a route field in which the same controller, from the same

@@ -2,6 +2,7 @@
 (soundness), exclude a goal out of reach, and guide manip/plan.py's search to a configuration."""
 
 import numpy as np
+import pytest
 from manip.kernels.reach import goal_excluded, reachable_cells
 
 from manip import geometry
@@ -46,6 +47,7 @@ def test_guided_search_finds_an_exactly_clear_goal_configuration():
     assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
 
 
+@pytest.mark.slow
 def test_sets_hold_links_that_graze_obstacles():
     """Every direction pair of a two-link arm on a fine grid of angles (links grazing the
     ellipses among them): the pruning must never drop a clear one."""

@@ -11,6 +11,8 @@ Prints markdown tables and writes tools/results/default_method.json:
   stage that reached, increments, collisions (exact verifier), field + run time;
 - the hairpin at widths 40, 50, 60, 80: every link length 5, 10, ..., 2w in one batch a width;
   the longest reached with no collision;
+- OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links: reached, collided, and the
+  first increment at which links cross each other (which OMPL's benchmark counts invalid);
 - random fields from each --seeds S (seeds S .. S + N - 1): reached by stage, collisions, the
   scenes no stage reached (their seeds);
 - throughput: `manip batch --random N` end to end (generation, fields, every stage, the CSV), the
@@ -31,12 +33,13 @@ import time
 import numpy as np
 
 from manip.cli import main as manip_main
-from manip.generate import hairpin, mirror, random_scene
+from manip.generate import hairpin, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 WIDTHS = (40, 50, 60, 80)
+HORNS = (10, 20, 30, 50)
 
 
 def examples() -> list[dict]:
@@ -87,6 +90,27 @@ def hairpins(step: float = 5.0) -> list[dict]:
             dict(width=width, longest=longest, failed_below=failed, collided=collided, stages=dict(stages))
         )
         print(f"  width {width}: longest {longest:g} ({time.perf_counter() - t0:.0f} s)", flush=True)
+    return rows
+
+
+def horns() -> list[dict]:
+    rows = []
+    for n in HORNS:
+        t0 = time.perf_counter()
+        r = solve([horn(n)], "default").results[0]
+        rows.append(
+            dict(
+                n=n,
+                reached=r.reached,
+                collided=r.collided,
+                self_collided=r.self_collided,
+                self_collided_at=r.self_collided_at,
+                stage=r.stage,
+                increments=r.increments,
+                seconds=time.perf_counter() - t0,
+            )  # fmt: skip
+        )
+        print(f"  horn {n}: {r.status} ({r.stage}), self-contact from {r.self_collided_at}", flush=True)
     return rows
 
 
@@ -143,13 +167,15 @@ def throughput(n: int, rounds: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", action="append", choices=("examples", "hairpin", "random", "throughput"))
+    ap.add_argument(
+        "--only", action="append", choices=("examples", "hairpin", "horn", "random", "throughput")
+    )
     ap.add_argument("--random", type=int, default=1000, help="random fields a seed set")
     ap.add_argument("--seeds", type=int, action="append", help="first seed of a set (default 0 and 10000)")
     ap.add_argument("--rounds", type=int, default=3, help="throughput rounds")
     ap.add_argument("--out", default=str(RESULTS / "default_method.json"))
     args = ap.parse_args()
-    parts = args.only or ["examples", "hairpin", "random", "throughput"]
+    parts = args.only or ["examples", "hairpin", "horn", "random", "throughput"]
     out = pathlib.Path(args.out)
     report = json.loads(out.read_text()) if out.exists() else {}
     if "examples" in parts:
@@ -171,6 +197,15 @@ def main() -> None:
         print("\n| width | longest link | shorter ones missed | collided |\n|---|---|---|---|")
         for r in report["hairpin"]:
             print(f"| {r['width']} | {r['longest']:g} | {r['failed_below'] or '-'} | {r['collided']} |")
+    if "horn" in parts:
+        print("OMPL's horn:")
+        report["horn"] = horns()
+        print("\n| n | reached | stage | increments | collided | links cross each other from |")
+        print("|---|---|---|---|---|---|")
+        for r in report["horn"]:
+            cross = r["self_collided_at"] if r["self_collided"] else "-"
+            head = f"| {r['n']} | {r['reached']} | {r['stage']} | {r['increments']}"
+            print(f"{head} | {r['collided']} | {cross} |")
     if "random" in parts:
         print("random fields:")
         report["random"] = [random_fields(s, args.random) for s in (args.seeds or [0, 10000])]

@@ -5,7 +5,8 @@
     python tools/plot_run.py example1 example2 example3 hairpin --method paper --method default
     python tools/plot_run.py random:144 random:190 --method default --out tools/figures/missed.png
 
-Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror) or `random:SEED`. Rows
+Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED` or
+`horn:N` (manip.generate.horn, OMPL's horn). Rows
 are methods (`--method`, manip.method) or presets (`--mode`, manip.control.MODES).
 
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
@@ -31,7 +32,7 @@ import warp as wp  # noqa: E402
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
-from manip.generate import mirror, random_scene  # noqa: E402
+from manip.generate import horn, mirror, random_scene  # noqa: E402
 from manip.method import METHOD_NAMES, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
@@ -81,6 +82,8 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
         route = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)
         ax.plot(route[:, 0], route[:, 1], "--", color="green", lw=1.2, label="planned shape")
     state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
+    if getattr(res, "self_collided", False):
+        state += f"\nlinks cross each other from increment {res.self_collided_at}"
     if res.stage and res.stage not in ("paper", "settle"):
         state += f"\n{res.stage} stage" + (f" ({res.planned})" if res.planned else "")
     ax.set_title(f"{title or f'{scene.name} ({run.control.mode})'}\n{state}", fontsize=9)
@@ -96,11 +99,13 @@ def save(fig, out, dpi: int = 110) -> None:
 
 
 def scene_of(spec: str):
-    """A file, a packaged name, `mirror:NAME` or `random:SEED`."""
+    """A file, a packaged name, `mirror:NAME`, `random:SEED` or `horn:N` (OMPL's horn)."""
     if spec.startswith("mirror:"):
         return mirror(scene_of(spec.split(":", 1)[1]))
     if spec.startswith("random:"):
         return random_scene(int(spec.split(":", 1)[1]))
+    if spec.startswith("horn:"):
+        return horn(int(spec.split(":", 1)[1]))
     return load_scene(packaged_scene_path(spec) if spec in packaged_names() else spec)
 
 
