@@ -161,8 +161,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--chunk",
         type=_positive_int,
-        default=1000,
-        help="scenes a batch (default 1000; at most 250 with --records or --rerun: histories need memory)",
+        default=250,
+        help="scenes a batch (default 250: bounds memory)",
     )
     b.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     b.add_argument("--device", default="cpu")
