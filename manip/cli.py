@@ -134,7 +134,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
     r.add_argument(
-        "--stall", type=_positive_int, help="increments without progress before stopping (default 2000)"
+        "--stall",
+        type=_positive_int,
+        help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
     )
     r.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
@@ -158,7 +160,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides every scene)")
     b.add_argument("--control-points", type=_positive_int, help="control points per link (overrides)")
     b.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
-    b.add_argument("--stall", type=_positive_int, help="increments without progress before stopping")
+    b.add_argument(
+        "--stall", type=_positive_int, help="increments without progress before stopping, in every stage"
+    )
     b.add_argument(
         "--chunk",
         type=_positive_int,
