@@ -1,4 +1,5 @@
-"""The command line: `manip run`, `manip batch`, `manip field` (console script `manip`).
+"""The command line: `manip run`, `manip batch`, `manip field`, `manip report` (console script
+`manip`).
 
 Bad input of any kind (a scene file, a flag, an output path) ends with one line on stderr
 naming the file or flag, the key and the problem, exit code 2, and nothing written.
@@ -43,6 +44,7 @@ examples:
   manip batch example1 example2 --out results.csv
   manip batch --random 1000 --seed 0 --out random.csv
   manip field example3 --converge --out field.npz
+  manip report random.csv
 
 'manip COMMAND --help' describes each command's flags."""
 
@@ -57,11 +59,19 @@ HELP = {
     "batch": (
         "run many scenes in one batched run, one CSV row each",
         "Run many scenes together: files, folders (their *.toml), globs and packaged names, or\n"
-        "--random N generated obstacle fields. Writes one CSV row per scene and prints a summary.\n"
+        "--random N generated obstacle fields. Writes one row per scene (.csv or .parquet) and prints\n"
+        "a summary; --workers N or --scheduler ADDRESS runs the chunks on Dask.\n"
         "Exit code: 0 done (a scene that fails to reach is a result), 2 bad input, 130 interrupted\n"
         "(the finished rows are kept).",
         "examples:\n  manip batch example1 example2 example3 --out examples.csv\n"
         "  manip batch --random 1000 --seed 0 --out random.csv --records records/",
+    ),
+    "report": (
+        "summarise a results table (.csv or .parquet)",
+        "Print a results table's summary: reach overall, by stage, by link count and against the\n"
+        "environment measure, collisions and throughput. --plot draws reach against the measure.\n"
+        "Exit code: 0 done, 2 bad input.",
+        "example:\n  manip report random.csv --plot reach.png",
     ),
     "field": (
         "solve and save a scene's potential field",
@@ -143,7 +153,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--rerun", help="save a Rerun recording to this .rrd")
     r.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
-    b.add_argument("--out", required=True, help="results table .csv")
+    b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
@@ -175,10 +185,17 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the watched scenes")
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler's cluster")
+    b.add_argument("--workers", type=_positive_int, help="run the chunks on N local Dask worker processes")
     for s in (r, b, f):
         s.add_argument(
             "--verbose", action="store_true", help="show Warp's start-up and kernel-loading messages"
         )
+    rp = command("report")
+    rp.add_argument("results", help="results table written by manip batch (.csv or .parquet)")
+    rp.add_argument("--plot", help="also draw reach against the environment measure to this .png")
+    rp.add_argument("--verbose", action="store_true", help="show Warp's start-up messages")
+    rp.set_defaults(device="cpu")
     return p
 
 
@@ -209,10 +226,11 @@ def _scene_from_args(args):
     return scene.replace(**changes) if changes else scene
 
 
-def _check_out(path: str, suffix: str, flag: str = "--out") -> Path:
+def _check_out(path: str, suffix: str | tuple[str, ...], flag: str = "--out") -> Path:
     out = Path(path)
-    if out.suffix != suffix:
-        raise BadInput(f"{flag} {path}: must end in {suffix}")
+    suffixes = (suffix,) if isinstance(suffix, str) else suffix
+    if out.suffix not in suffixes:
+        raise BadInput(f"{flag} {path}: must end in {' or '.join(suffixes)}")
     if out.is_dir():
         raise BadInput(f"{flag} {path}: is a folder")
     parent = out.parent if str(out.parent) else Path(".")
@@ -367,15 +385,20 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    import functools
+    import contextlib
 
     from manip.control import StartError
     from manip.evaluation import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
-    from manip.generate import random_scene
+    from manip.generate import RandomFields
     from manip.scene import load_scene
+    from manip.table import SUFFIXES, check_suffix
 
-    out = _check_out(args.out, ".csv")
+    out = _check_out(args.out, SUFFIXES)
+    try:
+        check_suffix(out)
+    except ValueError as err:
+        raise BadInput(f"--out {err}") from None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
     _check_spawn(args.spawn)
     if args.random == 0:
@@ -393,17 +416,13 @@ def cmd_batch(args) -> int:
             raise BadInput(f"--records {records}: is not a folder")
         if not records.parent.is_dir() if str(records.parent) else False:
             raise BadInput(f"--records {records}: folder {records.parent} does not exist")
+    distributed = _distributed_from_args(args)
     how = _method_from_args(args)
     device = _device(args.device)
     changes = _overrides(args)
     if args.random is not None:
         total = args.random
-
-        def make(seed):
-            scene = random_scene(seed)
-            return scene.replace(**changes) if changes else scene
-
-        scenes = [functools.partial(make, args.seed + i) for i in range(total)]
+        scenes = RandomFields(args.seed, total, changes)  # made a chunk at a time, where it runs
     else:
         paths = expand_paths(args.scenes)
         if not paths:
@@ -428,7 +447,17 @@ def cmd_batch(args) -> int:
             seen[0] += len(results)
 
     chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
-    _load_kernels(args, ("field", "run"))
+    if distributed is None:
+        _load_kernels(args, ("field", "run"))
+    closing = contextlib.ExitStack()  # the cluster's client, where there is one
+    client = None
+    if distributed is not None:
+        from manip import distributed as dist
+
+        try:
+            client = closing.enter_context(dist.connect(**distributed))
+        except dist.ClusterError as err:
+            raise BadInput(str(err)) from None
     try:
         summary = evaluate(
             scenes,
@@ -441,12 +470,19 @@ def cmd_batch(args) -> int:
             progress=not args.quiet and sys.stderr.isatty(),
             on_chunk=on_chunk if watch else None,
             device=device,
+            client=client,
+            metadata={"command": ["manip", *args.argv]},
         )
     except (StartError, FieldMemoryError) as err:
         raise BadInput(str(err)) from None
+    finally:
+        closing.close()
     if watch:
         viewer.close()
     print(f"{how.name}: {summary.line()} -> {out}" + (f", recording {rrd}" if rrd else ""))
+    if summary.stopped:
+        print(f"manip: error: {summary.stopped}; the finished rows are in {out}", file=sys.stderr)
+        return 1
     return 130 if summary.interrupted else 0
 
 
@@ -461,6 +497,47 @@ def _check_spawn(spawn: bool) -> None:
             "--rerun FILE.rrd and open it with 'rerun FILE.rrd', or in a browser with "
             "'rerun --serve-web FILE.rrd'"
         )
+
+
+def _distributed_from_args(args) -> dict | None:
+    """connect()'s arguments for --scheduler or --workers (None: run here); checked before
+    anything is written."""
+    if args.scheduler is None and args.workers is None:
+        return None
+    flag = "--scheduler" if args.scheduler is not None else "--workers"
+    if args.scheduler is not None and args.workers is not None:
+        raise BadInput("batch: give --scheduler ADDRESS or --workers N, not both")
+    if args.workers == 0:
+        raise BadInput("--workers: must be >= 1")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise BadInput("--scheduler: give an address, such as tcp://10.0.0.5:8786")
+    for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):
+        if given:
+            raise BadInput(f"{flag}: {name} needs the runs in this process; run without {flag}")
+    from manip import distributed as dist
+
+    if not dist.available():
+        raise BadInput(f"{flag}: needs Dask distributed (pip install 'manip[distributed]')")
+    return {"scheduler": args.scheduler} if args.scheduler is not None else {"workers": args.workers}
+
+
+def cmd_report(args) -> int:
+    from manip import report
+    from manip.table import TableError, read_table
+
+    plot = _check_out(args.plot, ".png", "--plot") if args.plot else None
+    if plot is not None and not report.can_plot():
+        raise BadInput("--plot: needs matplotlib (pip install 'manip[figures]')")
+    try:
+        columns, metadata = read_table(args.results)
+        text = report.summary(columns, metadata, Path(args.results).name)
+    except (TableError, report.ReportError) as err:
+        raise BadInput(str(err)) from None
+    print(text)
+    if plot is not None:
+        report.plot_reach([(columns, Path(args.results).stem)], plot)
+        print(f"wrote {plot}")
+    return 0
 
 
 def _watch_filter(spec: str):
@@ -522,6 +599,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args = _parser().parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # kept in a Parquet file's metadata
         import signal
 
         _init_warp(args.verbose, args.device)
@@ -530,7 +608,8 @@ def main(argv: list[str] | None = None) -> int:
             raise KeyboardInterrupt
 
         signal.signal(signal.SIGTERM, _terminate)
-        return {"field": cmd_field, "run": cmd_run, "batch": cmd_batch}[args.command](args)
+        commands = {"field": cmd_field, "run": cmd_run, "batch": cmd_batch, "report": cmd_report}
+        return commands[args.command](args)
     except (BadInput, SceneError) as err:
         print(f"manip: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

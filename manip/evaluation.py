@@ -11,12 +11,12 @@ the field's descent line (kernels/route.py) and is the same for every mode.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
-import io
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -57,6 +57,15 @@ OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable",
 the stop reason), else the run's status; so `reached` counts runs that reached with no collision."""
 
 
+RUNTIME = ("threads", "chunk")
+"""settings that change how fast a run goes, never what it does: left out of the `set` column"""
+
+
+class BatchStopped(Exception):
+    """The cluster can run no more of the batch (a chunk killed its workers, the scheduler is
+    gone): the rows finished so far are written, as after an interrupt; str(): what happened."""
+
+
 @dataclasses.dataclass
 class Summary:
     """A batch's runs counted by outcome (OUTCOMES; each run once), with the reached runs' median
@@ -67,6 +76,8 @@ class Summary:
     increments_reached: list = dataclasses.field(default_factory=list)
     wall_s: float = 0.0
     interrupted: bool = False
+    stopped: str = ""
+    """why the cluster could go no further (BatchStopped), where it could not"""
 
     @property
     def reached(self) -> int:
@@ -78,18 +89,21 @@ class Summary:
         """runs the verifier flagged, reached or not"""
         return self.outcomes["collided"]
 
-    def add(self, r: RunResult) -> None:
-        outcome = "collided" if r.collided else r.status
-        self.outcomes[outcome] = self.outcomes.get(outcome, 0) + 1
-        self.n += 1
-        if r.reached and not r.collided:
-            self.increments_reached.append(r.increments)
+    def add(self, rows: Sequence[dict]) -> None:
+        """Count a chunk's rows (the table's cells: they are all a cluster sends back)."""
+        for row in rows:
+            collided = int(row["collided"])
+            outcome = "collided" if collided else row["status"]
+            self.outcomes[outcome] = self.outcomes.get(outcome, 0) + 1
+            self.n += 1
+            if int(row["reached"]) and not collided:
+                self.increments_reached.append(int(row["increments"]))
 
     def line(self) -> str:
         med = f"{np.median(self.increments_reached):.0f}" if self.increments_reached else "-"
         rate = self.n / self.wall_s if self.wall_s > 0 else float("nan")
         pct = 100.0 * self.reached / self.n if self.n else 0.0
-        head = "INTERRUPTED after " if self.interrupted else ""
+        head = "STOPPED after " if self.stopped else "INTERRUPTED after " if self.interrupted else ""
         ends = ", ".join(f"{k} {v}" for k, v in self.outcomes.items() if k not in ("reached", "collided"))
         return (
             f"{head}{self.n} scenes: reached without collision {self.reached} ({pct:.1f} %), "
@@ -112,7 +126,9 @@ def route_measures(run) -> np.ndarray:
 
 def rows_for(run, wall_s: float, method: str) -> list[dict]:
     how = getattr(run, "method", None)
-    overrides = json.dumps(how.to_json()["overrides"], sort_keys=True) if how is not None else "{}"
+    given = how.to_json()["overrides"] if how is not None else {}
+    # threads and chunk change no result (every run is the same on any thread count and chunk)
+    overrides = json.dumps({k: v for k, v in given.items() if k not in RUNTIME}, sort_keys=True)
     measure = route_measures(run)
     rows = []
     for sceneid, r in enumerate(run.results):
@@ -189,6 +205,55 @@ def _progress_bar(total: int | None):
     return tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True, leave=True)
 
 
+def run_chunk(
+    scenes: Sequence[Scene | Callable[[], Scene]],
+    how: Method,
+    field_settings: FieldSettings,
+    device: str | None = None,
+    keep: bool = False,
+):
+    """One chunk in one batch a stage: (run, its rows). Callables among `scenes` are made first.
+    The same function runs a chunk here and on a Dask worker (manip/distributed.py)."""
+    made = [s() if callable(s) else s for s in scenes]
+    t0 = time.perf_counter()
+    run = solve(made, how, field_settings, device=device, keep=keep)
+    wall = time.perf_counter() - t0
+    return run, rows_for(run, wall, how.name)
+
+
+def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
+    """Each chunk's rows, run in this process (records written, `on_chunk` called)."""
+    from manip.record import record_arrays, save_npz_atomic
+
+    keep = records is not None or on_chunk is not None
+    for batch in _made(_chunks(scenes, chunk)):
+        run, rows = run_chunk(batch, how, field_settings, device=device, keep=keep)
+        if records is not None:
+            records.mkdir(exist_ok=True)  # made by the first finished chunk: nothing before
+            for sceneid, r in enumerate(run.results):
+                arrays = record_arrays(
+                    r,
+                    run.settings_json(),
+                    int(run.field.iterations[sceneid]),
+                    run.field_s / len(batch),
+                    run.run_s / len(batch),
+                )
+                save_npz_atomic(records / f"{scene_key(r.scene)}.npz", **arrays)
+        if on_chunk is not None:
+            on_chunk(run, run.results)
+        yield rows
+
+
+class _NoTable:
+    """table_writer's stand-in where no file is asked for."""
+
+    def write(self, rows) -> None:
+        pass
+
+    def end(self, info) -> None:
+        pass
+
+
 def evaluate(
     scenes: Iterable[Scene | Callable[[], Scene]],
     out: Path | None,
@@ -200,60 +265,136 @@ def evaluate(
     progress: bool = False,
     on_chunk: Callable[[object, Sequence[RunResult]], None] | None = None,
     device: str | None = None,
+    client=None,
+    metadata: dict | None = None,
     on_rows: Callable[[list[dict]], None] | None = None,
 ) -> Summary:
-    """Run every scene, write the CSV (and records), return the summary.
+    """Run every scene, write the results table (CSV or Parquet, by `out`'s suffix) and the
+    records, return the summary.
 
     `scenes` may hold callables that make a scene (generated fields are made a chunk at a
-    time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it), `on_rows(rows)`
-    its rows. `out` None writes no file."""
-    from manip.record import atomic_file, record_arrays, save_npz_atomic
+    time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it). With a
+    Dask `client`, the chunks run as tasks on its cluster (manip/distributed.py; `scenes` a
+    Sequence, no records or `on_chunk`), the rows the same and in the same order.
+    `metadata` joins the settings in a Parquet file's metadata. `on_rows(rows)` sees each chunk's
+    rows; `out` None writes no file."""
+    from manip.table import table_writer
 
     field_settings = field_settings or FieldSettings()
+    if client is not None and (records is not None or on_chunk is not None):
+        raise ValueError("records and on_chunk need the runs in this process, not on a cluster")
     summary = Summary()
     started = time.perf_counter()
-    keep = records is not None or on_chunk is not None
+    meta = {
+        "settings": {"field": dataclasses.asdict(field_settings), **how.to_json()},
+        "chunk": chunk,
+        **(metadata or {}),
+    }
+    if client is None:
+        source = _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device)
+    else:
+        from manip.distributed import DaskChunks
+
+        source = DaskChunks(client, scenes, chunk, how, field_settings, device)
+    written = 0
     bar = _progress_bar(total) if progress else None
-    with (
-        contextlib.ExitStack() as stack,
-        atomic_file(out, "w", newline="") if out is not None else contextlib.nullcontext(io.StringIO()) as fh,
-    ):
+    writing = table_writer(out, COLUMNS, meta) if out is not None else contextlib.nullcontext(_NoTable())
+    with contextlib.ExitStack() as stack, writing as table:
         if bar is not None:
             stack.callback(bar.close)
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        writer.writeheader()
-        fh.flush()
         try:
-            for batch in _made(_chunks(scenes, chunk)):
-                t0 = time.perf_counter()
-                run = solve(batch, how, field_settings, device=device, keep=keep)
-                wall = time.perf_counter() - t0
-                rows = rows_for(run, wall, how.name)
-                if records is not None:
-                    records.mkdir(exist_ok=True)  # made by the first finished chunk: nothing before
-                    for sceneid, r in enumerate(run.results):
-                        arrays = record_arrays(
-                            r,
-                            run.settings_json(),
-                            int(run.field.iterations[sceneid]),
-                            run.field_s / len(batch),
-                            run.run_s / len(batch),
-                        )
-                        save_npz_atomic(records / f"{scene_key(r.scene)}.npz", **arrays)
-                if on_chunk is not None:
-                    on_chunk(run, run.results)
-                writer.writerows(rows)
-                fh.flush()
+            for rows in source:
+                with _signals_held():  # a chunk's rows are written whole, or not at all
+                    table.write(rows)
+                    summary.add(rows)
+                    written += 1
                 if on_rows is not None:
                     on_rows(rows)
-                for r in run.results:
-                    summary.add(r)
                 if bar is not None:
-                    bar.update(len(run.results))
-        except KeyboardInterrupt:  # the finished rows are kept: the file is still published
+                    bar.update(len(rows))
+        except (KeyboardInterrupt, BatchStopped) as err:  # the finished rows are kept and published
             summary.interrupted = True
-    summary.wall_s = time.perf_counter() - started
+            summary.stopped = str(err) if isinstance(err, BatchStopped) else ""
+            for rows in source.drain(written) if client is not None else ():
+                table.write(rows)
+                summary.add(rows)
+                if on_rows is not None:
+                    on_rows(rows)
+        finally:
+            if client is not None:
+                source.close()
+        summary.wall_s = time.perf_counter() - started
+        rss = {"this process": round(_peak_rss_mib(), 1)}
+        if client is not None and not summary.interrupted:
+            rss["workers"] = source.peak_rss_mib()
+        table.end(
+            {
+                "wall_s": summary.wall_s,
+                "rows": summary.n,
+                "interrupted": summary.interrupted,
+                "stopped": summary.stopped,
+                "peak_rss_mib": rss,
+            }
+        )
     return summary
+
+
+def _peak_rss_mib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM, where Python handles them, wait until the block is done; then the
+    handler runs (and raises KeyboardInterrupt, as both do here). Off the main thread, a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    old = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if callable(handler):
+            old[signum] = handler
+            signal.signal(signum, lambda s, f: held.append((s, f)))
+    try:
+        yield
+    finally:
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+        for signum, frame in held[:1]:
+            old[signum](signum, frame)
+
+
+def _peak_rss_mib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM, where Python handles them, wait until the block is done; then the
+    handler runs (and raises KeyboardInterrupt, as both do here). Off the main thread, a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    old = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if callable(handler):
+            old[signum] = handler
+            signal.signal(signum, lambda s, f: held.append((s, f)))
+    try:
+        yield
+    finally:
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+        for signum, frame in held[:1]:
+            old[signum](signum, frame)
 
 
 def scene_key(scene: Scene) -> str:

@@ -10,7 +10,9 @@ one a float's repr, which reads back exactly) and pass the loader's placement ch
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Sequence
 
 from manip.scene import Scene, SceneError, check_placement, parse_scene
 
@@ -343,3 +345,36 @@ margin = [{_fmt(e / 20)}, {_fmt(e / 8)}]
 def horn(n: int) -> Scene:
     """OMPL's horn for n links as a validated Scene (`horn_toml`)."""
     return parse_scene(horn_toml(n), f"<horn n={n}>")
+
+
+class RandomFields(Sequence):
+    """`count` random fields, seeds `seed`.., each with the scene settings `changes` applied:
+    a sequence of callables that make the scene (`random_scene(seed + i).replace(**changes)`).
+    A slice is another RandomFields, a few numbers however many scenes it names, so a batch's
+    share can be sent to another process and made there."""
+
+    def __init__(self, seed: int, count: int, changes: dict | None = None):
+        self.seed, self.count, self.changes = int(seed), int(count), dict(changes or {})
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            start, stop, step = index.indices(self.count)
+            if step != 1:
+                raise ValueError("RandomFields slices take step 1")
+            return RandomFields(self.seed + start, max(0, stop - start), self.changes)
+        if index < 0:
+            index += self.count
+        if not 0 <= index < self.count:
+            raise IndexError(index)
+        return functools.partial(_random_with, self.seed + index, self.changes)
+
+    def __repr__(self) -> str:
+        return f"RandomFields(seed={self.seed}, count={self.count}, changes={self.changes})"
+
+
+def _random_with(seed: int, changes: dict) -> Scene:
+    scene = random_scene(seed)
+    return scene.replace(**changes) if changes else scene

@@ -220,17 +220,19 @@ def test_packaged_names_from_any_folder_and_empty_cells_for_no_collision(tmp_pat
 
 def test_summary_counts_each_outcome_apart():
     """A run that reached but collided counts as collided, never as reached."""
-    from types import SimpleNamespace as Run
-
     from manip.evaluation import Summary
 
     summary = Summary()
-    for reached, collided, status in [
-        (True, False, "reached"), (True, False, "reached"), (True, True, "reached"), (False, True, "stalled"),
-        (False, False, "stalled"), (False, False, "frozen"), (False, False, "budget"),
-        (False, False, "unreachable"),
-    ]:  # fmt: skip
-        summary.add(Run(reached=reached, collided=collided, status=status, increments=10))
+    rows = [
+        {"reached": int(reached), "collided": int(collided), "status": status, "increments": 10}
+        for reached, collided, status in [
+            (True, False, "reached"), (True, False, "reached"), (True, True, "reached"),
+            (False, True, "stalled"), (False, False, "stalled"), (False, False, "frozen"),
+            (False, False, "budget"), (False, False, "unreachable"),
+        ]
+    ]  # fmt: skip
+    summary.add(rows[:3])
+    summary.add(rows[3:])
     summary.wall_s = 2.0
     assert summary.n == 8 and summary.reached == 2 and summary.collided == 2
     assert summary.line() == (

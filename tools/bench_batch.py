@@ -9,6 +9,8 @@
     python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
     python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 5   # median, best, CPU
     python tools/bench_batch.py --sizes 1000 --mode slide-fast --self-all   # self-contact all along
+    python tools/bench_batch.py --sizes 10000 --workers 1,2   # `manip batch` here, on 1 and 2 Dask workers
+    python tools/bench_batch.py --task-overhead   # Dask's cost per task against a scene's run time
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -17,6 +19,20 @@ a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in 
 command. Peak RSS (ru_maxrss) is read after every size. --self-all: the verifier's self-contact
 test keeps testing after a run's first contact (the cost a run that never touches itself pays;
 bench_control.py `self_all`).
+
+--workers W,..: each size runs as `manip batch --random N --out r.parquet` (scenes made inside
+the batch, as a user runs it), once in a single process and once on each LocalCluster of W
+worker processes (`--workers W`), alternating for --repeat rounds. runs/s is over the batch
+(the file's `wall_s`: the first chunk on a fresh worker pays its Warp start) and over the whole
+command (Python, Warp and cluster start included); the ratio is against the single process.
+CPU s / 1000 runs: every process of the command together (the machine's other tenants move
+wall-clock rates more than this); peak RSS: every process's, from the file's metadata.
+
+--task-overhead: Dask's own cost per task on one local worker, tasks that return a chunk's
+rows without running anything, with 2 tasks in flight (the client's window for one worker
+thread: each task waits on the one before, a full round trip) and with 50 (throughput),
+against one scene's run time on one core (the local path, threads=1): the share of a task's
+time that goes to Dask at each chunk size, the round trip's taken as an upper bound.
 """
 
 from __future__ import annotations
@@ -81,10 +97,30 @@ def main(argv=None) -> int:
         action="store_true",
         help="the self-contact test keeps testing after a run's first contact",
     )
+    ap.add_argument(
+        "--workers",
+        metavar="W,...",
+        help="instead: `manip batch` at each size in one process and on W local Dask workers",
+    )
+    ap.add_argument(
+        "--task-overhead",
+        action="store_true",
+        help="instead: Dask's cost per task against the run time of a chunk, by chunk size",
+    )
     args = ap.parse_args(argv)
     hook = self_all if args.self_all else None
     if args.self_all and args.ab:
         ap.error("--self-all is for the sizes table, not --ab")
+    if args.workers:
+        return distributed_rows(
+            [int(x) for x in args.sizes.split(",")],
+            [int(x) for x in args.workers.split(",")],
+            args.mode,
+            args.chunk,
+            args.repeat,
+        )
+    if args.task_overhead:
+        return task_overhead(args.mode)
     if args.versus:
         try:
             baseline = settings_from(args.versus)
@@ -217,6 +253,122 @@ def interleave(scenes, arms, rounds: int) -> int:
             f"| {label} | {len(scenes)} | {mean[label]:.0f} | {reached} | {collided} | {increments:,} "
             f"| {mean[label] / mean[first]:.2f}x |"
         )
+    return 0
+
+
+def preset_flags(mode: str) -> list[str]:
+    """`manip batch` flags that run preset `mode` (manip.method.PRESETS)."""
+    from manip.method import PRESETS
+
+    lines = PRESETS[mode]
+    if lines[0].startswith("--method"):
+        return lines[0].split()
+    return [flag for item in lines for flag in ("--set", item)]
+
+
+def distributed_rows(sizes, workers, mode: str, chunk: int, repeat: int) -> int:
+    """`manip batch` at each size: one process against LocalClusters of `workers` processes."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from manip.table import read_table
+
+    arms = [("single process", None)] + [(f"{w} worker{'s' if w > 1 else ''}", w) for w in workers]
+    print(
+        "\n| path | batch | chunk | runs/s (batch) | vs single | runs/s (command) | CPU s / 1000 runs "
+        "| reached | peak RSS MiB |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for n in sizes:
+        got = {label: [] for label, _ in arms}
+        for _ in range(repeat):
+            for label, w in arms:
+                with tempfile.TemporaryDirectory() as tmp:
+                    out = Path(tmp) / "r.parquet"
+                    cmd = [sys.executable, "-m", "manip", "batch", "--random", str(n), *preset_flags(mode)]
+                    cmd += ["--chunk", str(chunk), "--out", str(out), "--quiet"]
+                    cmd += ["--workers", str(w)] if w else []
+                    t, c = time.perf_counter(), _children_cpu()
+                    subprocess.run(cmd, check=True, capture_output=True, text=True)
+                    whole, cpu = time.perf_counter() - t, _children_cpu() - c
+                    columns, meta = read_table(out)
+                rss = meta["peak_rss_mib"]
+                every = [rss["this process"], *rss.get("workers", {}).values()]
+                got[label].append((n / meta["wall_s"], n / whole, int(columns["reached"].sum()), every, cpu))
+                print(f"{label}: {n / meta['wall_s']:.1f} runs/s", flush=True)
+        base = statistics.median(r[0] for r in got[arms[0][0]])
+        for label, _ in arms:
+            rate = statistics.median(r[0] for r in got[label])
+            whole = statistics.median(r[1] for r in got[label])
+            reached = got[label][-1][2]
+            every = " + ".join(f"{m:.0f}" for m in got[label][-1][3])
+            cpu = statistics.median(1000 * r[4] / n for r in got[label])
+            print(
+                f"| {label} | {n} | {chunk} | {rate:.1f} | {rate / base:.2f}x | {whole:.1f} | {cpu:.2f} "
+                f"| {reached} | {every} |",
+                flush=True,
+            )
+    return 0
+
+
+def _children_cpu() -> float:
+    """CPU seconds of the finished child processes and theirs (a command and its workers)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _echo_task(row, scenes, control, field_settings, device, host_threads=None):
+    """A task that runs nothing: `row` once per scene, as a real task returns its rows."""
+    columns = tuple(row)
+    return columns, [tuple(row[c] for c in columns)] * len(scenes)
+
+
+def task_overhead(mode: str, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) -> int:
+    """Dask's seconds per task (echo tasks, one local worker, the client's ordered window) against
+    one scene's run time on one core: the share of a real task's time that Dask takes."""
+    import csv
+    import functools
+    import tempfile
+    from pathlib import Path
+
+    from manip import distributed as dist
+    from manip.evaluation import evaluate
+    from manip.field import FieldSettings
+    from manip.generate import RandomFields
+
+    control = dataclasses.replace(MODES[mode], threads=1)
+    n = 400
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "r.csv"
+        evaluate(RandomFields(0, 2), out, control)  # compile / warm
+        t = time.perf_counter()
+        evaluate(RandomFields(0, n), out, control, chunk=200)
+        per_scene = (time.perf_counter() - t) / n
+        with open(out, newline="") as fh:
+            row = next(csv.DictReader(fh))
+    print(f"{mode}: {per_scene * 1e3:.1f} ms per scene on one core (the local path, {n} scenes, threads=1)")
+    print(
+        "\n| chunk | tasks | Dask ms/task, 2 in flight | 50 in flight | Dask share of a task (2 in flight) |"
+    )
+    print("|---|---|---|---|---|")
+    with dist.connect(workers=1) as client:
+        task = functools.partial(_echo_task, row)
+        for c in chunks:
+            count = min(ntask, max(20, 20000 // c))
+            per_task = {}
+            for window in (2, 50):
+                source = dist.DaskChunks(
+                    client, RandomFields(0, c * count), c, control, FieldSettings(), window=window, task=task
+                )
+                t = time.perf_counter()
+                rows = sum(len(r) for r in source)
+                per_task[window] = (time.perf_counter() - t) / count
+                assert rows == c * count
+            share = per_task[2] / (per_task[2] + c * per_scene)
+            ms = {w: f"{t * 1e3:.2f}" for w, t in per_task.items()}
+            print(f"| {c} | {count} | {ms[2]} | {ms[50]} | {100 * share:.2f} % |", flush=True)
     return 0
 
 
