@@ -368,35 +368,6 @@ def _signals_held():
             old[signum](signum, frame)
 
 
-def _peak_rss_mib() -> float:
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """SIGINT and SIGTERM, where Python handles them, wait until the block is done; then the
-    handler runs (and raises KeyboardInterrupt, as both do here). Off the main thread, a no-op."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = []
-    old = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        handler = signal.getsignal(signum)
-        if callable(handler):
-            old[signum] = handler
-            signal.signal(signum, lambda s, f: held.append((s, f)))
-    try:
-        yield
-    finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
-        for signum, frame in held[:1]:
-            old[signum](signum, frame)
-
-
 def scene_key(scene: Scene) -> str:
     """A scene's name in a batch: the scene file's stem (`hairpin` for hairpin.toml, whatever its
     `name`), or a generated scene's name (`random_00042`). The CSV's `scene` column and the record
