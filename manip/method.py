@@ -117,7 +117,7 @@ def _jsonable(v):
     return list(v) if isinstance(v, tuple) else v
 
 
-FAST = dataclasses.replace(MODES["slide-fast"])
+FAST = MODES["slide-fast"]
 """the fast pass's controller (ControlSettings, see manip/control.py)"""
 PERSIST = MODES["slide-persist-stride"]
 """the persistent pass's controller"""
