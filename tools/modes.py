@@ -5,7 +5,7 @@
     python tools/modes.py --mode slide-route --random 0 --no-hairpin   # the planner, examples only
 
 slide-route is not in the default list: it plans for every scene slide-persist-stride misses, about
-a minute each (`manip batch --random 1000 --mode slide-route` measures it on random fields).
+a minute each (`manip batch --random 1000 --set stages=persist,plan` measures it on random fields).
 
 Prints markdown tables and writes tools/results/modes.json:
 - examples 1 (reconstruction), 2 and 3 with the paper's parameters (grid 100, 7 sweeps, the

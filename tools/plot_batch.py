@@ -1,8 +1,8 @@
 """Success against the environment measure and the link count, mode beside mode (PNG).
 
-    manip batch --random 1000 --mode slide --out slide.csv
+    manip batch --random 1000 --set stages=fast --out fast.csv
     manip batch --random 1000 --settle-only --out settle.parquet
-    python tools/plot_batch.py slide.csv settle.parquet --out tools/figures/batch.png
+    python tools/plot_batch.py fast.csv settle.parquet --out tools/figures/batch.png
 
 Panels: reach rate (reached with no collision) against the narrowest clearance along the
 field's descent line (relative to the link length), the total turning along it, and the link
