@@ -259,7 +259,7 @@ def _grown_for_field(scene: Scene, grow: float) -> Scene:
     return dataclasses.replace(scene, obstacle_radii=radii)
 
 
-def _run_variants(
+def run_variants(
     scenes: Sequence[Scene],
     variants: Sequence[Variant],
     field_settings: FieldSettings,
@@ -344,7 +344,7 @@ def solve(
                     results[i] = r
                 share[i][stage.name] = time.perf_counter() - tp
         else:
-            runs = _run_variants(
+            runs = run_variants(
                 [scenes[i] for i in todo], stage.variants, field_settings,
                 batch.device.alias, {k for k, i in enumerate(todo) if i in track},
             )  # fmt: skip

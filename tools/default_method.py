@@ -31,11 +31,14 @@ import tempfile
 import time
 
 import numpy as np
+import warp as wp
 
 from manip.cli import main as manip_main
 from manip.generate import hairpin, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
+
+wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 WIDTHS = (40, 50, 60, 80)
