@@ -51,10 +51,11 @@ RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 
 """Scene status codes (manip/control.py names them)."""
 
 NCONTACT_MAX = 256
+"""Soft contacts kept per scene per increment in slide mode: the first found are kept (the
+nearest are not preferred) and any past 256 are skipped without being counted; the safety net
+and the exact verifier still see every link, so a skipped contact cannot hide a collision."""
 NPATH = 2048
 """Tip-path points kept per scene for the follow proposal (a ring; a point every half cell)."""
-"""Soft contacts kept per scene per increment in slide mode (the nearest are not preferred:
-the first found are kept; the count of dropped ones is reported)."""
 
 _BIG = 1.0e300
 
