@@ -199,31 +199,29 @@ def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
     return out
 
 
-def goal_excluded(scene, cells, h: float) -> bool:
-    """True where no cell of the tip's set C_n lies within the goal tolerance of the goal."""
+def _goal_distance(scene, shape, h: float):
+    """(nx, ny): the distance from the goal to each cell's square [units]."""
     import numpy as np
 
-    tip = cells[-1]
-    nx, ny = tip.shape
+    nx, ny = shape
     lo_x, lo_y = np.arange(nx) * h, np.arange(ny) * h
     dx = np.maximum(np.maximum(lo_x - scene.goal[0], scene.goal[0] - (lo_x + h)), 0.0)
     dy = np.maximum(np.maximum(lo_y - scene.goal[1], scene.goal[1] - (lo_y + h)), 0.0)
-    near = dx[:, None] ** 2 + dy[None, :] ** 2 <= scene.goal_tolerance**2 * (1 + 1e-9) + 1e-9
+    return np.sqrt(dx[:, None] ** 2 + dy[None, :] ** 2)
+
+
+def goal_excluded(scene, cells, h: float) -> bool:
+    """True where no cell of the tip's set C_n lies within the goal tolerance of the goal."""
+    tip = cells[-1]
+    near = _goal_distance(scene, tip.shape, h) ** 2 <= scene.goal_tolerance**2 * (1 + 1e-9) + 1e-9
     return not bool((tip & near).any())
 
 
 def goal_gap(scene, cells, h: float) -> float:
     """How far the tip's set C_n stays from the goal: the least distance from the goal to a
-    cell of C_n, less the goal tolerance [units]; > 0 exactly where `goal_excluded` holds (inf
-    where C_n is empty)."""
-    import numpy as np
-
+    cell of C_n, less the goal tolerance [units] (inf where C_n is empty). Where
+    `goal_excluded` holds it is positive; it is the proof's margin."""
     tip = cells[-1]
     if not tip.any():
         return float("inf")
-    nx, ny = tip.shape
-    lo_x, lo_y = np.arange(nx) * h, np.arange(ny) * h
-    dx = np.maximum(np.maximum(lo_x - scene.goal[0], scene.goal[0] - (lo_x + h)), 0.0)
-    dy = np.maximum(np.maximum(lo_y - scene.goal[1], scene.goal[1] - (lo_y + h)), 0.0)
-    dist = np.sqrt(dx[:, None] ** 2 + dy[None, :] ** 2)
-    return float(dist[tip].min() - scene.goal_tolerance)
+    return float(_goal_distance(scene, tip.shape, h)[tip].min() - scene.goal_tolerance)

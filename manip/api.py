@@ -21,17 +21,14 @@ from manip.generate import random_scene
 from manip.method import Method, parse_set
 from manip.method import method as _method
 from manip.record import record_arrays, save_npz_atomic
-from manip.scene import Scene, packaged_names, packaged_scene_path
+from manip.scene import Scene, scene_path
 from manip.scene import load_scene as _load_scene
 
 
 def load_scene(path_or_name: str | Path) -> Scene:
     """A scene from a TOML file, or a packaged scene by name (`example1`, `example2`,
     `example3`, `hairpin`). A bad file raises manip.scene.SceneError naming the key."""
-    p = Path(path_or_name)
-    if not p.exists() and str(path_or_name) in packaged_names():
-        p = packaged_scene_path(str(path_or_name))
-    return _load_scene(p)
+    return _load_scene(scene_path(path_or_name))
 
 
 def random_scenes(n: int, seed: int = 0) -> list[Scene]:

@@ -216,12 +216,9 @@ def _positive_float(text: str) -> float:
 
 
 def _scene_from_args(args):
-    from manip.scene import load_scene, packaged_names, packaged_scene_path
+    from manip.scene import load_scene, scene_path
 
-    path = args.scene if args.scene else packaged_scene_path("example2")
-    if args.scene and not Path(args.scene).exists() and args.scene in packaged_names():
-        path = packaged_scene_path(args.scene)  # a packaged scene by name: `manip run hairpin`
-    scene = load_scene(path)
+    scene = load_scene(scene_path(args.scene or "example2"))  # a file, or a packaged name
     changes = _overrides(args)
     return scene.replace(**changes) if changes else scene
 
@@ -368,7 +365,7 @@ def _method_from_args(args):
     try:
         return method(name, changes)
     except ValueError as err:
-        raise BadInput(err if str(err).startswith("--set") else f"--set: {err}") from None
+        raise BadInput(str(err) if str(err).startswith("--set") else f"--set: {err}") from None
 
 
 def _overrides(args) -> dict:

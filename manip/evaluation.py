@@ -383,14 +383,12 @@ def expand_paths(patterns: Sequence[str]) -> list[Path]:
     file of that name exists), in the order given, no duplicates."""
     import glob
 
-    from manip.scene import packaged_names, packaged_scene_path
+    from manip.scene import scene_path
 
     out: list[Path] = []
     for pattern in patterns:
-        p = Path(pattern)
-        if not p.exists() and pattern in packaged_names():
-            found = [packaged_scene_path(pattern)]
-        elif p.is_dir():
+        p = scene_path(pattern)
+        if p.is_dir():
             found = sorted(p.glob("*.toml"))
         elif any(ch in pattern for ch in "*?["):
             found = sorted(Path(x) for x in glob.glob(pattern, recursive=True))

@@ -177,6 +177,15 @@ def packaged_scene_path(name: str) -> Path:
     return path
 
 
+def scene_path(path_or_name: str | Path) -> Path:
+    """A scene file's path: the path itself, or where no such file exists and a packaged scene
+    has that name (`example2`, `hairpin`), the packaged one."""
+    p = Path(path_or_name)
+    if not p.exists() and str(path_or_name) in packaged_names():
+        return packaged_scene_path(str(path_or_name))
+    return p
+
+
 def packaged_names() -> list[str]:
     root = Path(str(importlib.resources.files("manip.scenes")))
     return sorted(p.stem for p in root.glob("*.toml"))

@@ -131,9 +131,13 @@ def test_a_goal_no_clear_arm_can_touch_is_proven_infeasible():
     scene = parse_scene(TOO_SHORT, "<test>")
     r = solve([scene], method("default", {"stages": ("fast", "plan")})).results[0]
     assert r.status == "infeasible" and r.stage == "plan" and not r.reached
-    # The tip's set must stay at least (shortest way round - arm length) short of the goal,
-    # less what the over-approximation adds (a cell and the angular slack per link).
-    assert r.infeasible_gap > 0
+    # The sets over-approximate where a clear arm's tip can be, so the proof's gap is positive
+    # and at most the tip-goal distance of any clear configuration, such as this one (its tip
+    # pressed against the ellipse's left side, 170.5 from the goal).
+    clear = np.array([-1.131, -0.1257, 2.3876, 0.377])
+    assert geometry.chain_collision(scene, clear) is None
+    tip = geometry.chain_joints(scene.base, scene.link_length, clear)[-1]
+    assert 0 < r.infeasible_gap <= np.linalg.norm(tip - scene.goal) - scene.goal_tolerance
 
 
 @pytest.mark.parametrize(
@@ -167,7 +171,7 @@ def test_set_parses_typed_values(items, expected):
     ],
 )
 def test_set_refuses_bad_items(items, needle):
-    with pytest.raises(ValueError, match=None) as err:
+    with pytest.raises(ValueError) as err:
         parse_set(items)
     assert needle in str(err.value)
 

@@ -3,7 +3,7 @@
 
 import numpy as np
 import pytest
-from manip.kernels.reach import goal_excluded, reachable_cells
+from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 
 from manip import geometry
 from manip.control import default_start
@@ -34,8 +34,12 @@ def test_sets_hold_every_joint_of_clear_configurations():
 def test_goal_beyond_the_arm_is_excluded_and_a_near_one_is_not():
     scene = load_scene(packaged_scene_path("example2"))
     short = scene.replace(link_length=scene.link_length * 0.3)
-    assert goal_excluded(short, reachable_cells(short, 8.0, 90), 8.0)
-    assert not goal_excluded(scene, reachable_cells(scene, 8.0, 90), 8.0)
+    short_sets, sets = reachable_cells(short, 8.0, 90), reachable_cells(scene, 8.0, 90)
+    assert goal_excluded(short, short_sets, 8.0)
+    # the sets over-approximate, so their gap is positive and at most the straight-line one
+    straight = np.linalg.norm(short.goal - short.base) - short.link_length.sum() - short.goal_tolerance
+    assert 0 < goal_gap(short, short_sets, 8.0) <= straight
+    assert not goal_excluded(scene, sets, 8.0) and goal_gap(scene, sets, 8.0) <= 0
 
 
 def test_guided_search_finds_an_exactly_clear_goal_configuration():

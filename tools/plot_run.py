@@ -34,7 +34,7 @@ from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import horn, mirror, random_scene  # noqa: E402
 from manip.method import METHOD_NAMES, solve  # noqa: E402
-from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
+from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -106,7 +106,7 @@ def scene_of(spec: str):
         return random_scene(int(spec.split(":", 1)[1]))
     if spec.startswith("horn:"):
         return horn(int(spec.split(":", 1)[1]))
-    return load_scene(packaged_scene_path(spec) if spec in packaged_names() else spec)
+    return load_scene(scene_path(spec))
 
 
 def main(argv=None) -> int:
