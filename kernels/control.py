@@ -59,6 +59,15 @@ NPATH = 2048
 
 _BIG = 1.0e300
 
+FOLD_LIMIT = 0.05
+"""Self-contact: the least angle [rad] two neighbouring links keep from folded onto each other
+(a turn between them of pi less this at most)."""
+
+_PI = wp.constant(wp.float64(3.141592653589793))
+_TWO_PI = wp.constant(wp.float64(2.0 * 3.141592653589793))
+_FOLD_TURN = wp.constant(wp.float64(3.141592653589793 - FOLD_LIMIT))
+"""the largest turn between neighbours under self-contact, pi - FOLD_LIMIT [rad]"""
+
 
 @wp.func
 def _rot(p: wp.vec2d, c: wp.float64, s: wp.float64):
@@ -556,6 +565,121 @@ def _contact_gain(
 
 
 @wp.func
+def _any_gain(
+    direction: wp.array2d(dtype=wp.vec2d),
+    link_length: wp.array2d(dtype=wp.float64),
+    sceneid: int,
+    i: int,
+    j: int,
+    cg: wp.vec4d,
+    kind: int,
+    place: wp.float64,
+):
+    """d(contact's clearance) / d(theta_i), i <= j, for every kind of contact on link j:
+    kind -1, an obstacle, wall or the envelope (`_contact_gain`); kind a >= 0, link a's point at
+    `place` along it, so links before a move both points alike and only links a .. j count
+    (link a with the arm l_a - place); kind -2, the fold between links j - 1 and j, cg[0] the
+    sign of their turn (a clearance in radians)."""
+    if kind == -1:
+        return _contact_gain(direction, link_length, sceneid, i, j, cg)
+    if kind == -2:
+        if i == j:
+            return -cg[0]
+        if i == j - 1:
+            return cg[0]
+        return wp.float64(0.0)
+    if i < kind:
+        return wp.float64(0.0)
+    ui = direction[sceneid, i]
+    arm = link_length[sceneid, i]
+    if i == kind:
+        arm = link_length[sceneid, i] - place
+    if i == j:
+        arm = cg[0]
+    return arm * (-ui[1] * cg[1] + ui[0] * cg[2])
+
+
+@wp.func
+def wrap_turn(phi: wp.float64):
+    """phi wrapped into [-pi, pi)."""
+    return phi - _TWO_PI * wp.floor((phi + _PI) / _TWO_PI)
+
+
+@wp.func
+def pair_contacts(
+    link_length: wp.array2d(dtype=wp.float64),
+    angle: wp.array2d(dtype=wp.float64),
+    sceneid: int,
+    n: int,
+    joint: wp.array2d(dtype=wp.vec2d),
+    direction: wp.array2d(dtype=wp.vec2d),
+    rch: wp.float64,
+    band0: wp.float64,
+    band1: wp.float64,
+    fold_band: wp.float64,
+    ncontact: int,
+    # Out:
+    pair_dist: wp.array2d(dtype=wp.float64),
+    pair_t: wp.array2d(dtype=wp.float64),
+    contact_link_out: wp.array2d(dtype=wp.int32),
+    contact_geom_out: wp.array2d(dtype=wp.vec4d),
+    contact_other_out: wp.array2d(dtype=wp.vec2d),
+):
+    """Self-contact at the increment's start (joints and directions of `angle`): every pair of
+    non-neighbouring links (a, b), b >= a + 2, gets its exact distance where a cheap bound (the
+    midpoints' distance less the half lengths) is under rch, else rch (a lower bound), in
+    pair_dist[a n + b] (exact at t = 0); a soft contact for each pair closer than band0 +
+    band1 max(l_a, l_b) (on link b: place along b, normal from a to b, distance; the other:
+    (a, place along a)); and one for each neighbour pair whose turn is within fold_band of
+    pi - FOLD_LIMIT (on link j, the pair j - 1, j: (sign of the turn, 0, 0, room in radians),
+    other (-2, 0)). A pair already touching (distance 0) is the verifier's to report: it
+    makes no contact and takes no room. Returns (contacts so far, smallest pair distance)."""
+    zero = wp.float64(0.0)
+    nc = ncontact
+    worst = wp.float64(_BIG)
+    for b in range(2, n):
+        pb = joint[sceneid, b]
+        qb = joint[sceneid, b + 1]
+        lb = link_length[sceneid, b]
+        mb = wp.float64(0.5) * (pb + qb)
+        for a in range(b - 1):
+            pa = joint[sceneid, a]
+            qa = joint[sceneid, a + 1]
+            la = link_length[sceneid, a]
+            bound = wp.length(wp.float64(0.5) * (pa + qa) - mb) - wp.float64(0.5) * (la + lb)
+            d = rch
+            if bound < rch:
+                cl = segment_segment_clearance(pb, qb, pa, qa)
+                d = cl[0]
+                band = wp.min(band0 + band1 * wp.max(la, lb), rch)
+                if d > zero and d < band and nc < NCONTACT_MAX:
+                    nrm = wp.vec2d(cl[2], cl[3])
+                    cb = pb + cl[1] * (qb - pb)
+                    sa = wp.clamp(wp.dot(cb - d * nrm - pa, direction[sceneid, a]), zero, la)
+                    contact_link_out[sceneid, nc] = b
+                    contact_geom_out[sceneid, nc] = wp.vec4d(cl[1] * lb, cl[2], cl[3], d)
+                    contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(a), sa)
+                    nc += 1
+            pair_dist[sceneid, a * n + b] = d
+            pair_t[sceneid, a * n + b] = zero
+            if d > zero:
+                worst = wp.min(worst, d)
+    lim = _FOLD_TURN
+    for j in range(1, n):
+        phi = wrap_turn(angle[sceneid, j] - angle[sceneid, j - 1])
+        room = lim - wp.abs(phi)
+        if room < fold_band and nc < NCONTACT_MAX:
+            sgn = wp.float64(1.0)
+            if phi < zero:
+                sgn = wp.float64(-1.0)
+            contact_link_out[sceneid, nc] = j
+            contact_geom_out[sceneid, nc] = wp.vec4d(sgn, zero, zero, room)
+            contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(-2.0), zero)
+            nc += 1
+    return wp.vec2d(wp.float64(nc), worst)
+
+
+@wp.func
 def _away(left: wp.vec2d, normal: wp.vec2d):
     """+1 (turn counter-clockwise) where the link's left side faces along the normal, else -1."""
     if wp.dot(left, normal) < wp.float64(0.0):
@@ -813,6 +937,7 @@ def control_kernels(scalar_name: str):
         net_room: wp.float64,  # the net: share of a link's room (clearance less floor) one step may use
         freeze: int,  # stop as frozen after this many increments within d_theta of an anchor (0 = off)
         shortcuts: int,  # 1: the lazy net, the settled contacts skipped; 0: the long way (the reference)
+        self_contact: int,  # slide with the uniform net: links keep off each other as off obstacles
         scene_offset: int,
         order: wp.array(dtype=wp.int32),  # thread t runs scene order[scene_offset + t]
         claims: wp.array(dtype=wp.int32),  # nclaim > 0: thread t takes order[take(...)] instead
@@ -837,6 +962,9 @@ def control_kernels(scalar_name: str):
         clearance_t: wp.array2d(dtype=wp.float64),  # the net: the t each link_clearance is exact at
         contact_link: wp.array2d(dtype=wp.int32),
         contact_geom: wp.array2d(dtype=wp.vec4d),
+        contact_other: wp.array2d(dtype=wp.vec2d),  # self-contact: (other link or -2 fold, place)
+        pair_dist: wp.array2d(dtype=wp.float64),  # self-contact: pair (a, b) at [a n + b]
+        pair_t: wp.array2d(dtype=wp.float64),  # self-contact: the t each pair_dist is exact at
         target: wp.array2d(dtype=wp.vec2d),
         tip_path: wp.array2d(dtype=wp.vec2d),
         tip_count: wp.array(dtype=wp.int32),
@@ -1193,9 +1321,34 @@ def control_kernels(scalar_name: str):
             worst = wp.float64(_BIG)
             for k in range(n):
                 worst = wp.min(worst, link_clearance[sceneid, k])
+            roomiest = worst  # what the stride may use: obstacles and, with self-contact, links
+            if self_contact == 1:
+                # (dprop bounds how far any point moves relative to any other, too)
+                for ci in range(ncontact):
+                    contact_other[sceneid, ci] = wp.vec2d(wp.float64(-1.0), zero)
+                pc = pair_contacts(
+                    link_length,
+                    angle,
+                    sceneid,
+                    n,
+                    joint,
+                    direction,
+                    rch,
+                    cband0,
+                    cband1,
+                    wp.float64(2.0) * cband1,
+                    ncontact,
+                    pair_dist,
+                    pair_t,
+                    contact_link,
+                    contact_geom,
+                    contact_other,
+                )
+                ncontact = int(pc[0])
+                roomiest = wp.min(worst, pc[1])
             grow = one
             if strided and dprop > zero:
-                grow = wp.clamp(wp.float64(0.25) * (worst - m_min) / dprop, one, stride)
+                grow = wp.clamp(wp.float64(0.25) * (roomiest - m_min) / dprop, one, stride)
                 if grow > one:
                     for k in range(n):
                         delta[sceneid, k] = delta[sceneid, k] * grow
@@ -1230,10 +1383,18 @@ def control_kernels(scalar_name: str):
                             j = contact_link[sceneid, ci]
                             cg = contact_geom[sceneid, ci]
                             bound = -(cg[3] - m_min)
+                            kind = int(-1)
+                            place = zero
+                            if self_contact == 1:
+                                other = contact_other[sceneid, ci]
+                                kind = int(other[0])
+                                place = other[1]
+                                if kind == -2:
+                                    bound = -cg[3]  # a fold's room may all be used
                             dot = zero
                             gg = zero
                             for i in range(j + 1):
-                                gi = _contact_gain(direction, link_length, sceneid, i, j, cg)
+                                gi = _any_gain(direction, link_length, sceneid, i, j, cg, kind, place)
                                 dot += gi * delta[sceneid, i]
                                 gg += gi * gi
                             if dot < bound and gg > zero:
@@ -1243,7 +1404,7 @@ def control_kernels(scalar_name: str):
                                 last = ci
                                 moved_links = moved_links | (1 << wp.min(j, 30))
                                 for i in range(j + 1):
-                                    gi = _contact_gain(direction, link_length, sceneid, i, j, cg)
+                                    gi = _any_gain(direction, link_length, sceneid, i, j, cg, kind, place)
                                     delta[sceneid, i] = delta[sceneid, i] + f * gi
                         settled = last
                         for i in range(n):
@@ -1308,10 +1469,13 @@ def control_kernels(scalar_name: str):
                 floor = net_floor[sceneid]
                 for k in range(n):
                     clearance_t[sceneid, k] = zero
+                nprobe = n + 1
+                if self_contact == 1:
+                    nprobe += (n - 1) * (n - 2) // 2
                 for _adv in range(nadvance):
                     step_t = one - t
                     joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
-                    for _probe in range(n + 1):
+                    for _probe in range(nprobe):
                         step_t = one - t
                         limit = int(-1)
                         reachd = zero
@@ -1329,6 +1493,47 @@ def control_kernels(scalar_name: str):
                                 if sk < step_t:
                                     step_t = sk
                                     limit = k
+                        limit_pair = int(-1)
+                        if self_contact == 1:
+                            # Links ia and ib (ib >= ia + 2) move apart or together by at most
+                            # sum_{i=ia..ib} l_i |dtheta_i| per unit t (the links before ia move
+                            # both alike), against their distance less the same floor.
+                            for ib in range(2, n):
+                                rel = link_length[sceneid, ib] * wp.abs(delta[sceneid, ib])
+                                rel += link_length[sceneid, ib - 1] * wp.abs(delta[sceneid, ib - 1])
+                                for aa in range(ib - 1):
+                                    ia = ib - 2 - aa
+                                    rel += link_length[sceneid, ia] * wp.abs(delta[sceneid, ia])
+                                    pd = pair_dist[sceneid, ia * n + ib]
+                                    if pd > zero and rel > zero:
+                                        tp = pair_t[sceneid, ia * n + ib]
+                                        if tp != t:
+                                            pd = wp.min(pd, rch) - (t - tp) * rel
+                                        sk = net_room * wp.max(pd - floor, zero) / rel
+                                        if sk < step_t:
+                                            step_t = sk
+                                            limit = -1
+                                            limit_pair = ia * n + ib
+                        if limit_pair >= 0:
+                            if pair_t[sceneid, limit_pair] == t:
+                                break
+                            # the limiting pair's distance, exact at t
+                            ia = limit_pair // n
+                            ib = limit_pair % n
+                            if joints_at_t == 0:
+                                joint[sceneid, 0] = base[sceneid]
+                            for k in range(joints_at_t, ib + 1):
+                                ak = angle[sceneid, k] + t * delta[sceneid, k]
+                                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
+                                    wp.cos(ak), wp.sin(ak)
+                                )
+                            joints_at_t = wp.max(joints_at_t, ib + 1)
+                            pcl = segment_segment_clearance(
+                                joint[sceneid, ib], joint[sceneid, ib + 1], joint[sceneid, ia], joint[sceneid, ia + 1]
+                            )
+                            pair_dist[sceneid, limit_pair] = pcl[0]
+                            pair_t[sceneid, limit_pair] = t
+                            continue
                         if limit < 0 or clearance_t[sceneid, limit] == t:
                             break
                         first = limit
@@ -1375,6 +1580,14 @@ def control_kernels(scalar_name: str):
                         t = one
                         break
                 scale = t
+                if self_contact == 1:
+                    # Neighbours' turns are linear in t: stop where one reaches pi - FOLD_LIMIT.
+                    fold_lim = _FOLD_TURN
+                    for j in range(1, n):
+                        turn_j = wrap_turn(angle[sceneid, j] - angle[sceneid, j - 1])
+                        dturn_j = delta[sceneid, j] - delta[sceneid, j - 1]
+                        if (turn_j >= zero and dturn_j > zero) or (turn_j < zero and dturn_j < zero):
+                            scale = wp.min(scale, wp.max((fold_lim - wp.abs(turn_j)) / wp.abs(dturn_j), zero))
             for k in range(n):
                 dk = scale * delta[sceneid, k]
                 if not wp.isfinite(dk):  # guard: a non-finite turn never reaches the state

@@ -52,8 +52,9 @@ CARRIES = ("translate", "swing")
 NET_SHAPES = ("uniform", "per-link")
 FLOORS = ("margin", "start")
 FOLDS = {
-    "across": (0.97, 1.0, 0.9, 0.75, 0.5, 0.3),
+    "across": (0.97, 0.9, 0.75, 0.5, 0.3, 0.99, 0.995, 0.998),
     "along": (0.3, 0.5, 0.2, 0.8),
+    "sawtooth": (0.3, -0.3, 0.5, -0.5, 0.2, -0.2, 0.8, -0.8),
 }
 """Start shapes and the openings tried, in order (`default_start`)."""
 
@@ -137,6 +138,13 @@ class ControlSettings:
     """stop as frozen after this many increments without progress in which no angle has moved
     more than d_theta (one step's largest turn; a descent at rest zig-zags by up to that) from
     where it was when the tip last made progress or the arm last moved that far; 0 = off"""
+    self_collision: bool = False
+    """slide mode with the uniform net: links keep off each other as they keep off obstacles:
+    a soft contact between every two non-neighbouring links within the contact band, the net's
+    floor kept between them (conservative advancement on their relative motion), and
+    neighbours kept FOLD_LIMIT from folded onto each other (kernels/control.py). Off: links
+    are lines that do not see each other, the paper's model; the verifier reports
+    self-contact either way"""
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
     start: str = "along"
@@ -192,6 +200,10 @@ class ControlSettings:
             problems.append(f"plan must be PlanSettings or None, got {self.plan!r}")
         if (self.renorm or self.stride != 1.0) and self.mode != "slide":
             problems.append(f"renorm and stride need mode 'slide', got {self.mode!r}")
+        if not isinstance(self.self_collision, bool):
+            problems.append(f"self_collision must be true or false, got {self.self_collision!r}")
+        elif self.self_collision and not (self.mode == "slide" and self.net and self.net_shape == "uniform"):
+            problems.append("self_collision needs mode 'slide' with the uniform net")
         if self.plan is not None and self.mode != "slide":
             problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
@@ -335,6 +347,8 @@ def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.nd
     if shape == "along":
         alt = np.where(k % 4 == 1, -1.0, 1.0)
         return np.where(k % 2 == 1, psi + math.pi + alt * opening, psi)
+    if shape == "sawtooth":  # every odd link back to the same side: the fold drifts sideways
+        return np.where(k % 2 == 1, psi + math.pi + opening, psi)
     # across: joints alternate between the lines at +a and -a beside the line through the base
     # along psi, a = opening * l_0 / 2; link 0 reaches +a, every later link crosses over.
     a = 0.5 * opening * link_length[0]
@@ -360,12 +374,16 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     link length up to 0.9 w; "across" reaches Example 1 only and misses some short hairpin
     links; random fields alike (91.6 against 92.2 % with `slide`).
     The first fold whose links keep a gap of twice the largest margin from every obstacle,
-    wall and the envelope is taken (the asked-for shape first, then the other); failing that,
-    the first that touches nothing.
+    wall and the envelope is taken (the asked-for shape first, then, for "along", "across");
+    failing that, the first that touches nothing. An "across" fold never crosses itself: its
+    non-neighbouring links keep that gap from each other too (where they touch nothing, more
+    than none) and neighbours keep twice the self-contact fold limit from folded; "along"
+    folds cross themselves.
     """
     psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
     m = 2.0 * scene.margin[1]
-    shapes = [shape] + [other for other in FOLDS if other != shape]
+    apart = ("across", "sawtooth")
+    shapes = [shape] + [f for f in FOLDS if f != shape and (shape not in apart or f in apart)]
     candidates = [
         (psi0 + sign * turn * math.pi / 12, fold, opening)
         for fold in shapes
@@ -383,6 +401,12 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
         )
         clear = geometry.chains_clear(scene, angles)
         roomy = clear & geometry.chains_clear(scene, angles, gap=m)
+        across = np.array([fold in apart for _, fold, _ in candidates[block : block + 16]])
+        if across.any():
+            fold_room = 2.0 * control_kernels.FOLD_LIMIT
+            base, lengths = scene.base, scene.link_length
+            clear &= ~across | geometry.chain_apart(base, lengths, angles, 0.0, fold_room)
+            roomy &= ~across | geometry.chain_apart(base, lengths, angles, m, fold_room)
         if roomy.any():
             return angles[np.flatnonzero(roomy)[0]]
         if fallback is None and clear.any():
@@ -482,6 +506,12 @@ class Controller:
         self.clearance_t = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
+        self.contact_other = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec2d, device=d)
+        """self-contact: each contact's other link (-1 none, -2 a fold) and place along it"""
+        npair = nl * nl if s.self_collision else 1
+        self.pair_dist = wp.zeros((n, npair), dtype=wp.float64, device=d)
+        self.pair_t = wp.zeros((n, npair), dtype=wp.float64, device=d)
+        """self-contact: the distance of links a, b at [a nlink + b], and the t it is exact at"""
         self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
         npath = control_kernels.NPATH if s.proposal == "follow" else 1
         self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
@@ -656,6 +686,7 @@ class Controller:
                     float(s.net_room),
                     s.freeze,
                     int(self.shortcuts),
+                    int(s.self_collision),
                     start,
                     self.order,
                     self.claims,
@@ -678,6 +709,9 @@ class Controller:
                     self.clearance_t,
                     self.contact_link,
                     self.contact_geom,
+                    self.contact_other,
+                    self.pair_dist,
+                    self.pair_t,
                     self.target,
                     self.tip_path,
                     self.tip_count,

@@ -27,8 +27,10 @@ import time
 import uuid
 from collections.abc import Iterator, Sequence
 
-QUIET = logging.ERROR
-"""Dask's log level here and on LocalCluster workers (a lost worker is handled, not news)."""
+QUIET = logging.CRITICAL
+"""Dask's log level here and on LocalCluster workers: a lost worker is handled, not news, and a
+worker whose scheduler goes away while the batch stops logs its failed heartbeat as an error
+with a traceback"""
 
 LOCAL_CONFIG = {
     "distributed.worker.profile.enabled": False,

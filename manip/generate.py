@@ -93,13 +93,13 @@ def random_scene_toml(
 
 
 def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, Scene]:
-    """A seeded random obstacle field (a first distribution; the batch issue refines it).
+    """A seeded random obstacle field .
 
     Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
     uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
     base and goal uniform in the envelope, redrawn until both are free and at least
-    0.3 x max(W, H) apart and the controller's default start fold (toward the goal) touches
-    nothing and a route joins them; 6-12 equal links whose total is the larger of 1.5 x the
+    0.3 x max(W, H) apart and the controller's "across" start fold (toward the goal, a zigzag
+    that does not cross itself) touches nothing and a route joins them; 6-12 equal links whose total is the larger of 1.5 x the
     straight base-goal distance and 1.1 x the measured route (`grid_route_length`). The start
     is written into the file (`arm.initial`), so every mode starts from the same place.
     The same seed gives the same scene everywhere (NumPy's PCG64).
@@ -133,7 +133,7 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
         # the probe with its links (exactly what the file's repr'd floats read back as)
         sized = dataclasses.replace(probe, link_length=np.full(nlink, float(link)))
         try:
-            initial = default_start(sized, goal - base)
+            initial = default_start(sized, goal - base, "across")
             text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
             # What reading `text` back gives (every number in it is a float's repr), checked
             # as the loader checks a file (tests/test_generate.py compares it with the parse).

@@ -117,9 +117,12 @@ def _jsonable(v):
     return list(v) if isinstance(v, tuple) else v
 
 
-FAST = MODES["slide-fast"]
+SELF_CONTACT = {"self_collision": True, "start": "across"}
+"""what the default method's controllers add to the presets they start from: links keep off
+each other (`ControlSettings.self_collision`), from a start that does not cross itself"""
+FAST = dataclasses.replace(MODES["slide-fast"], **SELF_CONTACT)
 """the fast pass's controller (ControlSettings, see manip/control.py)"""
-PERSIST = MODES["slide-persist-stride"]
+PERSIST = dataclasses.replace(MODES["slide-persist-stride"], **SELF_CONTACT)
 """the persistent pass's controller"""
 VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 """(grow, grid, converge) of the variants stage: chosen on random seeds 0-999 as the smallest set
@@ -381,7 +384,11 @@ def solve(
 def _pick(runs: Sequence[RunResult], stage: Stage) -> RunResult:
     """A scene's result from its runs in a stage's variants: the reached run with no collision
     and the fewest increments, or where none reached the run that ended nearest the goal."""
-    good = [v for v, r in enumerate(runs) if r.reached and not r.collided]
+    good = [
+        v
+        for v, r in enumerate(runs)
+        if r.reached and not r.collided and not (r.self_collided and stage.variants[v].control.self_collision)
+    ]
     if good:
         v = min(good, key=lambda v: runs[v].increments)
     else:
@@ -404,19 +411,20 @@ def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: 
     return None
 
 
-_SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")
+_LINES = ("self_collision=false", "start=along")
+_SLIDE_SET = ("stages=fast", *_LINES, "renorm=false", "stride=1", "freeze=0", "net_room=0.5")
 PRESETS = {
     "paper": ("--method paper",),
     "settle": ("--method settle",),
-    "slide-fast": ("stages=fast",),
+    "slide-fast": ("stages=fast", *_LINES),
     "slide": _SLIDE_SET,
     "slide-eq6": (*_SLIDE_SET, "proposal=settle", "tip_weight=1"),
     "slide-follow": (*_SLIDE_SET, "proposal=follow", "follow_weight=10"),
     "slide-shake": (*_SLIDE_SET, "shake=300,150"),
     "slide-explore": (*_SLIDE_SET, "proposal=follow", "follow_weight=10", "shake=200,400"),
-    "slide-persist-stride": ("stages=persist",),
-    "slide-persist": ("stages=persist", "renorm=false", "stride=1"),
-    "slide-route": ("stages=persist,plan",),
+    "slide-persist-stride": ("stages=persist", *_LINES),
+    "slide-persist": ("stages=persist", *_LINES, "renorm=false", "stride=1"),
+    "slide-route": ("stages=persist,plan", *_LINES),
 }
 """The named controller presets of manip.control.MODES as command lines: `--method NAME` or the
 default method's `--set KEY=VALUE` items (docs/presets.md; tests/test_method.py holds each to its

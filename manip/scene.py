@@ -317,23 +317,11 @@ def check_start_crossing(scene: Scene) -> None:
     """The initial configuration (if any) must not cross itself: no two links touching
     (geometry.chain_self_contact: non-neighbours within a 1e-9 share of their lengths,
     neighbours folded onto each other). Raises SceneError naming arm.initial and the two links.
-    The controller's own default start for the scene (manip.control.default_start toward the
-    goal, the accordion, which crosses itself) is let through: random fields write it into
-    their files, and the default start is run with its self-contact counted, not refused.
-    `parse_scene` runs this on every scene it builds; the generator, which writes that start,
-    does not."""
+    `parse_scene` runs this on every scene it builds."""
     if scene.initial is None:
         return
     pair = geometry.chain_self_contact(scene.base, scene.link_length, scene.initial)
     if pair is None:
-        return
-    from manip.control import StartError, default_start
-
-    try:
-        own = default_start(scene, scene.goal - scene.base)
-    except StartError:
-        own = None
-    if own is not None and np.array_equal(own, scene.initial):
         return
     i, j = pair
     how = "fold onto each other" if j == i + 1 else "touch"

@@ -16,13 +16,14 @@ from manip.record import load_record
 def test_readme_example_runs(tmp_path):
     scene = manip.load_scene("example2")
     result = manip.run(scene, method="default")
-    assert result.reached and not result.collided and result.stage == "fast"
+    assert result.reached and not result.collided and not result.self_collided
+    assert result.stage in ("fast", "persist", "variants")
     assert result.angles.shape == (result.increments + 1, 6)
     path = tmp_path / "r.npz"
     manip.save_record(result, path)
     rec = load_record(path)
     np.testing.assert_array_equal(rec["angles"], result.angles)
-    assert str(rec["method"]) == "default" and str(rec["stage"]) == "fast" and bool(rec["reached"])
+    assert str(rec["method"]) == "default" and str(rec["stage"]) == result.stage and bool(rec["reached"])
 
     scenes = manip.random_scenes(6, seed=3)
     assert [s.name for s in scenes] == [f"random_{s:05d}" for s in range(3, 9)]

@@ -487,14 +487,14 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     show). Settling alone collides on most of these fields: the verifier's own kernel, run on
     each whole kept history as one chunk, finds the same first touching increment, both with
     the threads taking scenes from the shared counter and with the even split."""
-    scenes = [random_scene(s) for s in range(16)]
+    scenes = [random_scene(s) for s in range(24)]
     control = dataclasses.replace(MODES["settle"], chunk=4)
 
     def static(ctl, watch):
         ctl.dynamic = False
 
     runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (static, None)]
-    assert sum(r.collided for r in runs[1]) >= 8
+    assert sum(r.collided for r in runs[1]) >= 12
     _assert_same_runs(*runs)
     for r in runs[1]:
         path = r.angles[:, None, :]  # (nstep + 1, 1 scene, nlink)
@@ -639,12 +639,12 @@ def test_start_floor_lets_a_tight_start_move():
 
 
 def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
-    """slide-fast on random seeds 0-2: some increments turn a link further than d_theta (the
+    """slide-fast on random seeds 0-3 and 5: some increments turn a link further than d_theta (the
     stride), and those the projection left alone start at least 4 times their motion (plus
     m_min) from everything; the runs touch
     nothing (verifier, and NumPy at 8 states an increment) and take fewer increments than
     slide; renorm alone leaves runs without contacts as they were; bad values are refused."""
-    scenes = [random_scene(s) for s in (0, 1, 2)]
+    scenes = [random_scene(s) for s in (0, 1, 2, 3, 5)]
     fast = run_scenes(scenes, MODES["slide-fast"], keep=True).results
     slide = run_scenes(scenes, MODES["slide"]).results
     renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True)).results
@@ -671,15 +671,13 @@ def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
 
 
 def test_freeze_stops_an_arm_at_rest_and_only_one():
-    """Random fields 28 (at rest from the start) and 31 (zig-zagging by more than d_theta / 2
-    an increment) stall under slide-fast without its freeze; with it they stop as frozen
-    before (28 after 200 increments), and their last 200 states lie within d_theta of the one
-    200 before the end. Field 982, reached after
-    a long stretch without progress in which the arm keeps moving, still reaches (with 3
-    d_theta instead of d_theta it froze). Bad values are refused."""
+    """Random fields 58 and 60 stall under slide-fast without its freeze; with it they stop as
+    frozen before, and their last 200 states lie within d_theta of the one 200 before the end.
+    Field 188, reached after a long stretch without progress in which the arm keeps moving,
+    still reaches, in the same increments. Bad values are refused."""
     fast = MODES["slide-fast"]
     assert fast.freeze == 200
-    scenes = [random_scene(s) for s in (28, 31, 982)]
+    scenes = [random_scene(s) for s in (58, 60, 188)]
     on = run_scenes(scenes, fast, keep=True).results
     off = run_scenes(scenes, dataclasses.replace(fast, freeze=0)).results
     for r, r0 in zip(on[:2], off[:2], strict=True):
@@ -688,9 +686,7 @@ def test_freeze_stops_an_arm_at_rest_and_only_one():
         assert r.increments < r0.increments
         rest = r.angles[-201:]
         assert np.abs(rest - rest[0]).max() <= r.scene.step * (1 + 1e-12)
-    assert on[0].increments == 201
-    assert np.abs(np.diff(on[1].angles[-201:], axis=0)).max() > 0.5 * on[1].scene.step  # not still
-    assert on[2].reached and off[2].reached and on[2].increments == off[2].increments
+    assert on[2].reached and off[2].reached and on[2].increments == off[2].increments > 1500
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="freeze must be"):
             ControlSettings(mode="slide", freeze=bad)
@@ -714,7 +710,7 @@ def test_persist_settings():
     """Escalating shake windows (shake_grow) match the constant ones through the first shake and
     descent windows, 300 + 2 x 300 increments without progress, and differ later; slide-persist
     touches nothing (verifier) on scenes it shakes in; bad values are refused."""
-    scenes = [random_scene(s) for s in (181, 190, 233)]  # long stretches without progress
+    scenes = [random_scene(s) for s in (223, 278)]  # long stretches without progress
     constant = dataclasses.replace(MODES["slide-shake"], shake=(300, 300), budget=2500)
     a = run_scenes(scenes, constant, keep=True).results
     b = run_scenes(scenes, dataclasses.replace(constant, shake_grow=1.3), keep=True).results

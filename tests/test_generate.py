@@ -85,11 +85,18 @@ def test_chains_clear_is_chain_collision_vectorised():
 
 
 def test_default_start_touches_nothing_and_is_the_random_fields_start():
+    """Random fields carry the "across" fold toward the goal, which touches nothing and does not
+    cross itself; the "along" accordion crosses itself."""
     for scene in [random_scene(s) for s in range(20)]:
-        start = default_start(scene, scene.goal - scene.base)
+        start = default_start(scene, scene.goal - scene.base, "across")
         assert geometry.chain_collision(scene, start) is None
+        assert geometry.chain_self_contact(scene.base, scene.link_length, start) is None
         assert (start == scene.initial).all()  # the generator wrote the same start
+        along = default_start(scene, scene.goal - scene.base, "along")
+        assert geometry.chain_collision(scene, along) is None
     assert geometry.chain_collision(hairpin(50, 35), default_start(hairpin(50, 35))) is None
+    crossing = default_start(random_scene(0), random_scene(0).goal - random_scene(0).base, "along")
+    assert geometry.chain_self_contact(random_scene(0).base, random_scene(0).link_length, crossing) is not None
 
 
 def test_the_probe_is_what_parsing_its_text_gives():

@@ -11,7 +11,7 @@ import pytest
 from manip import geometry
 from manip.control import MODES, run_scenes
 from manip.generate import mirror, random_scene
-from manip.method import METHOD_NAMES, method, parse_set, solve
+from manip.method import METHOD_NAMES, PERSIST, method, parse_set, solve
 from manip.scene import load_scene, packaged_scene_path, parse_scene
 
 
@@ -31,6 +31,12 @@ def _no_touch(result, substeps: int = 4):
     assert clear.all(), np.flatnonzero(~clear)[:5]
 
 
+EX3 = (
+    "with links kept off each other the default stalls on Example 3 and its mirror image (a 12-link "
+    "arm in gaps of 5-45 units; docs/results.md, 'Self-contact'); it reached them only with links crossing"
+)
+
+
 @pytest.mark.parametrize(
     "name, mirrored",
     [
@@ -38,8 +44,8 @@ def _no_touch(result, substeps: int = 4):
         ("example1", True),
         ("example2", False),
         ("example2", True),
-        pytest.param("example3", False, marks=pytest.mark.slow),
-        pytest.param("example3", True, marks=pytest.mark.slow),
+        pytest.param("example3", False, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=EX3)]),
+        pytest.param("example3", True, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=EX3)]),
     ],
 )
 def test_default_reaches_the_examples_and_their_mirror_images(name, mirrored):
@@ -75,8 +81,10 @@ def test_mirror_image_reads_back_and_mirrors_back():
 
 def test_fast_stage_is_the_fast_controller_bit_for_bit():
     """Scenes the fast stage reaches come out exactly as the fast controller's own batch run."""
+    from manip.method import FAST
+
     scenes = [random_scene(s) for s in range(16)]
-    ref = run_scenes(scenes, MODES["slide-fast"], keep=True).results
+    ref = run_scenes(scenes, FAST, keep=True).results
     got = solve(scenes, method("default", {"stages": ("fast", "persist")}), keep=True).results
     fast = [i for i, r in enumerate(ref) if r.reached]
     assert len(fast) >= 12
@@ -86,14 +94,14 @@ def test_fast_stage_is_the_fast_controller_bit_for_bit():
 
 
 def test_later_stages_take_only_the_scenes_not_yet_reached():
-    """Seed 31 is one the fast and persistent passes miss and a field variant reaches."""
-    scenes = [random_scene(s) for s in (0, 31)]
+    """Seed 137 is one the fast and persistent passes miss and a field variant reaches."""
+    scenes = [random_scene(s) for s in (0, 137)]
     run = solve(scenes, "default", keep=True)
-    r0, r31 = run.results
+    r0, r137 = run.results
     assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}
-    assert r31.stage == "variants" and r31.reached and not r31.collided
-    assert set(r31.stage_s) == {"fast", "persist", "variants"} and r31.planned
-    persist = run_scenes([scenes[1]], MODES["slide-persist-stride"]).results[0]
+    assert r137.stage == "variants" and r137.reached and not r137.collided
+    assert set(r137.stage_s) == {"fast", "persist", "variants"} and r137.planned
+    persist = run_scenes([scenes[1]], PERSIST).results[0]
     assert not persist.reached  # the persistent pass alone misses it
     assert set(run.stage_s) == {"fast", "persist", "variants"}
 

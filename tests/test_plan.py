@@ -103,13 +103,13 @@ def test_frames_replayed_from_a_kept_history():
 
 @pytest.mark.slow
 def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not():
-    """Random field 244 (8 links): slide-persist-stride stalls; the planner's first goal configuration
+    """Random field 155: slide-persist-stride stalls; the planner's first goal configuration
     (the roomiest gap, seed 0) gives a route field in which the same controller, from the same
     start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
     from manip.generate import random_scene
     from manip.record import record_arrays
 
-    scene = random_scene(244)
+    scene = random_scene(155)
     first = run_scenes([scene], MODES["slide-persist-stride"]).results[0]
     assert not first.reached and not first.collided
     control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))

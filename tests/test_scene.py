@@ -207,21 +207,19 @@ def test_valid_initial_configuration_is_accepted():
     assert scene.initial is not None and scene.initial.shape == (2,)
 
 
-def test_the_default_start_written_into_a_file_is_let_through():
-    """Random fields write the controller's default start (the accordion, which crosses itself)
-    into their files: reading one back gives its start. The same start with one angle moved by
-    1e-12 rad is not the default start, still crosses itself, and is refused."""
+def test_a_crossing_start_in_a_file_is_refused():
+    """A random field's file with its start swapped for the "along" accordion (which crosses
+    itself) is refused, naming the two links; the file as written reads back its own start."""
     from manip import geometry
+    from manip.control import default_start
     from manip.generate import random_scene
 
     scene = random_scene(5)
-    assert geometry.chain_self_contact(scene.base, scene.link_length, scene.initial) is not None
     np.testing.assert_array_equal(parse_scene(scene.text, "<r>").initial, scene.initial)
-    moved = scene.initial.copy()
-    moved[-1] += 1e-12
+    along = default_start(scene, scene.goal - scene.base, "along")
+    assert geometry.chain_self_contact(scene.base, scene.link_length, along) is not None
     line = next(x for x in scene.text.splitlines() if x.startswith("initial = "))
-    text = scene.text.replace(line, f"initial = [{', '.join(repr(float(a)) for a in moved)}]")
-    assert geometry.chain_self_contact(scene.base, scene.link_length, moved) is not None
+    text = scene.text.replace(line, f"initial = [{', '.join(repr(float(a)) for a in along)}]")
     with pytest.raises(SceneError, match="<r>: arm.initial: the initial configuration crosses itself: links"):
         parse_scene(text, "<r>")
 

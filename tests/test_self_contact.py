@@ -21,7 +21,7 @@ from manip.kernels import verify as vk
 
 from manip import geometry
 from manip.batch import SceneBatch
-from manip.control import MODES, default_start, run_scenes
+from manip.control import MODES, ControlSettings, default_start, run_scenes
 from manip.generate import hairpin, random_scene
 from manip.scene import load_scene, packaged_scene_path, parse_scene
 
@@ -285,3 +285,55 @@ def test_a_runs_self_contact_matches_numpy_on_its_history(mode):
         when = "first increment" if moving == 1 else "later" if moving > 1 else "never"
         at["start" if start else when] += 1
     assert at["start"] > 2 and at["later"] > 0 and at["never"] > 2, at
+
+
+def _pair_floor_margin(sc, angles, nsub=8):
+    """Over states and nsub - 1 straight-line states between each two: the smallest distance
+    between non-neighbouring links, and the largest turn between neighbours from straight."""
+    t = np.linspace(0.0, 1.0, nsub + 1)[:-1]
+    path = angles[:-1, None, :] + t[None, :, None] * np.diff(angles, axis=0)[:, None, :]
+    path = np.concatenate([path.reshape(-1, angles.shape[1]), angles[-1:]])
+    joints = geometry.chain_joints(sc.base, sc.link_length, path)
+    p, q = joints[:, :-1], joints[:, 1:]
+    i, j = np.triu_indices(sc.nlink, 2)
+    dist = geometry.segment_distance(p[:, i], q[:, i], p[:, j], q[:, j]).min()
+    turn = np.diff(path, axis=1)
+    turn = np.abs(turn - 2 * np.pi * np.floor((turn + np.pi) / (2 * np.pi))).max()
+    return dist, turn
+
+
+def test_self_collision_keeps_links_apart_all_along_the_motion():
+    """The default method's controllers (self_collision on) from starts clear of themselves:
+    random fields from their own start, Examples 1 and 2 and the hairpin from the "across" fold.
+    No state, nor any of 7 between each two, brings two non-neighbouring links nearer than the
+    net's floor, nor two neighbours nearer than FOLD_LIMIT to folded; the verifier finds no
+    self-contact. The same scenes without it touch themselves."""
+    from manip.kernels import control as ck
+    from manip.method import FAST, PERSIST
+
+    scenes = [random_scene(s) for s in range(12)]
+    scenes += [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")] + [hairpin(50, 35)]
+    for control in (FAST, dataclasses.replace(PERSIST, budget=3000)):
+        results = run_scenes(scenes, control, keep=True).results
+        for r in results:
+            sc = r.scene
+            assert not r.self_collided and not r.collided, sc.name
+            dist, turn = _pair_floor_margin(sc, r.angles)
+            floor = 0.5 * sc.margin[0] if control.floor == "margin" else 0.0
+            assert dist >= floor * (1 - 1e-9) and dist > 0, (sc.name, dist)
+            assert turn <= np.pi - ck.FOLD_LIMIT + 1e-9, (sc.name, turn)
+        assert sum(r.reached for r in results) >= len(scenes) - 3
+    off = run_scenes(scenes, dataclasses.replace(FAST, self_collision=False)).results
+    assert sum(r.self_collided for r in off) > 0
+
+
+def test_self_collision_needs_the_slide_controller_and_its_uniform_net():
+    for bad in (
+        dict(mode="paper"),
+        dict(mode="slide", net=False),
+        dict(mode="slide", net_shape="per-link"),
+    ):
+        with pytest.raises(ValueError, match="self_collision needs mode 'slide' with the uniform net"):
+            ControlSettings(self_collision=True, **bad)
+    with pytest.raises(ValueError, match="self_collision must be true or false"):
+        ControlSettings(mode="slide", self_collision=1)

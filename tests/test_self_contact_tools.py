@@ -34,17 +34,19 @@ def test_same_runs_finds_every_difference_and_only_those():
 
 
 def test_self_contact_counts_are_the_runs_own():
-    """The tool's counts on four random fields from their start and four from a clear one (the
-    "across" fold where it is clear), against the runs' own flags and NumPy."""
+    """The tool's counts on four random fields from the "along" accordion (which crosses itself)
+    and four from their own start (the "across" fold, clear), against the runs' own flags and
+    NumPy."""
     import dataclasses
 
     from manip.control import default_start
 
     tool = _tool("self_contact")
-    scenes = [random_scene(s) for s in range(4)]
-    for seed in (21, 26, 28, 35):
+    scenes = []
+    for seed in range(4):
         sc = random_scene(seed)
-        scenes.append(dataclasses.replace(sc, initial=default_start(sc, sc.goal - sc.base, "across")))
+        scenes.append(dataclasses.replace(sc, initial=default_start(sc, sc.goal - sc.base, "along")))
+    scenes += [random_scene(s) for s in (21, 26, 28, 35)]
     got = tool.count(scenes, "slide-fast", chunk=8)
     res = run_scenes(scenes, MODES["slide-fast"], keep=True).results
     start = [
