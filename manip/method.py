@@ -13,7 +13,13 @@
   4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py):
      goal configurations from the reachable sets, route
      fields round them, the persistent controller in each. Where the reachable sets prove
-     that no configuration of the arm touches the goal, the scene ends `infeasible`.
+     that no configuration of the arm touches the goal, the scene ends `infeasible`;
+  5. `shape` (opt-in: `--set stages=fast,persist,variants,shape`): the shape planner
+     (manip/shape.py): the whole arm moved through zigzags laid on arcs (compress, rotate,
+     extend), every state checked exactly with self-contact as a collision, the persistent
+     controller finishing the approach. It takes the scenes not reached and the scenes reached
+     only with two links touching, and replaces a result only by a run that reaches with no
+     collision and no self-contact. It cannot be the first stage.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -50,6 +56,7 @@ from manip.control import (
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings, plan_scene
 from manip.scene import Scene
+from manip.shape import ShapeSettings, finish, plan_shape
 
 METHOD_NAMES = ("default", "paper", "settle")
 """The methods of `--method`; `default` is what a bare command uses."""
@@ -82,6 +89,9 @@ class Stage:
     variants: tuple[Variant, ...] = ()
     plan: PlanSettings | None = None
     """the planner's settings (the plan stage); its controller is `variants[0].control`"""
+    shape: ShapeSettings | None = None
+    """the shape planner's settings (the shape stage); its finishing controller is
+    `variants[0].control`"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,6 +117,7 @@ class Method:
                         for v in st.variants
                     ],
                     "plan": dataclasses.asdict(st.plan) if st.plan is not None else None,
+                    "shape": dataclasses.asdict(st.shape) if st.shape is not None else None,
                 }
                 for st in self.stages
             ],
@@ -126,7 +137,7 @@ VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
-STAGE_NAMES = ("fast", "persist", "variants", "plan")
+STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape")
 """the stages `--set stages=...` may name, in their order"""
 DEFAULT_STAGES = ("fast", "persist", "variants")
 """the stages the default method runs: the planner is opt-in (`--set stages=fast,persist,variants,plan`),
@@ -142,6 +153,7 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
         "persist": Stage("persist", (Variant(persist),)),
         "variants": Stage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
         "plan": Stage("plan", (Variant(persist),), PlanSettings()),
+        "shape": Stage("shape", (Variant(persist),), shape=ShapeSettings()),
     }
 
 
@@ -224,6 +236,8 @@ def method(name: str = "default", overrides: dict | None = None) -> Method:
             raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
         control = dataclasses.replace(MODES[name], **overrides)
         return Method(name, (Stage(name, (Variant(control),)),), overrides)
+    if stages is not None and stages[0] == "shape":
+        raise ValueError("--set stages: shape takes the scenes an earlier stage leaves; it cannot be first")
     table = _default_stages(overrides)
     picked = tuple(table[s] for s in (stages or DEFAULT_STAGES))
     if stages is not None:
@@ -333,10 +347,19 @@ def solve(
         todo = [
             i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
         ]
+        if stage.shape is not None:  # keeps links apart: also the scenes reached only by crossing them
+            todo = [i for i, r in enumerate(results) if i in todo or (r.reached and r.self_collided)]
         if not todo:
-            break
+            continue
         ts = time.perf_counter()
-        if stage.plan is not None:
+        if stage.shape is not None:
+            for i in todo:
+                tp = time.perf_counter()
+                r = _shape(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
+                if r is not None:
+                    results[i] = r
+                share[i][stage.name] = time.perf_counter() - tp
+        elif stage.plan is not None:
             for i in todo:
                 tp = time.perf_counter()
                 r = _plan(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
@@ -402,6 +425,19 @@ def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: 
             result, status="infeasible", infeasible_gap=plan.infeasible_gap, stage=stage.name
         )
     return None
+
+
+def _shape(result: RunResult, start, stage: Stage, field_settings, device, keep: bool) -> RunResult | None:
+    """The shape stage for one scene: the shape planner's run where it reaches with no
+    collision and no self-contact; None otherwise."""
+    plan = plan_shape(result.scene, start, stage.shape, device)
+    if plan.path is None:
+        return None
+    r = finish(result.scene, plan, start, stage.variants[0].control, field_settings, device)
+    if not (r.reached and not r.collided and not r.self_collided):
+        return None
+    r = dataclasses.replace(r, stage=stage.name)
+    return r if keep else without_history(r)
 
 
 _SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")

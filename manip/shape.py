@@ -37,7 +37,6 @@ import time
 
 import numpy as np
 
-from manip import geometry
 from manip.scene import Scene
 
 
@@ -240,7 +239,11 @@ class Checker:
             self.vk.verify(
                 chk,
                 wp.array(path[first][None], dtype=wp.float64, device=d),
-                wp.array(np.ascontiguousarray(path[first + 1 : first + 1 + count][None]), dtype=wp.float64, device=d),
+                wp.array(
+                    np.ascontiguousarray(path[first + 1 : first + 1 + count][None]),
+                    dtype=wp.float64,
+                    device=d,
+                ),
                 wp.full(1, count, dtype=wp.int32, device=d),
                 wp.full(1, first, dtype=wp.int32, device=d),
                 collided,
@@ -274,7 +277,9 @@ class ShapePlan:
     """where no path was clear: the first leg that every candidate failed on"""
 
 
-def plan_shape(scene: Scene, start: np.ndarray, settings: ShapeSettings | None = None, device=None) -> ShapePlan:
+def plan_shape(
+    scene: Scene, start: np.ndarray, settings: ShapeSettings | None = None, device=None
+) -> ShapePlan:
     """Search the family (the module docstring) from `start` for a path to an arc ending at the
     goal, every state checked exactly; the first clear path, or a reason."""
     settings = settings or ShapeSettings()
@@ -285,7 +290,9 @@ def plan_shape(scene: Scene, start: np.ndarray, settings: ShapeSettings | None =
     arcs = goal_arcs(scene)
 
     def done(path, label, tried, reason=""):
-        return ShapePlan(path, label, tried, checker.states if checker else 0, time.perf_counter() - t0, reason)
+        return ShapePlan(
+            path, label, tried, checker.states if checker else 0, time.perf_counter() - t0, reason
+        )
 
     checker = None
     if not arcs:
@@ -335,11 +342,41 @@ def plan_shape(scene: Scene, start: np.ndarray, settings: ShapeSettings | None =
     return done(None, "", tried, "; ".join(reasons) or "no candidate")
 
 
+def _clearances(ctl, states: np.ndarray) -> np.ndarray:
+    """The exact smallest link clearance of each of many states (m, nlink) of a one-scene
+    controller's arm: the controller's own clearance kernel, one launch over the scene repeated m
+    times."""
+    import warp as wp
+
+    b, m, d = ctl.batch, len(states), ctl.batch.device
+    if m == 0:
+        return np.zeros(0)
+
+    def rep(a):
+        return wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d)
+
+    out = wp.zeros(m, dtype=wp.float64, device=d)
+    wp.launch(
+        ctl.kernels.clearance,
+        dim=m,
+        inputs=[
+            *(rep(a) for a in (b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center)),
+            *(rep(a) for a in (b.obstacle_radii, b.obstacle_angle, ctl.obstacle_rotation, b.nobstacle)),
+            *(rep(a) for a in (b.wall_start, b.wall_end, b.nwall, ctl.reach)),
+            wp.array(np.ascontiguousarray(states, dtype=np.float64), dtype=wp.float64, device=d),
+            *(rep(a) for a in (ctl.delta, ctl.direction, ctl.joint, ctl.link_clearance)),
+            *(rep(a) for a in (ctl.contact_link, ctl.contact_geom)),
+        ],
+        outputs=[out],
+        device=d,
+    )
+    return out.numpy().copy()
+
+
 def finish(scene: Scene, plan: ShapePlan, start: np.ndarray, control, field_settings, device=None):
     """The run of a clear path: the path's states, then the controller (settings `control`) in
     the scene's own field from the path's last state to the goal, as one RunResult from
     `start` (history kept). The path's clearances are the exact ones of each state."""
-    import warp as wp
 
     from manip.batch import SceneBatch
     from manip.control import Controller
@@ -349,11 +386,7 @@ def finish(scene: Scene, plan: ShapePlan, start: np.ndarray, control, field_sett
     field = solve_field(batch, field_settings)
     path = plan.path
     ctl = Controller(batch, field, control, initial=[path[-1]])
-    clear = np.empty(len(path) - 1)
-    for t in range(1, len(path)):  # the controller's exact clearance kernel on each path state
-        ctl.angle.assign(wp.array(path[t][None], dtype=wp.float64, device=batch.device))
-        clear[t - 1] = ctl.start_clearance()[0]
-    ctl.angle.assign(wp.array(path[-1][None], dtype=wp.float64, device=batch.device))
+    clear = _clearances(ctl, path[1:])
     for _ in ctl.run(keep=True):
         pass
     r = ctl.results()[0]
