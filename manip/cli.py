@@ -24,8 +24,9 @@ METHOD_NAMES = ("default", "paper", "settle")
 """manip.method.METHOD_NAMES, named here so the parser needs no Warp import (a test holds the two
 equal)."""
 METHOD_HELP = (
-    "default: the project's method (a fast pass, then a persistent pass and field variants on the "
-    "scenes not yet reached; --set stages=fast,persist,variants,plan adds the planner); paper: the "
+    "default: the project's method (a fast pass, then the shape planner, a persistent pass and field "
+    "variants on the scenes not yet reached; --set stages=fast,shape,persist,variants,plan adds the "
+    "planner); paper: the "
     "paper's method as read; settle: settling alone"
 )
 

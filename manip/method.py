@@ -4,22 +4,23 @@
   scenes that no earlier stage reached:
   1. `fast`: the slide controller at full speed (descent proposal, soft contacts, renorm,
      stride, freeze) in the scene's own field;
-  2. `persist`: the slide controller that keeps trying (random pushes out of local minima,
+  2. `shape`: the shape planner (manip/shape.py): the whole arm moved through zigzags laid
+     on arcs (compress, rotate, extend), every state checked exactly with self-contact as a
+     collision, the persistent controller finishing the approach. It takes the scenes not
+     reached and also the scenes reached only with two links touching, and replaces a result
+     only by a run that reaches with no collision and no self-contact; a scene whose start
+     already has links touching is refused at once (no run from it can be free of them). It
+     cannot be the first stage;
+  3. `persist`: the slide controller that keeps trying (random pushes out of local minima,
      longer stall window) in the same field;
-  3. `variants`: the persistent controller in cheap field variants, all in one batch: fields
+  4. `variants`: the persistent controller in cheap field variants, all in one batch: fields
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py):
-     goal configurations from the reachable sets, route
-     fields round them, the persistent controller in each. Where the reachable sets prove
-     that no configuration of the arm touches the goal, the scene ends `infeasible`;
-  5. `shape` (opt-in: `--set stages=fast,persist,variants,shape`): the shape planner
-     (manip/shape.py): the whole arm moved through zigzags laid on arcs (compress, rotate,
-     extend), every state checked exactly with self-contact as a collision, the persistent
-     controller finishing the approach. It takes the scenes not reached and the scenes reached
-     only with two links touching, and replaces a result only by a run that reaches with no
-     collision and no self-contact. It cannot be the first stage.
+  5. `plan` (opt-in: `--set stages=fast,shape,persist,variants,plan`): the planner
+     (manip/plan.py): goal configurations from the reachable sets, route fields round them,
+     the persistent controller in each. Where the reachable sets prove that no configuration
+     of the arm touches the goal, the scene ends `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -138,11 +139,14 @@ that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converg
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
 STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape")
-"""the stages `--set stages=...` may name, in their order"""
-DEFAULT_STAGES = ("fast", "persist", "variants")
-"""the stages the default method runs: the planner is opt-in (`--set stages=fast,persist,variants,plan`),
-as it takes 13 s to over a minute a scene and reached none of the random fields the variants miss
-(docs/results.md)"""
+"""the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
+DEFAULT_STAGES = ("fast", "shape", "persist", "variants")
+"""the stages the default method runs. The shape stage gives up cheaply where its family does
+not apply (docs/results.md: under 1 ms a random field from the default start, which has links
+touching; a median of 3.4 ms from a start with none), so it runs right after the fast stage:
+on the scenes it reaches the persistent stage is not needed. The planner is opt-in (`--set
+stages=fast,shape,persist,variants,plan`), as it takes 13 s to over a minute a scene and
+reached none of the random fields the variants miss (docs/results.md)"""
 
 
 def _default_stages(overrides: dict) -> dict[str, Stage]:

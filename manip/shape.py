@@ -344,33 +344,43 @@ def plan_shape(
 
 def _clearances(ctl, states: np.ndarray) -> np.ndarray:
     """The exact smallest link clearance of each of many states (m, nlink) of a one-scene
-    controller's arm: the controller's own clearance kernel, one launch over the scene repeated m
-    times."""
+    controller's arm: the controller's own clearance kernel over the scene repeated, the states
+    split across the controller's CPU threads."""
     import warp as wp
 
-    b, m, d = ctl.batch, len(states), ctl.batch.device
-    if m == 0:
+    b, d = ctl.batch, ctl.batch.device
+    states = np.ascontiguousarray(states, dtype=np.float64)
+
+    def piece(part: np.ndarray) -> np.ndarray:
+        m = len(part)
+
+        def rep(a):
+            return wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d)
+
+        out = wp.zeros(m, dtype=wp.float64, device=d)
+        wp.launch(
+            ctl.kernels.clearance,
+            dim=m,
+            inputs=[
+                *(rep(a) for a in (b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center)),
+                *(rep(a) for a in (b.obstacle_radii, b.obstacle_angle, ctl.obstacle_rotation, b.nobstacle)),
+                *(rep(a) for a in (b.wall_start, b.wall_end, b.nwall, ctl.reach)),
+                wp.array(part, dtype=wp.float64, device=d),
+                *(rep(a) for a in (ctl.delta, ctl.direction, ctl.joint, ctl.link_clearance)),
+                *(rep(a) for a in (ctl.contact_link, ctl.contact_geom)),
+            ],
+            outputs=[out],
+            device=d,
+        )
+        return out.numpy().copy()
+
+    if len(states) == 0:
         return np.zeros(0)
-
-    def rep(a):
-        return wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d)
-
-    out = wp.zeros(m, dtype=wp.float64, device=d)
-    wp.launch(
-        ctl.kernels.clearance,
-        dim=m,
-        inputs=[
-            *(rep(a) for a in (b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center)),
-            *(rep(a) for a in (b.obstacle_radii, b.obstacle_angle, ctl.obstacle_rotation, b.nobstacle)),
-            *(rep(a) for a in (b.wall_start, b.wall_end, b.nwall, ctl.reach)),
-            wp.array(np.ascontiguousarray(states, dtype=np.float64), dtype=wp.float64, device=d),
-            *(rep(a) for a in (ctl.delta, ctl.direction, ctl.joint, ctl.link_clearance)),
-            *(rep(a) for a in (ctl.contact_link, ctl.contact_geom)),
-        ],
-        outputs=[out],
-        device=d,
-    )
-    return out.numpy().copy()
+    pool = ctl.executor if d.is_cpu else None
+    if pool is None or len(states) < 64:
+        return piece(states)
+    parts = np.array_split(states, pool.nthread)
+    return np.concatenate([f.result() for f in [pool.submit(piece, p) for p in parts]])
 
 
 def finish(scene: Scene, plan: ShapePlan, start: np.ndarray, control, field_settings, device=None):

@@ -90,12 +90,13 @@ def test_later_stages_take_only_the_scenes_not_yet_reached():
     scenes = [random_scene(s) for s in (0, 31)]
     run = solve(scenes, "default", keep=True)
     r0, r31 = run.results
-    assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}
+    # the shape stage sees seed 0 too: fast reached it with links touching (the default start's fold)
+    assert r0.stage == "fast" and set(r0.stage_s) == {"fast", "shape"} and r0.self_collided_at == 0
     assert r31.stage == "variants" and r31.reached and not r31.collided
-    assert set(r31.stage_s) == {"fast", "persist", "variants"} and r31.planned
+    assert set(r31.stage_s) == {"fast", "shape", "persist", "variants"} and r31.planned
     persist = run_scenes([scenes[1]], MODES["slide-persist-stride"]).results[0]
     assert not persist.reached  # the persistent pass alone misses it
-    assert set(run.stage_s) == {"fast", "persist", "variants"}
+    assert set(run.stage_s) == {"fast", "shape", "persist", "variants"}
 
 
 @pytest.mark.parametrize("name", ["paper", "settle"])
