@@ -145,12 +145,13 @@ def fit(scene: Scene, angles: np.ndarray) -> tuple[float, float, float]:
 
 def goal_arcs(scene: Scene) -> list[tuple[float, float]]:
     """Arcs (psi, kappa) of the arm's length whose chord ends at the goal: the straight line
-    where the goal is the arm's length away, else the two arcs bending either way. Empty where
-    the goal is beyond the arm's reach."""
+    toward the goal where the goal is the arm's length away or farther (within its tolerance),
+    else the two arcs bending either way. Empty where the goal tolerance is beyond the arm's
+    reach."""
     d = scene.goal - scene.base
     dist, length = float(np.hypot(*d)), float(scene.link_length.sum())
     heading = math.atan2(d[1], d[0])
-    if dist > length:
+    if dist - scene.goal_tolerance > length:
         return []
     if dist >= length * (1 - 1e-12):
         return [(heading, 0.0)]

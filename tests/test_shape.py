@@ -63,6 +63,8 @@ def test_fit_is_exact_on_an_arc_and_goal_arcs_end_at_the_goal():
         laid = lay(sc.base, sc.link_length, [psi], [amp], [kappa])[0]
         np.testing.assert_allclose(np.unwrap(laid), sc.initial, atol=1e-12)
         assert goal_arcs(sc) == [(pytest.approx(math.pi - 0.001), 0.0)]
+        past = dataclasses.replace(sc, goal=sc.base + np.array([-(1.0 + 1e-12), 0.0]))  # rounding
+        assert goal_arcs(past) == [(pytest.approx(math.pi), 0.0)]
     sc = random_scene(4)
     for psi, kappa in goal_arcs(sc):  # chords of the arc: the tip a little short of the goal
         tip = geometry.chain_joints(
@@ -73,12 +75,12 @@ def test_fit_is_exact_on_an_arc_and_goal_arcs_end_at_the_goal():
 
 @pytest.mark.parametrize("n", [10, 20])
 def test_horn_reached_by_the_shape_stage_with_no_touch(n):
-    """The default method with the shape stage after the fast one: OMPL's horn reached by the
+    """The default method (its shape stage after the fast one): OMPL's horn reached by the
     shape stage, no collision and no self-contact by the verifier, and its whole history clear
     by the NumPy geometry at every state and between states, from the scene's start to a tip
     inside the goal tolerance."""
     sc = horn(n)
-    r = solve([sc], method("default", {"stages": ("fast", "shape")}), keep=True).results[0]
+    r = solve([sc], "default", keep=True).results[0]
     assert r.reached and r.stage == "shape"
     assert not r.collided and not r.self_collided and r.self_collided_at == -1
     assert r.planned.startswith("squeeze")

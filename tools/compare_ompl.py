@@ -27,13 +27,18 @@ Families: the paper's examples, hairpins (width, link), random fields, and OMPL'
 KinematicChain "horn" (demos/KinematicChainBenchmark.cpp rebuilt as `[[wall]]` polylines:
 n links of 1/n, start and goal configurations as in the demo, our tip goal at the tip of its
 goal configuration; self-intersection is not checked here, as in the paper).
-Our rows: `slide` and `settle` (each scene alone, field included, warm kernel cache).
+Our rows: `slide` and `settle` (each scene alone, field included, warm kernel cache), and the
+default method (`manip.method.solve`, its shape stage included), whose rows count a run as solved
+only where no two links touch either (the verifier's self-contact check, at every state and
+between), a stricter rule than the peer's here. Without the `ompl` package, or with
+`--planners ''`, only our rows are made.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import json
 import math
 import multiprocessing as mp
@@ -317,28 +322,38 @@ def _peer_worker(args) -> list[dict]:
 
 
 def ours(items, modes) -> list[dict]:
+    """Our rows: each mode of `modes` (a controller preset, or `default`: the default method)
+    on each scene alone, after a short warm-up run."""
     from manip.control import MODES, run_scenes
+    from manip.method import method, solve
     from manip.scene import parse_scene
 
     rows = []
     for family, name, text in items:
         scene = parse_scene(text, f"<{name}>", name)
         for mode in modes:
-            run_scenes([scene], dataclasses.replace(MODES[mode], budget=50))  # warm
-            t0 = time.perf_counter()
-            run = run_scenes([scene], MODES[mode], keep=True)
+            if mode == "default":
+                solve([scene], method("default", {"budget": 50}))  # warm
+                t0 = time.perf_counter()
+                r = solve([scene], "default", keep=True).results[0]
+            else:
+                run_scenes([scene], dataclasses.replace(MODES[mode], budget=50))  # warm
+                t0 = time.perf_counter()
+                r = run_scenes([scene], MODES[mode], keep=True).results[0]
             wall = time.perf_counter() - t0
-            r = run.results[0]
+            solved = r.reached and not r.collided and (mode != "default" or not r.self_collided)
             rows.append(
                 dict(
                     family=family,
                     scene=name,
                     planner=f"manip {mode}",
                     seed=0,
-                    solved=bool(r.reached and not r.collided),
+                    solved=bool(solved),
                     time_s=wall,
                     tip_path=_path_tip_length(scene, r.angles),
                     collided=r.collided,
+                    self_collided=r.self_collided,
+                    stage=r.stage,
                     status=r.status,
                 )
             )
@@ -393,16 +408,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     families = args.families.split(",")
     items = problems(families, args.random)
-    rows = ours(items, ["slide", "settle"])
-    jobs = [
-        (p, seed, items, args.time, args.guided)
-        for p in args.planners.split(",")
-        for seed in range(args.seeds)
-    ]
-    with mp.get_context("spawn").Pool(2) as pool:
-        for chunk in pool.imap_unordered(_peer_worker, jobs):
-            rows += chunk
-            print(f"{chunk[0]['planner']} seed {chunk[0]['seed']} done", file=sys.stderr, flush=True)
+    rows = ours(items, ["slide", "settle", "default"])
+    planners = [p for p in args.planners.split(",") if p]
+    if planners and importlib.util.find_spec("ompl") is None:
+        print("compare_ompl: the ompl package is not installed: our rows only", file=sys.stderr)
+        planners = []
+    jobs = [(p, seed, items, args.time, args.guided) for p in planners for seed in range(args.seeds)]
+    if jobs:
+        with mp.get_context("spawn").Pool(2) as pool:
+            for chunk in pool.imap_unordered(_peer_worker, jobs):
+                rows += chunk
+                print(f"{chunk[0]['planner']} seed {chunk[0]['seed']} done", file=sys.stderr, flush=True)
     bad = [r for r in rows if r.get("verified") is False]
     path = pathlib.Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
