@@ -275,7 +275,10 @@ class ShapePlan:
     """states the verifier checked"""
     seconds: float
     reason: str = ""
-    """where no path was clear: the first leg that every candidate failed on"""
+    """where no path was clear: where each candidate failed"""
+    legs: tuple[int, ...] = ()
+    """the chosen path's state index at the end of each leg: opening onto the start's arc,
+    compress, rotate, extend (the last is T); () if none"""
 
 
 def plan_shape(
@@ -290,10 +293,9 @@ def plan_shape(
     limit = settings.max_states
     arcs = goal_arcs(scene)
 
-    def done(path, label, tried, reason=""):
-        return ShapePlan(
-            path, label, tried, checker.states if checker else 0, time.perf_counter() - t0, reason
-        )
+    def done(path, label, tried, reason="", legs=()):
+        states = checker.states if checker else 0
+        return ShapePlan(path, label, tried, states, time.perf_counter() - t0, reason, legs)
 
     checker = None
     if not arcs:
@@ -339,7 +341,8 @@ def plan_shape(
             if len(path) > limit:
                 continue
             label = f"squeeze {squeeze:g}, turn {turn:+.2f}, arc {kappa_g:.3g}"
-            return done(path, label, tried)
+            ends = np.cumsum([len(opening) - 1, len(compress) - 1, len(rotate) - 1, len(extend) - 1])
+            return done(path, label, tried, legs=tuple(int(e) for e in ends))
     return done(None, "", tried, "; ".join(reasons) or "no candidate")
 
 

@@ -11,8 +11,10 @@ Prints markdown tables and writes tools/results/default_method.json:
   stage that reached, increments, collisions (exact verifier), field + run time;
 - the hairpin at widths 40, 50, 60, 80: every link length 5, 10, ..., 2w in one batch a width;
   the longest reached with no collision;
-- OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links: reached, collided, and the
-  first increment at which links cross each other (which OMPL's benchmark counts invalid);
+- OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links, each alone after a warm-up: the
+  stage that reached, increments, collided, the first increment at which links touch each other
+  (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall time and the
+  shape stage's share of it;
 - random fields from each --seeds S (seeds S .. S + N - 1): reached by stage, collisions, the
   scenes no stage reached (their seeds);
 - throughput: `manip batch --random N` end to end (generation, fields, every stage, the CSV), the
@@ -98,6 +100,7 @@ def hairpins(step: float = 5.0) -> list[dict]:
 
 def horns() -> list[dict]:
     rows = []
+    solve([horn(10)], "default")  # warm up
     for n in HORNS:
         t0 = time.perf_counter()
         r = solve([horn(n)], "default").results[0]
@@ -109,8 +112,10 @@ def horns() -> list[dict]:
                 self_collided=r.self_collided,
                 self_collided_at=r.self_collided_at,
                 stage=r.stage,
+                planned=r.planned,
                 increments=r.increments,
                 seconds=time.perf_counter() - t0,
+                shape_s=r.stage_s.get("shape"),
             )  # fmt: skip
         )
         print(f"  horn {n}: {r.status} ({r.stage}), self-contact from {r.self_collided_at}", flush=True)
@@ -203,12 +208,13 @@ def main() -> None:
     if "horn" in parts:
         print("OMPL's horn:")
         report["horn"] = horns()
-        print("\n| n | reached | stage | increments | collided | links cross each other from |")
-        print("|---|---|---|---|---|---|")
+        print("\n| n | reached | stage | increments | collided | links touch from | time [s] | shape [s] |")
+        print("|---|---|---|---|---|---|---|---|")
         for r in report["horn"]:
             cross = r["self_collided_at"] if r["self_collided"] else "-"
+            shape = f"{r['shape_s']:.3f}" if r["shape_s"] is not None else "-"
             head = f"| {r['n']} | {r['reached']} | {r['stage']} | {r['increments']}"
-            print(f"{head} | {r['collided']} | {cross} |")
+            print(f"{head} | {r['collided']} | {cross} | {r['seconds']:.3f} | {shape} |")
     if "random" in parts:
         print("random fields:")
         report["random"] = [random_fields(s, args.random) for s in (args.seeds or [0, 10000])]
