@@ -14,8 +14,9 @@ the arm through shapes of three parameters instead:
 - a path (`candidates`) goes, each leg a straight line in (psi, amp, kappa) laid at states
   no link turns more than `step` between: from the start to its fitted arc (`fit`: amp 0, by
   straight interpolation of the link angles), compress (amp up to `squeezes` x half the
-  shortest link, on the fitted arc), rotate (psi and kappa to an arc whose chord ends at the
-  goal, `goal_arcs`, either way round), extend (amp back to 0);
+  shortest link, on the fitted arc; a looser squeeze only where a tighter one touched as it
+  compressed), rotate (psi and kappa to an arc whose chord ends at the goal, `goal_arcs`,
+  either way round), extend (amp back to 0);
 - every state and the states between (the run record's motion model: absolute angles
   interpolated linearly, `ShapeSettings.substeps` states an increment) are checked by the
   exact verifier (kernels/verify.py), obstacles, walls and the envelope as in every run and
@@ -46,7 +47,9 @@ class ShapeSettings:
 
     squeezes: tuple[float, ...] = (0.999, 0.99, 0.95)
     """zigzag amplitudes of the compressed bundle, in shares of half the shortest link, tried
-    in this order (a tighter bundle turns in a smaller disk about the base)"""
+    in this order: the next only where the last could not compress (its leg touched before it
+    was done). A looser bundle is longer along its arc, so where a tighter one compressed and
+    could not turn or open, a looser one is not tried."""
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between), as the controller's"""
     step: float = 0.0
@@ -343,6 +346,7 @@ def plan_shape(
             label = f"squeeze {squeeze:g}, turn {turn:+.2f}, arc {kappa_g:.3g}"
             ends = np.cumsum([len(opening) - 1, len(compress) - 1, len(rotate) - 1, len(extend) - 1])
             return done(path, label, tried, legs=tuple(int(e) for e in ends))
+        break  # compressed, and no turn of it is clear: a looser bundle is longer
     return done(None, "", tried, "; ".join(reasons) or "no candidate")
 
 

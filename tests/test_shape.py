@@ -117,7 +117,9 @@ def test_a_scene_the_family_cannot_do_is_given_up_cleanly():
     plan = plan_shape(sc, sc.initial)
     assert plan.path is None and plan.label == ""
     assert "extend" in plan.reason or "rotate" in plan.reason
-    assert plan.tried == 1 + len(ShapeSettings().squeezes) * 3
+    assert plan.tried == 1 + 1 + 2  # open, compress (the first squeeze), both ways round
+    looser = plan_shape(sc, sc.initial, ShapeSettings(squeezes=(0.9, 0.999)))
+    assert looser.path is None and looser.tried == 4 and "squeeze 0.999" not in looser.reason
     r = solve([sc], method("default", {"stages": ("fast", "shape")})).results[0]
     assert r.stage == "fast"
     far = dataclasses.replace(sc, goal=sc.base + np.array([1.05, 0.0]))
