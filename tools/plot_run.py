@@ -7,7 +7,8 @@
 
 Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED` or
 `horn:N` (manip.generate.horn, OMPL's horn). Rows
-are methods (`--method`, manip.method) or presets (`--mode`, manip.control.MODES).
+are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
+stages=fast,persist,variants`) or presets (`--mode`, manip.control.MODES).
 
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
 their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
@@ -33,7 +34,7 @@ from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import horn, mirror, random_scene  # noqa: E402
-from manip.method import METHOD_NAMES, solve  # noqa: E402
+from manip.method import METHOD_NAMES, method, parse_set, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -114,6 +115,7 @@ def main(argv=None) -> int:
     ap.add_argument("scenes", nargs="+", help=f"scene files, {packaged_names()}, mirror:NAME or random:SEED")
     ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a row per method")
     ap.add_argument("--mode", action="append", choices=sorted(MODES), help="a row per preset")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="method settings")
     ap.add_argument("--converge", action="store_true")
     ap.add_argument("--out", default="tools/figures/runs.png")
     args = ap.parse_args(argv)
@@ -126,7 +128,7 @@ def main(argv=None) -> int:
     field = FieldSettings(converge=args.converge)
     for row, (kind, name) in enumerate(rows):
         if kind == "method":
-            run = solve(scenes, name, field, keep=True)
+            run = solve(scenes, method(name, parse_set(args.set)), field, keep=True)
         else:
             run = run_scenes(scenes, MODES[name], field, keep=True)
         for col in range(len(scenes)):
