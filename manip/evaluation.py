@@ -35,7 +35,8 @@ COLUMNS = [
     "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
     "status", "collided_at", "corrections", "net_scaled", "field_iterations",
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
-    "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "infeasible_gap",
+    "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "shape_s",
+    "infeasible_gap",
     "set",
     "self_collided", "self_collided_at",
 ]  # fmt: skip

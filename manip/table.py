@@ -52,6 +52,7 @@ TYPES = {
     "persist_s": "float64",
     "variants_s": "float64",
     "plan_s": "float64",
+    "shape_s": "float64",
     "infeasible_gap": "float64",
     "set": "string",
     "self_collided": "int64",
