@@ -144,9 +144,9 @@ DEFAULT_STAGES = ("fast", "shape", "persist", "variants")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 0.9 ms a random field from the
 default start, whose fold has links touching; 6.6 ms from the `across` start), so it runs right
-after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner is opt-in (`--set
-stages=fast,shape,persist,variants,plan`), as it takes 13 s to over a minute a scene and
-reached none of the random fields the variants miss (docs/results.md)"""
+after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
+is opt-in (`--set stages=fast,shape,persist,variants,plan`), as it takes 13 s to over a minute
+a scene and reached none of the random fields the variants miss (docs/results.md)"""
 
 
 def _default_stages(overrides: dict) -> dict[str, Stage]:
