@@ -437,11 +437,10 @@ def _shape(result: RunResult, start, stage: Stage, field_settings, device, keep:
     plan = plan_shape(result.scene, start, stage.shape, device)
     if plan.path is None:
         return None
-    r = finish(result.scene, plan, start, stage.variants[0].control, field_settings, device)
+    r = finish(result.scene, plan, start, stage.variants[0].control, field_settings, device, history=keep)
     if not (r.reached and not r.collided and not r.self_collided):
         return None
-    r = dataclasses.replace(r, stage=stage.name)
-    return r if keep else without_history(r)
+    return dataclasses.replace(r, stage=stage.name)
 
 
 _SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")

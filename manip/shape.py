@@ -391,40 +391,78 @@ def _clearances(ctl, states: np.ndarray) -> np.ndarray:
     return np.concatenate([f.result() for f in [pool.submit(piece, p) for p in parts]])
 
 
-def finish(scene: Scene, plan: ShapePlan, start: np.ndarray, control, field_settings, device=None):
+def _least_clearance(ctl, scene: Scene, states: np.ndarray, every: int = 16) -> float:
+    """The smallest exact clearance over many states (m, nlink), exactly, without computing
+    each: clearance changes by at most the largest point displacement between two states
+    (sum of l_k |d theta_k| along the straight interpolation), so the exact values at every
+    `every`-th state bound the rest, and only states whose bound falls below the least value
+    found are computed."""
+    m = len(states)
+    if m == 0:
+        return math.inf
+    move = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(states, axis=0)) @ scene.link_length)])
+    known = np.full(m, np.nan)
+    picks = np.unique(np.r_[np.arange(0, m, every), m - 1])
+    known[picks] = _clearances(ctl, states[picks])
+    while True:
+        have = np.flatnonzero(~np.isnan(known))
+        best = float(np.nanmin(known))
+        # each state's bound from the nearest computed state on either side
+        left = have[np.clip(np.searchsorted(have, np.arange(m), side="right") - 1, 0, len(have) - 1)]
+        right = have[np.clip(np.searchsorted(have, np.arange(m), side="left"), 0, len(have) - 1)]
+        bound = np.maximum(known[left] - np.abs(move - move[left]), known[right] - np.abs(move[right] - move))
+        todo = np.flatnonzero(np.isnan(known) & (bound < best))
+        if not len(todo):
+            return best
+        known[todo] = _clearances(ctl, states[todo])
+
+
+def finish(
+    scene: Scene, plan: ShapePlan, start: np.ndarray, control, field_settings, device=None, history=True
+):
     """The run of a clear path: the path's states, then the controller (settings `control`) in
     the scene's own field from the path's last state to the goal, as one RunResult from
-    `start` (history kept). The path's clearances are the exact ones of each state."""
-
+    `start`. With `history`, the history kept, the path's clearances the exact ones of each
+    state; without, no history and the least clearance found exactly without computing each
+    (`_least_clearance`)."""
     from manip.batch import SceneBatch
-    from manip.control import Controller
+    from manip.control import Controller, without_history
     from manip.field import solve_field
 
     batch = SceneBatch([scene], device)
     field = solve_field(batch, field_settings)
     path = plan.path
     ctl = Controller(batch, field, control, initial=[path[-1]])
-    clear = _clearances(ctl, path[1:])
-    for _ in ctl.run(keep=True):
+    if history:  # the start's clearance counts, as in the controller's runs
+        clear = _clearances(ctl, path)
+        least, clear = float(clear.min()), clear[1:]
+    else:
+        least = _least_clearance(ctl, scene, path)
+    for _ in ctl.run(keep=history):
         pass
     r = ctl.results()[0]
     t = len(path) - 1
-    zeros = np.zeros(t, np.int32)
 
     def shifted(at):
         return at + t if at >= 0 else -1
 
-    return dataclasses.replace(
+    r = dataclasses.replace(
         r,
         collided_at=shifted(r.collided_at),
         self_collided_at=shifted(r.self_collided_at),
         increments=r.increments + t,
-        min_clearance=0.0 if r.collided else float(min(r.min_clearance, clear.min(initial=np.inf))),
+        min_clearance=0.0 if r.collided else float(min(r.min_clearance, least)),
         initial=np.asarray(start, float),
+        planned=plan.label,
+    )
+    if not history:
+        return without_history(r)
+    zeros = np.zeros(t, np.int32)
+    return dataclasses.replace(
+        r,
         angles=np.concatenate([path, r.angles[1:]]),
         clearance=np.concatenate([clear, r.clearance]),
         corrections_per_increment=np.concatenate([zeros, r.corrections_per_increment]),
         moved_links=np.concatenate([zeros, r.moved_links]),
         margin=np.concatenate([np.zeros(t), r.margin]),
-        planned=plan.label,
     )

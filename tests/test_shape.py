@@ -90,7 +90,9 @@ def test_horn_reached_by_the_shape_stage_with_no_touch(n):
     assert np.linalg.norm(tip - sc.goal) <= sc.goal_tolerance
     assert np.abs(np.diff(r.angles, axis=0)).max() <= sc.step * (1 + 1e-9)  # the planner's step bound
     assert _numpy_check(sc, r.angles) > 4 * r.increments
-    assert r.min_clearance > 0
+    assert 0 < r.min_clearance <= r.clearance.min()  # every state's exact clearance, the start's too
+    unkept = solve([sc], "default").results[0]  # the least clearance found without computing each
+    assert unkept.angles is None and unkept.min_clearance == r.min_clearance
     plan = plan_shape(sc, sc.initial)  # the run is the plan's path, then the controller's approach
     np.testing.assert_array_equal(r.angles[: len(plan.path)], plan.path)
     assert len(plan.legs) == 4 and list(plan.legs) == sorted(plan.legs)
