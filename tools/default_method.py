@@ -13,8 +13,8 @@ Prints markdown tables and writes tools/results/default_method.json:
   the longest reached with no collision;
 - OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links, each alone after a warm-up: the
   stage that reached, increments, collided, the first increment at which links touch each other
-  (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall time and the
-  shape stage's share of it;
+  (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall and CPU time
+  and the shape stage's wall time, each the best of 3 runs;
 - random fields from each --seeds S (seeds S .. S + N - 1): reached by stage, collisions, the
   scenes no stage reached (their seeds);
 - throughput: `manip batch --random N` end to end (generation, fields, every stage, the CSV), the
@@ -102,8 +102,13 @@ def horns() -> list[dict]:
     rows = []
     solve([horn(10)], "default")  # warm up
     for n in HORNS:
-        t0 = time.perf_counter()
-        r = solve([horn(n)], "default").results[0]
+        walls, cpus, shapes = [], [], []
+        for _ in range(3):  # the best of 3: the machine is shared
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = solve([horn(n)], "default").results[0]
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+            shapes.append(r.stage_s.get("shape", np.nan))
         rows.append(
             dict(
                 n=n,
@@ -114,8 +119,9 @@ def horns() -> list[dict]:
                 stage=r.stage,
                 planned=r.planned,
                 increments=r.increments,
-                seconds=time.perf_counter() - t0,
-                shape_s=r.stage_s.get("shape"),
+                seconds=min(walls),
+                cpu_s=min(cpus),
+                shape_s=None if np.isnan(min(shapes)) else min(shapes),
             )  # fmt: skip
         )
         print(f"  horn {n}: {r.status} ({r.stage}), self-contact from {r.self_collided_at}", flush=True)
@@ -208,13 +214,13 @@ def main() -> None:
     if "horn" in parts:
         print("OMPL's horn:")
         report["horn"] = horns()
-        print("\n| n | reached | stage | increments | collided | links touch from | time [s] | shape [s] |")
+        print("\n| n | reached | stage | increments | collided | links touch from | time, CPU | shape [s] |")
         print("|---|---|---|---|---|---|---|---|")
         for r in report["horn"]:
             cross = r["self_collided_at"] if r["self_collided"] else "-"
             shape = f"{r['shape_s']:.3f}" if r["shape_s"] is not None else "-"
             head = f"| {r['n']} | {r['reached']} | {r['stage']} | {r['increments']}"
-            print(f"{head} | {r['collided']} | {cross} | {r['seconds']:.3f} | {shape} |")
+            print(f"{head} | {r['collided']} | {cross} | {r['seconds']:.3f}, {r['cpu_s']:.3f} | {shape} |")
     if "random" in parts:
         print("random fields:")
         report["random"] = [random_fields(s, args.random) for s in (args.seeds or [0, 10000])]
