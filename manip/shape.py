@@ -11,7 +11,7 @@ the arm through shapes of three parameters instead:
   where its link's length puts it (a closed form, so unequal links fit as exactly as equal
   ones). amp 0 lays the links as chords of the arc; amp near half a link lays them nearly
   across it, a bundle whose length along the arc is a small share of the arm's;
-- a path (`candidates`) goes, each leg a straight line in (psi, amp, kappa) laid at states
+- a path (`plan_shape`) goes, each leg a straight line in (psi, amp, kappa) laid at states
   no link turns more than `step` between: from the start to its fitted arc (`fit`: amp 0, by
   straight interpolation of the link angles), compress (amp up to `squeezes` x half the
   shortest link, on the fitted arc; a looser squeeze only where a tighter one touched as it
