@@ -4,16 +4,23 @@
   scenes that no earlier stage reached:
   1. `fast`: the slide controller at full speed (descent proposal, soft contacts, renorm,
      stride, freeze) in the scene's own field;
-  2. `persist`: the slide controller that keeps trying (random pushes out of local minima,
+  2. `shape`: the shape planner (manip/shape.py): the whole arm moved through zigzags laid
+     on arcs (compress, rotate, extend), every state checked exactly with self-contact as a
+     collision, the persistent controller finishing the approach. It takes the scenes not
+     reached and also the scenes reached only with two links touching, and replaces a result
+     only by a run that reaches with no collision and no self-contact; a scene whose start
+     already has links touching is refused at once (no run from it can be free of them). It
+     cannot be the first stage;
+  3. `persist`: the slide controller that keeps trying (random pushes out of local minima,
      longer stall window) in the same field;
-  3. `variants`: the persistent controller in cheap field variants, all in one batch: fields
+  4. `variants`: the persistent controller in cheap field variants, all in one batch: fields
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py):
-     goal configurations from the reachable sets, route
-     fields round them, the persistent controller in each. Where the reachable sets prove
-     that no configuration of the arm touches the goal, the scene ends `infeasible`.
+  5. `plan` (opt-in: `--set stages=fast,shape,persist,variants,plan`): the planner
+     (manip/plan.py): goal configurations from the reachable sets, route fields round them,
+     the persistent controller in each. Where the reachable sets prove that no configuration
+     of the arm touches the goal, the scene ends `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -50,6 +57,7 @@ from manip.control import (
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings, plan_scene
 from manip.scene import Scene
+from manip.shape import ShapeSettings, finish, plan_shape
 
 METHOD_NAMES = ("default", "paper", "settle")
 """The methods of `--method`; `default` is what a bare command uses."""
@@ -82,6 +90,9 @@ class Stage:
     variants: tuple[Variant, ...] = ()
     plan: PlanSettings | None = None
     """the planner's settings (the plan stage); its controller is `variants[0].control`"""
+    shape: ShapeSettings | None = None
+    """the shape planner's settings (the shape stage); its finishing controller is
+    `variants[0].control`"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,6 +118,7 @@ class Method:
                         for v in st.variants
                     ],
                     "plan": dataclasses.asdict(st.plan) if st.plan is not None else None,
+                    "shape": dataclasses.asdict(st.shape) if st.shape is not None else None,
                 }
                 for st in self.stages
             ],
@@ -129,12 +141,15 @@ VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
-STAGE_NAMES = ("fast", "persist", "variants", "plan")
-"""the stages `--set stages=...` may name, in their order"""
-DEFAULT_STAGES = ("fast", "persist", "variants")
-"""the stages the default method runs: the planner is opt-in (`--set stages=fast,persist,variants,plan`),
-as it takes 13 s to over a minute a scene and reached none of the random fields the variants miss
-(docs/results.md)"""
+STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape")
+"""the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
+DEFAULT_STAGES = ("fast", "shape", "persist", "variants")
+"""the stages the default method runs. The shape stage gives up cheaply where its family does
+not apply (docs/method.md, tools/shape_fields.py: a median of 0.9 ms a random field from the
+default start, whose fold has links touching; 6.6 ms from the `across` start), so it runs right
+after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
+is opt-in (`--set stages=fast,shape,persist,variants,plan`), as it takes 13 s to over a minute
+a scene and reached none of the random fields the variants miss (docs/results.md)"""
 
 
 def _default_stages(overrides: dict) -> dict[str, Stage]:
@@ -145,6 +160,7 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
         "persist": Stage("persist", (Variant(persist),)),
         "variants": Stage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
         "plan": Stage("plan", (Variant(persist),), PlanSettings()),
+        "shape": Stage("shape", (Variant(persist),), shape=ShapeSettings()),
     }
 
 
@@ -227,6 +243,8 @@ def method(name: str = "default", overrides: dict | None = None) -> Method:
             raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
         control = dataclasses.replace(MODES[name], **overrides)
         return Method(name, (Stage(name, (Variant(control),)),), overrides)
+    if stages is not None and stages[0] == "shape":
+        raise ValueError("--set stages: shape takes the scenes an earlier stage leaves; it cannot be first")
     table = _default_stages(overrides)
     picked = tuple(table[s] for s in (stages or DEFAULT_STAGES))
     if stages is not None:
@@ -336,10 +354,19 @@ def solve(
         todo = [
             i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
         ]
+        if stage.shape is not None:  # keeps links apart: also the scenes reached only by crossing them
+            todo = [i for i, r in enumerate(results) if i in todo or (r.reached and r.self_collided)]
         if not todo:
-            break
+            continue
         ts = time.perf_counter()
-        if stage.plan is not None:
+        if stage.shape is not None:
+            for i in todo:
+                tp = time.perf_counter()
+                r = _shape(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
+                if r is not None:
+                    results[i] = r
+                share[i][stage.name] = time.perf_counter() - tp
+        elif stage.plan is not None:
             for i in todo:
                 tp = time.perf_counter()
                 r = _plan(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
@@ -409,6 +436,18 @@ def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: 
             result, status="infeasible", infeasible_gap=plan.infeasible_gap, stage=stage.name
         )
     return None
+
+
+def _shape(result: RunResult, start, stage: Stage, field_settings, device, keep: bool) -> RunResult | None:
+    """The shape stage for one scene: the shape planner's run where it reaches with no
+    collision and no self-contact; None otherwise."""
+    plan = plan_shape(result.scene, start, stage.shape, device)
+    if plan.path is None:
+        return None
+    r = finish(result.scene, plan, start, stage.variants[0].control, field_settings, device, history=keep)
+    if not (r.reached and not r.collided and not r.self_collided):
+        return None
+    return dataclasses.replace(r, stage=stage.name)
 
 
 _LINES = ("self_collision=false", "start=along")

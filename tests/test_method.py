@@ -100,10 +100,10 @@ def test_later_stages_take_only_the_scenes_not_yet_reached():
     r0, r137 = run.results
     assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}
     assert r137.stage == "variants" and r137.reached and not r137.collided
-    assert set(r137.stage_s) == {"fast", "persist", "variants"} and r137.planned
+    assert set(r137.stage_s) == {"fast", "shape", "persist", "variants"} and r137.planned
     persist = run_scenes([scenes[1]], PERSIST).results[0]
     assert not persist.reached  # the persistent pass alone misses it
-    assert set(run.stage_s) == {"fast", "persist", "variants"}
+    assert set(run.stage_s) == {"fast", "shape", "persist", "variants"}
 
 
 @pytest.mark.parametrize("name", ["paper", "settle"])
