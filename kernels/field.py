@@ -497,7 +497,7 @@ def lane_vector(dtype: str):
     return _relax_kernels(dtype).vec
 
 
-def _split(count: int, nthread: int):
+def split(count: int, nthread: int):
     """Contiguous (start, count) chunks, one per thread."""
     nthread = max(1, min(nthread, count))
     base, extra = divmod(count, nthread)
@@ -508,7 +508,7 @@ def _split(count: int, nthread: int):
         start += n
 
 
-def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
+def launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
     """Launch `kernel` over `count` groups, split across the executor's threads on CPU.
 
     Warp runs one CPU launch on one core and releases the GIL, so two Python threads that
@@ -521,7 +521,7 @@ def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=())
         return
     futures = [
         executor.submit(wp.launch, kernel, dim=(n, *dim_tail), inputs=inputs_for(start), device=device)
-        for start, n in _split(count, executor.nthread)
+        for start, n in split(count, executor.nthread)
     ]
     for f in futures:
         f.result()
@@ -553,7 +553,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
     """
     ngroup, nx_max, _, nlane = phi_lane.shape
     rotation = obstacle_rotations(batch)
-    _launch_split(
+    launch_split(
         _relax_kernels(dtype).rasterize,
         ngroup,
         lambda start: [
@@ -586,7 +586,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
     contiguous: (nscene, nx_max, ny_max, 1), the layout the increment samples one scene from."""
     ngroup, nx_max, ny_max, nlane = phi_lane.shape
     out = wp.empty((nscene, nx_max, ny_max, 1), dtype=phi_lane.dtype, device=device)
-    _launch_split(
+    launch_split(
         _relax_kernels(dtype).to_scene_major,
         ngroup,
         lambda start: [phi_lane, start, out],
@@ -600,7 +600,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
 def relax_fixed(dtype, phi, free, group_shape, lane_sweeps, executor, device) -> None:
     """lane_sweeps[groupid, lane] alternating-direction Gauss-Seidel sweeps, in place."""
     k = _relax_kernels(dtype)
-    _launch_split(
+    launch_split(
         k.relax_fixed,
         phi.shape[0],
         lambda start: [phi, free, group_shape, lane_sweeps, start],
@@ -627,7 +627,7 @@ def relax_converge(
 ) -> None:
     """Relax every lane until its own convergence (or `nmax` iterations); counts per lane."""
     k = _relax_kernels(dtype)
-    _launch_split(
+    launch_split(
         k.relax_converge,
         phi.shape[0],
         lambda start: [

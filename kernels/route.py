@@ -151,8 +151,8 @@ def _route_kernel(dtype: str):
 
 def route_measure(dtype, batch, phi_lane, nlane, measure_out, executor=None) -> None:
     """The environment measure of every scene into measure_out (nscene, 5), the scenes split
-    across the executor's CPU threads (kernels/field.py `_launch_split`)."""
-    field_kernels._launch_split(
+    across the executor's CPU threads (kernels/field.py `launch_split`)."""
+    field_kernels.launch_split(
         _route_kernel(dtype),
         batch.nscene,
         lambda start: [

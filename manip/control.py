@@ -26,11 +26,12 @@ import warp as wp
 
 from manip import geometry
 from manip.batch import SceneBatch
-from manip.field import Field, FieldSettings, _executor, solve_field
+from manip.field import Field, FieldSettings, solve_field
+from manip.field import launch_pool as _executor
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
-from manip.kernels.field import _split
+from manip.kernels.field import split as _split
 from manip.plan import PlanSettings
 from manip.scene import Scene
 
@@ -835,7 +836,7 @@ class BatchRun:
     field_settings: FieldSettings
     control: ControlSettings
     plans: dict = dataclasses.field(default_factory=dict)
-    """slide-route: scene id -> manip.plan.Plan, for every scene the planner was asked about"""
+    """slide-route: scene id -> manip.method.Plan, for every scene the planner was asked about"""
 
     def settings_json(self) -> str:
         return json.dumps(
@@ -880,14 +881,16 @@ def run_scenes(
     watch: Sequence[int] = (),
     on_frame=None,
     on_start=None,
+    planner=None,
 ) -> BatchRun:
     """Solve the fields and run every scene to its end, in one batch. With `control.plan`
-    (slide-route), every scene the run does not reach is planned for (manip/plan.py) and, where
-    a planned run reaches, that run is its result; watched scenes' frames then come after the
-    batch, replayed from the run each scene ended with."""
-    from manip.plan import plan_scene
-
+    (slide-route), every scene the run does not reach is planned for by `planner`
+    (manip.method.plan_scene, called the same way) and, where a planned run reaches, that run
+    is its result; watched scenes' frames then come after the batch, replayed from the run each
+    scene ended with. ValueError where `control.plan` is set and no planner is given."""
     control = control or MODES["paper"]
+    if control.plan is not None and planner is None:
+        raise ValueError("control.plan needs a planner: run_scenes(..., planner=manip.method.plan_scene)")
     field_settings = field_settings or FieldSettings()
     batch = SceneBatch(scenes, device)
     t0 = time.perf_counter()
@@ -913,7 +916,7 @@ def run_scenes(
         for sceneid, r in enumerate(results):
             if r.reached or r.status == "unreachable":
                 continue
-            plan = plans[sceneid] = plan_scene(
+            plan = plans[sceneid] = planner(
                 r.scene, r.initial, inner, field_settings, control.plan, batch.device.alias
             )
             if plan.reached:

@@ -25,7 +25,7 @@ import numpy as np
 import warp as wp
 
 from manip.control import RunResult
-from manip.field import FieldSettings
+from manip.field import FieldSettings, launch_pool
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
 from manip.method import Method, solve
@@ -115,11 +115,9 @@ class Summary:
 def route_measures(run) -> np.ndarray:
     """(nscene, 5): arrived, length, narrowest clearance, total turning, tightest bend (the
     scenes split across the CPU threads, as the run's kernels are)."""
-    from manip.field import _executor
-
     batch, field = run.field.batch, run.field
     out = wp.zeros((batch.nscene, 5), dtype=wp.float64, device=batch.device)
-    executor = _executor(run.control.threads)
+    executor = launch_pool(run.control.threads)
     route_kernels.route_measure(field.dtype, batch, field.phi_lane, field.nlane, out, executor)
     return out.numpy()
 

@@ -75,7 +75,7 @@ class FieldSettings:
         )
 
 
-class _LaunchPool(ThreadPoolExecutor):
+class LaunchPool(ThreadPoolExecutor):
     """Threads that launch Warp kernels; `nthread` is how many chunks a launch is split into."""
 
     def __init__(self, nthread: int):
@@ -83,16 +83,18 @@ class _LaunchPool(ThreadPoolExecutor):
         self.nthread = nthread
 
 
-_executors: dict[int, _LaunchPool] = {}
+_pools: dict[int, LaunchPool] = {}
 
 
-def _executor(threads: int | None) -> _LaunchPool | None:
+def launch_pool(threads: int | None) -> LaunchPool | None:
+    """The shared pool of `threads` launch threads (None: one a CPU core), or None for one
+    thread (launches then run on the caller's)."""
     n = threads or os.cpu_count() or 1
     if n <= 1:
         return None
-    if n not in _executors:
-        _executors[n] = _LaunchPool(n)
-    return _executors[n]
+    if n not in _pools:
+        _pools[n] = LaunchPool(n)
+    return _pools[n]
 
 
 class FieldMemoryError(ValueError):
@@ -213,7 +215,7 @@ class Field:
 
 def rasterize_field(field: Field) -> None:
     """Dirichlet cells and values of every scene (kernels/field.py `rasterize`)."""
-    executor = _executor(field.settings.threads)
+    executor = launch_pool(field.settings.threads)
     field_kernels.rasterize(
         field.dtype, field.batch, field.phi_lane, field.free_lane, executor, field.batch.device
     )
@@ -223,7 +225,7 @@ def relax_field(field: Field) -> None:
     """Relax a rasterized field in place, in the mode its settings name."""
     settings, batch = field.settings, field.batch
     d = batch.device
-    executor = _executor(settings.threads)
+    executor = launch_pool(settings.threads)
     nslot = field.ngroup * field.nlane
     if not settings.converge:
         sweeps = np.zeros(nslot, np.int32)

@@ -48,7 +48,7 @@ from manip.control import (
     without_history,
 )
 from manip.field import FieldSettings, solve_field
-from manip.plan import PlanSettings, plan_scene
+from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.scene import Scene
 
 METHOD_NAMES = ("default", "paper", "settle")
@@ -402,6 +402,67 @@ def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: 
             result, status="infeasible", infeasible_gap=plan.infeasible_gap, stage=stage.name
         )
     return None
+
+
+@dataclasses.dataclass
+class Plan:
+    """What the planner did for one scene."""
+
+    reached: bool
+    result: RunResult | None
+    """the chosen variant's RunResult (history kept), None where none reached"""
+    route: str
+    """how the chosen variant was made, e.g. 'gap 3, seed 2, grid 100, tube 40'; '' if none"""
+    configurations: int
+    """goal configurations found and tried"""
+    variants: int
+    """controller runs made"""
+    seconds: float
+    configuration: np.ndarray | None = None
+    """the chosen variant's goal configuration (absolute link angles), None if none reached"""
+    infeasible_gap: float | None = None
+    """where the true scene's reachable sets exclude the goal (a proof that no clear
+    configuration puts the tip there): how far the tip's set stays from the goal tolerance [units]"""
+
+
+def plan_scene(
+    scene: Scene,
+    start: np.ndarray,
+    control: ControlSettings,
+    field_settings: FieldSettings,
+    settings: PlanSettings,
+    device=None,
+) -> Plan:
+    """Plan for one scene (manip/plan.py's docstring): goal configurations, route fields, the
+    controller from `start` in each, until one reaches. `run_scenes`' planner."""
+    t0 = time.perf_counter()
+    found = variants = 0
+    for angles, gap, seed in goal_configurations(scene, settings):
+        found += 1
+        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+        scenes, widths, names = [], [], []
+        for mult in settings.grids:
+            sc = scene.replace(grid=scene.grid * mult)
+            for w in settings.widths:
+                scenes.append(sc)
+                widths.append(w * scene.grid_spacing)
+                names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
+        batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
+        ctl = Controller(batch, field, control, initial=[start] * len(scenes))
+        for _ in ctl.run(keep=True):
+            pass
+        variants += len(scenes)
+        results = ctl.results()
+        good = [i for i, r in enumerate(results) if r.reached and not r.collided]
+        if good:
+            best = min(good, key=lambda i: results[i].increments)
+            r = dataclasses.replace(results[best], scene=scene)
+            return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
+        if found >= settings.configurations:
+            break
+    # no configuration at any kept gap: does one exist at all?
+    gap = infeasible_gap(scene, settings) if not found else None
+    return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
 
 
 _SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")

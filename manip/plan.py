@@ -1,10 +1,11 @@
-"""Route planning for the scenes that the field's own run does not reach (mode `slide-route`).
+"""Route planning for the scenes that the field's own run does not reach (mode `slide-route`,
+the default method's `plan` stage).
 
 The field knows where free space is, not whether an arm of these links fits along its route:
 in Example 3 its route is a gap narrower than a grid cell, or a way round longer than the arm.
 The planner asks the arm's own question first and lets the controller move the arm:
 
-1. Goal configurations (`goal_configuration`): kernels/reach.py's sound sets of where each
+1. Goal configurations (`goal_configurations`): kernels/reach.py's sound sets of where each
    joint of a clear arm can be, and a depth-first search that lays the links one by one inside
    them, each checked exactly, in the scene with every ellipse grown by a gap g (u + g, v + g)
    and the envelope shrunk by g. Gaps from `PlanSettings.gaps` (multiples of the scene's
@@ -13,25 +14,28 @@ The planner asks the arm's own question first and lets the controller move the a
    than w from a goal configuration's polyline held at 0, a tube round the configuration's
    shape, at the scene's grid and at `grids` multiples of it, w in `widths` grid cells. Its
    descent leads the tip along that shape; control points outside the tube feel no pull.
-3. The controller (the mode's own settings, slide-persist-stride for slide-route) from the same start
-   as the field's run, in every route field of a configuration, in one batch. The reached run
-   with the fewest increments is the scene's result; the next configuration is searched only
-   where none reached.
+3. The controller (manip.method.plan_scene; the mode's own settings, slide-persist-stride for
+   slide-route) from the same start as the field's run, in every route field of a
+   configuration, in one batch. The reached run with the fewest increments is the scene's
+   result; the next configuration is searched only where none reached.
 
 Every run of every variant is checked by the exact verifier like any other; the executed motion
-is the chosen variant's, from the scene's start. Nothing here knows files or viewers.
+is the chosen variant's, from the scene's start. Nothing here knows files, viewers or the
+controller.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections.abc import Sequence
 
 import numpy as np
 
 from manip import geometry
+from manip.batch import SceneBatch
+from manip.field import Field, launch_pool, rasterize_field, relax_field
+from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 from manip.scene import Scene
 
 
@@ -94,10 +98,7 @@ def reach_sets(scene: Scene, cell: float, nangle: int) -> tuple[list, list]:
     """kernels/reach.py's sets for the scene's joints grown from the base (C_0 .. C_n) and,
     for the reversed arm, from the goal (D_0 .. D_n: where joint n - m can be with m links
     left to reach the goal)."""
-    from manip.field import _executor
-    from manip.kernels.reach import reachable_cells
-
-    pool = _executor(None)
+    pool = launch_pool(None)
     rev = dataclasses.replace(scene, base=scene.goal.copy(), link_length=scene.link_length[::-1].copy())
     return reachable_cells(scene, cell, nangle, pool), reachable_cells(rev, cell, nangle, pool)
 
@@ -119,8 +120,6 @@ def guided(
     is laid (geometry.chains_clear), the last aimed at the goal.
     Returns (angles, links laid), ("excluded", 0) where the tip's set misses the goal (a proof
     that no configuration exists), or (None, links laid) where the search gave up."""
-    from manip.kernels.reach import goal_excluded
-
     fwd, bwd = sets if sets is not None else reach_sets(scene, cell, nangle)
     if sets is None and goal_excluded(scene, fwd, cell):
         return "excluded", 0
@@ -174,8 +173,6 @@ def goal_configurations(scene: Scene, settings: PlanSettings):
     """Goal configurations of the true scene, the roomiest gaps first: yields (angles, gap
     [units], seed). One set computation (at the smallest gap, sound for every larger one), then
     `seeds` searches at every gap. Yields nothing where the sets exclude the goal."""
-    from manip.kernels.reach import goal_excluded
-
     m = float(scene.margin[1])
     gaps = [g * m for g in settings.gaps]
     small = min(gaps)
@@ -222,9 +219,6 @@ def route_field(
 ):
     """A batch of route fields: scene i's field, converged, with every node farther than
     widths[i] from the polyline shapes[i] held at 0. Returns (batch, field)."""
-    from manip.batch import SceneBatch
-    from manip.field import Field, rasterize_field, relax_field
-
     batch = SceneBatch(scenes, device)
     field = Field(batch, dataclasses.replace(settings, converge=True))
     rasterize_field(field)
@@ -236,65 +230,11 @@ def route_field(
     return batch, field
 
 
-@dataclasses.dataclass
-class Plan:
-    """What the planner did for one scene."""
-
-    reached: bool
-    result: object | None
-    """the chosen variant's RunResult (history kept), None where none reached"""
-    route: str
-    """how the chosen variant was made, e.g. 'gap 3, seed 2, grid 100, tube 40'; '' if none"""
-    configurations: int
-    """goal configurations found and tried"""
-    variants: int
-    """controller runs made"""
-    seconds: float
-    configuration: np.ndarray | None = None
-    """the chosen variant's goal configuration (absolute link angles), None if none reached"""
-    infeasible_gap: float | None = None
-    """where the true scene's reachable sets exclude the goal (a proof that no clear
-    configuration puts the tip there): how far the tip's set stays from the goal tolerance [units]"""
-
-
-def plan_scene(
-    scene: Scene, start: np.ndarray, control, field_settings, settings: PlanSettings, device=None
-) -> Plan:
-    """Plan for one scene (the module docstring): goal configurations, route fields, the
-    controller from `start` in each, until one reaches."""
-    from manip.control import Controller
-
-    t0 = time.perf_counter()
-    found = variants = 0
-    for angles, gap, seed in goal_configurations(scene, settings):
-        found += 1
-        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
-        scenes, widths, names = [], [], []
-        for mult in settings.grids:
-            sc = scene.replace(grid=scene.grid * mult)
-            for w in settings.widths:
-                scenes.append(sc)
-                widths.append(w * scene.grid_spacing)
-                names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
-        batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
-        ctl = Controller(batch, field, control, initial=[start] * len(scenes))
-        for _ in ctl.run(keep=True):
-            pass
-        variants += len(scenes)
-        results = ctl.results()
-        good = [i for i, r in enumerate(results) if r.reached and not r.collided]
-        if good:
-            best = min(good, key=lambda i: results[i].increments)
-            r = dataclasses.replace(results[best], scene=scene)
-            return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
-        if found >= settings.configurations:
-            break
-    gap = None
-    if not found:  # no configuration at any kept gap: does one exist at all?
-        from manip.field import _executor
-        from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
-
-        fwd = reachable_cells(scene, settings.cell, settings.angles, _executor(None))
-        if goal_excluded(scene, fwd, settings.cell):
-            gap = goal_gap(scene, fwd, settings.cell)
-    return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
+def infeasible_gap(scene: Scene, settings: PlanSettings) -> float | None:
+    """Where the true scene's reachable sets exclude the goal (a proof that no clear
+    configuration puts the tip there): how far the tip's set stays from the goal tolerance
+    [units]; None where they do not exclude it."""
+    fwd = reachable_cells(scene, settings.cell, settings.angles, launch_pool(None))
+    if goal_excluded(scene, fwd, settings.cell):
+        return goal_gap(scene, fwd, settings.cell)
+    return None

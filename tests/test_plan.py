@@ -1,5 +1,6 @@
 """manip/plan.py and mode slide-route: the tube of a route field, the route field itself, the
-planner's settings, and that slide-route is slide-persist-stride wherever the field's run reaches."""
+planner's settings, that run_scenes asks for a planner where the mode plans, and that slide-route
+is slide-persist-stride wherever the field's run reaches."""
 
 import dataclasses
 
@@ -9,6 +10,7 @@ import pytest
 from manip import geometry
 from manip.control import MODES, frames_of, run_scenes
 from manip.field import FieldSettings
+from manip.method import plan_scene
 from manip.plan import PlanSettings, grown, route_field, tube
 from manip.scene import load_scene, packaged_scene_path
 
@@ -79,13 +81,19 @@ def test_plan_needs_slide_mode():
 def test_slide_route_is_slide_persist_stride_where_the_field_reaches():
     scene = load_scene(packaged_scene_path("example1"))
     a = run_scenes([scene], MODES["slide-persist-stride"], keep=True).results[0]
-    run = run_scenes([scene], MODES["slide-route"], keep=True)
+    run = run_scenes([scene], MODES["slide-route"], keep=True, planner=plan_scene)
     b = run.results[0]
     assert a.reached and b.reached and not b.collided
     assert run.plans == {}
     assert b.planned == ""
     assert a.increments == b.increments
     np.testing.assert_array_equal(a.angles, b.angles)
+
+
+def test_a_planning_mode_without_a_planner_is_refused_before_it_runs():
+    scene = load_scene(packaged_scene_path("example1"))
+    with pytest.raises(ValueError, match="needs a planner"):
+        run_scenes([scene], MODES["slide-route"])
 
 
 def test_frames_replayed_from_a_kept_history():
@@ -113,7 +121,7 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not()
     first = run_scenes([scene], MODES["slide-persist-stride"]).results[0]
     assert not first.reached and not first.collided
     control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))
-    run = run_scenes([scene], control, keep=True)
+    run = run_scenes([scene], control, keep=True, planner=plan_scene)
     r = run.results[0]
     assert r.reached and not r.collided
     assert r.planned.startswith(f"gap {2 * scene.margin[1]:g}, seed 0, ")

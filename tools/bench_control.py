@@ -34,6 +34,7 @@ import numpy as np
 import warp as wp
 
 from manip.control import MODES, run_scenes
+from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -150,9 +151,9 @@ def main(argv=None) -> int:
     print("\n| Example 2 alone | result | increments | field ms | run ms | total ms |")
     print("|---|---|---|---|---|---|")
     for mode in modes:
-        run_scenes([scene], MODES[mode])  # warm
+        run_scenes([scene], MODES[mode], planner=plan_scene)  # warm
         t0 = time.perf_counter()
-        run = run_scenes([scene], MODES[mode])
+        run = run_scenes([scene], MODES[mode], planner=plan_scene)
         total = time.perf_counter() - t0
         r = run.results[0]
         print(

@@ -318,15 +318,16 @@ def _peer_worker(args) -> list[dict]:
 
 def ours(items, modes) -> list[dict]:
     from manip.control import MODES, run_scenes
+    from manip.method import plan_scene
     from manip.scene import parse_scene
 
     rows = []
     for family, name, text in items:
         scene = parse_scene(text, f"<{name}>", name)
         for mode in modes:
-            run_scenes([scene], dataclasses.replace(MODES[mode], budget=50))  # warm
+            run_scenes([scene], dataclasses.replace(MODES[mode], budget=50), planner=plan_scene)  # warm
             t0 = time.perf_counter()
-            run = run_scenes([scene], MODES[mode], keep=True)
+            run = run_scenes([scene], MODES[mode], keep=True, planner=plan_scene)
             wall = time.perf_counter() - t0
             r = run.results[0]
             rows.append(

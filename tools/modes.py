@@ -32,6 +32,7 @@ import warp as wp
 
 from manip.control import MODES, run_scenes
 from manip.generate import random_scene
+from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -51,7 +52,7 @@ def examples(mode: str, iterations: int | None = None) -> list[dict]:
         if iterations is not None:
             scene = scene.replace(iterations=iterations)
         run_scenes([scene], dataclasses.replace(MODES[mode], budget=200, plan=None))  # warm the kernels
-        run = run_scenes([scene], MODES[mode])
+        run = run_scenes([scene], MODES[mode], planner=plan_scene)
         r = run.results[0]
         rows.append(
             dict(
@@ -94,7 +95,7 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
 
 def randoms(mode: str, n: int) -> dict:
     scenes = [random_scene(seed) for seed in range(n)]
-    run = run_scenes(scenes, MODES[mode])
+    run = run_scenes(scenes, MODES[mode], planner=plan_scene)
     res = run.results
     reached = [r for r in res if r.reached]
     return dict(

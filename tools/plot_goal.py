@@ -28,6 +28,7 @@ from plot_run import draw_run, draw_scene, save  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
+from manip.method import plan_scene  # noqa: E402
 from manip.plan import grown, guided, reach_sets  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     name = args.scene
     scene = load_scene(packaged_scene_path(name) if name in packaged_names() else name)
-    run = run_scenes([scene], MODES[args.mode], keep=True)
+    run = run_scenes([scene], MODES[args.mode], keep=True, planner=plan_scene)
     target = grown(scene, args.gap) if args.gap > 0 else scene
     fwd, bwd = reach_sets(target, args.cell, args.angles)
     a, _ = guided(target, args.cell, args.angles, sets=(fwd, bwd))

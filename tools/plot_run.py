@@ -33,7 +33,7 @@ from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import horn, mirror, random_scene  # noqa: E402
-from manip.method import METHOD_NAMES, solve  # noqa: E402
+from manip.method import METHOD_NAMES, plan_scene, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         if kind == "method":
             run = solve(scenes, name, field, keep=True)
         else:
-            run = run_scenes(scenes, MODES[name], field, keep=True)
+            run = run_scenes(scenes, MODES[name], field, keep=True, planner=plan_scene)
         for col in range(len(scenes)):
             draw_run(axes[row, col], run, col, title=f"{scenes[col].name} ({name})")
     save(fig, args.out)

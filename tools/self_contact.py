@@ -31,6 +31,7 @@ import warp as wp
 from manip import geometry
 from manip.control import MODES, run_scenes
 from manip.generate import hairpin, random_scene
+from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -56,7 +57,8 @@ def count(scenes, mode: str, chunk: int) -> dict:
     for first in range(0, len(scenes), chunk):
         batch = scenes[first : first + chunk]
         held = {}
-        results = run_scenes(batch, MODES[mode], keep=True, on_start=_put_start_aside(held)).results
+        hook = _put_start_aside(held)
+        results = run_scenes(batch, MODES[mode], keep=True, on_start=hook, planner=plan_scene).results
         ctl = held["ctl"]
         final = ctl.angle.numpy()
         clear_at = [first_clear(r) for r in results]
