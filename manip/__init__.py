@@ -12,6 +12,10 @@ The Python API (manip/api.py), loaded on first use so that `import manip` stays 
 
 __version__ = "0.1.0"
 
+METHOD_NAMES = ("default", "paper", "settle")
+"""The methods of `--method` (manip/method.py); `default` is what a bare command uses. Named
+here, where the command line's parser reads it without loading Warp."""
+
 __all__ = ["evaluate", "load_scene", "random_scenes", "run", "save_record"]
 
 

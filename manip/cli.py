@@ -17,12 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from manip import METHOD_NAMES, __version__
 from manip.record import save_npz_atomic
 
 EXIT_BAD_INPUT = 2
-METHOD_NAMES = ("default", "paper", "settle")
-"""manip.method.METHOD_NAMES, named here so the parser needs no Warp import (a test holds the two
-equal)."""
 METHOD_HELP = (
     "default: the project's method (a fast pass, then a persistent pass and field variants on the "
     "scenes not yet reached; --set stages=fast,persist,variants,plan adds the planner); paper: the "
@@ -105,7 +103,7 @@ def _positive_int(text: str) -> int:
 def _parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
     p = _Parser(prog="manip", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)
-    p.add_argument("--version", action="version", version=f"manip {_version()}")
+    p.add_argument("--version", action="version", version=f"manip {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def command(name):
@@ -124,65 +122,21 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     r.add_argument("--out", help="output run record .npz (default: none written)")
-    r.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
-    r.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a control setting for experiments (repeatable; docs/presets.md)",
-    )
-    r.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
-    )
-    r.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
-    r.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides the scene)")
-    r.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides the scene)")
-    r.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides the scene)")
-    r.add_argument(
-        "--control-points", type=_positive_int, help="control points per link (overrides the scene)"
-    )
-    r.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
-    r.add_argument(
-        "--stall",
-        type=_positive_int,
-        help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
-    )
-    r.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
-    r.add_argument("--rerun", help="save a Rerun recording to this .rrd")
-    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
+    _add_method_flags(r, "the scene")
+    _add_device_flags(r, "")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
-    b.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
-    b.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a control setting"
-    )
-    b.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
-    )
-    b.add_argument("--converge", action="store_true", help="solve fields to the contract's tolerance")
-    b.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides every scene)")
-    b.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides every scene)")
-    b.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides every scene)")
-    b.add_argument("--control-points", type=_positive_int, help="control points per link (overrides)")
-    b.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
-    b.add_argument(
-        "--stall", type=_positive_int, help="increments without progress before stopping, in every stage"
-    )
+    _add_method_flags(b, "every scene")
     b.add_argument(
         "--chunk",
         type=_positive_int,
         default=250,
         help="scenes a batch (default 250: bounds memory)",
     )
-    b.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    b.add_argument("--device", default="cpu")
-    b.add_argument("--rerun", help="save a Rerun recording of the watched scenes to this .rrd")
-    b.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the watched scenes")
+    _add_device_flags(b, " the watched scenes")
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler's cluster")
@@ -199,10 +153,45 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _version() -> str:
-    from manip import __version__
+def _add_method_flags(p: argparse.ArgumentParser, scenes: str) -> None:
+    """The method, control and scene flags `run` and `batch` share; `scenes` names what a
+    scene override overrides ('the scene', 'every scene')."""
+    p.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a control setting for experiments (repeatable; docs/presets.md)",
+    )
+    p.add_argument(
+        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
+    )
+    p.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
+    p.add_argument("--iterations", type=_positive_int, help=f"field sweeps (overrides {scenes})")
+    p.add_argument("--grid", type=_positive_int, help=f"cells along the longer side (overrides {scenes})")
+    p.add_argument("--step", type=_positive_float, help=f"d_theta, rad (overrides {scenes})")
+    p.add_argument(
+        "--control-points", type=_positive_int, help=f"control points per link (overrides {scenes})"
+    )
+    p.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
+    p.add_argument(
+        "--stall",
+        type=_positive_int,
+        help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
+    )
 
-    return __version__
+
+def _add_device_flags(p: argparse.ArgumentParser, watched: str) -> None:
+    """The dtype, device and viewer flags `run` and `batch` share; `watched` says whose runs the
+    viewer shows ('' for the one scene)."""
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    p.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
+    on = f" of{watched}" if watched else ""
+    p.add_argument("--rerun", help=f"save a Rerun recording{on} to this .rrd")
+    p.add_argument(
+        "--spawn", action="store_true", help=f"open the Rerun viewer{' on' + watched if watched else ''}"
+    )
 
 
 def _positive_float(text: str) -> float:

@@ -36,7 +36,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import geometry
+from manip import METHOD_NAMES, geometry
 from manip.batch import SceneBatch
 from manip.control import (
     MODES,
@@ -50,9 +50,6 @@ from manip.control import (
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.scene import Scene
-
-METHOD_NAMES = ("default", "paper", "settle")
-"""The methods of `--method`; `default` is what a bare command uses."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from manip.cli import METHOD_NAMES
+from manip import METHOD_NAMES
 from manip.control import MODES, STATUS, run_scenes
 from manip.scene import parse_scene
 
@@ -78,10 +78,10 @@ def test_goal_walled_off_ends_at_once():
     assert res.status == "no direction" and res.increments == 1
 
 
-def test_method_names_match_the_methods():
-    from manip import method
+def test_every_method_name_builds_its_method():
+    from manip.method import method
 
-    assert METHOD_NAMES == method.METHOD_NAMES
+    assert [method(name).name for name in METHOD_NAMES] == list(METHOD_NAMES)
 
 
 def test_no_nan_reaches_a_record():
