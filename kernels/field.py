@@ -10,7 +10,8 @@ batch it is solved in.
 
 Stages, each a public host function:
 - `rasterize`: Dirichlet cells (envelope edge, inside ellipses, walls and sub-cell-thin
-  ellipses that a grid edge would otherwise cross) held at 0, the goal cell at -2^126.
+  ellipses that a grid edge would otherwise cross) held at 0, the goal cell at the caller's
+  value (manip.scene.GOAL_VALUE, -2^126).
 - `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
   alternate +x+y, -x-y, +x-y, -x+y (SPEC §2: a value crosses the grid within one sweep).
 - `relax_converge`: red-black SOR for the bulk until a lane's worst residual stops halving
@@ -25,7 +26,7 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
-from manip.kernels import MODULE_OPTIONS
+from manip.kernels import MASK_BITS, MODULE_OPTIONS
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -216,7 +217,7 @@ def _relax_kernels(dtype: str):
         # The obstacles near this x (the node test's own first check, which depends on x alone)
         nobs = nobstacle[sceneid]
         row = int(-1)
-        if nobs <= 30:
+        if nobs <= MASK_BITS:
             row = int(0)
             x = wp.float64(i) * h
             for o in range(nobs):
@@ -546,8 +547,9 @@ def obstacle_rotations(batch) -> wp.array:
     return out
 
 
-def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
-    """Write Dirichlet data and free-cell flags for every scene of the batch.
+def rasterize(dtype, batch, phi_lane, free_lane, goal_value: float, executor, device) -> None:
+    """Write Dirichlet data and free-cell flags for every scene of the batch; the goal cell is
+    held at goal_value.
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
@@ -570,7 +572,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
             batch.wall_start,
             batch.wall_end,
             batch.nwall,
-            wp.float64(-(2.0**126)),
+            wp.float64(goal_value),
             start,
             phi_lane,
             free_lane,

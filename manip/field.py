@@ -21,6 +21,7 @@ import warp as wp
 
 from manip.batch import SceneBatch
 from manip.kernels import field as field_kernels
+from manip.scene import GOAL_VALUE
 
 DTYPES = tuple(field_kernels.NLANE)
 
@@ -213,11 +214,18 @@ class Field:
         self.free_lane.assign(free)
 
 
+def field_depth(phi: np.ndarray) -> np.ndarray:
+    """The field's depth ln(|GOAL_VALUE| / |phi|) [nats] at every node: 0 at the goal, growing
+    down the field's tails (|phi| below 1e-300 counts as 1e-300). The viewer's and the figures'
+    image of a field."""
+    return np.log(-GOAL_VALUE) - np.log(np.maximum(np.abs(phi), 1e-300))
+
+
 def rasterize_field(field: Field) -> None:
     """Dirichlet cells and values of every scene (kernels/field.py `rasterize`)."""
     executor = launch_pool(field.settings.threads)
     field_kernels.rasterize(
-        field.dtype, field.batch, field.phi_lane, field.free_lane, executor, field.batch.device
+        field.dtype, field.batch, field.phi_lane, field.free_lane, GOAL_VALUE, executor, field.batch.device
     )
 
 

@@ -21,6 +21,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from manip import geometry
+from manip.control import frames_of
+from manip.field import field_depth
+from manip.kernels import MASK_BITS
 
 
 def _ellipse(center, radii, angle, n=96) -> np.ndarray:
@@ -69,26 +72,11 @@ class RunViewer:
 
     def log_history(self, run, sceneid: int, name: str) -> None:
         """A finished run of a batch, from its kept history: static scene, every increment, end."""
-        from manip.control import Frame
-
         res = run.results[sceneid]
         key = (id(run), sceneid)
         self._log_scene(key, name, res.scene, run.field, sceneid)
         self._send_blueprint()
-        joints = geometry.chain_joints(res.scene.base, res.scene.link_length, res.angles)
-        for t in range(len(res.angles)):
-            frame = Frame(
-                sceneid=key,
-                increment=t,
-                angle=res.angles[t],
-                joint=joints[t],
-                clearance=float(res.clearance[t - 1]) if t else float("nan"),
-                corrections=int(res.corrections_per_increment[t - 1]) if t else 0,
-                scale=1.0,
-                status=res.status,
-                moved_links=int(res.moved_links[t - 1]) if t else 0,
-                margin=float(res.margin[t - 1]) if t else 0.0,
-            )
+        for frame in frames_of(res, key):
             self.log_frame(frame)
         self.log_end(res)
 
@@ -134,7 +122,7 @@ class RunViewer:
             static=True,
         )
         phi, fixed = field.phi_scene(sceneid), field.fixed_scene(sceneid)
-        depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+        depth = field_depth(phi)
         depth = np.where(fixed | (phi == 0), np.nan, depth)
         finite = np.isfinite(depth)
         img = np.zeros(depth.shape, np.uint8)  # held cells black, deep tails dark
@@ -154,7 +142,7 @@ class RunViewer:
         self.rec.log(f"{root}/arm/joints", rr.Points2D(j, colors=[120, 0, 0], radii=2.0))
         self.rec.log(f"{root}/arm/tip", rr.Points2D(j[-1:], colors=[255, 140, 0], radii=2.0))
         # The links the soft-contact layer moved this increment (ELLIPSE, BACK, projection).
-        moved = [j[k : k + 2] for k in range(len(j) - 1) if frame.moved_links & (1 << min(k, 30))]
+        moved = [j[k : k + 2] for k in range(len(j) - 1) if frame.moved_links & (1 << min(k, MASK_BITS))]
         self.rec.log(f"{root}/arm/moved", rr.LineStrips2D(moved, colors=[30, 120, 255], radii=2.0))
         if frame.margin > 0 and frame.margin != self.margins.get(root) and sc.nobstacle:
             self.margins[root] = frame.margin

@@ -10,7 +10,7 @@ import pytest
 
 from manip.cli import main
 from manip.record import load_record
-from manip.scene import packaged_scene_path
+from manip.scene import GOAL_VALUE, packaged_scene_path
 
 
 def test_field_writes_the_contract_keys(tmp_path, capsys):
@@ -23,7 +23,7 @@ def test_field_writes_the_contract_keys(tmp_path, capsys):
         assert d["fixed"].shape == (65, 101) and d["fixed"].dtype == bool
         assert d["spacing"].shape == () and float(d["spacing"]) == 9.5
         assert d["origin"].shape == (2,) and (d["origin"] == 0).all()
-        assert (d["phi"][d["fixed"]] <= 0).all() and d["phi"].min() == -(2.0**126)
+        assert (d["phi"][d["fixed"]] <= 0).all() and d["phi"].min() == GOAL_VALUE
     assert [p.name for p in tmp_path.iterdir()] == ["f.npz"]  # no temporary left behind
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import warp as wp
 
 from manip.batch import SceneBatch
-from manip.field import FieldSettings, descent_path, solve_field
+from manip.field import FieldSettings, descent_path, field_depth, solve_field
 from manip.scene import parse_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -67,7 +67,7 @@ def main(argv=None) -> None:
             row[dtype] = (phi, field.converged[0], path[-1] == goal)
         phi64, _, ok64 = row["float64"]
         phi32, conv32, ok32 = row["float32"]
-        depth64 = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi64[:, jc]), 1e-300))
+        depth64 = field_depth(phi64[:, jc])
         base_i = scene.node(scene.base)[0]
         line32 = np.abs(phi32[1:-1, jc])
         bad = np.nonzero(line32 < TINY32)[0]

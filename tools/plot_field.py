@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from manip.batch import SceneBatch  # noqa: E402
-from manip.field import FieldSettings, descent_path, solve_field  # noqa: E402
+from manip.field import FieldSettings, descent_path, field_depth, solve_field  # noqa: E402
 from manip.scene import load_scene, packaged_scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -29,7 +29,7 @@ def draw(ax, scene, settings, title):
     field = solve_field(SceneBatch([scene]), settings)
     phi, fixed = field.phi_scene(0), field.fixed_scene(0)
     h = scene.grid_spacing
-    depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+    depth = field_depth(phi)
     depth = np.ma.masked_where(fixed | (phi == 0), depth)
     nx, ny = phi.shape
     extent = (-h / 2, (nx - 0.5) * h, -h / 2, (ny - 0.5) * h)

@@ -31,7 +31,7 @@ import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
-from manip.field import FieldSettings  # noqa: E402
+from manip.field import FieldSettings, field_depth  # noqa: E402
 from manip.generate import horn, mirror, random_scene  # noqa: E402
 from manip.method import METHOD_NAMES, plan_scene, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
@@ -64,7 +64,7 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     scene = res.scene
     phi, fixed = run.field.phi_scene(sceneid), run.field.fixed_scene(sceneid)
     h = scene.grid_spacing
-    depth = 126 * np.log(2.0) - np.log(np.maximum(np.abs(phi), 1e-300))
+    depth = field_depth(phi)
     depth = np.ma.masked_where(fixed | (phi == 0), depth)
     nx, ny = phi.shape
     extent = (-h / 2, (nx - 0.5) * h, -h / 2, (ny - 0.5) * h)
