@@ -48,7 +48,9 @@ def _point_clearance(
 
 
 @functools.cache
-def _route_kernel(dtype: str):
+def route_kernel(dtype: str):
+    """The environment measure's kernel for this dtype (a module of its own: manip/warmup.py
+    loads it)."""
     descent = control_kernels.control_kernels(dtype).descent
     scalar = {"float64": wp.float64, "float32": wp.float32}[dtype]
 
@@ -153,7 +155,7 @@ def route_measure(dtype, batch, phi_lane, nlane, measure_out, executor=None) -> 
     """The environment measure of every scene into measure_out (nscene, 5), the scenes split
     across the executor's CPU threads (kernels/field.py `launch_split`)."""
     field_kernels.launch_split(
-        _route_kernel(dtype),
+        route_kernel(dtype),
         batch.nscene,
         lambda start: [
             batch.base,

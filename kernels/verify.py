@@ -431,7 +431,7 @@ def _check_start(chk: Check, angle: wp.array2d(dtype=wp.float64)):
 
 
 @wp.kernel
-def _rotations(
+def _obstacle_frames(
     obstacle_angle: wp.array2d(dtype=wp.float64),
     obstacle_radii: wp.array2d(dtype=wp.vec2d),
     obstacle_frame_out: wp.array2d(dtype=wp.vec4d),
@@ -448,12 +448,13 @@ def _rotations(
     obstacle_frame_out[sceneid, obstacleid] = wp.vec4d(c, s, wx, wy)
 
 
-def rotations(batch) -> wp.array:
+def obstacle_frames(batch) -> wp.array:
     """(cos, sin, bounding half-width x, y) of every obstacle (nscene, nobstacle_max): once per
-    batch."""
+    batch (the verifier's; the rasterizer and the controller take kernels/field.py
+    `obstacle_rotations`, (cos, sin) alone)."""
     out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec4d, device=batch.device)
     wp.launch(
-        _rotations,
+        _obstacle_frames,
         dim=out.shape,
         inputs=[batch.obstacle_angle, batch.obstacle_radii],
         outputs=[out],
@@ -462,9 +463,9 @@ def rotations(batch) -> wp.array:
     return out
 
 
-def check_state(batch, nsub: int, rotation=None, turn_unit=None) -> Check:
+def check_state(batch, nsub: int, frame=None, turn_unit=None) -> Check:
     """The check's inputs and scratch for a batch (`Check`), made once by a caller that checks
-    chunk after chunk. rotation: `rotations(batch)` (None: computed here). turn_unit (nscene,)
+    chunk after chunk. frame: `obstacle_frames(batch)` (None: computed here). turn_unit (nscene,)
     [rad] or None: where given, an increment whose largest turn is u units is checked at
     nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
     d = batch.device
@@ -473,7 +474,7 @@ def check_state(batch, nsub: int, rotation=None, turn_unit=None) -> Check:
     chk.base, chk.link_length, chk.nlink = batch.base, batch.link_length, batch.nlink
     chk.envelope_size = batch.envelope_size
     chk.obstacle_center, chk.obstacle_radii = batch.obstacle_center, batch.obstacle_radii
-    chk.frame = rotations(batch) if rotation is None else rotation
+    chk.frame = obstacle_frames(batch) if frame is None else frame
     chk.nobstacle, chk.wall_start, chk.wall_end, chk.nwall = (
         batch.nobstacle,
         batch.wall_start,

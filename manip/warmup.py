@@ -15,6 +15,8 @@ from collections.abc import Callable
 
 import warp as wp
 
+from manip.kernels import control, field, grid, reach, route, verify
+
 SLOW_S = 2.0
 """Loading from a warm cache takes about 0.1 s; longer than this means kernels are compiling."""
 
@@ -28,8 +30,6 @@ COMPILE_NOTICE = (
 def kernel_modules(dtype: str = "float64", parts: tuple[str, ...] = ("field", "run")) -> list:
     """The Warp modules behind `parts`: "field" (rasterize, relax, sample), "run" (the increment,
     the exact clearance, the verifier, the environment measure, the planner's reachable sets)."""
-    from manip.kernels import control, field, reach, route, verify
-
     relax = field._relax_kernels(dtype)
     kernels = []
     modules = []
@@ -39,7 +39,7 @@ def kernel_modules(dtype: str = "float64", parts: tuple[str, ...] = ("field", "r
         modules.append(wp.get_module(field.__name__))
     if "run" in parts:
         inc = control.control_kernels(dtype)
-        kernels += [inc.clearance, inc.increment, route._route_kernel(dtype)]
+        kernels += [inc.clearance, inc.increment, route.route_kernel(dtype)]
         modules += [wp.get_module(verify.__name__), wp.get_module(reach.__name__)]
     return [k.module for k in kernels] + modules
 
@@ -54,8 +54,6 @@ def load_kernels(
     """Compile (or load from the cache) the kernels of `parts` on `device` (None: Warp's default
     device), and the random-scene generator's on the CPU, where it runs. `on_slow()` is called
     once, from another thread, if this is still going after `slow_s` seconds."""
-    from manip.kernels import grid
-
     timer = threading.Timer(slow_s, on_slow) if on_slow is not None else None
     if timer is not None:
         timer.daemon = True

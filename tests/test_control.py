@@ -222,7 +222,7 @@ def test_verifier_matches_numpy_geometry():
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
     scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
     batch = SceneBatch(scenes)
-    rotation = vk.rotations(batch)
+    rotation = vk.obstacle_frames(batch)
     nl = batch.nlink_max
     ns = len(scenes)
     nstate = 300
@@ -251,7 +251,7 @@ def test_verifier_matches_numpy_on_moving_chunks():
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
     scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
     batch = SceneBatch(scenes)
-    rotation = vk.rotations(batch)
+    rotation = vk.obstacle_frames(batch)
     nl, ns, nsub, nstep = batch.nlink_max, len(scenes), 4, 3
     hits = 0
     for trial in range(150):
