@@ -73,6 +73,12 @@ def hairpin(width: float = 50.0, link_length: float = 35.0) -> Scene:
     return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}>", "hairpin")
 
 
+def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:
+    """The hairpin sweep's link lengths at this width: step, 2 step, ..., up to 2 width (the
+    geometric limit of one horizontal link in the bay, SPEC §6)."""
+    return [step * k for k in range(1, int(2 * width / step) + 1)]
+
+
 def grid_route_length(scene: Scene) -> float | None:
     """Length of the shortest 4-connected path over the scene's grid nodes from the base's node
     to the goal's, through nodes outside every ellipse, off the envelope edge and more than

@@ -462,6 +462,13 @@ def plan_scene(
     return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
 
 
+def configuration_clearance(scene: Scene, angles: np.ndarray) -> float:
+    """A configuration's smallest link clearance as the controller computes it at a start
+    (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
+    batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(angles, float))])
+    return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
+
+
 _SLIDE_SET = ("stages=fast", "renorm=false", "stride=1", "freeze=0", "net_room=0.5")
 PRESETS = {
     "paper": ("--method paper",),

@@ -195,6 +195,45 @@ def goal_configurations(scene: Scene, settings: PlanSettings):
                 yield a, gap, seed
 
 
+def two_link_goals(scene: Scene, a: np.ndarray) -> list[np.ndarray]:
+    """A random sampler of goal configurations (no reachable sets, nothing checked): keep a's
+    angles for all links but the last two and solve those two onto the goal: both elbows, or
+    none where the goal is out of their reach."""
+    lengths, n = scene.link_length, scene.nlink
+    la, lb = lengths[-2], lengths[-1]
+    p = scene.base + np.sum(lengths[: n - 2, None] * np.stack([np.cos(a[: n - 2]), np.sin(a[: n - 2])], 1), 0)
+    d = scene.goal - p
+    dist = float(np.linalg.norm(d))
+    if not (abs(la - lb) <= dist <= la + lb) or dist == 0:
+        return []
+    alpha = math.acos(max(-1.0, min(1.0, (la * la + dist * dist - lb * lb) / (2 * la * dist))))
+    out = []
+    for sign in (1, -1):
+        a2 = a.copy()
+        a2[n - 2] = math.atan2(d[1], d[0]) + sign * alpha
+        e = scene.goal - (p + la * np.array([math.cos(a2[n - 2]), math.sin(a2[n - 2])]))
+        a2[n - 1] = math.atan2(e[1], e[0])
+        out.append(a2)
+    return out
+
+
+def dls_goal(scene: Scene, a: np.ndarray, steps: int, close: float) -> np.ndarray | None:
+    """A random sampler of goal configurations (nothing checked): damped least squares on all
+    angles from a toward the goal; the result where its tip ends within the tolerance (stopping
+    early within close x tolerance), else None."""
+    lengths = scene.link_length
+    lam = 0.1 * float(lengths.max())
+    for _ in range(steps):
+        cs, sn = np.cos(a), np.sin(a)
+        err = scene.goal - (scene.base + np.array([lengths @ cs, lengths @ sn]))
+        if np.linalg.norm(err) < close * scene.goal_tolerance:
+            break
+        jac = np.stack([-lengths * sn, lengths * cs])
+        a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
+    tip = scene.base + np.array([lengths @ np.cos(a), lengths @ np.sin(a)])
+    return a if np.linalg.norm(scene.goal - tip) <= scene.goal_tolerance else None
+
+
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = b - a
     dd = float(d @ d)

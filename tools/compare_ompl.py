@@ -161,10 +161,10 @@ def _checker(scene, skin: float):
 
 
 def _goal_pool(scene, valid, budget_s: float, rng: np.random.Generator, want: int = 50) -> list[np.ndarray]:
-    """Goal states for the peer (tools/goal_configs.py's samplers): analytic two-link solves
+    """Goal states for the peer (manip.plan's random samplers): analytic two-link solves
     from random angles, then damped least squares from random valid states, which fills pools
     where the goal is deep in clutter; at most `want`, within `budget_s`."""
-    from goal_configs import dls_goal, two_link_goals
+    from manip.plan import dls_goal, two_link_goals
 
     pool = []
     t0 = time.perf_counter()

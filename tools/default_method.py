@@ -34,7 +34,7 @@ import numpy as np
 import warp as wp
 
 from manip.cli import main as manip_main
-from manip.generate import hairpin, horn, mirror, random_scene
+from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 
@@ -81,7 +81,7 @@ def examples() -> list[dict]:
 def hairpins(step: float = 5.0) -> list[dict]:
     rows = []
     for width in WIDTHS:
-        lengths = [step * k for k in range(1, int(2 * width / step) + 1)]
+        lengths = hairpin_lengths(width, step)
         t0 = time.perf_counter()
         run = solve([hairpin(width, length) for length in lengths], "default")
         ok = [r.reached and not r.collided for r in run.results]

@@ -21,7 +21,6 @@ the scene's tolerance. A find proves a goal configuration exists.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import time
@@ -30,47 +29,11 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
-from manip.plan import grown, guided
+from manip.method import configuration_clearance
+from manip.plan import dls_goal, grown, guided, two_link_goals
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
-
-
-def two_link_goals(scene, a: np.ndarray) -> list[np.ndarray]:
-    """Keep a's angles for all links but the last two and solve those two onto the goal: both
-    elbows, or none where the goal is out of their reach."""
-    lengths, n = scene.link_length, scene.nlink
-    la, lb = lengths[-2], lengths[-1]
-    p = scene.base + np.sum(lengths[: n - 2, None] * np.stack([np.cos(a[: n - 2]), np.sin(a[: n - 2])], 1), 0)
-    d = scene.goal - p
-    dist = float(np.linalg.norm(d))
-    if not (abs(la - lb) <= dist <= la + lb) or dist == 0:
-        return []
-    alpha = math.acos(max(-1.0, min(1.0, (la * la + dist * dist - lb * lb) / (2 * la * dist))))
-    out = []
-    for sign in (1, -1):
-        a2 = a.copy()
-        a2[n - 2] = math.atan2(d[1], d[0]) + sign * alpha
-        e = scene.goal - (p + la * np.array([math.cos(a2[n - 2]), math.sin(a2[n - 2])]))
-        a2[n - 1] = math.atan2(e[1], e[0])
-        out.append(a2)
-    return out
-
-
-def dls_goal(scene, a: np.ndarray, steps: int, close: float) -> np.ndarray | None:
-    """Damped least squares on all angles from a toward the goal; the result where its tip
-    ends within the tolerance (stopping early within close x tolerance), else None."""
-    lengths = scene.link_length
-    lam = 0.1 * float(lengths.max())
-    for _ in range(steps):
-        cs, sn = np.cos(a), np.sin(a)
-        err = scene.goal - (scene.base + np.array([lengths @ cs, lengths @ sn]))
-        if np.linalg.norm(err) < close * scene.goal_tolerance:
-            break
-        jac = np.stack([-lengths * sn, lengths * cs])
-        a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
-    tip = scene.base + np.array([lengths @ np.cos(a), lengths @ np.sin(a)])
-    return a if np.linalg.norm(scene.goal - tip) <= scene.goal_tolerance else None
 
 
 def search(scene, seconds: float, seed: int = 0):
@@ -85,17 +48,6 @@ def search(scene, seconds: float, seed: int = 0):
             if cand is not None and geometry.chain_collision(scene, cand) is None:
                 return cand, tries, time.perf_counter() - t0
     return None, tries, time.perf_counter() - t0
-
-
-def clearance(scene, a: np.ndarray) -> float:
-    """The configuration's smallest exact link clearance, as the controller computes it
-    (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
-    from manip.batch import SceneBatch
-    from manip.control import MODES, Controller
-    from manip.field import FieldSettings, solve_field
-
-    batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(a, float))])
-    return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
 
 
 def main(argv=None) -> int:
@@ -131,7 +83,7 @@ def report(scene, a: np.ndarray, how: str) -> None:
     joints = geometry.chain_joints(scene.base, scene.link_length, a)
     err = float(np.linalg.norm(joints[-1] - scene.goal))
     print(f"{scene.name}: found ({how}); tip {err:.2f} from the goal (tolerance {scene.goal_tolerance:g}),")
-    print(f"  clearance {clearance(scene, a):.2f}; no collision (exact check)")
+    print(f"  clearance {configuration_clearance(scene, a):.2f}; no collision (exact check)")
     print(f"  angles {np.round(a, 4).tolist()}")
     print(f"  joints {np.round(joints, 1).tolist()}")
 

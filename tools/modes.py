@@ -31,12 +31,9 @@ import numpy as np
 import warp as wp
 
 from manip.control import MODES, run_scenes
-from manip.generate import random_scene
+from manip.generate import hairpin, hairpin_lengths, random_scene
 from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
-
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from hairpin import sweep  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -76,7 +73,9 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
     rows = []
     for w in widths:
         t0 = time.perf_counter()
-        lengths, run, ok = sweep(float(w), mode)
+        lengths = hairpin_lengths(float(w))
+        run = run_scenes([hairpin(float(w), length) for length in lengths], MODES[mode], planner=plan_scene)
+        ok = [r.reached and not r.collided for r in run.results]
         longest = max((length for length, good in zip(lengths, ok, strict=True) if good), default=0)
         first_fail = next((length for length, good in zip(lengths, ok, strict=True) if not good), None)
         rows.append(

@@ -3,7 +3,7 @@
     pip install -e ".[figures]"
     python tools/plot_goal.py example3 --mode slide --gap 2.5 --out tools/figures/example3_goal.png
 
-Left: the run (tools/plot_run.py's panel). Middle: the cells joint n - 4 can occupy, from the
+Left: the run (manip.drawing.draw_run). Middle: the cells joint n - 4 can occupy, from the
 base and from the goal (kernels/reach.py, the scene grown by --gap), and their overlap.
 Right: the goal configuration laid inside those sets (manip/plan.py `guided`),
 checked exactly, with its exact clearance in the true scene.
@@ -12,7 +12,6 @@ checked exactly, with its exact clearance in the true scene.
 from __future__ import annotations
 
 import argparse
-import pathlib
 import sys
 
 import matplotlib
@@ -22,13 +21,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from goal_configs import clearance  # noqa: E402
-from plot_run import draw_run, draw_scene, save  # noqa: E402
-
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
-from manip.method import plan_scene  # noqa: E402
+from manip.drawing import draw_run, draw_scene, save  # noqa: E402
+from manip.method import configuration_clearance, plan_scene  # noqa: E402
 from manip.plan import grown, guided, reach_sets  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
@@ -82,7 +78,7 @@ def main(argv=None) -> int:
     ax.plot(joints[:, 0], joints[:, 1], "-o", color="tab:green", lw=2, ms=3)
     ax.set_title(
         f"a goal configuration (reachable sets, gap {args.gap:g})\n"
-        f"no collision, clearance {clearance(scene, a):.2f}",
+        f"no collision, clearance {configuration_clearance(scene, a):.2f}",
         fontsize=9,
     )
     save(fig, args.out)
