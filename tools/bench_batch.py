@@ -1,21 +1,25 @@
 """Complete runs per second at batch 1, 100, 1000 and 10,000 random fields, and peak memory.
 
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
-    python tools/bench_batch.py --sizes 1,100,1000 --mode paper
+    python tools/bench_batch.py --sizes 1,100,1000 --method paper
     python tools/bench_batch.py --sizes 1000 --ab 3   # static halves and lane view vs the launch
-    python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide   # two modes, same scenes
-    python tools/bench_batch.py --ab 3 --mode slide-fast --versus slide-fast:freeze=0   # one setting
-    python tools/bench_batch.py --ab 3 --mode slide-fast --static   # even split vs shared counter
+    python tools/bench_batch.py --ab 3 --method settle --versus-method paper   # two methods
+    python tools/bench_batch.py --ab 3 --set stages=fast --versus-set freeze=0   # one setting
+    python tools/bench_batch.py --ab 3 --set stages=fast --static   # even split vs shared counter
     python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
-    python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 5   # median, best, CPU
-    python tools/bench_batch.py --sizes 1000 --mode slide-fast --self-all   # self-contact all along
+    python tools/bench_batch.py --sizes 1000 --set stages=fast --repeat 5   # median, best, CPU
+    python tools/bench_batch.py --sizes 1000 --set stages=fast --self-all   # self-contact all along
     python tools/bench_batch.py --sizes 10000 --workers 1,2   # `manip batch` here, on 1 and 2 Dask workers
     python tools/bench_batch.py --task-overhead   # Dask's cost per task against a scene's run time
 
+What runs is `manip batch`'s `--method NAME --set KEY=VALUE` (manip.method.method and
+parse_set; the presets as such items: docs/presets.md), default the default method. The
+controller hooks (--ab's launches, --self-all) reach the method's first stage.
+
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
-`run_scenes` (field + controller + verifier) in chunks of at most 1000, as `manip batch` does;
-a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
+`manip.method.solve` (fields + controllers + verifier) in chunks of at most 1000, as `manip
+batch` does; a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
 command. Peak RSS (ru_maxrss) is read after every size. --self-all: the verifier's self-contact
 test keeps testing after a run's first contact (the cost a run that never touches itself pays;
 bench_control.py `self_all`).
@@ -38,15 +42,14 @@ time that goes to Dask at each chunk size, the round trip's taken as an upper bo
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import resource
 import statistics
 import time
 
 import warp as wp
 
-from manip.control import MODES, ControlSettings, run_scenes
 from manip.generate import random_scene
+from manip.method import method, parse_set, solve
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -58,7 +61,10 @@ def rss_mib() -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,100,1000,10000")
-    ap.add_argument("--mode", default="slide", choices=sorted(MODES))
+    ap.add_argument("--method", default="default", help="the method, as `manip batch --method`")
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="as `manip batch --set` (repeatable)"
+    )
     ap.add_argument("--chunk", type=int, default=1000)
     ap.add_argument(
         "--repeat",
@@ -84,13 +90,19 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--static",
         action="store_true",
-        help="with --ab: the baseline is the same mode with the threads' even split by count",
+        help="with --ab: the baseline is the same method with the threads' even split by count",
     )
     ap.add_argument(
-        "--versus",
-        metavar="MODE[:KEY=VALUE,...]",
-        help="with --ab: the baseline is this mode (same scenes, interleaved), not the halves launch; "
-        "KEY=VALUE pairs change its ControlSettings (slide-fast:freeze=0)",
+        "--versus-method",
+        metavar="NAME",
+        help="with --ab: the baseline is this method (same scenes, interleaved), not the halves launch",
+    )
+    ap.add_argument(
+        "--versus-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --ab: the baseline is --versus-method (default --method) with --set and then these items",
     )
     ap.add_argument(
         "--self-all",
@@ -109,27 +121,33 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     hook = self_all if args.self_all else None
+    try:
+        how = method(args.method, parse_set(args.set))
+    except ValueError as e:
+        ap.error(str(e))
+    versus = args.versus_method is not None or bool(args.versus_set)
     if args.self_all and args.ab:
         ap.error("--self-all is for the sizes table, not --ab")
     if args.workers:
         return distributed_rows(
             [int(x) for x in args.sizes.split(",")],
             [int(x) for x in args.workers.split(",")],
-            args.mode,
+            batch_flags(args.method, args.set),
             args.chunk,
             args.repeat,
         )
     if args.task_overhead:
-        return task_overhead(args.mode)
-    if args.versus:
+        return task_overhead(how)
+    if versus:
+        items = args.set + args.versus_set
         try:
-            baseline = settings_from(args.versus)
+            baseline = method(args.versus_method or args.method, parse_set(items))
         except ValueError as e:
-            ap.error(f"--versus {args.versus}: {e}")
-    if (args.versus or args.static) and not args.ab:
-        ap.error("--versus and --static need --ab ROUNDS")
-    if args.versus and args.static:
-        ap.error("--versus and --static are two different baselines: give one")
+            ap.error(f"--versus-method/--versus-set: {e}")
+    if (versus or args.static) and not args.ab:
+        ap.error("--versus-method, --versus-set and --static need --ab ROUNDS")
+    if versus and args.static:
+        ap.error("--versus-method/--versus-set and --static are two different baselines: give one")
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
     scenes = [random_scene(seed) for seed in range(max(sizes))]
@@ -137,20 +155,19 @@ def main(argv=None) -> int:
     print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
     if args.generate_only:
         return 0
-    control = MODES[args.mode]
-    run_scenes(scenes[:2], control)  # compile / warm
-    if args.ab and args.versus:
-        run_scenes(scenes[:2], baseline)
-        arms = [(args.versus, baseline, None), (args.mode, control, None)]
+    solve(scenes[:2], how)  # compile / warm
+    if args.ab and versus:
+        solve(scenes[:2], baseline)
+        arms = [(row_name(baseline), baseline, None), (row_name(how), how, None)]
         return interleave(scenes[:1000], arms, args.ab)
     if args.ab and args.static:
-        return interleave(scenes[:1000], [("static", control, static), ("dynamic", control, None)], args.ab)
+        return interleave(scenes[:1000], [("static", how, static), ("dynamic", how, None)], args.ab)
     if args.ab:
-        return interleave(scenes[:1000], [("halves", control, halves), ("manip", control, None)], args.ab)
+        return interleave(scenes[:1000], [("halves", how, halves), ("manip", how, None)], args.ab)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
     extra = " best runs/s | CPU core-s per 1000 runs |" if args.repeat > 1 else ""
-    print(f"\n| mode | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |{extra}")
+    print(f"\n| method | batch | runs/s | speed-up vs batch 1 | reached | peak RSS [MiB] |{extra}")
     print("|---|---|---|---|---|---|" + ("---|---|" if args.repeat > 1 else ""))
     base = None
     for n in sizes:
@@ -159,13 +176,11 @@ def main(argv=None) -> int:
             t, c = time.perf_counter(), time.process_time()
             if n == 1:
                 count = min(50, len(scenes))
-                reached = sum(
-                    run_scenes([s], control, on_start=hook).results[0].reached for s in scenes[:count]
-                )
+                reached = sum(solve([s], how, on_start=hook).results[0].reached for s in scenes[:count])
             else:
                 count, reached = n, 0
                 for start in range(0, n, args.chunk):
-                    run = run_scenes(scenes[start : min(n, start + args.chunk)], control, on_start=hook)
+                    run = solve(scenes[start : min(n, start + args.chunk)], how, on_start=hook)
                     reached += sum(r.reached for r in run.results)
             rates.append(count / (time.perf_counter() - t))
             cpus.append(1000 * (time.process_time() - c) / count)
@@ -174,68 +189,54 @@ def main(argv=None) -> int:
         base = base or rate
         more = f" {max(rates):,.0f} | {statistics.median(cpus):.2f} |" if args.repeat > 1 else ""
         print(
-            f"| {args.mode} | {n} | {rate:,.0f} | {rate / base:.1f}x | {100 * frac:.1f} % "
+            f"| {row_name(how)} | {n} | {rate:,.0f} | {rate / base:.1f}x | {100 * frac:.1f} % "
             f"| {rss_mib():.0f} |{more}",
             flush=True,
         )
     return 0
 
 
+def row_name(how) -> str:
+    """A method and its --set items, as a table's row names it."""
+    items = [f"{k}={','.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in how.overrides.items()]
+    return " ".join([how.name, *items])
+
+
+def batch_flags(name: str, items) -> list[str]:
+    """`manip batch` flags that run method `name` with --set `items`."""
+    return ["--method", name, *(flag for item in items for flag in ("--set", item))]
+
+
 def self_all(ctl, watch) -> None:
-    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    """solve on_start hook: the self-contact test keeps testing after a run's first contact
     (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
     if hasattr(ctl.check, "self_all"):
         ctl.check.self_all = 1
 
 
 def halves(ctl, watch) -> None:
-    """run_scenes on_start hook: a simpler launch as a baseline (every scene in static halves,
+    """solve on_start hook: a simpler launch as a baseline (every scene in static halves,
     the field read through its lane view); results are the same."""
     ctl.balance = False
     ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
 
-def settings_from(spec: str) -> ControlSettings:
-    """'MODE' or 'MODE:KEY=VALUE,...': a preset, with some of its settings changed (each value
-    read as the setting's own type: int, float or bool)."""
-    mode, _, changes = spec.partition(":")
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r} (one of {', '.join(sorted(MODES))})")
-    base = MODES[mode]
-    fields = {f.name for f in dataclasses.fields(ControlSettings)}
-    values = {}
-    for item in filter(None, changes.split(",")):
-        key, eq, text = item.partition("=")
-        if not eq or key not in fields:
-            raise ValueError(f"{item!r} is not KEY=VALUE with KEY a ControlSettings field")
-        kind = type(getattr(base, key))
-        if kind is bool:
-            if text not in ("true", "false"):
-                raise ValueError(f"{key} takes true or false, got {text!r}")
-            values[key] = text == "true"
-        elif kind in (int, float):
-            values[key] = kind(text)
-        else:
-            raise ValueError(f"{key} cannot be set here")
-    return dataclasses.replace(base, **values)
-
-
 def static(ctl, watch) -> None:
-    """run_scenes on_start hook: each thread an even share of the running scenes by count,
+    """solve on_start hook: each thread an even share of the running scenes by count,
     instead of taking them from the shared counter (kernels/claim.py); results are the same."""
     ctl.dynamic = False
 
 
 def interleave(scenes, arms, rounds: int) -> int:
-    """Each arm (label, control, on_start hook) on the same scenes, the arms alternating for
+    """Each arm (label, method, on_start hook) on the same scenes, the arms alternating for
     `rounds` rounds (this machine is noisy): runs/s, reach, increments, and the ratio against
     the first arm."""
     rates = {label: [] for label, _, _ in arms}
     stats = {}
     for _ in range(rounds):
-        for label, control, hook in arms:
+        for label, how, hook in arms:
             t = time.perf_counter()
-            res = run_scenes(scenes, control, on_start=hook).results
+            res = solve(scenes, how, on_start=hook).results
             rates[label].append(len(scenes) / (time.perf_counter() - t))
             stats[label] = (
                 sum(r.reached for r in res),
@@ -256,17 +257,7 @@ def interleave(scenes, arms, rounds: int) -> int:
     return 0
 
 
-def preset_flags(mode: str) -> list[str]:
-    """`manip batch` flags that run preset `mode` (manip.method.PRESETS)."""
-    from manip.method import PRESETS
-
-    lines = PRESETS[mode]
-    if lines[0].startswith("--method"):
-        return lines[0].split()
-    return [flag for item in lines for flag in ("--set", item)]
-
-
-def distributed_rows(sizes, workers, mode: str, chunk: int, repeat: int) -> int:
+def distributed_rows(sizes, workers, flags: list[str], chunk: int, repeat: int) -> int:
     """`manip batch` at each size: one process against LocalClusters of `workers` processes."""
     import subprocess
     import sys
@@ -287,7 +278,7 @@ def distributed_rows(sizes, workers, mode: str, chunk: int, repeat: int) -> int:
             for label, w in arms:
                 with tempfile.TemporaryDirectory() as tmp:
                     out = Path(tmp) / "r.parquet"
-                    cmd = [sys.executable, "-m", "manip", "batch", "--random", str(n), *preset_flags(mode)]
+                    cmd = [sys.executable, "-m", "manip", "batch", "--random", str(n), *flags]
                     cmd += ["--chunk", str(chunk), "--out", str(out), "--quiet"]
                     cmd += ["--workers", str(w)] if w else []
                     t, c = time.perf_counter(), _children_cpu()
@@ -319,13 +310,13 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _echo_task(row, scenes, control, field_settings, device, host_threads=None):
+def _echo_task(row, scenes, how, field_settings, device, host_threads=None):
     """A task that runs nothing: `row` once per scene, as a real task returns its rows."""
     columns = tuple(row)
     return columns, [tuple(row[c] for c in columns)] * len(scenes)
 
 
-def task_overhead(mode: str, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) -> int:
+def task_overhead(how, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) -> int:
     """Dask's seconds per task (echo tasks, one local worker, the client's ordered window) against
     one scene's run time on one core: the share of a real task's time that Dask takes."""
     import csv
@@ -338,17 +329,18 @@ def task_overhead(mode: str, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) ->
     from manip.field import FieldSettings
     from manip.generate import RandomFields
 
-    control = dataclasses.replace(MODES[mode], threads=1)
+    one_core = method(how.name, {**how.overrides, "threads": 1})
     n = 400
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "r.csv"
-        evaluate(RandomFields(0, 2), out, control)  # compile / warm
+        evaluate(RandomFields(0, 2), out, one_core)  # compile / warm
         t = time.perf_counter()
-        evaluate(RandomFields(0, n), out, control, chunk=200)
+        evaluate(RandomFields(0, n), out, one_core, chunk=200)
         per_scene = (time.perf_counter() - t) / n
         with open(out, newline="") as fh:
             row = next(csv.DictReader(fh))
-    print(f"{mode}: {per_scene * 1e3:.1f} ms per scene on one core (the local path, {n} scenes, threads=1)")
+    where = f"the local path, {n} scenes, threads=1"
+    print(f"{row_name(how)}: {per_scene * 1e3:.1f} ms per scene on one core ({where})")
     print(
         "\n| chunk | tasks | Dask ms/task, 2 in flight | 50 in flight | Dask share of a task (2 in flight) |"
     )
@@ -360,7 +352,7 @@ def task_overhead(mode: str, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) ->
             per_task = {}
             for window in (2, 50):
                 source = dist.DaskChunks(
-                    client, RandomFields(0, c * count), c, control, FieldSettings(), window=window, task=task
+                    client, RandomFields(0, c * count), c, one_core, FieldSettings(), window=window, task=task
                 )
                 t = time.perf_counter()
                 rows = sum(len(r) for r in source)

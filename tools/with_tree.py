@@ -1,8 +1,8 @@
 """Run a script with `manip` imported from another checkout: two versions of the code timed in turn.
 
     git worktree add /tmp/other COMMIT        # any commit of this repository
-    python tools/with_tree.py /tmp/other tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 4
-    python tools/bench_batch.py --sizes 1000 --mode slide-fast --repeat 4     # this tree
+    python tools/with_tree.py /tmp/other tools/bench_batch.py --sizes 1000 --set stages=fast --repeat 4
+    python tools/bench_batch.py --sizes 1000 --set stages=fast --repeat 4     # this tree
 
 The package is installed in editable mode from one tree; this puts a finder first on
 sys.meta_path that maps `manip`, `manip.kernels` and `manip.scenes` to ROOT's manip/, kernels/
