@@ -22,7 +22,11 @@ by growing delta by a relative 1e-9 and 1e-9 units.
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
 
+import math
+
+import numpy as np
 import warp as wp
+
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _segment_hits_ellipse
 from manip.kernels.grid import scene_geometry
@@ -149,10 +153,6 @@ def _advance(
 
 def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
     """C_0 .. C_n for the scene's arm as NumPy (nx, ny) booleans (C_0: the base's cell)."""
-    import math
-
-    import numpy as np
-
     w, hh = scene.envelope_size
     nx, ny = int(math.ceil(w / h)), int(math.ceil(hh / h))
     dev = "cpu"
@@ -201,8 +201,6 @@ def reachable_cells(scene, h: float, nangle: int, executor=None) -> list:
 
 def _goal_distance(scene, shape, h: float):
     """(nx, ny): the distance from the goal to each cell's square [units]."""
-    import numpy as np
-
     nx, ny = shape
     lo_x, lo_y = np.arange(nx) * h, np.arange(ny) * h
     dx = np.maximum(np.maximum(lo_x - scene.goal[0], scene.goal[0] - (lo_x + h)), 0.0)

@@ -18,7 +18,7 @@ from manip.evaluation import COLUMNS
 from manip.evaluation import evaluate as _evaluate
 from manip.field import FieldSettings
 from manip.generate import random_scene
-from manip.method import Method, parse_set
+from manip.method import Method, parse_set, solve
 from manip.method import method as _method
 from manip.record import record_arrays, save_npz_atomic
 from manip.scene import Scene, scene_path
@@ -60,8 +60,6 @@ def run(
     """Run one scene with `method` ('default', 'paper' or 'settle'); `settings` overrides control
     settings as a dict ({'stall': 1000}) or as `--set` items (['stall=1000']). The result holds
     the record's fields, its history included (`angles`), and saves with `save_record`."""
-    from manip.method import solve
-
     run_ = solve([scene], _how(method, settings), field, device=device, keep=True)
     return run_.results[0]
 

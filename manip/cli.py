@@ -11,14 +11,17 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from manip import METHOD_NAMES, __version__
-from manip.record import save_npz_atomic
+from manip import METHOD_NAMES, __version__, report
+from manip.record import record_arrays, save_npz_atomic
+from manip.scene import SceneError, check_settings, load_scene, scene_path
+from manip.table import SUFFIXES, TableError, check_suffix, read_table
 
 EXIT_BAD_INPUT = 2
 METHOD_HELP = (
@@ -205,8 +208,6 @@ def _positive_float(text: str) -> float:
 
 
 def _scene_from_args(args):
-    from manip.scene import load_scene, scene_path
-
     scene = load_scene(scene_path(args.scene or "example2"))  # a file, or a packaged name
     changes = _overrides(args)
     return scene.replace(**changes) if changes else scene
@@ -276,11 +277,9 @@ def cmd_field(args) -> int:
 
 
 def cmd_run(args) -> int:
-
     from manip.control import StartError
     from manip.field import FieldMemoryError, FieldSettings
     from manip.method import solve
-    from manip.record import record_arrays
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -359,8 +358,6 @@ def _method_from_args(args):
 
 def _overrides(args) -> dict:
     """Scene settings given on the command line (`manip field` has no --step or --control-points)."""
-    from manip.scene import SceneError, check_settings
-
     names = ("iterations", "grid", "step", "control_points")
     changes = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
     try:
@@ -371,14 +368,10 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    import contextlib
-
     from manip.control import StartError
     from manip.evaluation import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import RandomFields
-    from manip.scene import load_scene
-    from manip.table import SUFFIXES, check_suffix
 
     out = _check_out(args.out, SUFFIXES)
     try:
@@ -500,7 +493,7 @@ def _distributed_from_args(args) -> dict | None:
     for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):
         if given:
             raise BadInput(f"{flag}: {name} needs the runs in this process; run without {flag}")
-    from manip import distributed as dist
+    from manip import distributed as dist  # the Dask extra's module, loaded only for it
 
     if not dist.available():
         raise BadInput(f"{flag}: needs Dask distributed (pip install 'manip[distributed]')")
@@ -508,9 +501,6 @@ def _distributed_from_args(args) -> dict | None:
 
 
 def cmd_report(args) -> int:
-    from manip import report
-    from manip.table import TableError, read_table
-
     plot = _check_out(args.plot, ".png", "--plot") if args.plot else None
     if plot is not None and not report.can_plot():
         raise BadInput("--plot: needs matplotlib (pip install 'manip[figures]')")
@@ -581,13 +571,9 @@ def _load_kernels(args, parts: tuple[str, ...]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from manip.scene import SceneError
-
     try:
         args = _parser().parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # kept in a Parquet file's metadata
-        import signal
-
         _init_warp(args.verbose, args.device)
 
         def _terminate(signum, frame):  # SIGTERM finishes like Ctrl-C: completed rows kept

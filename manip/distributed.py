@@ -18,10 +18,13 @@ taken from its one future, once, so none is lost and none doubled.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import importlib.util
 import logging
 import math
 import os
+import resource
 import sys
 import time
 import uuid
@@ -49,8 +52,6 @@ class ClusterError(ValueError):
 
 
 def available() -> bool:
-    import importlib.util
-
     return importlib.util.find_spec("distributed") is not None
 
 
@@ -140,8 +141,6 @@ def _probe(scheduler: str, timeout: float) -> None:
     """Raise ClusterError unless a Dask scheduler answers at `scheduler` (asked for its identity
     on a connection of its own, so that a wrong address costs `timeout` at most and leaves no
     half-made Client behind)."""
-    import asyncio
-
     from distributed.comm import connect as comm_connect
 
     async def identity():
@@ -190,9 +189,8 @@ def _worker_method(how, host_threads):
     return method(how.name, {**how.overrides, "threads": task_threads(host_threads.get(host, 1))})
 
 
-def _peak_rss_mib() -> float:
-    import resource
-
+def process_peak_rss_mib() -> float:
+    """This process's peak resident memory [MiB] (here and, through Client.run, on a worker)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
@@ -325,7 +323,9 @@ class DaskChunks:
 
     def peak_rss_mib(self) -> dict[str, float]:
         """Each worker process's peak resident memory so far [MiB], by worker address."""
-        return {address: round(mib, 1) for address, mib in sorted(self.client.run(_peak_rss_mib).items())}
+        return {
+            address: round(mib, 1) for address, mib in sorted(self.client.run(process_peak_rss_mib).items())
+        }
 
     def close(self) -> None:
         """Cancel what is still submitted."""

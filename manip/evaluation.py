@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import glob
 import json
 import math
 import signal
@@ -19,17 +20,22 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import warp as wp
+from tqdm import tqdm
 
 from manip.control import RunResult
+from manip.distributed import DaskChunks, process_peak_rss_mib
 from manip.field import FieldSettings, launch_pool
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
 from manip.method import Method, solve
-from manip.scene import Scene
+from manip.record import record_arrays, save_npz_atomic
+from manip.scene import Scene, scene_path
+from manip.table import table_writer
 
 COLUMNS = [
     "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
@@ -180,7 +186,6 @@ def _made(chunks: Iterator[list]) -> Iterator[list]:
     """Chunks with their scenes made (generated scenes are callables), the next chunk made on a
     helper thread while the caller runs this one: generation is Python and NumPy, the run is
     Warp kernels that release the GIL, so the two overlap."""
-    from concurrent.futures import ThreadPoolExecutor
 
     def make(items):
         return [s() if callable(s) else s for s in items]
@@ -198,8 +203,6 @@ def _made(chunks: Iterator[list]) -> Iterator[list]:
 
 def _progress_bar(total: int | None):
     """A tqdm bar on stderr counting runs."""
-    from tqdm import tqdm
-
     return tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True, leave=True)
 
 
@@ -221,8 +224,6 @@ def run_chunk(
 
 def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
     """Each chunk's rows, run in this process (records written, `on_chunk` called)."""
-    from manip.record import record_arrays, save_npz_atomic
-
     keep = records is not None or on_chunk is not None
     for batch in _made(_chunks(scenes, chunk)):
         run, rows = run_chunk(batch, how, field_settings, device=device, keep=keep)
@@ -276,8 +277,6 @@ def evaluate(
     Sequence, no records or `on_chunk`), the rows the same and in the same order.
     `metadata` joins the settings in a Parquet file's metadata. `on_rows(rows)` sees each chunk's
     rows; `out` None writes no file."""
-    from manip.table import table_writer
-
     field_settings = field_settings or FieldSettings()
     if client is not None and (records is not None or on_chunk is not None):
         raise ValueError("records and on_chunk need the runs in this process, not on a cluster")
@@ -291,8 +290,6 @@ def evaluate(
     if client is None:
         source = _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device)
     else:
-        from manip.distributed import DaskChunks
-
         source = DaskChunks(client, scenes, chunk, how, field_settings, device)
     written = 0
     bar = _progress_bar(total) if progress else None
@@ -322,7 +319,7 @@ def evaluate(
             if client is not None:
                 source.close()
         summary.wall_s = time.perf_counter() - started
-        rss = {"this process": round(_peak_rss_mib(), 1)}
+        rss = {"this process": round(process_peak_rss_mib(), 1)}
         if client is not None and not summary.interrupted:
             rss["workers"] = source.peak_rss_mib()
         table.end(
@@ -335,12 +332,6 @@ def evaluate(
             }
         )
     return summary
-
-
-def _peak_rss_mib() -> float:
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
 @contextlib.contextmanager
@@ -379,10 +370,6 @@ def scene_key(scene: Scene) -> str:
 def expand_paths(patterns: Sequence[str]) -> list[Path]:
     """Files, folders (their *.toml, sorted), globs and packaged scene names (`example2`, where no
     file of that name exists), in the order given, no duplicates."""
-    import glob
-
-    from manip.scene import scene_path
-
     out: list[Path] = []
     for pattern in patterns:
         p = scene_path(pattern)

@@ -14,7 +14,12 @@ import functools
 import math
 from collections.abc import Sequence
 
-from manip.scene import Scene, SceneError, check_placement, parse_scene
+import numpy as np
+
+from manip import geometry
+from manip.control import StartError, default_start
+from manip.kernels.grid import free_nodes, grid_steps
+from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
 
 
 def _fmt(x: float) -> str:
@@ -84,8 +89,6 @@ def grid_route_length(scene: Scene) -> float | None:
     to the goal's, through nodes outside every ellipse, off the envelope edge and more than
     half a cell from every wall; None where no such path exists. An upper bound on the route
     (up to sqrt(2) x a diagonal), by a breadth-first search (kernels/grid.py)."""
-    from manip.kernels.grid import free_nodes, grid_steps
-
     free = free_nodes(scene)
     steps = grid_steps(free, scene.node(scene.base), scene.node(scene.goal))
     return None if steps is None else steps * scene.grid_spacing
@@ -110,11 +113,6 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
     is written into the file (`arm.initial`), so every mode starts from the same place.
     The same seed gives the same scene everywhere (NumPy's PCG64).
     """
-    import numpy as np
-
-    from manip import geometry
-    from manip.control import StartError, default_start
-
     rng = np.random.default_rng(seed)
     w, h = rng.uniform(400.0, 1000.0, 2)
     if size is not None:
@@ -171,10 +169,6 @@ def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obst
     """The Scene that parsing the probe's text (links of 1, no start) gives, built without the
     parse: every number in that text is a float's repr, which reads back as the same float,
     and the rest are the loader's defaults (tests/test_generate.py compares the two)."""
-    import numpy as np
-
-    from manip.scene import DEFAULTS
-
     text = _random_text(seed, w, h, base, goal, 1.0, nlink, obstacles, grid, None)
     size = np.array([float(w), float(h)])
     control = DEFAULTS["control"]
@@ -268,8 +262,6 @@ control_points = {scene.control_points}
 def mirror(scene: Scene) -> Scene:
     """The scene's mirror image in the envelope's vertical centre line (x -> W - x): the same
     problem drawn the other way round, read back through the loader."""
-    import numpy as np
-
     w = float(scene.envelope_size[0])
 
     def flip(p):

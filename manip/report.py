@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from manip.record import atomic_file
+
 NEEDED = ("scene", "reached", "collided")
 
 
@@ -143,8 +145,6 @@ def plot_reach(tables: list[tuple[dict[str, np.ndarray], str]], out: Path) -> No
     given label), bins of at least 20 scenes; a PNG written atomically."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-
-    from manip.record import atomic_file
 
     fig = Figure(figsize=(13, 4))
     FigureCanvasAgg(fig)
