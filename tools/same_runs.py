@@ -4,10 +4,13 @@ compared by another.
     python tools/with_tree.py /work/main tools/same_runs.py --out /tmp/main.json   # the other tree
     python tools/same_runs.py --against /tmp/main.json                             # this tree
 
-Runs random fields (manip.generate.random_scene, seeds --seeds, default 0-299) with each --mode
-(default slide-fast and paper), in batches of --chunk scenes, through `run_scenes` with every
-history kept. Each run's digest: status, increments, collided, collided_at, min_clearance and
-tip_error (as float reprs, which read back exactly), corrections, net_scaled, and a SHA-256 of
+Runs random fields (manip.generate.random_scene, seeds --seeds, default 0-299) and, with
+--examples, the packaged scenes, with each --mode (a preset of manip.control.MODES, through
+`run_scenes`; default slide-fast and paper) and each --method (manip.method.solve: `default`,
+`paper`, `settle`), random fields in batches of --chunk scenes, every history kept. Each run's
+digest: status, increments, collided, collided_at (the first touch), min_clearance and
+tip_error (as float reprs, which read back exactly), corrections, net_scaled, the stage and
+planned route of a method's run, self_collided_at where the tree reports it, and a SHA-256 of
 its whole angle history. --out writes the digests as JSON; --against compares this tree's with
 a file's and lists every run and field that differs (exit 1 if any does, 0 if none). Only the
 keys both digests have are compared, so a tree that reports more still compares. --self-all:
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import inspect
 import json
 import sys
 
@@ -28,11 +32,15 @@ import warp as wp
 
 from manip.control import MODES, run_scenes
 from manip.generate import random_scene
+from manip.method import METHOD_NAMES, method, solve
+from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 FIELDS = ("status", "increments", "collided", "collided_at", "corrections", "net_scaled")
 FLOATS = ("min_clearance", "tip_error")
+OPTIONAL = ("stage", "planned", "self_collided_at")
+"""compared where the tree's RunResult has them"""
 
 
 def seed_range(text: str) -> list[int]:
@@ -51,18 +59,40 @@ def self_all(ctl, watch) -> None:
         ctl.check.self_all = 1
 
 
-def digest(mode: str, seeds: list[int], chunk: int, hook=None) -> dict:
-    """{scene name: {field: value}} for every seed's run in `mode` (hook: run_scenes on_start)."""
+def _row(r) -> dict:
+    row = {f: getattr(r, f) for f in FIELDS}
+    row.update({f: getattr(r, f) for f in OPTIONAL if hasattr(r, f)})
+    row.update({f: repr(float(getattr(r, f))) for f in FLOATS})
+    history = np.ascontiguousarray(r.angles, np.float64).tobytes()
+    row["angles_sha256"] = hashlib.sha256(history).hexdigest()
+    return row
+
+
+def _runner(mode: str, hook):
+    """scenes -> results for `mode`: a MODES preset, or 'method:NAME'."""
+    if mode.startswith("method:"):
+        how = method(mode.split(":", 1)[1])
+        return lambda scenes: solve(scenes, how, keep=True, on_start=hook).results
     control = MODES[mode]
+    extra = {}
+    if control.plan is not None and "planner" in inspect.signature(run_scenes).parameters:
+        from manip.method import plan_scene
+
+        extra["planner"] = plan_scene
+    return lambda scenes: run_scenes(scenes, control, keep=True, on_start=hook, **extra).results
+
+
+def digest(mode: str, seeds: list[int], chunk: int, hook=None, examples: bool = False) -> dict:
+    """{scene name: {field: value}} for every seed's run in `mode` (a MODES preset, or
+    'method:NAME') and, with `examples`, every packaged scene's (hook: on_start)."""
+    run = _runner(mode, hook)
     out = {}
     for start in range(0, len(seeds), chunk):
-        scenes = [random_scene(s) for s in seeds[start : start + chunk]]
-        for r in run_scenes(scenes, control, keep=True, on_start=hook).results:
-            row = {f: getattr(r, f) for f in FIELDS}
-            row.update({f: repr(float(getattr(r, f))) for f in FLOATS})
-            history = np.ascontiguousarray(r.angles, np.float64).tobytes()
-            row["angles_sha256"] = hashlib.sha256(history).hexdigest()
-            out[r.scene.name] = row
+        for r in run([random_scene(s) for s in seeds[start : start + chunk]]):
+            out[r.scene.name] = _row(r)
+    if examples:
+        for name in packaged_names():
+            out[f"packaged {name}"] = _row(run([load_scene(packaged_scene_path(name))])[0])
     return out
 
 
@@ -88,6 +118,8 @@ def compare(mine: dict, theirs: dict) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mode", action="append", choices=sorted(MODES), help="default: slide-fast and paper")
+    ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a method, through solve")
+    ap.add_argument("--examples", action="store_true", help="the packaged scenes too")
     ap.add_argument("--seeds", default="0-299", help="random fields, e.g. 0-299 or 1,4,9-12")
     ap.add_argument("--chunk", type=int, default=100, help="scenes a batch (bounds the kept histories)")
     ap.add_argument("--out", help="write this tree's digests here (JSON)")
@@ -96,10 +128,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not args.out and not args.against:
         ap.error("give --out, --against or both")
-    modes = args.mode or ["slide-fast", "paper"]
+    modes = (args.mode or ([] if args.method else ["slide-fast", "paper"])) + [
+        f"method:{name}" for name in args.method or ()
+    ]
     seeds = seed_range(args.seeds)
     hook = self_all if args.self_all else None
-    mine = {mode: digest(mode, seeds, args.chunk, hook) for mode in modes}
+    mine = {mode: digest(mode, seeds, args.chunk, hook, args.examples) for mode in modes}
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(mine, fh, indent=0, sort_keys=True)
