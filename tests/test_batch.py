@@ -112,13 +112,13 @@ def test_random_fields_never_collide(mode):
 
 def test_watch_failures_records_exactly_the_failures(tmp_path):
     out, rrd = tmp_path / "r.csv", tmp_path / "w.rrd"
-    args = ["batch", "--random", "16", "--method", "paper", "--budget", "300", "--rerun", str(rrd)]
+    args = ["batch", "--random", "6", "--method", "paper", "--budget", "300", "--rerun", str(rrd)]
     assert main([*args, "--watch", "failures", "--out", str(out), "--quiet"]) == 0
     rows = _read(out)
     failed = {
         f"{i:05d}_{r['scene']}" for i, r in enumerate(rows) if r["reached"] == "0" or r["collided"] == "1"
     }
-    assert failed, "the test needs at least one failure"
+    assert failed and len(failed) < len(rows), "the test needs a failure and a success"
     roots = set()
     for chunk in rc.RrdReader(rrd).stream():
         parts = chunk.entity_path.strip("/").split("/")

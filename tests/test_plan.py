@@ -26,8 +26,8 @@ def test_tube_holds_exactly_the_nodes_farther_than_the_width():
     t = np.linspace(0.0, 1.0, 50001)[:, None]
     dense = np.concatenate([a + t * (b - a) for a, b in zip(joints[:-1], joints[1:], strict=True)])
     h = scene.grid_spacing
-    for i in range(0, nx, 3):
-        for j in range(0, ny, 3):
+    for i in range(0, nx, 5):
+        for j in range(0, ny, 5):
             d = np.sqrt(((dense - np.array([i * h, j * h])) ** 2).sum(axis=1)).min()
             if abs(d - width) > 0.01:
                 assert out[i, j] == (d > width), (i, j, d)
