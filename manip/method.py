@@ -10,8 +10,8 @@
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (manip/plan.py):
-     goal configurations from the reachable sets, route
+  4. `plan` (opt-in: `--set stages=fast,persist,variants,plan`): the planner (`plan_scene`
+     here, over manip/plan.py): goal configurations from the reachable sets, route
      fields round them, the persistent controller in each. Where the reachable sets prove
      that no configuration of the arm touches the goal, the scene ends `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
@@ -23,7 +23,8 @@
 
 `method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
-`solve(scenes, method)` runs it and returns a `MethodRun`.
+`solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` is also
+`run_scenes`' planner for a mode that plans (slide-route).
 """
 
 from __future__ import annotations
