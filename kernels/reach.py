@@ -26,7 +26,6 @@ import math
 
 import numpy as np
 import warp as wp
-
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _segment_hits_ellipse
 from manip.kernels.grid import scene_geometry
