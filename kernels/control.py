@@ -1524,12 +1524,15 @@ def control_kernels(scalar_name: str):
                                 joint[sceneid, 0] = base[sceneid]
                             for k in range(joints_at_t, ib + 1):
                                 ak = angle[sceneid, k] + t * delta[sceneid, k]
-                                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
-                                    wp.cos(ak), wp.sin(ak)
-                                )
+                                joint[sceneid, k + 1] = joint[sceneid, k] + link_length[
+                                    sceneid, k
+                                ] * wp.vec2d(wp.cos(ak), wp.sin(ak))
                             joints_at_t = wp.max(joints_at_t, ib + 1)
                             pcl = segment_segment_clearance(
-                                joint[sceneid, ib], joint[sceneid, ib + 1], joint[sceneid, ia], joint[sceneid, ia + 1]
+                                joint[sceneid, ib],
+                                joint[sceneid, ib + 1],
+                                joint[sceneid, ia],
+                                joint[sceneid, ia + 1],
                             )
                             pair_dist[sceneid, limit_pair] = pcl[0]
                             pair_t[sceneid, limit_pair] = t

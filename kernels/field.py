@@ -10,7 +10,8 @@ batch it is solved in.
 
 Stages, each a public host function:
 - `rasterize`: Dirichlet cells (envelope edge, inside ellipses, walls and sub-cell-thin
-  ellipses that a grid edge would otherwise cross) held at 0, the goal cell at -2^126.
+  ellipses that a grid edge would otherwise cross) held at 0, the goal cell at the caller's
+  value (manip.scene.GOAL_VALUE, -2^126).
 - `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
   alternate +x+y, -x-y, +x-y, -x+y (SPEC §2: a value crosses the grid within one sweep).
 - `relax_converge`: red-black SOR for the bulk until a lane's worst residual stops halving
@@ -25,7 +26,7 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
-from manip.kernels import MODULE_OPTIONS
+from manip.kernels import MASK_BITS, MODULE_OPTIONS
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -216,7 +217,7 @@ def _relax_kernels(dtype: str):
         # The obstacles near this x (the node test's own first check, which depends on x alone)
         nobs = nobstacle[sceneid]
         row = int(-1)
-        if nobs <= 30:
+        if nobs <= MASK_BITS:
             row = int(0)
             x = wp.float64(i) * h
             for o in range(nobs):
@@ -497,7 +498,7 @@ def lane_vector(dtype: str):
     return _relax_kernels(dtype).vec
 
 
-def _split(count: int, nthread: int):
+def split(count: int, nthread: int):
     """Contiguous (start, count) chunks, one per thread."""
     nthread = max(1, min(nthread, count))
     base, extra = divmod(count, nthread)
@@ -508,7 +509,7 @@ def _split(count: int, nthread: int):
         start += n
 
 
-def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
+def launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
     """Launch `kernel` over `count` groups, split across the executor's threads on CPU.
 
     Warp runs one CPU launch on one core and releases the GIL, so two Python threads that
@@ -521,7 +522,7 @@ def _launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=())
         return
     futures = [
         executor.submit(wp.launch, kernel, dim=(n, *dim_tail), inputs=inputs_for(start), device=device)
-        for start, n in _split(count, executor.nthread)
+        for start, n in split(count, executor.nthread)
     ]
     for f in futures:
         f.result()
@@ -546,14 +547,15 @@ def obstacle_rotations(batch) -> wp.array:
     return out
 
 
-def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
-    """Write Dirichlet data and free-cell flags for every scene of the batch.
+def rasterize(dtype, batch, phi_lane, free_lane, goal_value: float, executor, device) -> None:
+    """Write Dirichlet data and free-cell flags for every scene of the batch; the goal cell is
+    held at goal_value.
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
     ngroup, nx_max, _, nlane = phi_lane.shape
     rotation = obstacle_rotations(batch)
-    _launch_split(
+    launch_split(
         _relax_kernels(dtype).rasterize,
         ngroup,
         lambda start: [
@@ -570,7 +572,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, executor, device) -> None:
             batch.wall_start,
             batch.wall_end,
             batch.nwall,
-            wp.float64(-(2.0**126)),
+            wp.float64(goal_value),
             start,
             phi_lane,
             free_lane,
@@ -586,7 +588,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
     contiguous: (nscene, nx_max, ny_max, 1), the layout the increment samples one scene from."""
     ngroup, nx_max, ny_max, nlane = phi_lane.shape
     out = wp.empty((nscene, nx_max, ny_max, 1), dtype=phi_lane.dtype, device=device)
-    _launch_split(
+    launch_split(
         _relax_kernels(dtype).to_scene_major,
         ngroup,
         lambda start: [phi_lane, start, out],
@@ -600,7 +602,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
 def relax_fixed(dtype, phi, free, group_shape, lane_sweeps, executor, device) -> None:
     """lane_sweeps[groupid, lane] alternating-direction Gauss-Seidel sweeps, in place."""
     k = _relax_kernels(dtype)
-    _launch_split(
+    launch_split(
         k.relax_fixed,
         phi.shape[0],
         lambda start: [phi, free, group_shape, lane_sweeps, start],
@@ -627,7 +629,7 @@ def relax_converge(
 ) -> None:
     """Relax every lane until its own convergence (or `nmax` iterations); counts per lane."""
     k = _relax_kernels(dtype)
-    _launch_split(
+    launch_split(
         k.relax_converge,
         phi.shape[0],
         lambda start: [

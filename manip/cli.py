@@ -11,18 +11,19 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from manip.record import save_npz_atomic
+from manip import METHOD_NAMES, __version__, report
+from manip.record import record_arrays, save_npz_atomic
+from manip.scene import SceneError, check_settings, load_scene, scene_path
+from manip.table import SUFFIXES, TableError, check_suffix, read_table
 
 EXIT_BAD_INPUT = 2
-METHOD_NAMES = ("default", "paper", "settle")
-"""manip.method.METHOD_NAMES, named here so the parser needs no Warp import (a test holds the two
-equal)."""
 METHOD_HELP = (
     "default: the project's method (a fast pass, then the shape planner, a persistent pass and field "
     "variants on the scenes not yet reached; --set stages=fast,shape,persist,variants,plan adds the "
@@ -106,7 +107,7 @@ def _positive_int(text: str) -> int:
 def _parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
     p = _Parser(prog="manip", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)
-    p.add_argument("--version", action="version", version=f"manip {_version()}")
+    p.add_argument("--version", action="version", version=f"manip {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def command(name):
@@ -125,65 +126,21 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     r.add_argument("--out", help="output run record .npz (default: none written)")
-    r.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
-    r.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a control setting for experiments (repeatable; docs/presets.md)",
-    )
-    r.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
-    )
-    r.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
-    r.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides the scene)")
-    r.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides the scene)")
-    r.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides the scene)")
-    r.add_argument(
-        "--control-points", type=_positive_int, help="control points per link (overrides the scene)"
-    )
-    r.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
-    r.add_argument(
-        "--stall",
-        type=_positive_int,
-        help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
-    )
-    r.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    r.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
-    r.add_argument("--rerun", help="save a Rerun recording to this .rrd")
-    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
+    _add_method_flags(r, "the scene")
+    _add_device_flags(r, "")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
-    b.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
-    b.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a control setting"
-    )
-    b.add_argument(
-        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
-    )
-    b.add_argument("--converge", action="store_true", help="solve fields to the contract's tolerance")
-    b.add_argument("--iterations", type=_positive_int, help="field sweeps (overrides every scene)")
-    b.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides every scene)")
-    b.add_argument("--step", type=_positive_float, help="d_theta, rad (overrides every scene)")
-    b.add_argument("--control-points", type=_positive_int, help="control points per link (overrides)")
-    b.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
-    b.add_argument(
-        "--stall", type=_positive_int, help="increments without progress before stopping, in every stage"
-    )
+    _add_method_flags(b, "every scene")
     b.add_argument(
         "--chunk",
         type=_positive_int,
         default=250,
         help="scenes a batch (default 250: bounds memory)",
     )
-    b.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    b.add_argument("--device", default="cpu")
-    b.add_argument("--rerun", help="save a Rerun recording of the watched scenes to this .rrd")
-    b.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the watched scenes")
+    _add_device_flags(b, " the watched scenes")
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler's cluster")
@@ -200,10 +157,45 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _version() -> str:
-    from manip import __version__
+def _add_method_flags(p: argparse.ArgumentParser, scenes: str) -> None:
+    """The method, control and scene flags `run` and `batch` share; `scenes` names what a
+    scene override overrides ('the scene', 'every scene')."""
+    p.add_argument("--method", choices=METHOD_NAMES, default="default", help=METHOD_HELP)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a control setting for experiments (repeatable; docs/presets.md)",
+    )
+    p.add_argument(
+        "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
+    )
+    p.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
+    p.add_argument("--iterations", type=_positive_int, help=f"field sweeps (overrides {scenes})")
+    p.add_argument("--grid", type=_positive_int, help=f"cells along the longer side (overrides {scenes})")
+    p.add_argument("--step", type=_positive_float, help=f"d_theta, rad (overrides {scenes})")
+    p.add_argument(
+        "--control-points", type=_positive_int, help=f"control points per link (overrides {scenes})"
+    )
+    p.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
+    p.add_argument(
+        "--stall",
+        type=_positive_int,
+        help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
+    )
 
-    return __version__
+
+def _add_device_flags(p: argparse.ArgumentParser, watched: str) -> None:
+    """The dtype, device and viewer flags `run` and `batch` share; `watched` says whose runs the
+    viewer shows ('' for the one scene)."""
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    p.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
+    on = f" of{watched}" if watched else ""
+    p.add_argument("--rerun", help=f"save a Rerun recording{on} to this .rrd")
+    p.add_argument(
+        "--spawn", action="store_true", help=f"open the Rerun viewer{' on' + watched if watched else ''}"
+    )
 
 
 def _positive_float(text: str) -> float:
@@ -217,8 +209,6 @@ def _positive_float(text: str) -> float:
 
 
 def _scene_from_args(args):
-    from manip.scene import load_scene, scene_path
-
     scene = load_scene(scene_path(args.scene or "example2"))  # a file, or a packaged name
     changes = _overrides(args)
     return scene.replace(**changes) if changes else scene
@@ -288,11 +278,9 @@ def cmd_field(args) -> int:
 
 
 def cmd_run(args) -> int:
-
     from manip.control import StartError
     from manip.field import FieldMemoryError, FieldSettings
     from manip.method import solve
-    from manip.record import record_arrays
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -371,8 +359,6 @@ def _method_from_args(args):
 
 def _overrides(args) -> dict:
     """Scene settings given on the command line (`manip field` has no --step or --control-points)."""
-    from manip.scene import SceneError, check_settings
-
     names = ("iterations", "grid", "step", "control_points")
     changes = {k: getattr(args, k) for k in names if getattr(args, k, None) is not None}
     try:
@@ -383,14 +369,10 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    import contextlib
-
     from manip.control import StartError
     from manip.evaluation import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import RandomFields
-    from manip.scene import load_scene
-    from manip.table import SUFFIXES, check_suffix
 
     out = _check_out(args.out, SUFFIXES)
     try:
@@ -512,7 +494,7 @@ def _distributed_from_args(args) -> dict | None:
     for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):
         if given:
             raise BadInput(f"{flag}: {name} needs the runs in this process; run without {flag}")
-    from manip import distributed as dist
+    from manip import distributed as dist  # the Dask extra's module, loaded only for it
 
     if not dist.available():
         raise BadInput(f"{flag}: needs Dask distributed (pip install 'manip[distributed]')")
@@ -520,9 +502,6 @@ def _distributed_from_args(args) -> dict | None:
 
 
 def cmd_report(args) -> int:
-    from manip import report
-    from manip.table import TableError, read_table
-
     plot = _check_out(args.plot, ".png", "--plot") if args.plot else None
     if plot is not None and not report.can_plot():
         raise BadInput("--plot: needs matplotlib (pip install 'manip[figures]')")
@@ -593,13 +572,9 @@ def _load_kernels(args, parts: tuple[str, ...]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from manip.scene import SceneError
-
     try:
         args = _parser().parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # kept in a Parquet file's metadata
-        import signal
-
         _init_warp(args.verbose, args.device)
 
         def _terminate(signum, frame):  # SIGTERM finishes like Ctrl-C: completed rows kept

@@ -21,6 +21,7 @@ import warp as wp
 
 from manip.batch import SceneBatch
 from manip.kernels import field as field_kernels
+from manip.scene import GOAL_VALUE
 
 DTYPES = tuple(field_kernels.NLANE)
 
@@ -75,7 +76,7 @@ class FieldSettings:
         )
 
 
-class _LaunchPool(ThreadPoolExecutor):
+class LaunchPool(ThreadPoolExecutor):
     """Threads that launch Warp kernels; `nthread` is how many chunks a launch is split into."""
 
     def __init__(self, nthread: int):
@@ -83,16 +84,18 @@ class _LaunchPool(ThreadPoolExecutor):
         self.nthread = nthread
 
 
-_executors: dict[int, _LaunchPool] = {}
+_pools: dict[int, LaunchPool] = {}
 
 
-def _executor(threads: int | None) -> _LaunchPool | None:
+def launch_pool(threads: int | None) -> LaunchPool | None:
+    """The shared pool of `threads` launch threads (None: one a CPU core), or None for one
+    thread (launches then run on the caller's)."""
     n = threads or os.cpu_count() or 1
     if n <= 1:
         return None
-    if n not in _executors:
-        _executors[n] = _LaunchPool(n)
-    return _executors[n]
+    if n not in _pools:
+        _pools[n] = LaunchPool(n)
+    return _pools[n]
 
 
 class FieldMemoryError(ValueError):
@@ -211,11 +214,18 @@ class Field:
         self.free_lane.assign(free)
 
 
+def field_depth(phi: np.ndarray) -> np.ndarray:
+    """The field's depth ln(|GOAL_VALUE| / |phi|) [nats] at every node: 0 at the goal, growing
+    down the field's tails (|phi| below 1e-300 counts as 1e-300). The viewer's and the figures'
+    image of a field."""
+    return np.log(-GOAL_VALUE) - np.log(np.maximum(np.abs(phi), 1e-300))
+
+
 def rasterize_field(field: Field) -> None:
     """Dirichlet cells and values of every scene (kernels/field.py `rasterize`)."""
-    executor = _executor(field.settings.threads)
+    executor = launch_pool(field.settings.threads)
     field_kernels.rasterize(
-        field.dtype, field.batch, field.phi_lane, field.free_lane, executor, field.batch.device
+        field.dtype, field.batch, field.phi_lane, field.free_lane, GOAL_VALUE, executor, field.batch.device
     )
 
 
@@ -223,7 +233,7 @@ def relax_field(field: Field) -> None:
     """Relax a rasterized field in place, in the mode its settings name."""
     settings, batch = field.settings, field.batch
     d = batch.device
-    executor = _executor(settings.threads)
+    executor = launch_pool(settings.threads)
     nslot = field.ngroup * field.nlane
     if not settings.converge:
         sweeps = np.zeros(nslot, np.int32)

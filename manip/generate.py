@@ -14,7 +14,12 @@ import functools
 import math
 from collections.abc import Sequence
 
-from manip.scene import Scene, SceneError, check_placement, parse_scene
+import numpy as np
+
+from manip import geometry
+from manip.control import StartError, default_start
+from manip.kernels.grid import free_nodes, grid_steps
+from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
 
 
 def _fmt(x: float) -> str:
@@ -73,13 +78,17 @@ def hairpin(width: float = 50.0, link_length: float = 35.0) -> Scene:
     return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}>", "hairpin")
 
 
+def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:
+    """The hairpin sweep's link lengths at this width: step, 2 step, ..., up to 2 width (the
+    geometric limit of one horizontal link in the bay, SPEC §6)."""
+    return [step * k for k in range(1, int(2 * width / step) + 1)]
+
+
 def grid_route_length(scene: Scene) -> float | None:
     """Length of the shortest 4-connected path over the scene's grid nodes from the base's node
     to the goal's, through nodes outside every ellipse, off the envelope edge and more than
     half a cell from every wall; None where no such path exists. An upper bound on the route
     (up to sqrt(2) x a diagonal), by a breadth-first search (kernels/grid.py)."""
-    from manip.kernels.grid import free_nodes, grid_steps
-
     free = free_nodes(scene)
     steps = grid_steps(free, scene.node(scene.base), scene.node(scene.goal))
     return None if steps is None else steps * scene.grid_spacing
@@ -99,16 +108,12 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
     uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
     base and goal uniform in the envelope, redrawn until both are free and at least
     0.3 x max(W, H) apart and the controller's "across" start fold (toward the goal, a zigzag
-    that does not cross itself) touches nothing and a route joins them; 6-12 equal links whose total is the larger of 1.5 x the
-    straight base-goal distance and 1.1 x the measured route (`grid_route_length`). The start
+    that does not cross itself) touches nothing and a route joins them; 6-12 equal links whose
+    total is the larger of 1.5 x the straight base-goal distance and 1.1 x the measured route
+    (`grid_route_length`). The start
     is written into the file (`arm.initial`), so every mode starts from the same place.
     The same seed gives the same scene everywhere (NumPy's PCG64).
     """
-    import numpy as np
-
-    from manip import geometry
-    from manip.control import StartError, default_start
-
     rng = np.random.default_rng(seed)
     w, h = rng.uniform(400.0, 1000.0, 2)
     if size is not None:
@@ -165,10 +170,6 @@ def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obst
     """The Scene that parsing the probe's text (links of 1, no start) gives, built without the
     parse: every number in that text is a float's repr, which reads back as the same float,
     and the rest are the loader's defaults (tests/test_generate.py compares the two)."""
-    import numpy as np
-
-    from manip.scene import DEFAULTS
-
     text = _random_text(seed, w, h, base, goal, 1.0, nlink, obstacles, grid, None)
     size = np.array([float(w), float(h)])
     control = DEFAULTS["control"]
@@ -262,8 +263,6 @@ control_points = {scene.control_points}
 def mirror(scene: Scene) -> Scene:
     """The scene's mirror image in the envelope's vertical centre line (x -> W - x): the same
     problem drawn the other way round, read back through the loader."""
-    import numpy as np
-
     w = float(scene.envelope_size[0])
 
     def flip(p):

@@ -18,9 +18,9 @@
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
   5. `plan` (opt-in: `--set stages=fast,shape,persist,variants,plan`): the planner
-     (manip/plan.py): goal configurations from the reachable sets, route fields round them,
-     the persistent controller in each. Where the reachable sets prove that no configuration
-     of the arm touches the goal, the scene ends `infeasible`.
+     (`plan_scene` here, over manip/plan.py): goal configurations from the reachable sets,
+     route fields round them, the persistent controller in each. Where the reachable sets
+     prove that no configuration of the arm touches the goal, the scene ends `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -30,7 +30,8 @@
 
 `method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
-`solve(scenes, method)` runs it and returns a `MethodRun`.
+`solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` is also
+`run_scenes`' planner for a mode that plans (slide-route).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import geometry
+from manip import METHOD_NAMES, geometry
 from manip.batch import SceneBatch
 from manip.control import (
     MODES,
@@ -55,12 +56,9 @@ from manip.control import (
     without_history,
 )
 from manip.field import FieldSettings, solve_field
-from manip.plan import PlanSettings, plan_scene
+from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.scene import Scene
 from manip.shape import ShapeSettings, finish, plan_shape
-
-METHOD_NAMES = ("default", "paper", "settle")
-"""The methods of `--method`; `default` is what a bare command uses."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -448,6 +446,74 @@ def _shape(result: RunResult, start, stage: Stage, field_settings, device, keep:
     if not (r.reached and not r.collided and not r.self_collided):
         return None
     return dataclasses.replace(r, stage=stage.name)
+
+
+@dataclasses.dataclass
+class Plan:
+    """What the planner did for one scene."""
+
+    reached: bool
+    result: RunResult | None
+    """the chosen variant's RunResult (history kept), None where none reached"""
+    route: str
+    """how the chosen variant was made, e.g. 'gap 3, seed 2, grid 100, tube 40'; '' if none"""
+    configurations: int
+    """goal configurations found and tried"""
+    variants: int
+    """controller runs made"""
+    seconds: float
+    configuration: np.ndarray | None = None
+    """the chosen variant's goal configuration (absolute link angles), None if none reached"""
+    infeasible_gap: float | None = None
+    """where the true scene's reachable sets exclude the goal (a proof that no clear
+    configuration puts the tip there): how far the tip's set stays from the goal tolerance [units]"""
+
+
+def plan_scene(
+    scene: Scene,
+    start: np.ndarray,
+    control: ControlSettings,
+    field_settings: FieldSettings,
+    settings: PlanSettings,
+    device=None,
+) -> Plan:
+    """Plan for one scene (manip/plan.py's docstring): goal configurations, route fields, the
+    controller from `start` in each, until one reaches. `run_scenes`' planner."""
+    t0 = time.perf_counter()
+    found = variants = 0
+    for angles, gap, seed in goal_configurations(scene, settings):
+        found += 1
+        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+        scenes, widths, names = [], [], []
+        for mult in settings.grids:
+            sc = scene.replace(grid=scene.grid * mult)
+            for w in settings.widths:
+                scenes.append(sc)
+                widths.append(w * scene.grid_spacing)
+                names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
+        batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
+        ctl = Controller(batch, field, control, initial=[start] * len(scenes))
+        for _ in ctl.run(keep=True):
+            pass
+        variants += len(scenes)
+        results = ctl.results()
+        good = [i for i, r in enumerate(results) if r.reached and not r.collided]
+        if good:
+            best = min(good, key=lambda i: results[i].increments)
+            r = dataclasses.replace(results[best], scene=scene)
+            return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
+        if found >= settings.configurations:
+            break
+    # no configuration at any kept gap: does one exist at all?
+    gap = infeasible_gap(scene, settings) if not found else None
+    return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
+
+
+def configuration_clearance(scene: Scene, angles: np.ndarray) -> float:
+    """A configuration's smallest link clearance as the controller computes it at a start
+    (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
+    batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(angles, float))])
+    return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
 
 
 _LINES = ("self_collision=false", "start=along")

@@ -96,7 +96,9 @@ def test_default_start_touches_nothing_and_is_the_random_fields_start():
         assert geometry.chain_collision(scene, along) is None
     assert geometry.chain_collision(hairpin(50, 35), default_start(hairpin(50, 35))) is None
     crossing = default_start(random_scene(0), random_scene(0).goal - random_scene(0).base, "along")
-    assert geometry.chain_self_contact(random_scene(0).base, random_scene(0).link_length, crossing) is not None
+    assert (
+        geometry.chain_self_contact(random_scene(0).base, random_scene(0).link_length, crossing) is not None
+    )
 
 
 def test_the_probe_is_what_parsing_its_text_gives():

@@ -309,6 +309,7 @@ def test_self_collision_keeps_links_apart_all_along_the_motion():
     net's floor, nor two neighbours nearer than FOLD_LIMIT to folded; the verifier finds no
     self-contact. The same scenes without it touch themselves."""
     from manip.kernels import control as ck
+
     from manip.method import FAST, PERSIST
 
     scenes = [random_scene(s) for s in range(12)]

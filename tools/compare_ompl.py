@@ -166,10 +166,10 @@ def _checker(scene, skin: float):
 
 
 def _goal_pool(scene, valid, budget_s: float, rng: np.random.Generator, want: int = 50) -> list[np.ndarray]:
-    """Goal states for the peer (tools/goal_configs.py's samplers): analytic two-link solves
+    """Goal states for the peer (manip.plan's random samplers): analytic two-link solves
     from random angles, then damped least squares from random valid states, which fills pools
     where the goal is deep in clutter; at most `want`, within `budget_s`."""
-    from goal_configs import dls_goal, two_link_goals
+    from manip.plan import dls_goal, two_link_goals
 
     pool = []
     t0 = time.perf_counter()
@@ -325,7 +325,7 @@ def ours(items, modes) -> list[dict]:
     """Our rows: each mode of `modes` (a controller preset, or `default`: the default method)
     on each scene alone, after a short warm-up run."""
     from manip.control import MODES, run_scenes
-    from manip.method import method, solve
+    from manip.method import method, plan_scene, solve
     from manip.scene import parse_scene
 
     rows = []
@@ -337,9 +337,9 @@ def ours(items, modes) -> list[dict]:
                 t0 = time.perf_counter()
                 r = solve([scene], "default", keep=True).results[0]
             else:
-                run_scenes([scene], dataclasses.replace(MODES[mode], budget=50))  # warm
+                run_scenes([scene], dataclasses.replace(MODES[mode], budget=50), planner=plan_scene)  # warm
                 t0 = time.perf_counter()
-                r = run_scenes([scene], MODES[mode], keep=True).results[0]
+                r = run_scenes([scene], MODES[mode], keep=True, planner=plan_scene).results[0]
             wall = time.perf_counter() - t0
             solved = r.reached and not r.collided and (mode != "default" or not r.self_collided)
             rows.append(

@@ -31,11 +31,9 @@ import numpy as np
 import warp as wp
 
 from manip.control import MODES, run_scenes
-from manip.generate import random_scene
+from manip.generate import hairpin, hairpin_lengths, random_scene
+from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
-
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from hairpin import sweep  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -51,7 +49,7 @@ def examples(mode: str, iterations: int | None = None) -> list[dict]:
         if iterations is not None:
             scene = scene.replace(iterations=iterations)
         run_scenes([scene], dataclasses.replace(MODES[mode], budget=200, plan=None))  # warm the kernels
-        run = run_scenes([scene], MODES[mode])
+        run = run_scenes([scene], MODES[mode], planner=plan_scene)
         r = run.results[0]
         rows.append(
             dict(
@@ -75,7 +73,9 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
     rows = []
     for w in widths:
         t0 = time.perf_counter()
-        lengths, run, ok = sweep(float(w), mode)
+        lengths = hairpin_lengths(float(w))
+        run = run_scenes([hairpin(float(w), length) for length in lengths], MODES[mode], planner=plan_scene)
+        ok = [r.reached and not r.collided for r in run.results]
         longest = max((length for length, good in zip(lengths, ok, strict=True) if good), default=0)
         first_fail = next((length for length, good in zip(lengths, ok, strict=True) if not good), None)
         rows.append(
@@ -94,7 +94,7 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
 
 def randoms(mode: str, n: int) -> dict:
     scenes = [random_scene(seed) for seed in range(n)]
-    run = run_scenes(scenes, MODES[mode])
+    run = run_scenes(scenes, MODES[mode], planner=plan_scene)
     res = run.results
     reached = [r for r in res if r.reached]
     return dict(

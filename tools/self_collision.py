@@ -100,7 +100,11 @@ def _table(rows: list[dict]) -> str:
     keys = [k for k in rows[0] if not isinstance(rows[0][k], list)]
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for row in rows:
-        lines.append("| " + " | ".join(f"{row[k]:.2f}" if isinstance(row[k], float) else str(row[k]) for k in keys) + " |")
+        lines.append(
+            "| "
+            + " | ".join(f"{row[k]:.2f}" if isinstance(row[k], float) else str(row[k]) for k in keys)
+            + " |"
+        )
     return "\n".join(lines)
 
 
