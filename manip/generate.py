@@ -25,14 +25,24 @@ def _pair(p) -> str:
     return f"[{_fmt(p[0])}, {_fmt(p[1])}]"
 
 
-def hairpin_toml(width: float = 50.0, link_length: float = 35.0) -> str:
+HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left")
+"""the hairpin's starts: "default" writes none (the controller's fold); "zigzag" writes
+`hairpin_zigzag`'s (reach "route"), "zigzag-bay" and "zigzag-left" the same kept out of the
+right corridor or left of the divider (reach "bay", "left")"""
+
+
+def hairpin_toml(width: float = 50.0, link_length: float = 35.0, start: str = "default") -> str:
     """The hairpin at corridor `width`, its arm ceil(750 s / L) links of `link_length` L.
 
     At width 50: envelope 100 x 350, a zero-thickness divider from (50, 0) to (50, 300),
     so two corridors of width 50 joined by a 100 x 50 bay at the top; base (25, 10) at the
     bottom of the left corridor, goal (75, 25) at the bottom of the right one. Every length
     scales by s = width / 50. Field and control settings are Example 1's (paper §3).
+    `start` (`HAIRPIN_STARTS`): "zigzag" and "zigzag-left" write `hairpin_zigzag`'s start as
+    `arm.initial` (ValueError where it cannot be built).
     """
+    if start not in HAIRPIN_STARTS:
+        raise ValueError(f"hairpin start must be one of {', '.join(HAIRPIN_STARTS)}, got {start!r}")
     if not (width > 0 and math.isfinite(width)):
         raise ValueError(f"hairpin width must be positive and finite, got {width}")
     if not (link_length > 0 and math.isfinite(link_length)):
@@ -40,7 +50,14 @@ def hairpin_toml(width: float = 50.0, link_length: float = 35.0) -> str:
     s = width / 50.0
     nlink = math.ceil(750.0 * s / link_length - 1e-9)
     links = ", ".join([_fmt(link_length)] * nlink)
-    return f"""name = "hairpin_w{width:g}_l{link_length:g}"
+    initial = ""
+    if start != "default":
+        angles = hairpin_zigzag(width, link_length, reach={"zigzag": "route"}.get(start, start[7:]))
+        if angles is None:
+            raise ValueError(f"no zigzag start for the hairpin of width {width:g}, links of {link_length:g}")
+        initial = f"initial = [{', '.join(_fmt(a) for a in angles)}]\n"
+    tag = "" if start == "default" else f"_{start}"
+    return f"""name = "hairpin_w{width:g}_l{link_length:g}{tag}"
 note = "Hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): width {width:g}, {nlink} links of {link_length:g}"
 
 [envelope]
@@ -49,7 +66,7 @@ size = {_pair((100 * s, 350 * s))}
 [arm]
 base = {_pair((25 * s, 10 * s))}
 links = [{links}]
-
+{initial}
 [goal]
 position = {_pair((75 * s, 25 * s))}
 
@@ -67,10 +84,80 @@ control_points = 14
 """
 
 
-def hairpin(width: float = 50.0, link_length: float = 35.0) -> Scene:
+def hairpin(width: float = 50.0, link_length: float = 35.0, start: str = "default") -> Scene:
     """The hairpin as a validated Scene (see `hairpin_toml`)."""
-    text = hairpin_toml(width, link_length)
-    return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}>", "hairpin")
+    text = hairpin_toml(width, link_length, start)
+    tag = "" if start == "default" else f" start={start}"
+    return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}{tag}>", "hairpin")
+
+
+def hairpin_progress(width: float, points) -> np.ndarray:
+    """How far along the hairpin's route points (..., 2) lie: the height y in the left corridor
+    (below the divider's top, x < w); 6w + (pi - phi) w / 2 above the top, phi the angle of the
+    point about the divider's top (pi on its left, 0 on its right); 6w + pi w / 2 + (6w - y) in
+    the right corridor. Continuous everywhere off the divider."""
+    import numpy as np
+
+    p = np.asarray(points, float)
+    x, y = p[..., 0], p[..., 1]
+    top = 6.0 * width
+    phi = np.arctan2(np.maximum(y - top, 0.0), x - width)
+    bend = top + (np.pi - phi) * width / 2.0
+    return np.where(y >= top, bend, np.where(x < width, y, top + np.pi * width / 2.0 + (top - y)))
+
+
+def hairpin_zigzag(
+    width: float, link_length: float, gaps: Sequence[float] = (2.0, 1.0, 0.6), reach: str = "route"
+):
+    """A start for the hairpin (`hairpin`) that stores the arm's length without a backward
+    link: absolute link angles (nlink,), or None where none is found.
+
+    Link by link from the base, the direction (of 720) whose far joint goes least far along the
+    route (`hairpin_progress`) while going at least L sin 10 degrees further than the link's own
+    joint, keeping a gap of g from the envelope, the divider and every earlier link but its
+    neighbour (`manip.geometry.chains_clear`, `segment_distance`). Up the left corridor that
+    is a zigzag, each link tilted across the corridor as far as the gap allows (joints
+    alternately g from either wall); links that do not fit below the bay's top go on round the
+    bend the same way and down the right corridor (`reach` "route"). With `reach` "bay" every
+    joint right of the divider's line stays g above the divider's top (the left corridor and
+    the bay), with "left" g left of that line (the left corridor and the bay's left square);
+    there the start exists only where the whole arm fits. g is `gaps` times the largest margin, the
+    roomiest that lays every link; no two links touch (the loader checks `arm.initial`)."""
+    import numpy as np
+
+    from manip import geometry
+
+    scene = hairpin(width, link_length)
+    n, length = scene.nlink, float(link_length)
+    theta = np.arange(720) * (2.0 * np.pi / 720)
+    step = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * length
+    for factor in gaps:
+        gap = factor * scene.margin[1]
+        angles: list[float] = []
+        joints = [np.array(scene.base, float)]
+        while len(angles) < n:
+            p = joints[-1]
+            q = p + step
+            part = scene.replace(link_length=scene.link_length[: len(angles) + 1])
+            cand = np.concatenate([np.tile(angles, (len(theta), 1)), theta[:, None]], axis=1)
+            ok = geometry.chains_clear(part, cand, gap=gap)
+            ok &= hairpin_progress(width, q) >= hairpin_progress(width, p) + length * math.sin(math.radians(10))
+            if reach == "left":
+                ok &= q[:, 0] <= width - gap
+            elif reach == "bay":
+                ok &= (q[:, 0] <= width - gap) | (q[:, 1] >= 6.0 * width + gap)
+            elif reach != "route":
+                raise ValueError(f"reach must be route, bay or left, got {reach!r}")
+            for a, b in zip(joints[:-2], joints[1:-1], strict=True):  # every earlier link but the last
+                ok &= geometry.segment_distance(p, q, a, b) > gap
+            if not ok.any():
+                break
+            best = int(np.flatnonzero(ok)[np.argmin(hairpin_progress(width, q[ok]))])
+            angles.append(float(theta[best]))
+            joints.append(q[best])
+        if len(angles) == n:
+            return np.array(angles)
+    return None
 
 
 def grid_route_length(scene: Scene) -> float | None:
