@@ -4,12 +4,22 @@
     python tools/hairpin.py --width 40 --width 60 --width 80 --mode slide --mode paper
     python tools/hairpin.py --mode slide --mode slide-persist --lengths 45,46,47,48,49,49.5
     python tools/hairpin.py --mode slide --start bay --lengths 50,55,60,65,70  # an experiment
+    python tools/hairpin.py --method default --start zigzag-left --width 40 --width 50 --width 60 --width 80
 
-For each width and mode, every link length 5, 10, ..., 2w runs in one batch; the longest that
-reached its goal with no collision is reported beside the paper's 35 (width 50) and the
-geometric limit 2w, with the lengths that failed. The longest success's run record goes to
-tools/results/hairpin_w<W>_<mode>.npz and its picture to tools/figures/hairpin_w<W>_<mode>.png
-(the full sweep with the default start only).
+For each width and mode (a preset, `--mode`) or method (`--method`, manip.method.solve: the
+default method is what `manip.run` runs), every link length 5, 10, ..., 2w runs in one batch;
+the longest that reached its goal with no collision is reported beside the paper's 35 (width
+50), the turn-round bound sqrt((w - 2c)^2 + (w - c)^2) at c = m_min (tools/hairpin_bound.py)
+and the geometric limit 2w, with the lengths that failed and those whose run had two links
+of the arm touch (`self_collided`). The starts (`--start`): the controller's (`default`), the
+zigzags of manip.generate.hairpin_zigzag written into the scene (`zigzag-left`: left of the
+divider; `zigzag-bay`: out of the right corridor; `zigzag`: along the route as far as the arm
+needs, into the right corridor for long links), or `bay` (an experiment). A zigzag start
+exists only for some lengths; the others are left out and listed. With the default start and
+the full sweep the longest success's run record goes to tools/results/hairpin_w<W>_<how>.npz
+and its picture to tools/figures/hairpin_w<W>_<how>.png; with a zigzag start and `--figure`,
+the picture of the longest success beside that of the shortest failure goes to
+tools/figures/hairpin_w<W>_<how>_<start>.png.
 """
 
 from __future__ import annotations
@@ -29,7 +39,8 @@ import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
-from manip.generate import hairpin  # noqa: E402
+from manip.generate import HAIRPIN_STARTS, hairpin  # noqa: E402
+from manip.method import METHOD_NAMES, solve  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -66,59 +77,97 @@ def bay_start(scene, width: float) -> np.ndarray | None:
     return np.array(angles)
 
 
-def sweep(width: float, mode: str, step: float = 5.0, keep: bool = False, lengths=None, start="default"):
-    """Every link length step, 2 step, ..., 2w at this width (or `lengths`) in one batch;
-    start "default" (the controller's, the benchmark) or "bay" (`bay_start`, an experiment:
-    lengths it cannot build are left out).
+def turn_bound(width: float, clearance: float) -> float:
+    """The longest link that can turn between forward and backward (SPEC §9; checked by
+    tools/hairpin_bound.py): sqrt((w - 2c)^2 + (w - c)^2)."""
+    return math.hypot(width - 2.0 * clearance, width - clearance)
 
-    Returns (lengths, the BatchRun, reached-with-no-collision flags)."""
+
+def scenes_for(width: float, lengths, start: str):
+    """The hairpins of these lengths with this start, and the lengths it could not build."""
+    if start in HAIRPIN_STARTS:
+        built, missing = [], []
+        for length in lengths:
+            try:
+                built.append((length, hairpin(width, length, start)))
+            except ValueError:
+                missing.append(length)
+        return [length for length, _ in built], [sc for _, sc in built], missing
+    scenes = [hairpin(width, length) for length in lengths]  # "bay": an experiment
+    starts = [bay_start(sc, width) for sc in scenes]
+    kept = [i for i, a in enumerate(starts) if a is not None]
+    missing = [lengths[i] for i in range(len(lengths)) if i not in kept]
+    return [lengths[i] for i in kept], [dataclasses.replace(scenes[i], initial=starts[i]) for i in kept], missing
+
+
+def sweep(
+    width: float, mode: str, step: float = 5.0, keep: bool = False, lengths=None, start="default", method=None
+):
+    """Every link length step, 2 step, ..., 2w at this width (or `lengths`) in one batch;
+    start "default" (the controller's, the benchmark), a zigzag (`HAIRPIN_STARTS`) or "bay"
+    (`bay_start`, an experiment); lengths a start cannot build are left out. `method` (a
+    method's name) runs instead of the preset `mode`.
+
+    Returns (lengths, the run, reached-with-no-collision flags)."""
     lengths = lengths or [step * k for k in range(1, int(2 * width / step) + 1)]
-    scenes = [hairpin(width, length) for length in lengths]
-    if start == "bay":
-        starts = [bay_start(sc, width) for sc in scenes]
-        kept = [i for i, a in enumerate(starts) if a is not None]
-        lengths = [lengths[i] for i in kept]
-        scenes = [dataclasses.replace(scenes[i], initial=starts[i]) for i in kept]
-    run = run_scenes(scenes, MODES[mode], keep=keep)
+    lengths, scenes, _ = scenes_for(width, lengths, start)
+    run = solve(scenes, method, keep=keep) if method else run_scenes(scenes, MODES[mode], keep=keep)
     return lengths, run, [r.reached and not r.collided for r in run.results]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, action="append")
-    ap.add_argument("--mode", action="append", choices=sorted(MODES))
+    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="a preset")
+    ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a method (default: manip.run's)")
     ap.add_argument("--step", type=float, default=5.0, help="link length step")
     ap.add_argument("--lengths", help="comma-separated link lengths instead of the steps")
-    ap.add_argument(
-        "--start", choices=("default", "bay"), default="default", help="bay: an experiment (bay_start)"
-    )
+    ap.add_argument("--start", choices=("bay", *HAIRPIN_STARTS), default="default", help="bay: an experiment")
+    ap.add_argument("--figure", action="store_true", help="zigzag starts: longest success and first failure")
     args = ap.parse_args(argv)
-    print("| mode | width | longest reached | paper | limit 2w | failed below the longest |")
-    print("|---|---|---|---|---|---|")
-    for mode in args.mode or ["slide"]:
+    hows = [("method", m) for m in args.method or []] + [("mode", m) for m in args.mode or []]
+    hows = hows or [("mode", "slide")]
+    print(
+        "| how | start | width | longest reached | paper | turn-round bound (c = m_min) | limit 2w "
+        "| failed below the longest | reached with links touching | lengths without this start |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for kind, how in hows:
         for width in args.width or [50.0]:
             given = [float(x) for x in args.lengths.split(",")] if args.lengths else None
-            lengths, run, ok = sweep(width, mode, args.step, keep=True, lengths=given, start=args.start)
-            if args.start == "bay":
-                print(f"(bay starts built for lengths {', '.join(f'{x:g}' for x in lengths)})")
+            everything = given or [args.step * k for k in range(1, int(2 * width / args.step) + 1)]
+            missing = scenes_for(width, everything, args.start)[2] if args.start != "default" else []
+            lengths, run, ok = sweep(
+                width, how, args.step, keep=True, lengths=given, start=args.start,
+                method=how if kind == "method" else None,
+            )  # fmt: skip
             good = [length for length, g in zip(lengths, ok, strict=True) if g]
             longest = max(good, default=0.0)
             failed = [
                 f"{length:g}" for length, g in zip(lengths, ok, strict=True) if not g and length < longest
             ]
+            touched = [
+                f"{length:g}"
+                for length, g, r in zip(lengths, ok, run.results, strict=True)
+                if g and r.self_collided
+            ]
             paper = "35" if width == 50 else "-"
+            bound = turn_bound(width, hairpin(width, 10.0).margin[0])
             print(
-                f"| {mode} | {width:g} | {longest:g} | {paper} | {2 * width:g} | {', '.join(failed) or '-'} |"
+                f"| {how} | {args.start} | {width:g} | {longest:g} | {paper} | {bound:.1f} | {2 * width:g} "
+                f"| {', '.join(failed) or '-'} | {', '.join(touched) or '-'} "
+                f"| {', '.join(f'{x:g}' for x in missing) or '-'} |",
+                flush=True,
             )
-            for i, plan in sorted(run.plans.items()):  # slide-route: what the planner did
+            for i, plan in sorted(getattr(run, "plans", {}).items()):  # slide-route: what the planner did
                 print(
                     f"  planned for link length {lengths[i]:g}: {plan.configurations} goal configuration(s), "
                     f"{plan.variants} route-field runs, {plan.seconds:.0f} s, "
                     + (f"reached ({plan.route})" if plan.reached else "none reached")
                 )
+            tag = f"hairpin_w{width:g}_{how}"
             if longest and not args.lengths and args.start == "default":  # the benchmark's sweep only
                 i = lengths.index(longest)
-                tag = f"hairpin_w{width:g}_{mode}"
                 out = pathlib.Path("tools/results") / f"{tag}.npz"
                 out.parent.mkdir(parents=True, exist_ok=True)
                 r = run.results[i]
@@ -129,6 +178,21 @@ def main(argv=None) -> int:
                 fig, ax = plt.subplots(figsize=(3.2, 8))
                 draw_run(ax, run, i, poses=6, title=f"hairpin w {width:g}, links {longest:g}")
                 save(fig, pathlib.Path("tools/figures") / f"{tag}.png", dpi=100)
+                plt.close(fig)
+            if args.figure and args.start != "default" and lengths:
+                shown = [lengths.index(longest)] if longest else []
+                first_fail = next((i for i, g in enumerate(ok) if not g and lengths[i] > longest), None)
+                if first_fail is None:  # every length the start has reached: its first missing one
+                    first_fail = next((i for i, g in enumerate(ok) if not g), None)
+                shown += [first_fail] if first_fail is not None else []
+                fig, axes = plt.subplots(1, 2, figsize=(6.4, 8), squeeze=False)
+                for ax, i in zip(axes[0], shown, strict=False):
+                    draw_run(ax, run, i, poses=6, title=f"w {width:g}, links {lengths[i]:g}, {args.start}")
+                for ax in axes[0][len(shown) :]:
+                    longer = [x for x in missing if x > longest]
+                    ax.set_axis_off()
+                    ax.set_title(f"no {args.start} start for links of {longer[0]:g}" if longer else "", fontsize=9)
+                save(fig, pathlib.Path("tools/figures") / f"{tag}_{args.start}.png", dpi=100)
                 plt.close(fig)
     return 0
 
