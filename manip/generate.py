@@ -91,7 +91,7 @@ def hairpin(width: float = 50.0, link_length: float = 35.0, start: str = "defaul
     return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}{tag}>", "hairpin")
 
 
-def hairpin_progress(width: float, points) -> np.ndarray:
+def hairpin_progress(width: float, points):
     """How far along the hairpin's route points (..., 2) lie: the height y in the left corridor
     (below the divider's top, x < w); 6w + (pi - phi) w / 2 above the top, phi the angle of the
     point about the divider's top (pi on its left, 0 on its right); 6w + pi w / 2 + (6w - y) in
@@ -141,7 +141,9 @@ def hairpin_zigzag(
             part = scene.replace(link_length=scene.link_length[: len(angles) + 1])
             cand = np.concatenate([np.tile(angles, (len(theta), 1)), theta[:, None]], axis=1)
             ok = geometry.chains_clear(part, cand, gap=gap)
-            ok &= hairpin_progress(width, q) >= hairpin_progress(width, p) + length * math.sin(math.radians(10))
+            ok &= hairpin_progress(width, q) >= hairpin_progress(width, p) + length * math.sin(
+                math.radians(10)
+            )
             if reach == "left":
                 ok &= q[:, 0] <= width - gap
             elif reach == "bay":

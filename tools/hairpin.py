@@ -97,7 +97,11 @@ def scenes_for(width: float, lengths, start: str):
     starts = [bay_start(sc, width) for sc in scenes]
     kept = [i for i, a in enumerate(starts) if a is not None]
     missing = [lengths[i] for i in range(len(lengths)) if i not in kept]
-    return [lengths[i] for i in kept], [dataclasses.replace(scenes[i], initial=starts[i]) for i in kept], missing
+    return (
+        [lengths[i] for i in kept],
+        [dataclasses.replace(scenes[i], initial=starts[i]) for i in kept],
+        missing,
+    )
 
 
 def sweep(
@@ -191,7 +195,9 @@ def main(argv=None) -> int:
                 for ax in axes[0][len(shown) :]:
                     longer = [x for x in missing if x > longest]
                     ax.set_axis_off()
-                    ax.set_title(f"no {args.start} start for links of {longer[0]:g}" if longer else "", fontsize=9)
+                    ax.set_title(
+                        f"no {args.start} start for links of {longer[0]:g}" if longer else "", fontsize=9
+                    )
                 save(fig, pathlib.Path("tools/figures") / f"{tag}_{args.start}.png", dpi=100)
                 plt.close(fig)
     return 0
