@@ -20,9 +20,9 @@ than e = max(h, 2 L sin(d_theta / 2)), so a grid path at clearance c is a true m
 clearance c - e; and every pose of a true motion at clearance c lies within
 e' = h / sqrt(2) + 2 L sin(d_theta / 4) of a grid pose, so a true motion at clearance c + e'
 gives a grid path at c. If the claim holds, the grid's critical L therefore lies in
-[f(c + e'), f(c - e)], f the formula (the upper end only where c >= e: below it a grid path
-may touch); a grid critical L outside that bracket refutes it.
-"""
+[f(c + e'), f(c - e)], f the formula; a grid critical L outside that bracket refutes it. Where
+c < e the check is not made: a grid step may then jump across the zero-thickness divider
+(at c = 0 every grid lets links of nearly 2w "turn round" through it)."""
 
 from __future__ import annotations
 
@@ -199,10 +199,11 @@ def main(argv=None) -> int:
             lo = formula(width, c + e_near)
             hi = formula(width, c - e) if c >= e else math.inf  # below e a grid path may touch
             ok = lo - args.tol <= got <= hi + args.tol
+            verdict = ("yes" if ok else "NO") if c >= e else "not checked (c < e)"
             bend = turns_round(grid, got - args.tol, c)["bend"]
             print(
                 f"| {width:g} | {c:g} | {formula(width, c):.1f} | {got:.1f} | [{lo:.1f}, {hi:.1f}] | "
-                f"{'yes' if ok else 'NO'} | {'yes' if bend else 'no'} |",
+                f"{verdict} | {'yes' if bend else 'no'} |",
                 flush=True,
             )
             print(f"  (h {grid.cell:g}, d_theta {args.dtheta:g} deg, {time.perf_counter() - t0:.0f} s)",
