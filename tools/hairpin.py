@@ -39,12 +39,10 @@ import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
+from manip.drawing import draw_run, save  # noqa: E402
 from manip.generate import HAIRPIN_STARTS, hairpin  # noqa: E402
-from manip.method import METHOD_NAMES, solve  # noqa: E402
+from manip.method import METHOD_NAMES, plan_scene, solve  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
-
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from plot_run import draw_run, save  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -115,7 +113,11 @@ def sweep(
     Returns (lengths, the run, reached-with-no-collision flags)."""
     lengths = lengths or [step * k for k in range(1, int(2 * width / step) + 1)]
     lengths, scenes, _ = scenes_for(width, lengths, start)
-    run = solve(scenes, method, keep=keep) if method else run_scenes(scenes, MODES[mode], keep=keep)
+    run = (
+        solve(scenes, method, keep=keep)
+        if method
+        else run_scenes(scenes, MODES[mode], keep=keep, planner=plan_scene)
+    )
     return lengths, run, [r.reached and not r.collided for r in run.results]
 
 
