@@ -9,8 +9,8 @@ the hairpin, random and held-out random fields, and batch throughput against the
 Prints markdown tables and writes tools/results/default_method.json:
 - examples 1-3 and their mirror images (manip.generate.mirror), each alone after a warm-up: the
   stage that reached, increments, collisions (exact verifier), field + run time;
-- the hairpin at widths 40, 50, 60, 80: every link length 5, 10, ..., 2w in one batch a width;
-  the longest reached with no collision;
+- the hairpin at widths 40, 50, 60, 80: every link length 5, 10, ..., 2w, each alone (a length
+  for which no default start exists is not run); the longest reached with no collision;
 - OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links, each alone after a warm-up: the
   stage that reached, increments, collided, the first increment at which links touch each other
   (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall and CPU time
@@ -36,6 +36,7 @@ import numpy as np
 import warp as wp
 
 from manip.cli import main as manip_main
+from manip.control import StartError
 from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
@@ -62,6 +63,7 @@ def examples() -> list[dict]:
                     scene=sc.name,
                     reached=r.reached,
                     collided=r.collided,
+                    self_collided=r.self_collided,
                     status=r.status,
                     stage=r.stage,
                     variant=r.planned,
@@ -85,14 +87,28 @@ def hairpins(step: float = 5.0) -> list[dict]:
     for width in WIDTHS:
         lengths = hairpin_lengths(width, step)
         t0 = time.perf_counter()
-        run = solve([hairpin(width, length) for length in lengths], "default")
-        ok = [r.reached and not r.collided for r in run.results]
+        results, unstarted = [], []
+        for length in lengths:  # alone: a length with no default start is not run (StartError)
+            try:
+                results.append(solve([hairpin(width, length)], "default").results[0])
+            except StartError:
+                results.append(None)
+                unstarted.append(length)
+        ok = [r is not None and r.reached and not r.collided and not r.self_collided for r in results]
         longest = max((length for length, good in zip(lengths, ok, strict=True) if good), default=0.0)
         failed = [length for length, good in zip(lengths, ok, strict=True) if not good and length < longest]
-        collided = sum(r.collided for r in run.results)
-        stages = collections.Counter(r.stage for r, good in zip(run.results, ok, strict=True) if good)
+        collided = sum(r.collided for r in results if r is not None)
+        touching = sum(r.self_collided for r in results if r is not None)
+        stages = collections.Counter(r.stage for r, good in zip(results, ok, strict=True) if good)
         rows.append(
-            dict(width=width, longest=longest, failed_below=failed, collided=collided, stages=dict(stages))
+            dict(
+                width=width,
+                longest=longest,
+                failed_below=failed,
+                collided=collided,
+                self_collided=touching,
+                stages=dict(stages),
+            )  # fmt: skip
         )
         print(f"  width {width}: longest {longest:g} ({time.perf_counter() - t0:.0f} s)", flush=True)
     return rows
@@ -130,25 +146,28 @@ def horns() -> list[dict]:
 
 def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
     stages: collections.Counter = collections.Counter()
-    missed, collided, statuses = [], 0, collections.Counter()
+    missed, collided, touching, statuses = [], 0, 0, collections.Counter()
     t0 = time.perf_counter()
     for first in range(seed, seed + n, chunk):
         scenes = [random_scene(s) for s in range(first, min(first + chunk, seed + n))]
         run = solve(scenes, "default")
         for sc, r in zip(scenes, run.results, strict=True):
             collided += r.collided
-            if r.reached and not r.collided:
+            touching += r.self_collided
+            if r.reached and not r.collided and not r.self_collided:
                 stages[r.stage] += 1
             else:
                 missed.append(int(sc.name.split("_")[-1]))
                 statuses[r.status] += 1
     reached = sum(stages.values())
     out = dict(
-        seeds=[seed, seed + n - 1], n=n, reached=reached, collided=collided, stages=dict(stages),
+        seeds=[seed, seed + n - 1], n=n, reached=reached, collided=collided, self_collided=touching,
+        stages=dict(stages),
         missed=missed, missed_status=dict(statuses), seconds=time.perf_counter() - t0,
     )  # fmt: skip
     print(
-        f"  seeds {seed}-{seed + n - 1}: {reached} reached, {collided} collided, stages {dict(stages)}",
+        f"  seeds {seed}-{seed + n - 1}: {reached} reached, {collided} collided, {touching} with links"
+        f" touching, stages {dict(stages)}",
         flush=True,
     )
     return out

@@ -8,8 +8,10 @@ same method with it off, on everything, in one command.
 For each set (random fields from seeds 0.. and 10000.., each from the start in its file;
 Examples 1-3 and their mirror images; the hairpin at widths 40, 50, 60, 80 with links of 5, 10,
 ..., 2w), the default method with `self_collision` on and with `--set self_collision=false`:
-reached with no collision, obstacle collisions and runs in which two links touch (both from the
-exact verifier, RunResult.collided and self_collided), and the scenes reached one way only.
+reached with no collision of either kind, obstacle collisions, runs in which two links touch
+(both from the exact verifier, RunResult.collided and self_collided), and with it off also
+reached with self-contact ignored (the arm as lines that do not see each other); and the scenes
+reached one way only (on: no collision of either kind; off: self-contact ignored).
 The hairpin's row is the longest link reached with neither kind of collision.
 --only cost: the time of an increment of the fast stage's controller (manip.method.FAST) with
 `self_collision` on against off, one thread, random fields 0..149 from their own start, each
@@ -52,10 +54,14 @@ def compare(label: str, scenes: list) -> dict:
         out[f"reached, links touching ({key})"] = sum(bool(r.reached and r.self_collided) for r in runs[key])
         out[f"collided ({key})"] = sum(bool(r.collided) for r in runs[key])
         out[f"self-contact ({key})"] = sum(bool(r.self_collided) for r in runs[key])
+    out["reached, self-contact ignored (off)"] = sum(bool(r.reached and not r.collided) for r in runs["off"])
     names = [sc.name for sc in scenes]
-    on, off = ([_clean(r) for r in runs[k]] for k in ("on", "off"))
+    on = [_clean(r) for r in runs["on"]]
+    off = [bool(r.reached and not r.collided) for r in runs["off"]]
     out["reached on only"] = [n for n, a, b in zip(names, on, off, strict=True) if a and not b]
-    out["reached off only"] = [n for n, a, b in zip(names, on, off, strict=True) if b and not a]
+    out["reached off only (self-contact ignored)"] = [
+        n for n, a, b in zip(names, on, off, strict=True) if b and not a
+    ]
     return out
 
 
@@ -129,7 +135,7 @@ def main(argv=None) -> int:
     for key, rows in out.items():
         print(f"\n{key}\n{_table(rows)}")
         for row in rows:
-            for k in ("reached on only", "reached off only"):
+            for k in ("reached on only", "reached off only (self-contact ignored)"):
                 if row.get(k):
                     print(f"  {row['set']}: {k}: {' '.join(row[k])}")
     RESULTS.mkdir(exist_ok=True)
