@@ -5,8 +5,8 @@ launches chunks of increments and turns the history into frames. Per increment:
 
 - settling (eq 6): n_c control points along each link; tau = sum_i sin(beta_i) i / n_c with
   beta_i the angle from the link to the field's descent direction; link k turns by d_theta in
-  the sense of tau, proximal link first; distal links are carried (translated, or swung
-  rigidly, a setting) and then settle in turn.
+  the sense of tau, proximal link first; distal links are carried (translated: their absolute
+  angles stay) and then settle in turn.
 - geometry 1, the paper as read: after link k moves, the link is tested against the margin
   around every obstacle, wall and the envelope edge; on a hit ELLIPSE turns it the other way
   (toward the side of the chord with less ellipse, eq 12 and §2.2), then BACK checks links
@@ -751,14 +751,10 @@ def turn_link(
     n: int,
     k: int,
     amount: wp.float64,
-    carry: int,
 ):
-    """Add `amount` to link k's turn this increment (and, where the distal chain swings
-    (carry 1), to every link after it), then recompute joints k + 1 .. n."""
+    """Add `amount` to link k's turn this increment, then recompute joints k + 1 .. n (the
+    distal links translate)."""
     delta[sceneid, k] = delta[sceneid, k] + amount
-    if carry == 1:
-        for j in range(k + 1, n):
-            delta[sceneid, j] = delta[sceneid, j] + amount
     for j in range(k, n):
         a = angle[sceneid, j] + delta[sceneid, j]
         joint[sceneid, j + 1] = joint[sceneid, j] + link_length[sceneid, j] * wp.vec2d(wp.cos(a), wp.sin(a))
@@ -914,7 +910,6 @@ def control_kernels(scalar_name: str):
         # Control, per batch:
         geometry: int,
         margin_shape: int,
-        carry: int,
         net: int,
         cap: wp.float64,  # per-link turn cap, in steps
         back: int,
@@ -1200,13 +1195,11 @@ def control_kernels(scalar_name: str):
                             corrections += 1
                             moved_links = moved_links | (1 << wp.min(k, 30))
                             # BACK (eq 14 as SPEC §4 reads it): the tip moved by the
-                            # correction (repulse - turn) about the lever of the carried chain.
+                            # correction (repulse - turn) about the link's own length.
                             lever = lk
-                            if carry == 1:
-                                lever = lt
                             corr = repulse - turn
                             turn = repulse
-                            turn_link(angle, delta, joint, link_length, sceneid, n, k, turn, carry)
+                            turn_link(angle, delta, joint, link_length, sceneid, n, k, turn)
                             if back != 0 and k + 1 < n:
                                 # The most distal link turns back so the tip moves back by the
                                 # displacement the correction gave it: eq 14's dtheta_k l_t / l_n
@@ -1214,9 +1207,6 @@ def control_kernels(scalar_name: str):
                                 # general its projection (least tip error with link n alone).
                                 ln = link_length[sceneid, n - 1]
                                 lever_dir = u
-                                if carry == 1:
-                                    lever_dir = joint[sceneid, n] - pk
-                                    lever_dir = lever_dir / wp.max(wp.length(lever_dir), wp.float64(1e-300))
                                 shift = (corr * lever) * wp.vec2d(-lever_dir[1], lever_dir[0])
                                 an = angle[sceneid, n - 1] + delta[sceneid, n - 1]
                                 dn = -wp.dot(shift, wp.vec2d(-wp.sin(an), wp.cos(an))) / ln
@@ -1258,11 +1248,9 @@ def control_kernels(scalar_name: str):
                                         corrections += 1
                                         moved_links = moved_links | (1 << wp.min(j, 30))
                                         dj = wp.min(dk * lever / lj, capr)
-                                        turn_link(
-                                            angle, delta, joint, link_length, sceneid, n, j, jside * dj, carry
-                                        )
+                                        turn_link(angle, delta, joint, link_length, sceneid, n, j, jside * dj)
                             continue
-                    turn_link(angle, delta, joint, link_length, sceneid, n, k, turn, carry)
+                    turn_link(angle, delta, joint, link_length, sceneid, n, k, turn)
 
             # ---- exact clearance of every link at the start of the increment (and contacts).
             # Exact clearances within rch: what this increment's proposal could use, plus the
@@ -1423,41 +1411,6 @@ def control_kernels(scalar_name: str):
             # bounds how far the whole increment moves any point of link j; recompute the exact
             # clearances at the new t; stop at t = 1 or after nadvance steps.
             scale = one
-            if net == 2 and geometry != 0:
-                # Per link: proximal to distal, link k's bound D_k = R + l_k |dtheta_k|
-                # (R from the links before it) must stay within net_room of its room (clearance
-                # less the floor); where it does not, link k's own turn shrinks, or, if the links
-                # before it already use the room, they all shrink by one factor and link k
-                # stands still. Shrinking only lowers every bound, so the whole straight path
-                # stays safe, and links beyond a blocked one keep moving.
-                floor = net_floor[sceneid]
-                before = zero
-                after = zero
-                reachd = zero
-                for k in range(n):
-                    lk = link_length[sceneid, k]
-                    before += wp.abs(delta[sceneid, k])
-                    room = net_room * wp.max(link_clearance[sceneid, k] - floor, zero)
-                    own = lk * wp.abs(delta[sceneid, k])
-                    if reachd + own > room:
-                        if reachd <= room:
-                            delta[sceneid, k] = delta[sceneid, k] * (room - reachd) / own
-                            own = room - reachd
-                        else:
-                            shrink = room / reachd
-                            for i in range(k):
-                                delta[sceneid, i] = delta[sceneid, i] * shrink
-                            reachd = room
-                            delta[sceneid, k] = zero
-                            own = zero
-                    reachd += own
-                for k in range(n):
-                    after += wp.abs(delta[sceneid, k])
-                if before > zero and after < before:
-                    scale = after / before
-                for k in range(n):
-                    delta[sceneid, k] = delta[sceneid, k] / scale if scale > zero else zero
-                # (delta is multiplied by scale below; the division keeps the limited turns exact)
             if net == 1 and geometry != 0:
                 # Lazily: a link's clearance at t is at least its exact clearance at the t' it was
                 # last computed (capped at rch, as the bound beyond rch is), less (t - t') D_k, for

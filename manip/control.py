@@ -31,7 +31,6 @@ from manip.field import launch_pool as _executor
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
-from manip.kernels.field import split as _split
 from manip.plan import PlanSettings
 from manip.scene import Scene
 
@@ -49,8 +48,6 @@ STATUS = {
 GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
 PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
-CARRIES = ("translate", "swing")
-NET_SHAPES = ("uniform", "per-link")
 FLOORS = ("margin", "start")
 FOLDS = {
     "across": (0.97, 0.9, 0.75, 0.5, 0.3, 0.99, 0.995, 0.998),
@@ -69,17 +66,10 @@ class ControlSettings:
     margin_shape: str = "grown"
     """'grown': margin ellipse with semi-axes (u + m, v + m), the paper's; 'offset': every
     point closer than m to the true ellipse (a true gap m, also at the ends of thin ellipses)"""
-    carry: str = "translate"
-    """how distal links follow when link k turns: 'translate' (their absolute angles stay) or
-    'swing' (the distal chain turns rigidly with link k)"""
     net: bool = True
     """exact safety net (not in settle mode): no point of a link may move past half its exact
-    clearance (less a floor of m_min / 2) in one increment"""
-    net_shape: str = "uniform"
-    """'uniform' (default): scale the whole increment by conservative advancement (`advance`
-    steps); 'per-link': limit each link's turn (and, where needed, the links before it), so
-    links beyond a blocked one keep moving. Measured worse for every mode (it bends the
-    slide projection's direction): Example 1 and the width-50 hairpin at 45 stall"""
+    clearance (less a floor of m_min / 2) in one increment: the whole increment scaled by
+    conservative advancement (`advance` steps)"""
     approach: float = 0.0
     """final approach: within this many grid cells of the goal, the tip steps straight to the
     goal (minimum-norm joint step); 0 = off. Slide mode only"""
@@ -140,7 +130,7 @@ class ControlSettings:
     more than d_theta (one step's largest turn; a descent at rest zig-zags by up to that) from
     where it was when the tip last made progress or the arm last moved that far; 0 = off"""
     self_collision: bool = False
-    """slide mode with the uniform net: links keep off each other as they keep off obstacles:
+    """slide mode with the net: links keep off each other as they keep off obstacles:
     a soft contact between every two non-neighbouring links within the contact band, the net's
     floor kept between them (conservative advancement on their relative motion), and
     neighbours kept FOLD_LIMIT from folded onto each other (kernels/control.py). Off: links
@@ -168,12 +158,8 @@ class ControlSettings:
             problems.append(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.start not in FOLDS:
             problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
-        if self.net_shape not in NET_SHAPES:
-            problems.append(f"net_shape must be one of {NET_SHAPES}, got {self.net_shape!r}")
         if self.floor not in FLOORS:
             problems.append(f"floor must be one of {FLOORS}, got {self.floor!r}")
-        if self.carry not in CARRIES:
-            problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
         if (
             not isinstance(self.shake_seed, int)
             or isinstance(self.shake_seed, bool)
@@ -203,8 +189,8 @@ class ControlSettings:
             problems.append(f"renorm and stride need mode 'slide', got {self.mode!r}")
         if not isinstance(self.self_collision, bool):
             problems.append(f"self_collision must be true or false, got {self.self_collision!r}")
-        elif self.self_collision and not (self.mode == "slide" and self.net and self.net_shape == "uniform"):
-            problems.append("self_collision needs mode 'slide' with the uniform net")
+        elif self.self_collision and not (self.mode == "slide" and self.net):
+            problems.append("self_collision needs mode 'slide' with the net")
         if self.plan is not None and self.mode != "slide":
             problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
@@ -533,9 +519,6 @@ class Controller:
         samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
         self.phi_nlane = 1
         """scenes a group of `phi` holds (`field.phi_lane` with `field.nlane` works the same)"""
-        self.balance = True
-        """launch the running scenes only, split evenly across threads (False: every scene, the
-        batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
         """the running scenes' ids, first, for each chunk's launch"""
         self.claims = wp.zeros(1, dtype=wp.int32, device=d)
@@ -544,9 +527,6 @@ class Controller:
         """shortcuts that change no result: the safety net computes exactly only the links whose
         bound limits a step, and the projection skips contacts that nothing has moved since they
         were found satisfied (False: the long way; tests/test_control.py holds them bit for bit)"""
-        self.dynamic = True
-        """CPU threads take the running scenes one at a time (False: each an even share by count;
-        results are the same: tools/bench_batch.py --ab R --static compares)"""
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         turn_unit = None
@@ -601,15 +581,13 @@ class Controller:
         )
         return out.numpy().copy()
 
-    def _split_launch(self, launch_for, n: int, whole: bool = False):
-        """launch_for(start, count) over `order[0:n]` on the CPU threads: an even share each,
-        or with `whole` all n each (the kernels then take scenes from a shared counter)."""
+    def _split_launch(self, launch_for, n: int):
+        """launch_for(start, count) over `order[0:n]`: on the CPU threads all n each (the
+        kernels then take scenes from a shared counter), else one launch."""
         if self.executor is None or not self.batch.device.is_cpu:
             launch_for(0, n)
             return
-        nthread = self.executor.nthread
-        pieces = [(0, n)] * nthread if whole else _split(n, nthread)
-        futures = [self.executor.submit(launch_for, start, count) for start, count in pieces]
+        futures = [self.executor.submit(launch_for, 0, n) for _ in range(self.executor.nthread)]
         for f in futures:
             f.result()
 
@@ -619,17 +597,14 @@ class Controller:
         none is left (kernels/claim.py), each scene's exact check (kernels/verify.py
         check_scene) right after its increments, while its states are in cache: the threads
         finish together however the scenes' costs vary (an even split by count left one
-        thread idle for a fifth of a chunk). Otherwise (`balance` False, a GPU, one thread) a
-        static split, each scene checked the same way."""
+        thread idle for a fifth of a chunk). Otherwise (a GPU, one thread) one launch of them
+        all, each scene checked the same way."""
         b, s, k = self.batch, self.settings, self.kernels
-        if self.balance:
-            running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
-        else:  # every scene, in a static split (finished ones return at once): for benchmarks
-            running = np.arange(b.nscene, dtype=np.int32)
+        running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
         self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
         self.done.zero_()
         nrun = len(running)
-        dynamic = self.balance and self.dynamic and self.executor is not None and b.device.is_cpu
+        dynamic = self.executor is not None and b.device.is_cpu
         if dynamic:
             self.claims.zero_()
 
@@ -664,8 +639,7 @@ class Controller:
                     self.net_floor,
                     GEOMETRY[s.mode],
                     MARGIN_SHAPES.index(s.margin_shape),
-                    CARRIES.index(s.carry),
-                    (NET_SHAPES.index(s.net_shape) + 1) if s.net else 0,
+                    int(s.net),
                     float(s.cap),
                     int(s.back),
                     s.back_limit,
@@ -733,7 +707,7 @@ class Controller:
                 device=b.device,
             )
 
-        self._split_launch(increment, nrun, whole=dynamic)
+        self._split_launch(increment, nrun)
 
     def advance(self) -> tuple[np.ndarray, np.ndarray]:
         """One chunk of increments for every running scene, then the exact check of its motion.

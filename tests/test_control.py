@@ -385,29 +385,22 @@ def _assert_same_runs(runs_a, runs_b):
         assert [getattr(a, f) for f in fields] == [getattr(b, f) for f in fields], a.scene.name
 
 
-def test_running_scene_balance_and_scene_major_field_change_nothing():
-    """Launching only the running scenes (Controller.balance), taken one at a time by the
-    threads from a shared counter (Controller.dynamic), from a scene-major copy of the field
-    (Controller.phi), against every scene in static halves from the lane view and against the
-    running scenes in even shares: the same runs, bit for bit, on scenes that stop at
-    different times."""
+def test_shared_counter_and_scene_major_field_change_nothing():
+    """The running scenes taken one at a time by the threads from a shared counter, from a
+    scene-major copy of the field (Controller.phi), against one thread's launch of them all
+    from the lane view: the same runs, bit for bit, on scenes that stop at different times."""
     from manip.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
     control = dataclasses.replace(MODES["slide"], chunk=64)
 
-    def before(ctl, watch):  # the earlier launch: every scene, static halves, the lane view
-        ctl.balance = False
+    def lane_view(ctl, watch):
         ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
-    def static(ctl, watch):  # the running scenes, each thread an even share by count
-        ctl.dynamic = False
-
-    hooks = (before, static, None)
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in hooks]
-    assert len({r.increments for r in runs[2]}) > 6
-    _assert_same_runs(runs[0], runs[2])
-    _assert_same_runs(runs[1], runs[2])
+    one = run_scenes(scenes, dataclasses.replace(control, threads=1), keep=True, on_start=lane_view).results
+    two = run_scenes(scenes, dataclasses.replace(control, threads=2), keep=True).results
+    assert len({r.increments for r in two}) > 6
+    _assert_same_runs(one, two)
 
 
 @wp.kernel
@@ -486,14 +479,10 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     (kernels/verify.py check_scene), in chunks of 4 (a check that missed a chunk's end would
     show). Settling alone collides on most of these fields: the verifier's own kernel, run on
     each whole kept history as one chunk, finds the same first touching increment, both with
-    the threads taking scenes from the shared counter and with the even split."""
+    two threads taking scenes from the shared counter and with one thread's launch."""
     scenes = [random_scene(s) for s in range(24)]
     control = dataclasses.replace(MODES["settle"], chunk=4)
-
-    def static(ctl, watch):
-        ctl.dynamic = False
-
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (static, None)]
+    runs = [run_scenes(scenes, dataclasses.replace(control, threads=t), keep=True).results for t in (1, 2)]
     assert sum(r.collided for r in runs[1]) >= 12
     _assert_same_runs(*runs)
     for r in runs[1]:

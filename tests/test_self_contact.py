@@ -328,13 +328,12 @@ def test_self_collision_keeps_links_apart_all_along_the_motion():
     assert sum(r.self_collided for r in off) > 0
 
 
-def test_self_collision_needs_the_slide_controller_and_its_uniform_net():
+def test_self_collision_needs_the_slide_controller_and_its_net():
     for bad in (
         dict(mode="paper"),
         dict(mode="slide", net=False),
-        dict(mode="slide", net_shape="per-link"),
     ):
-        with pytest.raises(ValueError, match="self_collision needs mode 'slide' with the uniform net"):
+        with pytest.raises(ValueError, match="self_collision needs mode 'slide' with the net"):
             ControlSettings(self_collision=True, **bad)
     with pytest.raises(ValueError, match="self_collision must be true or false"):
         ControlSettings(mode="slide", self_collision=1)

@@ -2,10 +2,8 @@
 
     python tools/bench_batch.py                 # a few minutes: 10,000 scenes are generated first
     python tools/bench_batch.py --sizes 1,100,1000 --method paper
-    python tools/bench_batch.py --sizes 1000 --ab 3   # static halves and lane view vs the launch
     python tools/bench_batch.py --ab 3 --method settle --versus-method paper   # two methods
     python tools/bench_batch.py --ab 3 --set stages=fast --versus-set freeze=0   # one setting
-    python tools/bench_batch.py --ab 3 --set stages=fast --static   # even split vs shared counter
     python tools/bench_batch.py --sizes 3000 --generate-only   # the generator's rate alone
     python tools/bench_batch.py --sizes 1000 --set stages=fast --repeat 5   # median, best, CPU
     python tools/bench_batch.py --sizes 1000 --set stages=fast --self-all   # self-contact all along
@@ -14,7 +12,7 @@
 
 What runs is `manip batch`'s `--method NAME --set KEY=VALUE` (manip.method.method and
 parse_set; the presets as such items: docs/presets.md), default the default method. The
-controller hooks (--ab's launches, --self-all) reach the method's first stage.
+controller hook (--self-all) reaches the method's first stage.
 
 Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
 speed is reported on its own line). Each batch size runs the first N scenes through
@@ -79,8 +77,7 @@ def main(argv=None) -> int:
         type=int,
         default=0,
         metavar="ROUNDS",
-        help="instead: batch 1000, a baseline launch (static halves, lane-view field) and the package's, "
-        "interleaved",
+        help="instead: batch 1000, the baseline (--versus-method / --versus-set) and --method, interleaved",
     )
     ap.add_argument(
         "--generate-only",
@@ -88,14 +85,9 @@ def main(argv=None) -> int:
         help="only make the scenes (the largest size's count) and print the generation rate",
     )
     ap.add_argument(
-        "--static",
-        action="store_true",
-        help="with --ab: the baseline is the same method with the threads' even split by count",
-    )
-    ap.add_argument(
         "--versus-method",
         metavar="NAME",
-        help="with --ab: the baseline is this method (same scenes, interleaved), not the halves launch",
+        help="with --ab: the baseline is this method (same scenes, interleaved)",
     )
     ap.add_argument(
         "--versus-set",
@@ -144,10 +136,10 @@ def main(argv=None) -> int:
             baseline = method(args.versus_method or args.method, parse_set(items))
         except ValueError as e:
             ap.error(f"--versus-method/--versus-set: {e}")
-    if (versus or args.static) and not args.ab:
-        ap.error("--versus-method, --versus-set and --static need --ab ROUNDS")
-    if versus and args.static:
-        ap.error("--versus-method/--versus-set and --static are two different baselines: give one")
+    if versus and not args.ab:
+        ap.error("--versus-method and --versus-set need --ab ROUNDS")
+    if args.ab and not versus:
+        ap.error("--ab needs a baseline: --versus-method or --versus-set")
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
     scenes = [random_scene(seed) for seed in range(max(sizes))]
@@ -160,10 +152,6 @@ def main(argv=None) -> int:
         solve(scenes[:2], baseline)
         arms = [(row_name(baseline), baseline, None), (row_name(how), how, None)]
         return interleave(scenes[:1000], arms, args.ab)
-    if args.ab and args.static:
-        return interleave(scenes[:1000], [("static", how, static), ("dynamic", how, None)], args.ab)
-    if args.ab:
-        return interleave(scenes[:1000], [("halves", how, halves), ("manip", how, None)], args.ab)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
     extra = " best runs/s | CPU core-s per 1000 runs |" if args.repeat > 1 else ""
@@ -212,19 +200,6 @@ def self_all(ctl, watch) -> None:
     (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
     if hasattr(ctl.check, "self_all"):
         ctl.check.self_all = 1
-
-
-def halves(ctl, watch) -> None:
-    """solve on_start hook: a simpler launch as a baseline (every scene in static halves,
-    the field read through its lane view); results are the same."""
-    ctl.balance = False
-    ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
-
-
-def static(ctl, watch) -> None:
-    """solve on_start hook: each thread an even share of the running scenes by count,
-    instead of taking them from the shared counter (kernels/claim.py); results are the same."""
-    ctl.dynamic = False
 
 
 def interleave(scenes, arms, rounds: int) -> int:
