@@ -31,6 +31,17 @@ from manip.field import launch_pool as _executor
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
+from manip.kernels.types import (
+    Contact,
+    DisableBit,
+    EnableBit,
+    Floor,
+    Limits,
+    MarginShape,
+    Option,
+    Proposal,
+    Runtime,
+)
 from manip.plan import PlanSettings
 from manip.scene import Scene
 
@@ -45,7 +56,7 @@ STATUS = {
 }
 """Why a scene stopped."""
 
-GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
+GEOMETRY = {"settle": Contact.NONE, "paper": Contact.PAPER, "slide": Contact.SLIDE}
 PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
 FLOORS = ("margin", "start")
@@ -198,6 +209,50 @@ class ControlSettings:
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def options(s: ControlSettings) -> tuple[Option, Limits, Runtime]:
+    """The method, the limits and the runtime of a run (kernels/types.py) from its settings."""
+    slide = s.mode == "slide"
+    enable = EnableBit(0)
+    for bit, on in (
+        (EnableBit.APPROACH, slide and s.approach > 0),
+        (EnableBit.SHAKE, s.shake[1] > 0),
+        (EnableBit.SHAKE_NEAR, s.shake_near),
+        (EnableBit.RENORM, s.renorm),
+        (EnableBit.STRIDE, s.stride > 1.0),
+        (EnableBit.SELF_CONTACT, s.self_collision),
+    ):
+        if on:
+            enable |= bit
+    disable = DisableBit(0)
+    if not s.net:
+        disable |= DisableBit.NET
+    if not s.back:
+        disable |= DisableBit.BACK
+    option = Option(
+        contact=GEOMETRY[s.mode],
+        proposal=Proposal(PROPOSALS.index(s.proposal)),
+        margin_shape=MarginShape(MARGIN_SHAPES.index(s.margin_shape)),
+        enable=enable,
+        disable=disable,
+        floor=Floor(FLOORS.index(s.floor)),
+        approach=float(s.approach) if slide else 0.0,
+        cap=float(s.cap),
+        back_limit=s.back_limit,
+        tip_weight=float(s.tip_weight),
+        follow_weight=float(s.follow_weight),
+        sweeps=s.sweeps,
+        advance=s.advance,
+        shake_after=int(s.shake[0]),
+        shake_len=int(s.shake[1]),
+        shake_grow=float(s.shake_grow),
+        shake_seed=s.shake_seed,
+        stride=float(s.stride),
+        net_room=float(s.net_room),
+        start=s.start,
+    )
+    return option, Limits(s.stall, s.budget, s.freeze), Runtime(s.chunk, s.threads, s.substeps)
 
 
 _SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
@@ -420,7 +475,10 @@ class Controller:
         self.batch = batch
         self.field = field
         self.settings = settings
-        s = settings
+        self.option, self.limits, self.runtime = options(settings)
+        """what an increment does, when a run stops, how it is computed (kernels/types.py); a
+        caller may replace them before `run`"""
+        opt, rt = self.option, self.runtime
         n = batch.nscene
         d = batch.device
         self.kernels = control_kernels.control_kernels(field.dtype)
@@ -436,7 +494,7 @@ class Controller:
             if given is None:
                 given = sc.initial
             if given is None:
-                given = default_start(sc, -grad[sceneid, 0], s.start)
+                given = default_start(sc, -grad[sceneid, 0], opt.start)
             starts.append(np.asarray(given, np.float64))
         self.initial = starts
         angle = np.zeros((n, nl))
@@ -475,9 +533,9 @@ class Controller:
         self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
         self.margin = wp.array(np.array([sc.margin for sc in scenes]), dtype=wp.vec2d, device=d)
         self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
-        approach = s.approach * batch.grid_spacing_np if s.mode == "slide" else np.zeros(n)
+        approach = opt.approach * batch.grid_spacing_np
         self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
-        biggest_turn = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        biggest_turn = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
         self.reach = wp.array(
             3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
             dtype=wp.float64,
@@ -495,16 +553,16 @@ class Controller:
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
         self.contact_other = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec2d, device=d)
         """self-contact: each contact's other link (-1 none, -2 a fold) and place along it"""
-        npair = nl * nl if s.self_collision else 1
+        npair = nl * nl if opt.enabled(EnableBit.SELF_CONTACT) else 1
         self.pair_dist = wp.zeros((n, npair), dtype=wp.float64, device=d)
         self.pair_t = wp.zeros((n, npair), dtype=wp.float64, device=d)
         """self-contact: the distance of links a, b at [a nlink + b], and the t it is exact at"""
         self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
-        npath = control_kernels.NPATH if s.proposal == "follow" else 1
+        npath = control_kernels.NPATH if opt.proposal == Proposal.FOLLOW else 1
         self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
         """the tip's past path, a ring of NPATH points (follow proposal) [units]"""
         self.tip_count = wp.zeros(n, dtype=wp.int32, device=d)
-        c = s.chunk
+        c = rt.chunk
         self.angle_out = wp.zeros((n, c, nl), dtype=wp.float64, device=d)
         self.clearance_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         self.corrections_out = wp.zeros((n, c), dtype=wp.int32, device=d)
@@ -514,7 +572,7 @@ class Controller:
         self.margin_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
-        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(s.threads), d)
+        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(rt.threads), d)
         """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
         samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
         self.phi_nlane = 1
@@ -523,26 +581,22 @@ class Controller:
         """the running scenes' ids, first, for each chunk's launch"""
         self.claims = wp.zeros(1, dtype=wp.int32, device=d)
         """the shared counter the threads take scenes from (kernels/claim.py)"""
-        self.shortcuts = True
-        """shortcuts that change no result: the safety net computes exactly only the links whose
-        bound limits a step, and the projection skips contacts that nothing has moved since they
-        were found satisfied (False: the long way; tests/test_control.py holds them bit for bit)"""
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         turn_unit = None
-        if s.stride > 1.0:  # stride mode: `substeps` states per this much turn [rad]
-            unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        if opt.enabled(EnableBit.STRIDE):  # `substeps` states per this much turn [rad]
+            unit = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
             turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        self.check = verify_kernels.check_state(batch, s.substeps, turn_unit=turn_unit)
+        self.check = verify_kernels.check_state(batch, rt.substeps, turn_unit=turn_unit)
         """the exact check's inputs and scratch (kernels/verify.py), made once a batch; its
         `self_collided_at` (nscene,) is each run's first self-contact (0: the start)"""
         verify_kernels.check_start(self.check, self.angle)
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
-        self.executor = _executor(s.threads)
+        self.executor = _executor(rt.threads)
         floor = 0.5 * np.array([sc.margin[0] for sc in scenes])
-        if s.floor == "start":
+        if opt.floor == Floor.START:
             floor = np.minimum(floor, 0.5 * self.start_clearance())
         self.net_floor = wp.array(floor, dtype=wp.float64, device=d)
         """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
@@ -599,7 +653,7 @@ class Controller:
         finish together however the scenes' costs vary (an even split by count left one
         thread idle for a fifth of a chunk). Otherwise (a GPU, one thread) one launch of them
         all, each scene checked the same way."""
-        b, s, k = self.batch, self.settings, self.kernels
+        b, opt, lim, k = self.batch, self.option, self.limits, self.kernels
         running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
         self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
         self.done.zero_()
@@ -637,31 +691,31 @@ class Controller:
                     self.approach_radius,
                     self.reach,
                     self.net_floor,
-                    GEOMETRY[s.mode],
-                    MARGIN_SHAPES.index(s.margin_shape),
-                    int(s.net),
-                    float(s.cap),
-                    int(s.back),
-                    s.back_limit,
-                    PROPOSALS.index(s.proposal),
-                    float(s.tip_weight),
-                    float(s.follow_weight),
-                    s.sweeps,
-                    s.advance,
-                    int(s.shake[0]),
-                    int(s.shake[1]),
-                    float(s.shake_grow),
-                    int(s.shake_near),
-                    s.shake_seed,
-                    s.stall,
-                    s.budget,
-                    s.chunk,
-                    int(s.renorm),
-                    float(s.stride),
-                    float(s.net_room),
-                    s.freeze,
-                    int(self.shortcuts),
-                    int(s.self_collision),
+                    int(opt.contact),
+                    int(opt.margin_shape),
+                    int(not opt.disabled(DisableBit.NET)),
+                    opt.cap,
+                    int(not opt.disabled(DisableBit.BACK)),
+                    opt.back_limit,
+                    int(opt.proposal),
+                    opt.tip_weight,
+                    opt.follow_weight,
+                    opt.sweeps,
+                    opt.advance,
+                    opt.shake_after,
+                    opt.shake_len,
+                    opt.shake_grow,
+                    int(opt.enabled(EnableBit.SHAKE_NEAR)),
+                    opt.shake_seed,
+                    lim.stall,
+                    lim.budget,
+                    self.runtime.chunk,
+                    int(opt.enabled(EnableBit.RENORM)),
+                    opt.stride,
+                    opt.net_room,
+                    lim.freeze,
+                    int(not opt.disabled(DisableBit.LAZY)),
+                    int(opt.enabled(EnableBit.SELF_CONTACT)),
                     start,
                     self.order,
                     self.claims,

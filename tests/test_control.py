@@ -18,6 +18,7 @@ import warp as wp
 from manip.kernels import control as ck
 from manip.kernels import verify as vk
 from manip.kernels.claim import take
+from manip.kernels.types import DisableBit
 
 from manip import geometry
 from manip.batch import SceneBatch
@@ -493,10 +494,11 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
 
 
 def test_shortcuts_take_the_steps_of_the_long_way():
-    """Controller.shortcuts: the safety net computes exactly only the link whose lower bound
-    (its exact clearance at an earlier t, less the motion since) limits a step, until that link
-    is exact, and only the joints up to it; the projection stops a sweep at the contacts that
-    nothing has moved since the last sweep found them satisfied. The same runs, bit for bit,
+    """The shortcuts (off with kernels/types.py DisableBit.LAZY): the safety net computes
+    exactly only the link whose lower bound (its exact clearance at an earlier t, less the
+    motion since) limits a step, until that link is exact, and only the joints up to it; the
+    projection stops a sweep at the contacts that nothing has moved since the last sweep found
+    them satisfied. The same runs, bit for bit,
     as the long way (every link at every step, every contact in every sweep), on random fields
     where the net steps more than once (0-11, and 5, 26, 30, 39, where half the room scaled
     hundreds of increments; 31 and 58, where a step computes a link beyond the one before it
@@ -504,7 +506,7 @@ def test_shortcuts_take_the_steps_of_the_long_way():
     scenes = [random_scene(s) for s in (*range(12), 5, 26, 30, 39, 31, 58)]
 
     def long_way(ctl, watch):
-        ctl.shortcuts = False
+        ctl.option = dataclasses.replace(ctl.option, disable=ctl.option.disable | DisableBit.LAZY)
 
     controls = [dataclasses.replace(MODES["slide-fast"], net_room=room) for room in (0.5, 1.0)]
     controls.append(MODES["slide"])
