@@ -1,9 +1,12 @@
-"""The controller's types: what a run is asked to do (`Option`, `Limits`, `Runtime`).
+"""The controller's types: what a run is asked to do (`Option`, `Limits`, `Runtime`) and the
+device data the increment reads and writes (`Model`, `State`, `Scratch`, `Out`, `OptionData`).
 
-`Option` is the method: which contact layer (`Contact`), which proposal, and the switches
-(`EnableBit`, `DisableBit`) and numbers of an increment. `Limits` says when a run stops and
-`Runtime` how it is computed; neither changes what an increment does. The host derives all
-three from the recorded settings (manip/control.py `options`).
+`Option` is the method: which contact layer (`Contact`, compiled in: kernels/control.py builds
+the increment once per contact layer and field dtype), which proposal, and the switches
+(`EnableBit`, `DisableBit`) and numbers of an increment, read at run time, so the methods'
+stages share one compiled kernel. `Limits` says when a run stops and `Runtime` how it is
+computed; neither changes what an increment does. The host derives all three from the
+recorded settings (manip/control.py `options`).
 """
 
 # No `from __future__ import annotations`: Warp reads struct field types from live annotations.
@@ -146,3 +149,116 @@ class Runtime:
     """CPU launch threads (None: one a core)"""
     substeps: int = 4
     """verifier states per increment"""
+
+
+@wp.struct
+class OptionData:
+    """`Option` and `Limits` as the increment reads them."""
+
+    enable: int  # EnableBit
+    disable: int  # DisableBit
+    proposal: int  # Proposal
+    margin_shape: int  # MarginShape
+    cap: wp.float64  # per-link turn cap [d_theta]
+    back_limit: int
+    tip_weight: wp.float64
+    follow_weight: wp.float64
+    nsweep: int
+    nadvance: int
+    shake_after: int
+    shake_len: int
+    shake_grow: wp.float64
+    shake_seed: int  # seeds the shake's random directions with the scene's own key
+    stride: wp.float64  # largest step where the arm is clear [d_theta]
+    net_room: wp.float64  # share of a link's room (clearance less floor) one net step may use
+    stall_window: int
+    budget: int
+    freeze: int  # increments within d_theta of an anchor before a run stops as frozen
+
+
+@wp.struct
+class Model:
+    """The scenes and their per-scene control numbers (SceneBatch's arrays, nscene first)."""
+
+    base: wp.array(dtype=wp.vec2d)
+    link_length: wp.array2d(dtype=wp.float64)
+    nlink: wp.array(dtype=wp.int32)
+    envelope_size: wp.array(dtype=wp.vec2d)
+    goal: wp.array(dtype=wp.vec2d)
+    goal_tolerance: wp.array(dtype=wp.float64)
+    obstacle_center: wp.array2d(dtype=wp.vec2d)
+    obstacle_radii: wp.array2d(dtype=wp.vec2d)
+    obstacle_angle: wp.array2d(dtype=wp.float64)
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d)  # (cos, sin) of obstacle_angle
+    nobstacle: wp.array(dtype=wp.int32)
+    wall_start: wp.array2d(dtype=wp.vec2d)
+    wall_end: wp.array2d(dtype=wp.vec2d)
+    nwall: wp.array(dtype=wp.int32)
+    grid_spacing: wp.array(dtype=wp.float64)
+    grid_shape: wp.array(dtype=wp.vec2i)
+    step: wp.array(dtype=wp.float64)  # d_theta [rad]
+    margin: wp.array(dtype=wp.vec2d)  # (m_min, m_max) [units]
+    control_points: wp.array(dtype=wp.int32)
+    approach_radius: wp.array(dtype=wp.float64)  # [units]
+    reach: wp.array(dtype=wp.float64)  # clearances exact within this, bounded beyond [units]
+    net_floor: wp.array(dtype=wp.float64)  # the safety net's floor [units]
+
+
+@wp.struct
+class State:
+    """Each scene's run so far (nscene, ...), kept from chunk to chunk."""
+
+    angle: wp.array2d(dtype=wp.float64)  # absolute link angles [rad]
+    status: wp.array(dtype=wp.int32)
+    increments: wp.array(dtype=wp.int32)
+    best_distance: wp.array(dtype=wp.float64)
+    best_depth: wp.array(dtype=wp.float64)
+    best_at: wp.array(dtype=wp.int32)
+    anchor: wp.array2d(dtype=wp.float64)  # freeze: the angles the arm has stayed near
+    anchor_at: wp.array(dtype=wp.int32)  # freeze: the increment `anchor` was set
+    least_clearance: wp.array(dtype=wp.float64)  # the run's smallest clearance so far
+    total_corrections: wp.array(dtype=wp.int64)  # the run's soft-contact corrections so far
+    total_scaled: wp.array(dtype=wp.int32)  # the run's increments the net scaled down so far
+    tip_path: wp.array2d(dtype=wp.vec2d)  # follow: the tip's past path, a ring of NPATH
+    tip_count: wp.array(dtype=wp.int32)
+    angle_before: wp.array2d(dtype=wp.float64)  # the angles at the chunk's start
+    increments_before: wp.array(dtype=wp.int32)  # the increments at the chunk's start
+    collided_at: wp.array(dtype=wp.int32)  # the first touching increment, -1
+
+
+@wp.struct
+class Scratch:
+    """An increment's working arrays (nscene, ...)."""
+
+    joint: wp.array2d(dtype=wp.vec2d)
+    direction: wp.array2d(dtype=wp.vec2d)  # (cos, sin) of each link's angle
+    delta: wp.array2d(dtype=wp.float64)  # each link's turn this increment [rad]
+    link_clearance: wp.array2d(dtype=wp.float64)
+    clearance_t: wp.array2d(dtype=wp.float64)  # the net: the t each link_clearance is exact at
+    contact_link: wp.array2d(dtype=wp.int32)
+    contact_geom: wp.array2d(dtype=wp.vec4d)  # (place along the link, normal, clearance)
+    contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (other link or -2 fold, place)
+    pair_dist: wp.array2d(dtype=wp.float64)  # self-contact: pair (a, b) at [a n + b]
+    pair_t: wp.array2d(dtype=wp.float64)  # self-contact: the t each pair_dist is exact at
+    target: wp.array2d(dtype=wp.vec2d)  # follow: each joint's target
+
+
+@wp.struct
+class Out:
+    """Per increment of a chunk, each scene's contiguous (nscene, nstep, ...)."""
+
+    angle: wp.array3d(dtype=wp.float64)
+    clearance: wp.array2d(dtype=wp.float64)
+    corrections: wp.array2d(dtype=wp.int32)
+    scale: wp.array2d(dtype=wp.float64)
+    moved: wp.array2d(dtype=wp.int32)
+    margin: wp.array2d(dtype=wp.float64)
+    done: wp.array(dtype=wp.int32)  # increments done in the chunk (nscene,)
+
+
+@wp.func
+def bit(flags: int, mask: int):
+    """1 where `flags` has the bit `mask`, else 0."""
+    if (flags & mask) != 0:
+        return int(1)
+    return int(0)

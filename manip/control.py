@@ -38,9 +38,14 @@ from manip.kernels.types import (
     Floor,
     Limits,
     MarginShape,
+    Model,
     Option,
+    OptionData,
+    Out,
     Proposal,
     Runtime,
+    Scratch,
+    State,
 )
 from manip.plan import PlanSettings
 from manip.scene import Scene
@@ -255,6 +260,29 @@ def options(s: ControlSettings) -> tuple[Option, Limits, Runtime]:
     return option, Limits(s.stall, s.budget, s.freeze), Runtime(s.chunk, s.threads, s.substeps)
 
 
+def option_data(option: Option, limits: Limits) -> OptionData:
+    """`Option` and `Limits` as the increment kernel reads them."""
+    d = OptionData()
+    d.enable, d.disable = int(option.enable), int(option.disable)
+    d.proposal, d.margin_shape = int(option.proposal), int(option.margin_shape)
+    d.cap, d.back_limit = option.cap, option.back_limit
+    d.tip_weight, d.follow_weight = option.tip_weight, option.follow_weight
+    d.nsweep, d.nadvance = option.sweeps, option.advance
+    d.shake_after, d.shake_len = option.shake_after, option.shake_len
+    d.shake_grow, d.shake_seed = option.shake_grow, option.shake_seed
+    d.stride, d.net_room = option.stride, option.net_room
+    d.stall_window, d.budget, d.freeze = limits.stall, limits.budget, limits.freeze
+    return d
+
+
+def _struct(cls, **fields):
+    """A Warp struct instance of `cls` with `fields` set."""
+    out = cls()
+    for name, value in fields.items():
+        setattr(out, name, value)
+    return out
+
+
 _SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
 _SLIDE = dataclasses.replace(_SLIDE_EQ6, proposal="descent", tip_weight=6.0)
 _FOLLOW = dataclasses.replace(_SLIDE, proposal="follow", follow_weight=10.0)
@@ -462,6 +490,19 @@ class StartError(ValueError):
     """No usable start configuration (a scene problem: exit 2 in the CLI)."""
 
 
+_CONTROLLER_MODEL = (
+    "obstacle_rotation",
+    "step",
+    "margin",
+    "control_points",
+    "approach_radius",
+    "reach",
+    "net_floor",
+)
+"""Model's arrays that the controller makes; the others are the SceneBatch's"""
+_BATCH_MODEL = tuple(name for name in Model.vars if name not in _CONTROLLER_MODEL)
+
+
 class Controller:
     """Every scene of a batch, advanced together (paper Fig. 8)."""
 
@@ -481,7 +522,6 @@ class Controller:
         opt, rt = self.option, self.runtime
         n = batch.nscene
         d = batch.device
-        self.kernels = control_kernels.control_kernels(field.dtype)
         nl = batch.nlink_max
         scenes = batch.scenes
 
@@ -595,41 +635,32 @@ class Controller:
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
         self.executor = _executor(rt.threads)
-        floor = 0.5 * np.array([sc.margin[0] for sc in scenes])
-        if opt.floor == Floor.START:
-            floor = np.minimum(floor, 0.5 * self.start_clearance())
-        self.net_floor = wp.array(floor, dtype=wp.float64, device=d)
+        self.net_floor = wp.array(0.5 * np.array([sc.margin[0] for sc in scenes]), dtype=wp.float64, device=d)
         """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
+        self.model = _struct(
+            Model,
+            **{name: getattr(batch, name) for name in _BATCH_MODEL},
+            **{name: getattr(self, name) for name in _CONTROLLER_MODEL},
+        )
+        """the scenes and their control numbers as the kernels read them (kernels/types.py)"""
+        self.state = _struct(State, **{name: getattr(self, name) for name in State.vars})
+        """each scene's run so far, the arrays above (kernels/types.py)"""
+        self.scratch = _struct(Scratch, **{name: getattr(self, name) for name in Scratch.vars})
+        outs = {name: getattr(self, f"{name}_out") for name in Out.vars if name != "done"}
+        self.out = _struct(Out, **outs, done=self.done)
+        """the chunk's per-increment history, the arrays above"""
+        if opt.floor == Floor.START:
+            floor = np.minimum(self.net_floor.numpy(), 0.5 * self.start_clearance())
+            self.net_floor.assign(floor)
 
     def start_clearance(self) -> np.ndarray:
         """Smallest exact link clearance of every scene's current state (nscene,) [units]."""
         b = self.batch
         out = wp.zeros(b.nscene, dtype=wp.float64, device=b.device)
         wp.launch(
-            self.kernels.clearance,
+            control_kernels.clearance_kernel(),
             dim=b.nscene,
-            inputs=[
-                b.base,
-                b.link_length,
-                b.nlink,
-                b.envelope_size,
-                b.obstacle_center,
-                b.obstacle_radii,
-                b.obstacle_angle,
-                self.obstacle_rotation,
-                b.nobstacle,
-                b.wall_start,
-                b.wall_end,
-                b.nwall,
-                self.reach,
-                self.angle,
-                self.delta,
-                self.direction,
-                self.joint,
-                self.link_clearance,
-                self.contact_link,
-                self.contact_geom,
-            ],
+            inputs=[self.model, self.angle, self.scratch],
             outputs=[out],
             device=b.device,
         )
@@ -645,7 +676,7 @@ class Controller:
         for f in futures:
             f.result()
 
-    def _launch(self, first: wp.array):
+    def _launch(self):
         """One chunk for the running scenes only, listed in `order`. On a CPU with several
         threads, each thread's launch takes scenes one at a time from a shared counter until
         none is left (kernels/claim.py), each scene's exact check (kernels/verify.py
@@ -653,7 +684,7 @@ class Controller:
         finish together however the scenes' costs vary (an even split by count left one
         thread idle for a fifth of a chunk). Otherwise (a GPU, one thread) one launch of them
         all, each scene checked the same way."""
-        b, opt, lim, k = self.batch, self.option, self.limits, self.kernels
+        b = self.batch
         running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
         self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
         self.done.zero_()
@@ -662,101 +693,27 @@ class Controller:
         if dynamic:
             self.claims.zero_()
 
+        opt = option_data(self.option, self.limits)
+        kernel = control_kernels.increment_kernel(self.field.dtype, self.option.contact)
+
         def increment(start, count):
             wp.launch(
-                k.increment,
+                kernel,
                 dim=count,
                 inputs=[
-                    b.base,
-                    b.link_length,
-                    b.nlink,
-                    b.envelope_size,
-                    b.goal,
-                    b.goal_tolerance,
-                    b.obstacle_center,
-                    b.obstacle_radii,
-                    b.obstacle_angle,
-                    self.obstacle_rotation,
-                    b.nobstacle,
-                    b.wall_start,
-                    b.wall_end,
-                    b.nwall,
-                    b.grid_spacing,
-                    b.grid_shape,
+                    self.model,
                     self.phi,
                     self.phi_nlane,
-                    self.step,
-                    self.margin,
-                    self.control_points,
-                    self.approach_radius,
-                    self.reach,
-                    self.net_floor,
-                    int(opt.contact),
-                    int(opt.margin_shape),
-                    int(not opt.disabled(DisableBit.NET)),
-                    opt.cap,
-                    int(not opt.disabled(DisableBit.BACK)),
-                    opt.back_limit,
-                    int(opt.proposal),
-                    opt.tip_weight,
-                    opt.follow_weight,
-                    opt.sweeps,
-                    opt.advance,
-                    opt.shake_after,
-                    opt.shake_len,
-                    opt.shake_grow,
-                    int(opt.enabled(EnableBit.SHAKE_NEAR)),
-                    opt.shake_seed,
-                    lim.stall,
-                    lim.budget,
+                    opt,
                     self.runtime.chunk,
-                    int(opt.enabled(EnableBit.RENORM)),
-                    opt.stride,
-                    opt.net_room,
-                    lim.freeze,
-                    int(not opt.disabled(DisableBit.LAZY)),
-                    int(opt.enabled(EnableBit.SELF_CONTACT)),
-                    start,
                     self.order,
+                    start,
                     self.claims,
                     nrun if dynamic else 0,
-                    self.angle,
-                    self.status,
-                    self.increments,
-                    self.best_distance,
-                    self.best_depth,
-                    self.best_at,
-                    self.anchor,
-                    self.anchor_at,
-                    self.least_clearance,
-                    self.total_corrections,
-                    self.total_scaled,
-                    self.joint,
-                    self.direction,
-                    self.delta,
-                    self.link_clearance,
-                    self.clearance_t,
-                    self.contact_link,
-                    self.contact_geom,
-                    self.contact_other,
-                    self.pair_dist,
-                    self.pair_t,
-                    self.target,
-                    self.tip_path,
-                    self.tip_count,
+                    self.state,
+                    self.scratch,
                     self.check,
-                    self.angle_before,
-                    first,
-                    self.collided_at,
-                ],
-                outputs=[
-                    self.angle_out,
-                    self.clearance_out,
-                    self.corrections_out,
-                    self.scale_out,
-                    self.moved_out,
-                    self.margin_out,
-                    self.done,
+                    self.out,
                 ],
                 device=b.device,
             )
@@ -771,7 +728,7 @@ class Controller:
         before = self.increments.numpy().copy()  # .numpy() is a view on CPU
         wp.copy(self.angle_before, self.angle)
         wp.copy(self.increments_before, self.increments)
-        self._launch(self.increments_before)
+        self._launch()
         return before, self.done.numpy().copy()
 
     @property

@@ -356,26 +356,30 @@ def _clearances(ctl, states: np.ndarray) -> np.ndarray:
     split across the controller's CPU threads."""
     import warp as wp
 
-    b, d = ctl.batch, ctl.batch.device
+    from manip.kernels.control import clearance_kernel
+    from manip.kernels.types import Model, Scratch
+
+    d = ctl.batch.device
     states = np.ascontiguousarray(states, dtype=np.float64)
 
     def piece(part: np.ndarray) -> np.ndarray:
         m = len(part)
 
-        def rep(a):
-            return wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d)
+        def repeated(cls, struct):
+            copy = cls()
+            for name in cls.vars:
+                a = getattr(struct, name)
+                setattr(copy, name, wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d))
+            return copy
 
         out = wp.zeros(m, dtype=wp.float64, device=d)
         wp.launch(
-            ctl.kernels.clearance,
+            clearance_kernel(),
             dim=m,
             inputs=[
-                *(rep(a) for a in (b.base, b.link_length, b.nlink, b.envelope_size, b.obstacle_center)),
-                *(rep(a) for a in (b.obstacle_radii, b.obstacle_angle, ctl.obstacle_rotation, b.nobstacle)),
-                *(rep(a) for a in (b.wall_start, b.wall_end, b.nwall, ctl.reach)),
+                repeated(Model, ctl.model),
                 wp.array(part, dtype=wp.float64, device=d),
-                *(rep(a) for a in (ctl.delta, ctl.direction, ctl.joint, ctl.link_clearance)),
-                *(rep(a) for a in (ctl.contact_link, ctl.contact_geom)),
+                repeated(Scratch, ctl.scratch),
             ],
             outputs=[out],
             device=d,

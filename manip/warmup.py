@@ -16,6 +16,7 @@ from collections.abc import Callable
 import warp as wp
 
 from manip.kernels import control, field, grid, reach, route, verify
+from manip.kernels.types import Contact
 
 SLOW_S = 2.0
 """Loading from a warm cache takes about 0.1 s; longer than this means kernels are compiling."""
@@ -38,8 +39,8 @@ def kernel_modules(dtype: str = "float64", parts: tuple[str, ...] = ("field", "r
         kernels.append(relax.to_scene_major)
         modules.append(wp.get_module(field.__name__))
     if "run" in parts:
-        inc = control.control_kernels(dtype)
-        kernels += [inc.clearance, inc.increment, route.route_kernel(dtype)]
+        kernels += [control.clearance_kernel(), route.route_kernel(dtype)]
+        kernels += [control.increment_kernel(dtype, contact) for contact in Contact]
         modules += [wp.get_module(verify.__name__), wp.get_module(reach.__name__)]
     return [k.module for k in kernels] + modules
 

@@ -15,7 +15,8 @@ import math
 import numpy as np
 import pytest
 import warp as wp
-from manip.kernels import control as ck
+from manip.kernels import contact as contact_kernels
+from manip.kernels import geometry as geometry_kernels
 from manip.kernels import verify as vk
 from manip.kernels.claim import take
 from manip.kernels.types import DisableBit
@@ -41,7 +42,7 @@ def _clearance_kernel(
     out: wp.array(dtype=wp.vec4d),
 ):
     i = wp.tid()
-    out[i] = ck.segment_ellipse_clearance(p[i], q[i], center[i], radii[i], angle[i])
+    out[i] = geometry_kernels.segment_ellipse_clearance(p[i], q[i], center[i], radii[i], angle[i])
 
 
 @wp.kernel
@@ -53,7 +54,7 @@ def _wall_kernel(
     out: wp.array(dtype=wp.vec4d),
 ):
     i = wp.tid()
-    out[i] = ck.segment_segment_clearance(p[i], q[i], a[i], b[i])
+    out[i] = geometry_kernels.segment_segment_clearance(p[i], q[i], a[i], b[i])
 
 
 @wp.kernel
@@ -66,7 +67,7 @@ def _side_kernel(
     out: wp.array(dtype=wp.float32),
 ):
     i = wp.tid()
-    out[i] = ck._ellipse_side(p[i], q[i], center[i], radii[i], angle[i])
+    out[i] = contact_kernels.ellipse_side(p[i], q[i], center[i], radii[i], angle[i])
 
 
 def _v(a):

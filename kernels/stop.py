@@ -1,0 +1,121 @@
+"""After an increment: progress, and why a run stops (SPEC §8).
+
+Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper in the field
+(a route distance: in a hairpin the tip must first move away). A run stops as reached (the tip
+within the goal's tolerance), without direction (nothing pulls), out of budget, stalled (no
+progress for the stall window) or frozen (at rest for `freeze` increments).
+"""
+
+# No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+import functools
+
+import warp as wp
+from manip.kernels import MODULE_OPTIONS
+from manip.kernels.propose import NPATH, field_funcs
+from manip.kernels.types import Model, OptionData, Scratch, State
+
+wp.set_module_options(MODULE_OPTIONS)
+
+RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 3, 4, 5, 6
+"""Scene status codes (manip/control.py names them)."""
+
+
+@functools.cache
+def stop_func(scalar_name: str):
+    """`stop` for one field dtype."""
+    scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
+    route_depth = field_funcs(scalar_name).route_depth
+
+    @wp.func
+    def stop(
+        model: Model,
+        opt: OptionData,
+        state: State,
+        scratch: Scratch,
+        sceneid: int,
+        n: int,
+        phi: wp.array4d(dtype=scalar),
+        nlane: int,
+        pulled: int,
+        approach: bool,
+    ):
+        """After an increment: count it, keep each link's direction and, for the follow proposal,
+        the tip's path; stop as reached, without direction, out of budget, stalled or frozen."""
+        zero = wp.float64(0.0)
+        half = wp.float64(0.5)
+        groupid = sceneid // nlane
+        lane = sceneid % nlane
+        h = model.grid_spacing[sceneid]
+        shape = model.grid_shape[sceneid]
+        g = model.goal[sceneid]
+        dtheta = model.step[sceneid]
+        base = model.base
+        link_length = model.link_length
+        goal_tolerance = model.goal_tolerance
+        angle = state.angle
+        status = state.status
+        increments = state.increments
+        best_distance = state.best_distance
+        best_depth = state.best_depth
+        best_at = state.best_at
+        anchor = state.anchor
+        anchor_at = state.anchor_at
+        tip_path = state.tip_path
+        tip_count = state.tip_count
+        direction = scratch.direction
+        proposal = opt.proposal
+        stall_window = opt.stall_window
+        budget = opt.budget
+        freeze = opt.freeze
+        tcount = increments[sceneid] + 1
+        increments[sceneid] = tcount
+        tip = base[sceneid]
+        for k in range(n):
+            a = angle[sceneid, k]
+            uk = wp.vec2d(wp.cos(a), wp.sin(a))
+            direction[sceneid, k] = uk
+            tip = tip + link_length[sceneid, k] * uk
+        dist = wp.length(tip - g)
+        if proposal == 2:
+            # the tip's path, one point every half cell (a ring of NPATH points)
+            cnt = tip_count[sceneid]
+            if cnt == 0 or wp.length(tip - tip_path[sceneid, (cnt - 1) % NPATH]) >= half * h:
+                tip_path[sceneid, cnt % NPATH] = tip
+                tip_count[sceneid] = cnt + 1
+        if dist <= goal_tolerance[sceneid]:
+            status[sceneid] = REACHED
+        elif pulled == 0 and not approach:
+            status[sceneid] = NO_DIRECTION
+        elif tcount >= budget:
+            status[sceneid] = BUDGET
+        else:
+            # Progress: the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper
+            # in the field (a route distance: in a hairpin the tip must first move away).
+            depth = route_depth(phi, groupid, lane, h, shape, tip)
+            better = int(0)
+            if dist < best_distance[sceneid] - wp.float64(0.25) * h:
+                best_distance[sceneid] = dist
+                better = 1
+            if depth < best_depth[sceneid] - wp.float64(0.02):
+                best_depth[sceneid] = depth
+                better = 1
+            if better == 1:
+                best_at[sceneid] = tcount
+            elif tcount - best_at[sceneid] >= stall_window:
+                status[sceneid] = STALLED
+            if freeze > 0 and status[sceneid] == RUNNING:
+                # Frozen: for `freeze` increments without progress no angle has left d_theta
+                # (one step's largest turn: a descent at rest zig-zags by up to that) of the
+                # anchor, the angles when the arm last made progress or moved that far.
+                far = zero
+                for k in range(n):
+                    far = wp.max(far, wp.abs(angle[sceneid, k] - anchor[sceneid, k]))
+                if better == 1 or far > dtheta:
+                    for k in range(n):
+                        anchor[sceneid, k] = angle[sceneid, k]
+                    anchor_at[sceneid] = tcount
+                elif tcount - anchor_at[sceneid] >= freeze:
+                    status[sceneid] = FROZEN
+
+    return stop
