@@ -14,8 +14,9 @@ import functools
 
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
+from manip.kernels import geometry as geometry_kernels
+from manip.kernels.propose import field_funcs
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -37,12 +38,12 @@ def _point_clearance(
 ):
     best = wp.min(wp.min(p[0], size[0] - p[0]), wp.min(p[1], size[1] - p[1]))
     for o in range(nobs):
-        cl = control_kernels.segment_ellipse_clearance(
+        cl = geometry_kernels.segment_ellipse_clearance(
             p, p, obstacle_center[sceneid, o], obstacle_radii[sceneid, o], obstacle_angle[sceneid, o]
         )
         best = wp.min(best, cl[0])
     for w in range(nw):
-        cl = control_kernels.segment_segment_clearance(p, p, wall_start[sceneid, w], wall_end[sceneid, w])
+        cl = geometry_kernels.segment_segment_clearance(p, p, wall_start[sceneid, w], wall_end[sceneid, w])
         best = wp.min(best, cl[0])
     return best
 
@@ -51,7 +52,7 @@ def _point_clearance(
 def route_kernel(dtype: str):
     """The environment measure's kernel for this dtype (a module of its own: manip/warmup.py
     loads it)."""
-    descent = control_kernels.control_kernels(dtype).descent
+    descent = field_funcs(dtype).descent
     scalar = {"float64": wp.float64, "float32": wp.float32}[dtype]
 
     @wp.kernel(module="unique")

@@ -14,7 +14,7 @@ neighbours whose turn passes an odd multiple of pi (folded onto each other: a co
 anywhere along the increment's straight motion, not only at its states. It is reported
 (`self_collided_at`), never acted on, and changes no obstacle verdict; `check_start` tests a
 run's start, which the chunks' check never sees.
-It shares no geometry with kernels/control.py on purpose; its two exact tests are the field
+It shares no geometry with the controller (kernels/geometry.py) on purpose; its two exact tests are the field
 rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
 `check_scene` is the whole check of one scene's chunk: the `_verify` kernel runs it for a
 batch, and the increment kernel calls it (this code, unchanged) right after each scene's
