@@ -31,7 +31,22 @@ from manip.field import launch_pool as _executor
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
-from manip.kernels.field import split as _split
+from manip.kernels.types import (
+    Contact,
+    DisableBit,
+    EnableBit,
+    Floor,
+    Limits,
+    MarginShape,
+    Model,
+    Option,
+    OptionData,
+    Out,
+    Proposal,
+    Runtime,
+    Scratch,
+    State,
+)
 from manip.plan import PlanSettings
 from manip.scene import Scene
 
@@ -46,11 +61,9 @@ STATUS = {
 }
 """Why a scene stopped."""
 
-GEOMETRY = {"settle": 0, "paper": 1, "slide": 2}
+GEOMETRY = {"settle": Contact.NONE, "paper": Contact.PAPER, "slide": Contact.SLIDE}
 PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
-CARRIES = ("translate", "swing")
-NET_SHAPES = ("uniform", "per-link")
 FLOORS = ("margin", "start")
 FOLDS = {
     "across": (0.97, 0.9, 0.75, 0.5, 0.3, 0.99, 0.995, 0.998),
@@ -69,17 +82,10 @@ class ControlSettings:
     margin_shape: str = "grown"
     """'grown': margin ellipse with semi-axes (u + m, v + m), the paper's; 'offset': every
     point closer than m to the true ellipse (a true gap m, also at the ends of thin ellipses)"""
-    carry: str = "translate"
-    """how distal links follow when link k turns: 'translate' (their absolute angles stay) or
-    'swing' (the distal chain turns rigidly with link k)"""
     net: bool = True
     """exact safety net (not in settle mode): no point of a link may move past half its exact
-    clearance (less a floor of m_min / 2) in one increment"""
-    net_shape: str = "uniform"
-    """'uniform' (default): scale the whole increment by conservative advancement (`advance`
-    steps); 'per-link': limit each link's turn (and, where needed, the links before it), so
-    links beyond a blocked one keep moving. Measured worse for every mode (it bends the
-    slide projection's direction): Example 1 and the width-50 hairpin at 45 stall"""
+    clearance (less a floor of m_min / 2) in one increment: the whole increment scaled by
+    conservative advancement (`advance` steps)"""
     approach: float = 0.0
     """final approach: within this many grid cells of the goal, the tip steps straight to the
     goal (minimum-norm joint step); 0 = off. Slide mode only"""
@@ -140,7 +146,7 @@ class ControlSettings:
     more than d_theta (one step's largest turn; a descent at rest zig-zags by up to that) from
     where it was when the tip last made progress or the arm last moved that far; 0 = off"""
     self_collision: bool = False
-    """slide mode with the uniform net: links keep off each other as they keep off obstacles:
+    """slide mode with the net: links keep off each other as they keep off obstacles:
     a soft contact between every two non-neighbouring links within the contact band, the net's
     floor kept between them (conservative advancement on their relative motion), and
     neighbours kept FOLD_LIMIT from folded onto each other (kernels/control.py). Off: links
@@ -168,12 +174,8 @@ class ControlSettings:
             problems.append(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
         if self.start not in FOLDS:
             problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
-        if self.net_shape not in NET_SHAPES:
-            problems.append(f"net_shape must be one of {NET_SHAPES}, got {self.net_shape!r}")
         if self.floor not in FLOORS:
             problems.append(f"floor must be one of {FLOORS}, got {self.floor!r}")
-        if self.carry not in CARRIES:
-            problems.append(f"carry must be one of {CARRIES}, got {self.carry!r}")
         if (
             not isinstance(self.shake_seed, int)
             or isinstance(self.shake_seed, bool)
@@ -203,8 +205,8 @@ class ControlSettings:
             problems.append(f"renorm and stride need mode 'slide', got {self.mode!r}")
         if not isinstance(self.self_collision, bool):
             problems.append(f"self_collision must be true or false, got {self.self_collision!r}")
-        elif self.self_collision and not (self.mode == "slide" and self.net and self.net_shape == "uniform"):
-            problems.append("self_collision needs mode 'slide' with the uniform net")
+        elif self.self_collision and not (self.mode == "slide" and self.net):
+            problems.append("self_collision needs mode 'slide' with the net")
         if self.plan is not None and self.mode != "slide":
             problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
@@ -212,6 +214,73 @@ class ControlSettings:
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def options(s: ControlSettings) -> tuple[Option, Limits, Runtime]:
+    """The method, the limits and the runtime of a run (kernels/types.py) from its settings."""
+    slide = s.mode == "slide"
+    enable = EnableBit(0)
+    for bit, on in (
+        (EnableBit.APPROACH, slide and s.approach > 0),
+        (EnableBit.SHAKE, s.shake[1] > 0),
+        (EnableBit.SHAKE_NEAR, s.shake_near),
+        (EnableBit.RENORM, s.renorm),
+        (EnableBit.STRIDE, s.stride > 1.0),
+        (EnableBit.SELF_CONTACT, s.self_collision),
+    ):
+        if on:
+            enable |= bit
+    disable = DisableBit(0)
+    if not s.net:
+        disable |= DisableBit.NET
+    if not s.back:
+        disable |= DisableBit.BACK
+    option = Option(
+        contact=GEOMETRY[s.mode],
+        proposal=Proposal(PROPOSALS.index(s.proposal)),
+        margin_shape=MarginShape(MARGIN_SHAPES.index(s.margin_shape)),
+        enable=enable,
+        disable=disable,
+        floor=Floor(FLOORS.index(s.floor)),
+        approach=float(s.approach) if slide else 0.0,
+        cap=float(s.cap),
+        back_limit=s.back_limit,
+        tip_weight=float(s.tip_weight),
+        follow_weight=float(s.follow_weight),
+        sweeps=s.sweeps,
+        advance=s.advance,
+        shake_after=int(s.shake[0]),
+        shake_len=int(s.shake[1]),
+        shake_grow=float(s.shake_grow),
+        shake_seed=s.shake_seed,
+        stride=float(s.stride),
+        net_room=float(s.net_room),
+        start=s.start,
+    )
+    return option, Limits(s.stall, s.budget, s.freeze), Runtime(s.chunk, s.threads, s.substeps)
+
+
+def option_data(option: Option, limits: Limits) -> OptionData:
+    """`Option` and `Limits` as the increment kernel reads them."""
+    d = OptionData()
+    d.enable, d.disable = int(option.enable), int(option.disable)
+    d.proposal, d.margin_shape = int(option.proposal), int(option.margin_shape)
+    d.cap, d.back_limit = option.cap, option.back_limit
+    d.tip_weight, d.follow_weight = option.tip_weight, option.follow_weight
+    d.nsweep, d.nadvance = option.sweeps, option.advance
+    d.shake_after, d.shake_len = option.shake_after, option.shake_len
+    d.shake_grow, d.shake_seed = option.shake_grow, option.shake_seed
+    d.stride, d.net_room = option.stride, option.net_room
+    d.stall_window, d.budget, d.freeze = limits.stall, limits.budget, limits.freeze
+    return d
+
+
+def _struct(cls, **fields):
+    """A Warp struct instance of `cls` with `fields` set."""
+    out = cls()
+    for name, value in fields.items():
+        setattr(out, name, value)
+    return out
 
 
 _SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
@@ -421,6 +490,19 @@ class StartError(ValueError):
     """No usable start configuration (a scene problem: exit 2 in the CLI)."""
 
 
+_CONTROLLER_MODEL = (
+    "obstacle_rotation",
+    "step",
+    "margin",
+    "control_points",
+    "approach_radius",
+    "reach",
+    "net_floor",
+)
+"""Model's arrays that the controller makes; the others are the SceneBatch's"""
+_BATCH_MODEL = tuple(name for name in Model.vars if name not in _CONTROLLER_MODEL)
+
+
 class Controller:
     """Every scene of a batch, advanced together (paper Fig. 8)."""
 
@@ -434,10 +516,12 @@ class Controller:
         self.batch = batch
         self.field = field
         self.settings = settings
-        s = settings
+        self.option, self.limits, self.runtime = options(settings)
+        """what an increment does, when a run stops, how it is computed (kernels/types.py); a
+        caller may replace them before `run`"""
+        opt, rt = self.option, self.runtime
         n = batch.nscene
         d = batch.device
-        self.kernels = control_kernels.control_kernels(field.dtype)
         nl = batch.nlink_max
         scenes = batch.scenes
 
@@ -450,7 +534,7 @@ class Controller:
             if given is None:
                 given = sc.initial
             if given is None:
-                given = default_start(sc, -grad[sceneid, 0], s.start)
+                given = default_start(sc, -grad[sceneid, 0], opt.start)
             starts.append(np.asarray(given, np.float64))
         self.initial = starts
         angle = np.zeros((n, nl))
@@ -489,9 +573,9 @@ class Controller:
         self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
         self.margin = wp.array(np.array([sc.margin for sc in scenes]), dtype=wp.vec2d, device=d)
         self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
-        approach = s.approach * batch.grid_spacing_np if s.mode == "slide" else np.zeros(n)
+        approach = opt.approach * batch.grid_spacing_np
         self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
-        biggest_turn = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        biggest_turn = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
         self.reach = wp.array(
             3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
             dtype=wp.float64,
@@ -509,16 +593,16 @@ class Controller:
         self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
         self.contact_other = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec2d, device=d)
         """self-contact: each contact's other link (-1 none, -2 a fold) and place along it"""
-        npair = nl * nl if s.self_collision else 1
+        npair = nl * nl if opt.enabled(EnableBit.SELF_CONTACT) else 1
         self.pair_dist = wp.zeros((n, npair), dtype=wp.float64, device=d)
         self.pair_t = wp.zeros((n, npair), dtype=wp.float64, device=d)
         """self-contact: the distance of links a, b at [a nlink + b], and the t it is exact at"""
         self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
-        npath = control_kernels.NPATH if s.proposal == "follow" else 1
+        npath = control_kernels.NPATH if opt.proposal == Proposal.FOLLOW else 1
         self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
         """the tip's past path, a ring of NPATH points (follow proposal) [units]"""
         self.tip_count = wp.zeros(n, dtype=wp.int32, device=d)
-        c = s.chunk
+        c = rt.chunk
         self.angle_out = wp.zeros((n, c, nl), dtype=wp.float64, device=d)
         self.clearance_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         self.corrections_out = wp.zeros((n, c), dtype=wp.int32, device=d)
@@ -528,212 +612,113 @@ class Controller:
         self.margin_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
-        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(s.threads), d)
+        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(rt.threads), d)
         """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
         samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
         self.phi_nlane = 1
         """scenes a group of `phi` holds (`field.phi_lane` with `field.nlane` works the same)"""
-        self.balance = True
-        """launch the running scenes only, split evenly across threads (False: every scene, the
-        batch split in halves; results are the same: tools/bench_batch.py --ab compares)"""
         self.order = wp.zeros(n, dtype=wp.int32, device=d)
         """the running scenes' ids, first, for each chunk's launch"""
         self.claims = wp.zeros(1, dtype=wp.int32, device=d)
         """the shared counter the threads take scenes from (kernels/claim.py)"""
-        self.shortcuts = True
-        """shortcuts that change no result: the safety net computes exactly only the links whose
-        bound limits a step, and the projection skips contacts that nothing has moved since they
-        were found satisfied (False: the long way; tests/test_control.py holds them bit for bit)"""
-        self.dynamic = True
-        """CPU threads take the running scenes one at a time (False: each an even share by count;
-        results are the same: tools/bench_batch.py --ab R --static compares)"""
         self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
         """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
         turn_unit = None
-        if s.stride > 1.0:  # stride mode: `substeps` states per this much turn [rad]
-            unit = np.array([sc.step * max(1.0, s.cap) for sc in scenes])
+        if opt.enabled(EnableBit.STRIDE):  # `substeps` states per this much turn [rad]
+            unit = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
             turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        self.check = verify_kernels.check_state(batch, s.substeps, turn_unit=turn_unit)
+        self.check = verify_kernels.check_state(batch, rt.substeps, turn_unit=turn_unit)
         """the exact check's inputs and scratch (kernels/verify.py), made once a batch; its
         `self_collided_at` (nscene,) is each run's first self-contact (0: the start)"""
         verify_kernels.check_start(self.check, self.angle)
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
-        self.executor = _executor(s.threads)
-        floor = 0.5 * np.array([sc.margin[0] for sc in scenes])
-        if s.floor == "start":
-            floor = np.minimum(floor, 0.5 * self.start_clearance())
-        self.net_floor = wp.array(floor, dtype=wp.float64, device=d)
+        self.executor = _executor(rt.threads)
+        self.net_floor = wp.array(0.5 * np.array([sc.margin[0] for sc in scenes]), dtype=wp.float64, device=d)
         """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
+        self.model = _struct(
+            Model,
+            **{name: getattr(batch, name) for name in _BATCH_MODEL},
+            **{name: getattr(self, name) for name in _CONTROLLER_MODEL},
+        )
+        """the scenes and their control numbers as the kernels read them (kernels/types.py)"""
+        self.state = _struct(State, **{name: getattr(self, name) for name in State.vars})
+        """each scene's run so far, the arrays above (kernels/types.py)"""
+        self.scratch = _struct(Scratch, **{name: getattr(self, name) for name in Scratch.vars})
+        outs = {name: getattr(self, f"{name}_out") for name in Out.vars if name != "done"}
+        self.out = _struct(Out, **outs, done=self.done)
+        """the chunk's per-increment history, the arrays above"""
+        if opt.floor == Floor.START:
+            floor = np.minimum(self.net_floor.numpy(), 0.5 * self.start_clearance())
+            self.net_floor.assign(floor)
 
     def start_clearance(self) -> np.ndarray:
         """Smallest exact link clearance of every scene's current state (nscene,) [units]."""
         b = self.batch
         out = wp.zeros(b.nscene, dtype=wp.float64, device=b.device)
         wp.launch(
-            self.kernels.clearance,
+            control_kernels.clearance_kernel(),
             dim=b.nscene,
-            inputs=[
-                b.base,
-                b.link_length,
-                b.nlink,
-                b.envelope_size,
-                b.obstacle_center,
-                b.obstacle_radii,
-                b.obstacle_angle,
-                self.obstacle_rotation,
-                b.nobstacle,
-                b.wall_start,
-                b.wall_end,
-                b.nwall,
-                self.reach,
-                self.angle,
-                self.delta,
-                self.direction,
-                self.joint,
-                self.link_clearance,
-                self.contact_link,
-                self.contact_geom,
-            ],
+            inputs=[self.model, self.angle, self.scratch],
             outputs=[out],
             device=b.device,
         )
         return out.numpy().copy()
 
-    def _split_launch(self, launch_for, n: int, whole: bool = False):
-        """launch_for(start, count) over `order[0:n]` on the CPU threads: an even share each,
-        or with `whole` all n each (the kernels then take scenes from a shared counter)."""
+    def _split_launch(self, launch_for, n: int):
+        """launch_for(start, count) over `order[0:n]`: on the CPU threads all n each (the
+        kernels then take scenes from a shared counter), else one launch."""
         if self.executor is None or not self.batch.device.is_cpu:
             launch_for(0, n)
             return
-        nthread = self.executor.nthread
-        pieces = [(0, n)] * nthread if whole else _split(n, nthread)
-        futures = [self.executor.submit(launch_for, start, count) for start, count in pieces]
+        futures = [self.executor.submit(launch_for, 0, n) for _ in range(self.executor.nthread)]
         for f in futures:
             f.result()
 
-    def _launch(self, first: wp.array):
+    def _launch(self):
         """One chunk for the running scenes only, listed in `order`. On a CPU with several
         threads, each thread's launch takes scenes one at a time from a shared counter until
         none is left (kernels/claim.py), each scene's exact check (kernels/verify.py
         check_scene) right after its increments, while its states are in cache: the threads
         finish together however the scenes' costs vary (an even split by count left one
-        thread idle for a fifth of a chunk). Otherwise (`balance` False, a GPU, one thread) a
-        static split, each scene checked the same way."""
-        b, s, k = self.batch, self.settings, self.kernels
-        if self.balance:
-            running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
-        else:  # every scene, in a static split (finished ones return at once): for benchmarks
-            running = np.arange(b.nscene, dtype=np.int32)
+        thread idle for a fifth of a chunk). Otherwise (a GPU, one thread) one launch of them
+        all, each scene checked the same way."""
+        b = self.batch
+        running = np.flatnonzero(self.status.numpy() == control_kernels.RUNNING).astype(np.int32)
         self.order.assign(np.concatenate([running, np.zeros(b.nscene - len(running), np.int32)]))
         self.done.zero_()
         nrun = len(running)
-        dynamic = self.balance and self.dynamic and self.executor is not None and b.device.is_cpu
+        dynamic = self.executor is not None and b.device.is_cpu
         if dynamic:
             self.claims.zero_()
 
+        opt = option_data(self.option, self.limits)
+        kernel = control_kernels.increment_kernel(self.field.dtype, self.option.contact)
+
         def increment(start, count):
             wp.launch(
-                k.increment,
+                kernel,
                 dim=count,
                 inputs=[
-                    b.base,
-                    b.link_length,
-                    b.nlink,
-                    b.envelope_size,
-                    b.goal,
-                    b.goal_tolerance,
-                    b.obstacle_center,
-                    b.obstacle_radii,
-                    b.obstacle_angle,
-                    self.obstacle_rotation,
-                    b.nobstacle,
-                    b.wall_start,
-                    b.wall_end,
-                    b.nwall,
-                    b.grid_spacing,
-                    b.grid_shape,
+                    self.model,
                     self.phi,
                     self.phi_nlane,
-                    self.step,
-                    self.margin,
-                    self.control_points,
-                    self.approach_radius,
-                    self.reach,
-                    self.net_floor,
-                    GEOMETRY[s.mode],
-                    MARGIN_SHAPES.index(s.margin_shape),
-                    CARRIES.index(s.carry),
-                    (NET_SHAPES.index(s.net_shape) + 1) if s.net else 0,
-                    float(s.cap),
-                    int(s.back),
-                    s.back_limit,
-                    PROPOSALS.index(s.proposal),
-                    float(s.tip_weight),
-                    float(s.follow_weight),
-                    s.sweeps,
-                    s.advance,
-                    int(s.shake[0]),
-                    int(s.shake[1]),
-                    float(s.shake_grow),
-                    int(s.shake_near),
-                    s.shake_seed,
-                    s.stall,
-                    s.budget,
-                    s.chunk,
-                    int(s.renorm),
-                    float(s.stride),
-                    float(s.net_room),
-                    s.freeze,
-                    int(self.shortcuts),
-                    int(s.self_collision),
-                    start,
+                    opt,
+                    self.runtime.chunk,
                     self.order,
+                    start,
                     self.claims,
                     nrun if dynamic else 0,
-                    self.angle,
-                    self.status,
-                    self.increments,
-                    self.best_distance,
-                    self.best_depth,
-                    self.best_at,
-                    self.anchor,
-                    self.anchor_at,
-                    self.least_clearance,
-                    self.total_corrections,
-                    self.total_scaled,
-                    self.joint,
-                    self.direction,
-                    self.delta,
-                    self.link_clearance,
-                    self.clearance_t,
-                    self.contact_link,
-                    self.contact_geom,
-                    self.contact_other,
-                    self.pair_dist,
-                    self.pair_t,
-                    self.target,
-                    self.tip_path,
-                    self.tip_count,
+                    self.state,
+                    self.scratch,
                     self.check,
-                    self.angle_before,
-                    first,
-                    self.collided_at,
-                ],
-                outputs=[
-                    self.angle_out,
-                    self.clearance_out,
-                    self.corrections_out,
-                    self.scale_out,
-                    self.moved_out,
-                    self.margin_out,
-                    self.done,
+                    self.out,
                 ],
                 device=b.device,
             )
 
-        self._split_launch(increment, nrun, whole=dynamic)
+        self._split_launch(increment, nrun)
 
     def advance(self) -> tuple[np.ndarray, np.ndarray]:
         """One chunk of increments for every running scene, then the exact check of its motion.
@@ -743,7 +728,7 @@ class Controller:
         before = self.increments.numpy().copy()  # .numpy() is a view on CPU
         wp.copy(self.angle_before, self.angle)
         wp.copy(self.increments_before, self.increments)
-        self._launch(self.increments_before)
+        self._launch()
         return before, self.done.numpy().copy()
 
     @property

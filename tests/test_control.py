@@ -15,9 +15,11 @@ import math
 import numpy as np
 import pytest
 import warp as wp
-from manip.kernels import control as ck
+from manip.kernels import contact as contact_kernels
+from manip.kernels import geometry as geometry_kernels
 from manip.kernels import verify as vk
 from manip.kernels.claim import take
+from manip.kernels.types import DisableBit
 
 from manip import geometry
 from manip.batch import SceneBatch
@@ -40,7 +42,7 @@ def _clearance_kernel(
     out: wp.array(dtype=wp.vec4d),
 ):
     i = wp.tid()
-    out[i] = ck.segment_ellipse_clearance(p[i], q[i], center[i], radii[i], angle[i])
+    out[i] = geometry_kernels.segment_ellipse_clearance(p[i], q[i], center[i], radii[i], angle[i])
 
 
 @wp.kernel
@@ -52,7 +54,7 @@ def _wall_kernel(
     out: wp.array(dtype=wp.vec4d),
 ):
     i = wp.tid()
-    out[i] = ck.segment_segment_clearance(p[i], q[i], a[i], b[i])
+    out[i] = geometry_kernels.segment_segment_clearance(p[i], q[i], a[i], b[i])
 
 
 @wp.kernel
@@ -65,7 +67,7 @@ def _side_kernel(
     out: wp.array(dtype=wp.float32),
 ):
     i = wp.tid()
-    out[i] = ck._ellipse_side(p[i], q[i], center[i], radii[i], angle[i])
+    out[i] = contact_kernels.ellipse_side(p[i], q[i], center[i], radii[i], angle[i])
 
 
 def _v(a):
@@ -385,29 +387,22 @@ def _assert_same_runs(runs_a, runs_b):
         assert [getattr(a, f) for f in fields] == [getattr(b, f) for f in fields], a.scene.name
 
 
-def test_running_scene_balance_and_scene_major_field_change_nothing():
-    """Launching only the running scenes (Controller.balance), taken one at a time by the
-    threads from a shared counter (Controller.dynamic), from a scene-major copy of the field
-    (Controller.phi), against every scene in static halves from the lane view and against the
-    running scenes in even shares: the same runs, bit for bit, on scenes that stop at
-    different times."""
+def test_shared_counter_and_scene_major_field_change_nothing():
+    """The running scenes taken one at a time by the threads from a shared counter, from a
+    scene-major copy of the field (Controller.phi), against one thread's launch of them all
+    from the lane view: the same runs, bit for bit, on scenes that stop at different times."""
     from manip.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
     control = dataclasses.replace(MODES["slide"], chunk=64)
 
-    def before(ctl, watch):  # the earlier launch: every scene, static halves, the lane view
-        ctl.balance = False
+    def lane_view(ctl, watch):
         ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
-    def static(ctl, watch):  # the running scenes, each thread an even share by count
-        ctl.dynamic = False
-
-    hooks = (before, static, None)
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in hooks]
-    assert len({r.increments for r in runs[2]}) > 6
-    _assert_same_runs(runs[0], runs[2])
-    _assert_same_runs(runs[1], runs[2])
+    one = run_scenes(scenes, dataclasses.replace(control, threads=1), keep=True, on_start=lane_view).results
+    two = run_scenes(scenes, dataclasses.replace(control, threads=2), keep=True).results
+    assert len({r.increments for r in two}) > 6
+    _assert_same_runs(one, two)
 
 
 @wp.kernel
@@ -486,14 +481,10 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     (kernels/verify.py check_scene), in chunks of 4 (a check that missed a chunk's end would
     show). Settling alone collides on most of these fields: the verifier's own kernel, run on
     each whole kept history as one chunk, finds the same first touching increment, both with
-    the threads taking scenes from the shared counter and with the even split."""
+    two threads taking scenes from the shared counter and with one thread's launch."""
     scenes = [random_scene(s) for s in range(24)]
     control = dataclasses.replace(MODES["settle"], chunk=4)
-
-    def static(ctl, watch):
-        ctl.dynamic = False
-
-    runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (static, None)]
+    runs = [run_scenes(scenes, dataclasses.replace(control, threads=t), keep=True).results for t in (1, 2)]
     assert sum(r.collided for r in runs[1]) >= 12
     _assert_same_runs(*runs)
     for r in runs[1]:
@@ -504,10 +495,11 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
 
 
 def test_shortcuts_take_the_steps_of_the_long_way():
-    """Controller.shortcuts: the safety net computes exactly only the link whose lower bound
-    (its exact clearance at an earlier t, less the motion since) limits a step, until that link
-    is exact, and only the joints up to it; the projection stops a sweep at the contacts that
-    nothing has moved since the last sweep found them satisfied. The same runs, bit for bit,
+    """The shortcuts (off with kernels/types.py DisableBit.LAZY): the safety net computes
+    exactly only the link whose lower bound (its exact clearance at an earlier t, less the
+    motion since) limits a step, until that link is exact, and only the joints up to it; the
+    projection stops a sweep at the contacts that nothing has moved since the last sweep found
+    them satisfied. The same runs, bit for bit,
     as the long way (every link at every step, every contact in every sweep), on random fields
     where the net steps more than once (0-11, and 5, 26, 30, 39, where half the room scaled
     hundreds of increments; 31 and 58, where a step computes a link beyond the one before it
@@ -515,7 +507,7 @@ def test_shortcuts_take_the_steps_of_the_long_way():
     scenes = [random_scene(s) for s in (*range(12), 5, 26, 30, 39, 31, 58)]
 
     def long_way(ctl, watch):
-        ctl.shortcuts = False
+        ctl.option = dataclasses.replace(ctl.option, disable=ctl.option.disable | DisableBit.LAZY)
 
     controls = [dataclasses.replace(MODES["slide-fast"], net_room=room) for room in (0.5, 1.0)]
     controls.append(MODES["slide"])
