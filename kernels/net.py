@@ -60,9 +60,26 @@ def advance(
     floor = net_floor[sceneid]
     for k in range(n):
         clearance_t[sceneid, k] = zero
+    pair_cand = scratch.pair_cand
     nprobe = n + 1
+    npc = int(0)
     if self_contact == 1:
         nprobe += (n - 1) * (n - 2) // 2
+        # The pairs that may limit a step: links ia and ib (ib >= ia + 2) move apart or together
+        # by at most rel = sum_{i=ia..ib} l_i |dtheta_i| per unit t (the links before ia move
+        # both alike), so at any t <= 1 a pair's step may use at least net_room (d - rel -
+        # floor) / rel of its distance d less the floor; where that is 1 or more it never limits.
+        for ib in range(2, n):
+            rel = link_length[sceneid, ib] * wp.abs(delta[sceneid, ib])
+            rel += link_length[sceneid, ib - 1] * wp.abs(delta[sceneid, ib - 1])
+            for aa in range(ib - 1):
+                ia = ib - 2 - aa
+                rel += link_length[sceneid, ia] * wp.abs(delta[sceneid, ia])
+                pd = pair_dist[sceneid, ia * n + ib]
+                if pd > zero and rel > zero:
+                    if net_room * (wp.min(pd, rch) - rel - floor) < rel:
+                        pair_cand[sceneid, npc] = wp.vec2d(wp.float64(ia * n + ib), rel)
+                        npc += 1
     for _adv in range(nadvance):
         step_t = one - t
         joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
@@ -85,26 +102,19 @@ def advance(
                         step_t = sk
                         limit = k
             limit_pair = int(-1)
-            if self_contact == 1:
-                # Links ia and ib (ib >= ia + 2) move apart or together by at most
-                # sum_{i=ia..ib} l_i |dtheta_i| per unit t (the links before ia move
-                # both alike), against their distance less the same floor.
-                for ib in range(2, n):
-                    rel = link_length[sceneid, ib] * wp.abs(delta[sceneid, ib])
-                    rel += link_length[sceneid, ib - 1] * wp.abs(delta[sceneid, ib - 1])
-                    for aa in range(ib - 1):
-                        ia = ib - 2 - aa
-                        rel += link_length[sceneid, ia] * wp.abs(delta[sceneid, ia])
-                        pd = pair_dist[sceneid, ia * n + ib]
-                        if pd > zero and rel > zero:
-                            tp = pair_t[sceneid, ia * n + ib]
-                            if tp != t:
-                                pd = wp.min(pd, rch) - (t - tp) * rel
-                            sk = net_room * wp.max(pd - floor, zero) / rel
-                            if sk < step_t:
-                                step_t = sk
-                                limit = -1
-                                limit_pair = ia * n + ib
+            for pci in range(npc):  # each candidate pair's room: its distance less the floor
+                cand = pair_cand[sceneid, pci]
+                pidx = int(cand[0])
+                rel = cand[1]
+                pd = pair_dist[sceneid, pidx]
+                tp = pair_t[sceneid, pidx]
+                if tp != t:
+                    pd = wp.min(pd, rch) - (t - tp) * rel
+                sk = net_room * wp.max(pd - floor, zero) / rel
+                if sk < step_t:
+                    step_t = sk
+                    limit = -1
+                    limit_pair = pidx
             if limit_pair >= 0:
                 if pair_t[sceneid, limit_pair] == t:
                     break

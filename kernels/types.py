@@ -240,6 +240,7 @@ class Scratch:
     contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (other link or -2 fold, place)
     pair_dist: wp.array2d(dtype=wp.float64)  # self-contact: pair (a, b) at [a n + b]
     pair_t: wp.array2d(dtype=wp.float64)  # self-contact: the t each pair_dist is exact at
+    pair_cand: wp.array2d(dtype=wp.vec2d)  # self-contact: (pair, its rel) that may limit a step
     target: wp.array2d(dtype=wp.vec2d)  # follow: each joint's target
 
 

@@ -596,7 +596,9 @@ class Controller:
         npair = nl * nl if opt.enabled(EnableBit.SELF_CONTACT) else 1
         self.pair_dist = wp.zeros((n, npair), dtype=wp.float64, device=d)
         self.pair_t = wp.zeros((n, npair), dtype=wp.float64, device=d)
-        """self-contact: the distance of links a, b at [a nlink + b], and the t it is exact at"""
+        self.pair_cand = wp.zeros((n, npair), dtype=wp.vec2d, device=d)
+        """self-contact: the distance of links a, b at [a nlink + b], the t it is exact at, and
+        the pairs that may limit a step of the net (each with its relative-motion bound)"""
         self.target = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
         npath = control_kernels.NPATH if opt.proposal == Proposal.FOLLOW else 1
         self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
