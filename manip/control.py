@@ -155,7 +155,8 @@ class ControlSettings:
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
     start: str = "along"
-    """default start where a scene gives none: 'along' (default) or 'across' (`default_start`)"""
+    """default start where a scene gives none: 'along' (default; crosses itself), 'across' or
+    'sawtooth' (`default_start`)"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -373,7 +374,7 @@ class RunResult:
     self_collided: bool
     """from the exact verifier: two links of the arm touched (non-neighbours within a 1e-9
     share of their lengths, neighbours folded onto each other), at the start or at any
-    increment and between; reported, not acted on (no mode keeps links apart)"""
+    increment and between; `self_collision` keeps links apart, else it is only reported"""
     self_collided_at: int
     """first increment whose motion had two links touching (0: the start), -1 if none"""
     increments: int
@@ -436,19 +437,20 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
 
     A fold at the base along a direction psi, which starts at the field's descent direction at
     the base and turns away from it in 15-degree steps:
-    - "along" (default): an accordion, link 0 along psi, odd links back along psi + pi -/+
-      alpha (alternating, so the fold does not drift sideways), alpha 0.3, 0.5, 0.2, 0.8 rad;
-    - "across": a zigzag across psi whose joints alternate between two lines beside the
-      base's line, a = opening * l / 2 either side, each link nearly across the field.
-    Measured (docs/method.md, "The start"): "along" reaches Examples 1 and 2 and every hairpin
-    link length up to 0.9 w; "across" reaches Example 1 only and misses some short hairpin
-    links; random fields alike (91.6 against 92.2 % with `slide`).
+    - "along" (the ControlSettings default: paper and settle): an accordion, link 0 along psi,
+      odd links back along psi + pi -/+ alpha (alternating, so the fold does not drift
+      sideways), alpha 0.3, 0.5, 0.2, 0.8 rad; it crosses itself;
+    - "across" (the default method's): a zigzag across psi whose joints alternate between two
+      lines beside the base's line, a = opening * l / 2 either side;
+    - "sawtooth": link 0 along psi, every odd link back to the same side (the fold drifts
+      sideways).
     The first fold whose links keep a gap of twice the largest margin from every obstacle,
-    wall and the envelope is taken (the asked-for shape first, then, for "along", "across");
-    failing that, the first that touches nothing. An "across" fold never crosses itself: its
-    non-neighbouring links keep that gap from each other too (where they touch nothing, more
-    than none) and neighbours keep twice the self-contact fold limit from folded; "along"
-    folds cross themselves.
+    wall and the envelope is taken (the asked-for shape first, then the other shapes: for
+    "across" and "sawtooth" only the other of those two);
+    failing that, the first that touches nothing. "across" and "sawtooth" folds never cross
+    themselves: their non-neighbouring links keep that gap from each other too (where they
+    touch nothing, more than none) and neighbours keep twice the self-contact fold limit from
+    folded.
     """
     psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
     m = 2.0 * scene.margin[1]
@@ -525,7 +527,7 @@ class Controller:
         nl = batch.nlink_max
         scenes = batch.scenes
 
-        # Start: the scene's own, the caller's, or the default accordion.
+        # Start: the scene's own, the caller's, or the default fold (`settings.start`).
         starts = []
         base_points = np.array([[sc.base + 1e-9] for sc in scenes])
         _, grad = field.sample(base_points)
