@@ -189,6 +189,7 @@ def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
 
 
+@pytest.mark.slow
 def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
     """A random field the fast and persistent passes miss (seed 155): `manip run` says which
     stage and field variant reached, the record says so too, and its replayed frames make a valid

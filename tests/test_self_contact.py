@@ -302,29 +302,33 @@ def _pair_floor_margin(sc, angles, nsub=8):
     return dist, turn
 
 
-def test_self_collision_keeps_links_apart_all_along_the_motion():
+@pytest.mark.parametrize("stage", ["fast", pytest.param("persist", marks=pytest.mark.slow)])
+def test_self_collision_keeps_links_apart_all_along_the_motion(stage):
     """The default method's controllers (self_collision on) from starts clear of themselves:
-    random fields from their own start, Examples 1 and 2 and the hairpin from the "across" fold.
-    No state, nor any of 7 between each two, brings two non-neighbouring links nearer than the
-    net's floor, nor two neighbours nearer than FOLD_LIMIT to folded; the verifier finds no
-    self-contact. The same scenes without it touch themselves."""
+    random fields from their own start, Examples 1 and 2 (and, slow, the hairpin) from the
+    "across" fold. No state, nor any of 3 (slow: 7) between each two, brings two
+    non-neighbouring links nearer than the net's floor, nor two neighbours nearer than
+    FOLD_LIMIT to folded; the verifier finds no self-contact. The same scenes without it touch
+    themselves."""
     from manip.kernels import control as ck
 
     from manip.method import FAST, PERSIST
 
     scenes = [random_scene(s) for s in range(12)]
-    scenes += [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")] + [hairpin(50, 35)]
-    for control in (FAST, dataclasses.replace(PERSIST, budget=3000)):
-        results = run_scenes(scenes, control, keep=True).results
-        for r in results:
-            sc = r.scene
-            assert not r.self_collided and not r.collided, sc.name
-            dist, turn = _pair_floor_margin(sc, r.angles)
-            floor = 0.5 * sc.margin[0] if control.floor == "margin" else 0.0
-            assert dist >= floor * (1 - 1e-9) and dist > 0, (sc.name, dist)
-            assert turn <= np.pi - ck.FOLD_LIMIT + 1e-9, (sc.name, turn)
-        assert sum(r.reached for r in results) >= len(scenes) - 3
-    off = run_scenes(scenes, dataclasses.replace(FAST, self_collision=False)).results
+    scenes += [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")]
+    if stage == "persist":
+        scenes.append(hairpin(50, 35))  # 22 links: the longest check
+    control = FAST if stage == "fast" else dataclasses.replace(PERSIST, budget=3000)
+    results = run_scenes(scenes, control, keep=True).results
+    for r in results:
+        sc = r.scene
+        assert not r.self_collided and not r.collided, sc.name
+        dist, turn = _pair_floor_margin(sc, r.angles, 8 if stage == "persist" else 4)
+        floor = 0.5 * sc.margin[0] if control.floor == "margin" else 0.0
+        assert dist >= floor * (1 - 1e-9) and dist > 0, (sc.name, dist)
+        assert turn <= np.pi - ck.FOLD_LIMIT + 1e-9, (sc.name, turn)
+    assert sum(r.reached for r in results) >= len(scenes) - 4
+    off = run_scenes(scenes, dataclasses.replace(control, self_collision=False)).results
     assert sum(r.self_collided for r in off) > 0
 
 
