@@ -357,17 +357,11 @@ def solve(
         if not todo:
             continue
         ts = time.perf_counter()
-        if stage.shape is not None:
+        if stage.shape is not None or stage.plan is not None:  # one scene at a time
+            one = _shape if stage.shape is not None else _plan
             for i in todo:
                 tp = time.perf_counter()
-                r = _shape(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
-                if r is not None:
-                    results[i] = r
-                share[i][stage.name] = time.perf_counter() - tp
-        elif stage.plan is not None:
-            for i in todo:
-                tp = time.perf_counter()
-                r = _plan(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
+                r = one(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
                 if r is not None:
                     results[i] = r
                 share[i][stage.name] = time.perf_counter() - tp
