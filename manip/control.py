@@ -474,11 +474,12 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
         clear = geometry.chains_clear(scene, angles)
         roomy = clear & geometry.chains_clear(scene, angles, gap=m)
         across = np.array([fold in apart for _, fold, _ in candidates[block : block + 16]])
-        if across.any():
-            fold_room = 2.0 * control_kernels.FOLD_LIMIT
-            base, lengths = scene.base, scene.link_length
-            clear &= ~across | geometry.chain_apart(base, lengths, angles, 0.0, fold_room)
-            roomy &= ~across | geometry.chain_apart(base, lengths, angles, m, fold_room)
+        tested = np.flatnonzero(across & clear)  # only clear folds need their links apart
+        if len(tested):
+            gap, fold_room = geometry.chain_gaps(scene.base, scene.link_length, angles[tested])
+            folds_ok = fold_room > 2.0 * control_kernels.FOLD_LIMIT
+            clear[tested] = (gap > 0.0) & folds_ok
+            roomy[tested] &= (gap > m) & folds_ok
         if roomy.any():
             return angles[np.flatnonzero(roomy)[0]]
         if fallback is None and clear.any():

@@ -199,23 +199,22 @@ def self_contact_pairs(base, link_length, link_angle, tol: float = SELF_CONTACT_
     return out
 
 
-def chain_apart(base, link_length, link_angle, gap: float, fold_room: float) -> np.ndarray:
-    """Where configurations (..., nlink) keep every two non-neighbouring links more than `gap`
-    apart (exact segment distance) and every two neighbours' turn more than `fold_room` [rad]
-    from folded onto each other: (...,) bool."""
+def chain_gaps(base, link_length, link_angle) -> tuple[np.ndarray, np.ndarray]:
+    """For configurations (..., nlink): the smallest exact segment distance between two
+    non-neighbouring links (inf for fewer than 3 links), and the smallest room [rad] between a
+    neighbours' turn and folded onto each other (pi less the largest |turn|), each (...,)."""
     link_angle = np.asarray(link_angle, float)
     link_length = np.asarray(link_length, float)
     joints = chain_joints(base, link_length, link_angle)
     p, q = joints[..., :-1, :], joints[..., 1:, :]
-    n = link_angle.shape[-1]
-    i, j = np.triu_indices(n, 2)
-    ok = np.ones(link_angle.shape[:-1], bool)
+    i, j = np.triu_indices(link_angle.shape[-1], 2)
+    gap = np.full(link_angle.shape[:-1], np.inf)
     if len(i):
-        dist = segment_distance(p[..., i, :], q[..., i, :], p[..., j, :], q[..., j, :])
-        ok &= (dist > gap).all(axis=-1)
+        gap = segment_distance(p[..., i, :], q[..., i, :], p[..., j, :], q[..., j, :]).min(axis=-1)
     turn = link_angle[..., 1:] - link_angle[..., :-1]
     turn = turn - 2.0 * np.pi * np.floor((turn + np.pi) / (2.0 * np.pi))
-    return ok & (np.pi - np.abs(turn) > fold_room).all(axis=-1)
+    room = np.pi - np.abs(turn).max(axis=-1, initial=0.0)
+    return gap, room
 
 
 def chain_self_contact(base, link_length, link_angle) -> tuple[int, int] | None:

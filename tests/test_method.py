@@ -33,7 +33,8 @@ def _no_touch(result, substeps: int = 4):
 
 EX3 = (
     "with links kept off each other the default stalls on Example 3 and its mirror image (a 12-link "
-    "arm in gaps of 5-45 units; docs/results.md, 'Self-contact'); it reached them only with links crossing"
+    "arm in gaps of 5-45 units; docs/results.md, 'The default method'); it reached them only with "
+    "links crossing"
 )
 
 
