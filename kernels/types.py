@@ -118,7 +118,7 @@ class Option:
     stride: float = 1.0
     net_room: float = 0.5
     start: str = "along"
-    """the default start's shape (manip/control.py `default_start`)"""
+    """the default start's shape (manip/start.py `default_start`)"""
 
     def enabled(self, bit: EnableBit) -> bool:
         return bool(self.enable & bit)

@@ -278,9 +278,9 @@ def cmd_field(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from manip.control import StartError
     from manip.field import FieldMemoryError, FieldSettings
     from manip.method import solve
+    from manip.start import StartError
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -369,10 +369,10 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    from manip.control import StartError
     from manip.evaluation import evaluate, expand_paths, scene_key
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import RandomFields
+    from manip.start import StartError
 
     out = _check_out(args.out, SUFFIXES)
     try:

@@ -49,6 +49,7 @@ from manip.kernels.types import (
 )
 from manip.plan import PlanSettings
 from manip.scene import Scene
+from manip.start import FOLDS, StartError, default_start  # noqa: F401  (StartError: also manip.control.StartError)
 
 STATUS = {
     control_kernels.RUNNING: "running",
@@ -65,12 +66,6 @@ GEOMETRY = {"settle": Contact.NONE, "paper": Contact.PAPER, "slide": Contact.SLI
 PROPOSALS = ("settle", "descent", "follow")
 MARGIN_SHAPES = ("grown", "offset")
 FLOORS = ("margin", "start")
-FOLDS = {
-    "across": (0.97, 0.9, 0.75, 0.5, 0.3, 0.99, 0.995, 0.998),
-    "along": (0.3, 0.5, 0.2, 0.8),
-    "sawtooth": (0.3, -0.3, 0.5, -0.5, 0.2, -0.2, 0.8, -0.8),
-}
-"""Start shapes and the openings tried, in order (`default_start`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +151,7 @@ class ControlSettings:
     """verifier states per increment (the end state and substeps - 1 between)"""
     start: str = "along"
     """default start where a scene gives none: 'along' (default; crosses itself), 'across' or
-    'sawtooth' (`default_start`)"""
+    'sawtooth' (manip/start.py `default_start`)"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -410,87 +405,6 @@ class RunResult:
     """the scene's share of the field solve's wall time [s]"""
     run_s: float = 0.0
     """the scene's share of the run's wall time, every stage [s]"""
-
-
-def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
-    """Absolute angles of a folded arm along direction psi (see `default_start`)."""
-    k = np.arange(nlink)
-    if shape == "along":
-        alt = np.where(k % 4 == 1, -1.0, 1.0)
-        return np.where(k % 2 == 1, psi + math.pi + alt * opening, psi)
-    if shape == "sawtooth":  # every odd link back to the same side: the fold drifts sideways
-        return np.where(k % 2 == 1, psi + math.pi + opening, psi)
-    # across: joints alternate between the lines at +a and -a beside the line through the base
-    # along psi, a = opening * l_0 / 2; link 0 reaches +a, every later link crosses over.
-    a = 0.5 * opening * link_length[0]
-    first = math.asin(min(1.0, a / link_length[0]))
-    out = np.empty(nlink)
-    out[0] = psi - first
-    for i in range(1, nlink):
-        gam = math.asin(min(1.0, 2 * a / link_length[i]))
-        out[i] = psi + gam if i % 2 == 1 else psi - gam
-    return out
-
-
-def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray:
-    """The controller's start where a scene gives none (SPEC §5, §8 item 2).
-
-    A fold at the base along a direction psi, which starts at the field's descent direction at
-    the base and turns away from it in 15-degree steps:
-    - "along" (the ControlSettings default: paper and settle): an accordion, link 0 along psi,
-      odd links back along psi + pi -/+ alpha (alternating, so the fold does not drift
-      sideways), alpha 0.3, 0.5, 0.2, 0.8 rad; it crosses itself;
-    - "across" (the default method's): a zigzag across psi whose joints alternate between two
-      lines beside the base's line, a = opening * l / 2 either side;
-    - "sawtooth": link 0 along psi, every odd link back to the same side (the fold drifts
-      sideways).
-    The first fold whose links keep a gap of twice the largest margin from every obstacle,
-    wall and the envelope is taken (the asked-for shape first, then the other shapes: for
-    "across" and "sawtooth" only the other of those two);
-    failing that, the first that touches nothing. "across" and "sawtooth" folds never cross
-    themselves: their non-neighbouring links keep that gap from each other too (where they
-    touch nothing, more than none) and neighbours keep twice the self-contact fold limit from
-    folded.
-    """
-    psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
-    m = 2.0 * scene.margin[1]
-    apart = ("across", "sawtooth")
-    shapes = [shape] + [f for f in FOLDS if f != shape and (shape not in apart or f in apart)]
-    candidates = [
-        (psi0 + sign * turn * math.pi / 12, fold, opening)
-        for fold in shapes
-        for turn in range(13)
-        for sign in ((1, -1) if 0 < turn < 12 else (1,))
-        for opening in FOLDS[fold]
-    ]
-    fallback = None
-    for block in range(0, len(candidates), 16):  # most scenes take one of the first few
-        angles = np.array(
-            [
-                _fold(scene.nlink, psi, fold, o, scene.link_length)
-                for psi, fold, o in candidates[block : block + 16]
-            ]
-        )
-        clear = geometry.chains_clear(scene, angles)
-        roomy = clear & geometry.chains_clear(scene, angles, gap=m)
-        across = np.array([fold in apart for _, fold, _ in candidates[block : block + 16]])
-        tested = np.flatnonzero(across & clear)  # only clear folds need their links apart
-        if len(tested):
-            gap, fold_room = geometry.chain_gaps(scene.base, scene.link_length, angles[tested])
-            folds_ok = fold_room > 2.0 * control_kernels.FOLD_LIMIT
-            clear[tested] = (gap > 0.0) & folds_ok
-            roomy[tested] &= (gap > m) & folds_ok
-        if roomy.any():
-            return angles[np.flatnonzero(roomy)[0]]
-        if fallback is None and clear.any():
-            fallback = angles[np.flatnonzero(clear)[0]]
-    if fallback is None:
-        raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
-    return fallback
-
-
-class StartError(ValueError):
-    """No usable start configuration (a scene problem: exit 2 in the CLI)."""
 
 
 _CONTROLLER_MODEL = (

@@ -17,9 +17,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from manip import geometry
-from manip.control import StartError, default_start
 from manip.kernels.grid import free_nodes, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
+from manip.start import StartError, default_start
 
 
 def _fmt(x: float) -> str:

@@ -4,7 +4,7 @@ give up, and how often it finds a clear path anyway.
     python tools/shape_fields.py --seeds 0-99
 
 For each field (manip.generate.random_scene) and each start, the default start's two folds
-(manip.control.default_start, `along` and `across`), manip.shape.plan_shape from that start
+(manip.start.default_start, `along` and `across`), manip.shape.plan_shape from that start
 after a warm-up: its wall time (all fields, and those it gave up on), whether it found a
 clear path, and where it gave up (the last candidate's reason). Prints a markdown table.
 """

@@ -6,7 +6,7 @@ reaches from it.
 
 For every scene (random fields with their written start removed, so the controller picks one;
 those where no fold touches nothing are left out and counted),
-`manip.control.default_start` with shape "along" (the accordion, the default) and "across" (a
+`manip.start.default_start` with shape "along" (the accordion, the default) and "across" (a
 zigzag across the field's direction), each checked for self-contact (manip.geometry
 `chain_self_contact`: two non-neighbouring links touching, or neighbours folded onto each
 other), then the fast stage (`--set stages=fast`) from each start in one batch: reached with no
