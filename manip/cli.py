@@ -71,7 +71,8 @@ HELP = {
     "report": (
         "summarise a results table (.csv or .parquet)",
         "Print a results table's summary: reach overall, by stage, by link count and against the\n"
-        "environment measure, collisions and throughput. --plot draws reach against the measure.\n"
+        "environment measure, collisions, self-contact and throughput. --plot draws reach against the\n"
+        "measure.\n"
         "Exit code: 0 done, 2 bad input.",
         "example:\n  manip report random.csv --plot reach.png",
     ),

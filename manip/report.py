@@ -121,6 +121,10 @@ def summary(columns: dict[str, np.ndarray], metadata: dict, name: str) -> str:
             f"{columns['scene'][i]}" + (f" at increment {at[i]}" if at is not None else "") for i in hit[:10]
         ]
         lines.append("  " + ", ".join(shown) + (f", ... ({collided - 10} more)" if collided > 10 else ""))
+    if "self_collided" in columns:
+        touching = columns["self_collided"] == 1
+        text = f"self-contact (exact verifier): {int(touching.sum())} runs with two links touching"
+        lines.append(text + f", {int((touching & ok).sum())} of them reached")
     if "wall_s" in columns:
         wall = columns["wall_s"][np.isfinite(columns["wall_s"])]
         total = float(wall.sum())

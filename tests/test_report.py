@@ -31,6 +31,7 @@ def _rows():
                 "tip_error": "0.25",
                 "status": "reached" if reached else "stalled",
                 "collided_at": 42 if i == 7 else -1,
+                "self_collided": int(i % 10 == 1),  # 1, 11, ... 51: four of them reached
                 "route_arrived": int(i % 5 != 0),
                 "route_clearance": f"{i / 7:.6g}",
                 "route_bend": "inf" if i == 3 else f"{10 + i:.6g}",
@@ -150,6 +151,7 @@ def test_report_counts_reach_stages_measures_and_collisions(tmp_path, capsys):
     bend = lines.index("by route_bend (quantile bins of at least 20 scenes):")
     assert any(ln.split()[:2] == ["not", "finite"] for ln in lines[bend : bend + 6])
     assert "collisions (exact verifier): 1" in lines and "  s07 at increment 42" in lines
+    assert "self-contact (exact verifier): 6 runs with two links touching, 4 of them reached" in lines
     assert lines[-1].startswith("throughput: 0.6 s inside the batched runs, 100 runs/s per process")
 
 

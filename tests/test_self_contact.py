@@ -96,7 +96,8 @@ CHAINS = [
 def test_hand_built_chains(links, angles, pairs):
     """The NumPy reference names exactly the touching pairs; the verifier's start test and its
     chunk test (a still motion: the state itself is tested) say touching exactly where some pair
-    does, and the chunk's obstacle verdict is untouched (nothing else is in the envelope)."""
+    does, and the chunk's obstacle verdict is untouched (nothing else is in the envelope);
+    manip.geometry.chain_gaps finds no gap exactly where some pair touches."""
     sc = _open_scene(links)
     angles = np.array(angles, float)
     got = geometry.self_contact_pairs(sc.base, sc.link_length, angles)
@@ -107,6 +108,12 @@ def test_hand_built_chains(links, angles, pairs):
     path = np.stack([angles, angles])[:, None, :]
     collided, self_at = _kernel_chunk([sc], path, 4)
     assert collided[0] == -1 and self_at[0] == (1 if pairs else -1)
+    # chain_gaps (the default start's test): no gap where non-neighbours touch, no room where
+    # neighbours fold
+    gap, room = geometry.chain_gaps(sc.base, sc.link_length, angles)
+    far = any(j >= i + 2 for i, j in pairs)
+    assert (gap <= geometry.SELF_CONTACT_TOL * 2 * max(links)) == far
+    assert (room <= geometry.SELF_CONTACT_TOL) == any(j == i + 1 for i, j in pairs)
 
 
 def test_the_default_start_crosses_itself():
@@ -293,13 +300,8 @@ def _pair_floor_margin(sc, angles, nsub=8):
     t = np.linspace(0.0, 1.0, nsub + 1)[:-1]
     path = angles[:-1, None, :] + t[None, :, None] * np.diff(angles, axis=0)[:, None, :]
     path = np.concatenate([path.reshape(-1, angles.shape[1]), angles[-1:]])
-    joints = geometry.chain_joints(sc.base, sc.link_length, path)
-    p, q = joints[:, :-1], joints[:, 1:]
-    i, j = np.triu_indices(sc.nlink, 2)
-    dist = geometry.segment_distance(p[:, i], q[:, i], p[:, j], q[:, j]).min()
-    turn = np.diff(path, axis=1)
-    turn = np.abs(turn - 2 * np.pi * np.floor((turn + np.pi) / (2 * np.pi))).max()
-    return dist, turn
+    gap, room = geometry.chain_gaps(sc.base, sc.link_length, path)
+    return gap.min(), np.pi - room.min()
 
 
 @pytest.mark.parametrize("stage", ["fast", pytest.param("persist", marks=pytest.mark.slow)])

@@ -30,7 +30,7 @@ import pathlib
 import warp as wp
 
 from manip.control import StartError, run_scenes
-from manip.generate import hairpin, mirror, random_scene
+from manip.generate import hairpin, hairpin_lengths, mirror, random_scene
 from manip.method import FAST, method, solve
 from manip.scene import load_scene, packaged_scene_path
 
@@ -62,14 +62,24 @@ def compare(label: str, scenes: list) -> dict:
     out["reached off only (self-contact ignored)"] = [
         n for n, a, b in zip(names, on, off, strict=True) if b and not a
     ]
+    if len(scenes) <= 10:  # a few scenes: each one's outcome, both ways
+        out["outcomes"] = [
+            f"{n}: on {_outcome(a)}; off {_outcome(b)}"
+            for n, a, b in zip(names, runs["on"], runs["off"], strict=True)
+        ]
     return out
+
+
+def _outcome(r) -> str:
+    touch = f", links touching from increment {r.self_collided_at}" if r.self_collided else ""
+    return f"{r.status} ({r.stage}){', COLLIDED' if r.collided else ''}{touch}"
 
 
 def hairpins() -> list[dict]:
     rows = []
     for w in WIDTHS:
         row = {"width": w}
-        lengths = [5.0 * k for k in range(1, int(2 * w / 5) + 1)]
+        lengths = hairpin_lengths(w)
         for key, over in SETTINGS.items():
             best = 0.0
             for length in lengths:  # one at a time: a length without a default start is not run
@@ -138,6 +148,8 @@ def main(argv=None) -> int:
             for k in ("reached on only", "reached off only (self-contact ignored)"):
                 if row.get(k):
                     print(f"  {row['set']}: {k}: {' '.join(row[k])}")
+            for line in row.get("outcomes", []):
+                print(f"  {line}")
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / "self_collision.json"
     old = json.loads(path.read_text()) if path.exists() else {}
