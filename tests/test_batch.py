@@ -154,7 +154,12 @@ def test_interrupted_batch_keeps_complete_rows(tmp_path):
             break
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=120)
+    try:
+        stdout, stderr = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        stdout, stderr = proc.communicate()
+        raise AssertionError(f"running 120 s after SIGTERM; stdout {stdout!r}; stderr {stderr!r}") from None
     assert proc.returncode == 130, stderr
     assert "INTERRUPTED" in stdout and "Traceback" not in stderr
     rows = _read(out)
