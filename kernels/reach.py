@@ -122,6 +122,22 @@ def _advance(
                 q = p + length * wp.vec2d(wp.cos(th), wp.sin(th))
                 if q[0] <= -delta or q[1] <= -delta or q[0] >= size[0] + delta or q[1] >= size[1] + delta:
                     continue
+                i0 = wp.max(int(wp.floor((q[0] - delta) / h)), 0)
+                i1 = wp.min(int(wp.floor((q[0] + delta) / h)), nx - 1)
+                j0 = wp.max(int(wp.floor((q[1] - delta) / h)), 0)
+                j1 = wp.min(int(wp.floor((q[1] + delta) / h)), ny - 1)
+                # every cell this direction would add is in already (cells are only ever set,
+                # so a stale read costs only the test below): nothing to learn from it
+                known = int(1)
+                for ci in range(i0, i1 + 1):
+                    for cj in range(j0, j1 + 1):
+                        if reach_out[ci, cj] == wp.uint8(0):
+                            dx = wp.max(wp.max(wp.float64(ci) * h - q[0], q[0] - wp.float64(ci + 1) * h), zero)
+                            dy = wp.max(wp.max(wp.float64(cj) * h - q[1], q[1] - wp.float64(cj + 1) * h), zero)
+                            if dx * dx + dy * dy <= delta * delta:
+                                known = 0
+                if known == 1:
+                    continue
                 pruned = int(0)
                 for o in range(obstacle_center.shape[0]):
                     rad = obstacle_radii[o]
@@ -137,10 +153,6 @@ def _advance(
                         break
                 if pruned == 1:
                     continue
-                i0 = wp.max(int(wp.floor((q[0] - delta) / h)), 0)
-                i1 = wp.min(int(wp.floor((q[0] + delta) / h)), nx - 1)
-                j0 = wp.max(int(wp.floor((q[1] - delta) / h)), 0)
-                j1 = wp.min(int(wp.floor((q[1] + delta) / h)), ny - 1)
                 for ci in range(i0, i1 + 1):
                     for cj in range(j0, j1 + 1):
                         # distance from q to the cell's rectangle

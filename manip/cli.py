@@ -25,9 +25,8 @@ from manip.table import SUFFIXES, TableError, check_suffix, read_table
 
 EXIT_BAD_INPUT = 2
 METHOD_HELP = (
-    "default: the project's method (a fast pass, then the shape planner, a persistent pass and field "
-    "variants on the scenes not yet reached; --set stages=fast,shape,persist,variants,plan adds the "
-    "planner); paper: the "
+    "default: the project's method (a fast pass, then the shape planner, a persistent pass, field "
+    "variants and the planner, each on the scenes not yet reached); paper: the "
     "paper's method as read; settle: settling alone"
 )
 

@@ -17,10 +17,11 @@
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  5. `plan` (opt-in: `--set stages=fast,shape,persist,variants,plan`): the planner
-     (`plan_scene` here, over manip/plan.py): goal configurations from the reachable sets,
-     route fields round them, the persistent controller in each. Where the reachable sets
-     prove that no configuration of the arm touches the goal, the scene ends `infeasible`.
+  5. `plan`: the planner (`plan_scenes` here, over manip/plan.py): goal configurations laid
+     link by link from the base (kernels/lay.py), route fields round them, the persistent
+     controller in each, every scene's route fields of a round in one batch. Where no goal
+     configuration is found and the reachable sets prove that none exists, the scene ends
+     `infeasible`.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -30,7 +31,7 @@
 
 `method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
-`solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` is also
+`solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` (one scene) is
 `run_scenes`' planner for a mode that plans (slide-route).
 """
 
@@ -141,13 +142,12 @@ reaches after the persistent pass (a greedy cover), and checked on held-out seed
 (docs/results.md)"""
 STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
-DEFAULT_STAGES = ("fast", "shape", "persist", "variants")
+DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 0.9 ms a random field from the
 default start, whose fold has links touching; 6.6 ms from the `across` start), so it runs right
 after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
-is opt-in (`--set stages=fast,shape,persist,variants,plan`), as it takes 13 s to over a minute
-a scene and reached none of the random fields the variants miss (docs/results.md)"""
+is last: it costs about 2 s a scene it takes (docs/results.md)"""
 
 
 def _default_stages(overrides: dict) -> dict[str, Stage]:
@@ -357,8 +357,19 @@ def solve(
         if not todo:
             continue
         ts = time.perf_counter()
-        if stage.shape is not None or stage.plan is not None:  # one scene at a time
-            one = _shape if stage.shape is not None else _plan
+        if stage.plan is not None:  # every scene's route fields of one round in one batch
+            planned = plan_scenes(
+                [results[i].scene for i in todo], [starts[i] for i in todo],
+                stage.variants[0].control, field_settings, stage.plan, batch.device.alias,
+            )  # fmt: skip
+            wall = time.perf_counter() - ts
+            for i, plan in zip(todo, planned, strict=True):
+                r = _planned(results[i], plan, stage, i in track)
+                if r is not None:
+                    results[i] = r
+                share[i][stage.name] = wall / len(todo)
+        elif stage.shape is not None:  # one scene at a time
+            one = _shape
             for i in todo:
                 tp = time.perf_counter()
                 r = one(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
@@ -416,10 +427,10 @@ def _pick(runs: Sequence[RunResult], stage: Stage) -> RunResult:
     return dataclasses.replace(runs[v], stage=stage.name, planned=label)
 
 
-def _plan(result: RunResult, start, stage: Stage, field_settings, device, keep: bool) -> RunResult | None:
-    """The plan stage for one scene: the planned run where one reached; an `infeasible` result
-    where the reachable sets exclude the goal; None where the planner found nothing."""
-    plan = plan_scene(result.scene, start, stage.variants[0].control, field_settings, stage.plan, device)
+def _planned(result: RunResult, plan: Plan, stage: Stage, keep: bool) -> RunResult | None:
+    """The plan stage's result for one scene: the planned run where one reached; an
+    `infeasible` result where the reachable sets exclude the goal; None where the planner found
+    nothing."""
     if plan.reached:
         r = dataclasses.replace(plan.result, initial=result.initial, planned=plan.route, stage=stage.name)
         return r if keep else without_history(r)
@@ -501,6 +512,74 @@ def plan_scene(
     # no configuration at any kept gap: does one exist at all?
     gap = infeasible_gap(scene, settings) if not found else None
     return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
+
+
+def plan_scenes(
+    scenes: Sequence[Scene],
+    starts: Sequence[np.ndarray],
+    control: ControlSettings,
+    field_settings: FieldSettings,
+    settings: PlanSettings,
+    device=None,
+    chunk: int = 16,
+) -> list[Plan]:
+    """`plan_scene` for many scenes, each the same as alone, `chunk` scenes at a time in
+    rounds: a round takes the next goal configuration of every scene not yet reached and runs
+    all their route fields as one controller batch (histories kept, so a chunk bounds the
+    memory)."""
+    if len(scenes) > chunk:
+        return [
+            p
+            for c in range(0, len(scenes), chunk)
+            for p in plan_scenes(
+                scenes[c : c + chunk], starts[c : c + chunk], control, field_settings, settings, device, chunk
+            )
+        ]
+    t0 = time.perf_counter()
+    n = len(scenes)
+    configs = [goal_configurations(sc, settings) for sc in scenes]
+    found, variants = [0] * n, [0] * n
+    plans: list[Plan | None] = [None] * n
+    for _ in range(settings.configurations):
+        items, batch_scenes, shapes, widths, names = [], [], [], [], []
+        for i in range(n):
+            if plans[i] is not None:
+                continue
+            got = next(configs[i], None)
+            if got is None:
+                gap = infeasible_gap(scenes[i], settings) if not found[i] else None
+                plans[i] = Plan(False, None, "", found[i], variants[i], time.perf_counter() - t0, infeasible_gap=gap)
+                continue
+            angles, gap, seed = got
+            found[i] += 1
+            joints = geometry.chain_joints(scenes[i].base, scenes[i].link_length, angles)
+            for mult in settings.grids:
+                sc = scenes[i].replace(grid=scenes[i].grid * mult)
+                for w in settings.widths:
+                    items.append((i, angles))
+                    batch_scenes.append(sc)
+                    shapes.append(joints)
+                    widths.append(w * scenes[i].grid_spacing)
+                    names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scenes[i].grid_spacing:g}")
+        if not items:
+            break
+        route, field = route_field(batch_scenes, shapes, widths, field_settings, device)
+        ctl = Controller(route, field, control, initial=[starts[i] for i, _ in items])
+        for _ in ctl.run(keep=True):
+            pass
+        runs = ctl.results()
+        for i in sorted({i for i, _ in items}):
+            mine = [k for k, (j, _) in enumerate(items) if j == i]
+            variants[i] += len(mine)
+            good = [k for k in mine if runs[k].reached and not runs[k].collided]
+            if good:
+                best = min(good, key=lambda k: runs[k].increments)
+                r = dataclasses.replace(runs[best], scene=scenes[i])
+                plans[i] = Plan(True, r, names[best], found[i], variants[i], time.perf_counter() - t0, items[best][1])
+    return [
+        p if p is not None else Plan(False, None, "", found[i], variants[i], time.perf_counter() - t0)
+        for i, p in enumerate(plans)
+    ]
 
 
 def configuration_clearance(scene: Scene, angles: np.ndarray) -> float:

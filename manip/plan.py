@@ -5,11 +5,15 @@ The field knows where free space is, not whether an arm of these links fits alon
 in Example 3 its route is a gap narrower than a grid cell, or a way round longer than the arm.
 The planner asks the arm's own question first and lets the controller move the arm:
 
-1. Goal configurations (`goal_configurations`): kernels/reach.py's sound sets of where each
-   joint of a clear arm can be, and a depth-first search that lays the links one by one inside
-   them, each checked exactly, in the scene with every ellipse grown by a gap g (u + g, v + g)
-   and the envelope shrunk by g. Gaps from `PlanSettings.gaps` (multiples of the scene's
-   largest margin), the roomiest first; `seeds` searches a gap.
+1. Goal configurations (`goal_configurations`, `laid_configurations`): arms laid link by link
+   from the base in the scene with every ellipse grown by a gap g (u + g, v + g), the envelope
+   shrunk by g and walls kept g away (kernels/lay.py: one exact state per joint index and grid
+   cell, the smoothest chain into each cell), the last two links solved onto the goal, each
+   candidate checked exactly and kept only with its non-neighbouring links g apart. Gaps from
+   `PlanSettings.gaps` (multiples of the scene's largest margin), the roomiest first; `seeds`
+   configurations a gap, the smoothest first. Where none is found at any gap,
+   kernels/reach.py's sound sets of where each joint of a clear arm can be decide whether the
+   goal is unreachable (`infeasible_gap`).
 2. Route fields (`route_field`): the field solved to convergence with every grid node farther
    than w from a goal configuration's polyline held at 0, a tube round the configuration's
    shape, at the scene's grid and at `grids` multiples of it, w in `widths` grid cells. Its
@@ -31,6 +35,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import warp as wp
 
 from manip import geometry
 from manip.batch import SceneBatch
@@ -47,19 +52,23 @@ class PlanSettings:
     """gaps kept by the goal configurations, in multiples of the scene's largest margin, tried
     in this order (the roomiest first)"""
     seeds: int = 4
-    """depth-first searches per gap (seeds 0 ..)"""
-    budget: int = 50_000
-    """links laid per search before it gives up"""
-    configurations: int = 3
+    """goal configurations taken a gap, the smoothest first"""
+    configurations: int = 2
     """goal configurations tried at most per scene"""
     cell: float = 2.0
-    """reachable-set cell [units]"""
+    """reachable-set cell [units] (`infeasible_gap`, `guided`)"""
     angles: int = 400
     """reachable-set directions per link"""
     grids: tuple[int, ...] = (1, 2)
     """route-field grids, in multiples of the scene's own"""
     widths: tuple[float, ...] = (1.25, 2.5, 5.0)
     """tube half-widths round a configuration's polyline, in the scene's own grid cells"""
+    lay_cell: float = 4.0
+    """cell of the laid arms' grid (`laid_configurations`) [units]"""
+    lay_angles: int = 180
+    """headings a link in the laid arms"""
+    fold_room: float = 0.2
+    """the least room between neighbouring links of a goal configuration and folded [rad]"""
 
     def __post_init__(self):
         problems = []
@@ -69,11 +78,14 @@ class PlanSettings:
             problems.append(f"widths must be positive numbers, got {self.widths!r}")
         if not self.grids or not all(isinstance(g, int) and 1 <= g <= 8 for g in self.grids):
             problems.append(f"grids must be integers in [1, 8], got {self.grids!r}")
-        for name in ("seeds", "budget", "configurations", "angles"):
+        for name in ("seeds", "configurations", "angles", "lay_angles"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        if not (isinstance(self.cell, int | float) and self.cell > 0):
-            problems.append(f"cell must be a positive number, got {self.cell!r}")
+        for name in ("cell", "lay_cell"):
+            if not (isinstance(getattr(self, name), int | float) and getattr(self, name) > 0):
+                problems.append(f"{name} must be a positive number, got {getattr(self, name)!r}")
+        if not (isinstance(self.fold_room, int | float) and 0 <= self.fold_room < math.pi):
+            problems.append(f"fold_room must be a number in [0, pi), got {self.fold_room!r}")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -169,30 +181,128 @@ def guided(
     return a, laid[0]
 
 
+def laid_configurations(
+    scene: Scene, gap: float, settings: PlanSettings, count: int, pool=None
+) -> list[np.ndarray]:
+    """Up to `count` goal configurations of `scene` (one grown by `gap`, `grown`: its walls
+    are kept `gap` from, and non-neighbouring links `gap` from each other), each exactly clear,
+    the smoothest first.
+
+    kernels/lay.py lays links 0 .. n - 3 from the base, one state per joint index and cell
+    (cells of `settings.lay_cell` units, `settings.lay_angles` headings a link), each state the end
+    of an exactly clear chain of least summed squared turns into that cell; the last two links
+    are solved onto the goal from every state of joint n - 2 (both elbows, the tip exactly at
+    the goal), checked exactly, and the chains of least total cost are traced back. Neighbours
+    keep `settings.fold_room` from folded onto each other."""
+    from manip.kernels import lay as lay_kernels
+    from manip.kernels.grid import scene_geometry
+
+    n = scene.nlink
+    lengths = scene.link_length
+    w, hh = scene.envelope_size
+    h = float(settings.lay_cell)
+    nx, ny = max(1, int(math.ceil(w / h))), max(1, int(math.ceil(hh / h)))
+    geo = scene_geometry(scene, "cpu")
+    levels = [(np.array([scene.base], float), np.zeros(1), np.zeros(1), np.full(1, -1))]
+    thetas = 2.0 * np.pi * np.arange(settings.lay_angles) / settings.lay_angles
+    for k in range(max(n - 2, 0)):
+        point, heading, cost, _ = levels[-1]
+        if not len(point):
+            return []
+        best = wp.full((nx, ny), value=wp.int64(lay_kernels.NONE), dtype=wp.int64, device="cpu")
+        src = (
+            wp.array(point, dtype=wp.vec2d, device="cpu"),
+            wp.array(heading, dtype=wp.float64, device="cpu"),
+            wp.array(cost, dtype=wp.float64, device="cpu"),
+        )
+
+        def launch(row0, rows, src=src, best=best, k=k):
+            wp.launch(
+                lay_kernels.lay_link,
+                dim=rows,
+                inputs=[
+                    *src, int(k == 0), row0, float(lengths[k]), settings.lay_angles, h, wp.vec2d(w, hh),
+                    float(math.pi - settings.fold_room), float(gap), *geo,
+                ],
+                outputs=[best],
+                device="cpu",
+            )  # fmt: skip
+
+        m = len(point)
+        if pool is None or m < 64:
+            launch(0, m)
+        else:
+            half = m // 2
+            for f in [pool.submit(launch, 0, half), pool.submit(launch, half, m - half)]:
+                f.result()
+        keys = best.numpy().ravel()
+        keys = np.sort(keys[keys != lay_kernels.NONE])
+        index = keys & 0xFFFFFFFF
+        parent, a = index // settings.lay_angles, index % settings.lay_angles
+        th = thetas[a]
+        q = point[parent] + lengths[k] * np.stack([np.cos(th), np.sin(th)], axis=1)
+        turn = np.abs(_wrap(th - heading[parent])) if k else np.zeros(len(th))
+        levels.append((q, th, cost[parent] + turn * turn, parent))
+    # the last two links onto the goal, from every state of joint n - 2
+    point, heading, cost, _ = levels[-1]
+    if n == 1:
+        d = scene.goal - scene.base
+        ends = [(np.array([math.atan2(d[1], d[0])]), 0.0)]
+        return [a for a, _ in ends if _clear_chain(scene, a, gap, settings)][:count]
+    la, lb = float(lengths[-2]), float(lengths[-1])
+    d = scene.goal - point
+    dist = np.hypot(d[:, 0], d[:, 1])
+    ok = (dist >= abs(la - lb)) & (dist <= la + lb) & (dist > 0)
+    cands = []
+    for sign in (1.0, -1.0):
+        cos_alpha = np.clip((la * la + dist * dist - lb * lb) / (2 * la * np.maximum(dist, 1e-300)), -1, 1)
+        t1 = np.arctan2(d[:, 1], d[:, 0]) + sign * np.arccos(cos_alpha)
+        elbow = point + la * np.stack([np.cos(t1), np.sin(t1)], axis=1)
+        e = scene.goal - elbow
+        t2 = np.arctan2(e[:, 1], e[:, 0])
+        turn1 = np.abs(_wrap(t1 - heading)) if n > 2 else np.zeros(len(t1))
+        turn2 = np.abs(_wrap(t2 - t1))
+        good = ok & (turn1 <= math.pi - settings.fold_room) & (turn2 <= math.pi - settings.fold_room)
+        for idx in np.flatnonzero(good):
+            cands.append((float(cost[idx] + turn1[idx] ** 2 + turn2[idx] ** 2), idx, t1[idx], t2[idx]))
+    cands.sort(key=lambda c: c[0])
+    out = []
+    for _, idx, t1, t2 in cands:
+        angles = [t2, t1]
+        j = idx
+        for lev in range(len(levels) - 1, 0, -1):
+            angles.append(levels[lev][1][j])
+            j = levels[lev][3][j]
+        a = np.array(angles[::-1], float)
+        if _clear_chain(scene, a, gap, settings):
+            out.append(a)
+            if len(out) >= count:
+                break
+    return out
+
+
+def _wrap(d):
+    return d - 2.0 * np.pi * np.floor((d + np.pi) / (2.0 * np.pi))
+
+
+def _clear_chain(scene: Scene, a: np.ndarray, gap: float, settings: PlanSettings) -> bool:
+    if not geometry.chains_clear(scene, a[None])[0]:
+        return False
+    pair, room = geometry.chain_gaps(scene.base, scene.link_length, a[None])
+    tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
+    near = np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    return bool(near and pair[0] > gap and room[0] >= settings.fold_room)
+
+
 def goal_configurations(scene: Scene, settings: PlanSettings):
     """Goal configurations of the true scene, the roomiest gaps first: yields (angles, gap
-    [units], seed). One set computation (at the smallest gap, sound for every larger one), then
-    `seeds` searches at every gap. Yields nothing where the sets exclude the goal."""
+    [units], rank): at every gap the `seeds` smoothest laid arms (`laid_configurations`)."""
+    pool = launch_pool(None)
     m = float(scene.margin[1])
-    gaps = [g * m for g in settings.gaps]
-    small = min(gaps)
-    base = grown(scene, small)
-    sets = reach_sets(base, settings.cell, settings.angles)
-    if goal_excluded(base, sets[0], settings.cell):
-        return
-    for gap in gaps:
-        for seed in range(settings.seeds):
-            a, _ = guided(
-                grown(scene, gap),
-                settings.cell,
-                settings.angles,
-                seed=seed,
-                budget=settings.budget,
-                sets=sets,
-                sets_shift=gap - small,
-            )
-            if a is not None and not isinstance(a, str):
-                yield a, gap, seed
+    for g in settings.gaps:
+        gap = g * m
+        for rank, angles in enumerate(laid_configurations(grown(scene, gap), gap, settings, settings.seeds, pool)):
+            yield angles, gap, rank
 
 
 def two_link_goals(scene: Scene, a: np.ndarray) -> list[np.ndarray]:

@@ -31,13 +31,6 @@ def _no_touch(result, substeps: int = 4):
     assert clear.all(), np.flatnonzero(~clear)[:5]
 
 
-EX3 = (
-    "with links kept off each other the default stalls on Example 3 and its mirror image (a 12-link "
-    "arm in gaps of 5-45 units; docs/results.md, 'The default method'); it reached them only with "
-    "links crossing"
-)
-
-
 @pytest.mark.parametrize(
     "name, mirrored",
     [
@@ -45,8 +38,8 @@ EX3 = (
         ("example1", True),
         ("example2", False),
         ("example2", True),
-        pytest.param("example3", False, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=EX3)]),
-        pytest.param("example3", True, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=EX3)]),
+        pytest.param("example3", False, marks=pytest.mark.slow),
+        pytest.param("example3", True, marks=pytest.mark.slow),
     ],
 )
 def test_default_reaches_the_examples_and_their_mirror_images(name, mirrored):
@@ -54,7 +47,8 @@ def test_default_reaches_the_examples_and_their_mirror_images(name, mirrored):
     scene = mirror(scene) if mirrored else scene
     r = solve([scene], "default", keep=True).results[0]
     assert r.reached and not r.collided, (r.status, r.stage, r.tip_error)
-    assert r.stage in ("fast", "persist", "variants")
+    assert r.stage in ("fast", "persist", "variants", "plan")
+    assert not r.self_collided
     assert len(r.angles) == r.increments + 1
     _no_touch(r)
 

@@ -140,3 +140,54 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not()
     assert geometry.chains_clear(scene, plan.configuration[None]).all()
     tip = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)[-1]
     assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+
+
+@pytest.mark.parametrize("name", ["example3", "example2"])
+def test_laid_goal_configurations_are_clear_at_the_goal_and_the_smoothest_first(name):
+    from manip.plan import goal_configurations, laid_configurations
+
+    scene = load_scene(packaged_scene_path(name))
+    settings = PlanSettings()
+    gap = settings.gaps[0] * float(scene.margin[1])
+    configs = laid_configurations(grown(scene, gap), gap, settings, 3)
+    assert len(configs) == 3
+    turns = []
+    for a in configs:
+        assert geometry.chain_collision(scene, a) is None
+        assert geometry.chains_clear(scene, a[None], gap=0.999 * gap)[0]
+        tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
+        assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+        pair, room = geometry.chain_gaps(scene.base, scene.link_length, a[None])
+        assert pair[0] > gap and room[0] >= settings.fold_room
+        t = np.diff(a)
+        turns.append(float(np.sum((t - 2 * np.pi * np.floor((t + np.pi) / (2 * np.pi))) ** 2)))
+    assert turns == sorted(turns)
+    again = [got for got, _ in zip(goal_configurations(scene, settings), range(3), strict=False)]
+    for rank, (a, (b, g, r)) in enumerate(zip(configs, again, strict=True)):
+        np.testing.assert_array_equal(a, b)
+        assert (g, r) == (gap, rank)
+
+
+def test_laid_configurations_are_none_where_the_arm_is_too_short():
+    from manip.plan import laid_configurations
+
+    scene = load_scene(packaged_scene_path("example1"))
+    short = dataclasses.replace(scene, link_length=scene.link_length * 0.05)
+    assert laid_configurations(short, 0.0, PlanSettings(), 3) == []
+
+
+@pytest.mark.slow
+def test_plan_scenes_in_one_batch_plan_each_scene_as_alone():
+    from manip.generate import random_scene
+    from manip.method import PERSIST, plan_scenes
+
+    scenes = [random_scene(s) for s in (423, 592, 440)]
+    settings = PlanSettings()
+    together = plan_scenes(scenes, [s.initial for s in scenes], PERSIST, FieldSettings(), settings, chunk=2)
+    for scene, plan in zip(scenes, together, strict=True):
+        alone = plan_scene(scene, scene.initial, PERSIST, FieldSettings(), settings)
+        assert (plan.reached, plan.route, plan.configurations) == (alone.reached, alone.route, alone.configurations)
+        if plan.reached:
+            assert plan.result.increments == alone.result.increments
+            np.testing.assert_array_equal(plan.result.angles, alone.result.angles)
+    assert [p.reached for p in together] == [True, True, False]
