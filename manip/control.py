@@ -654,9 +654,13 @@ class Controller:
     def running(self) -> bool:
         return bool((self.status.numpy() == control_kernels.RUNNING).any())
 
-    def run(self, watch: Sequence[int] = (), keep: bool | Sequence[int] = False) -> Iterator[Frame]:
+    def run(
+        self, watch: Sequence[int] = (), keep: bool | Sequence[int] = False, stop=None
+    ) -> Iterator[Frame]:
         """Advance until every scene has stopped; yield a Frame per increment of each watched
-        scene. `keep`: True (all) or scene ids whose history `results()` returns."""
+        scene. `keep`: True (all) or scene ids whose history `results()` returns. `stop`: a
+        function of the controller called after each chunk (its motion checked), returning
+        the ids of scenes to end where they are, with status 'budget'."""
         n = self.batch.nscene
         keep_ids = set(range(n)) if keep is True else set(keep or ())
         watch = list(watch)
@@ -704,6 +708,15 @@ class Controller:
                             frame.moved_links = int(moved[sceneid, t])
                             frame.margin = float(margin[sceneid, t])
                             yield frame
+            if stop is not None:
+                ended = np.asarray(stop(self), dtype=int)
+                if len(ended):
+                    status = self.status.numpy()  # a view on the CPU
+                    ended = ended[status[ended] == control_kernels.RUNNING]
+                    if len(ended):
+                        status[ended] = control_kernels.BUDGET
+                        if not self.batch.device.is_cpu:
+                            self.status.assign(status)
         self.wall_s = time.perf_counter() - self._started
 
     def _frame(self, sceneid, increment, angle, clearance, corrections, scale) -> Frame:

@@ -57,6 +57,7 @@ from manip.control import (
     without_history,
 )
 from manip.field import FieldSettings, solve_field
+from manip.kernels.stop import REACHED, RUNNING
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.scene import Scene
 from manip.shape import ShapeSettings, finish, plan_shape
@@ -498,7 +499,7 @@ def plan_scene(
                 names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
         batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
         ctl = Controller(batch, field, control, initial=[start] * len(scenes))
-        for _ in ctl.run(keep=True):
+        for _ in ctl.run(keep=True, stop=_beaten([0] * len(scenes))):
             pass
         variants += len(scenes)
         results = ctl.results()
@@ -565,7 +566,7 @@ def plan_scenes(
             break
         route, field = route_field(batch_scenes, shapes, widths, field_settings, device)
         ctl = Controller(route, field, control, initial=[starts[i] for i, _ in items])
-        for _ in ctl.run(keep=True):
+        for _ in ctl.run(keep=True, stop=_beaten([i for i, _ in items])):
             pass
         runs = ctl.results()
         for i in sorted({i for i, _ in items}):
@@ -580,6 +581,21 @@ def plan_scenes(
         p if p is not None else Plan(False, None, "", found[i], variants[i], time.perf_counter() - t0)
         for i, p in enumerate(plans)
     ]
+
+
+def _beaten(owner: Sequence[int]):
+    """A `Controller.run` stop for route-field runs of which each scene keeps the reached run
+    with no collision and the fewest increments (owner[k]: the scene of run k): once one of a
+    scene's runs has so reached, its runs still going can only reach later, and end."""
+    owner = np.asarray(owner)
+
+    def stop(ctl) -> np.ndarray:
+        status = ctl.status.numpy()
+        won = (status == REACHED) & (ctl.collided_at.numpy() < 0)
+        done = np.unique(owner[won])
+        return np.flatnonzero(np.isin(owner, done) & (status == RUNNING))
+
+    return stop
 
 
 def configuration_clearance(scene: Scene, angles: np.ndarray) -> float:

@@ -100,5 +100,26 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     return fallback
 
 
+def fold_shape(angles: np.ndarray) -> str:
+    """Which of `FOLDS` a configuration is laid as (absolute link angles): "sawtooth" where the
+    even links share one heading and the odd links another, "across" where the links after the
+    first alternate between two headings either side of one line (the first between them),
+    "along" where the odd links alternate either side of the way back, else "other"."""
+    a = np.asarray(angles, float)
+    if len(a) < 3:
+        return "other"
+
+    def same(x):
+        return bool(np.all(np.abs(np.remainder(x - x[0] + np.pi, 2 * np.pi) - np.pi) < 1e-9))
+
+    if same(a[0::2]) and same(a[1::2]):
+        return "sawtooth"
+    if same(a[1::2]) and same(a[2::2]):
+        return "across"
+    if same(a[0::2]) and len(a) >= 4 and same(a[1::4]) and same(a[3::4]):
+        return "along"
+    return "other"
+
+
 class StartError(ValueError):
     """No usable start configuration (a scene problem: exit 2 in the CLI)."""

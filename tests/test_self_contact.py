@@ -127,6 +127,19 @@ def test_the_default_start_crosses_itself():
         assert _kernel_start([sc], [r.initial])[0] == 0
 
 
+def test_fold_shape_names_each_fold_and_nothing_else():
+    from manip.start import FOLDS, _fold, fold_shape
+
+    lengths = np.full(9, 10.0)
+    for shape, openings in FOLDS.items():
+        for opening in openings[:3]:
+            assert fold_shape(_fold(9, 0.7, shape, opening, lengths)) == shape
+    assert fold_shape(np.linspace(0.0, 1.0, 9)) == "other"
+    assert fold_shape(np.zeros(2)) == "other"
+    # the random fields carry their start: every one is a fold the start code lays
+    assert {fold_shape(random_scene(s).initial) for s in range(40)} <= {"across", "sawtooth"}
+
+
 @wp.kernel
 def _distance_kernel(
     p: wp.array(dtype=wp.vec2d),

@@ -38,6 +38,7 @@ import warp as wp
 from manip.cli import main as manip_main
 from manip.control import StartError
 from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
+from manip.start import fold_shape
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 
@@ -147,6 +148,7 @@ def horns() -> list[dict]:
 def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
     stages: collections.Counter = collections.Counter()
     missed, collided, touching, statuses = [], 0, 0, collections.Counter()
+    starts: dict = {}  # the start's fold shape: [scenes, reached]
     t0 = time.perf_counter()
     for first in range(seed, seed + n, chunk):
         scenes = [random_scene(s) for s in range(first, min(first + chunk, seed + n))]
@@ -154,6 +156,9 @@ def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
         for sc, r in zip(scenes, run.results, strict=True):
             collided += r.collided
             touching += r.self_collided
+            kind = starts.setdefault(fold_shape(sc.initial), [0, 0])
+            kind[0] += 1
+            kind[1] += bool(r.reached and not r.collided and not r.self_collided)
             if r.reached and not r.collided and not r.self_collided:
                 stages[r.stage] += 1
             else:
@@ -162,12 +167,13 @@ def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
     reached = sum(stages.values())
     out = dict(
         seeds=[seed, seed + n - 1], n=n, reached=reached, collided=collided, self_collided=touching,
-        stages=dict(stages),
+        stages=dict(stages), starts={k: dict(scenes=v[0], reached=v[1]) for k, v in sorted(starts.items())},
         missed=missed, missed_status=dict(statuses), seconds=time.perf_counter() - t0,
     )  # fmt: skip
     print(
         f"  seeds {seed}-{seed + n - 1}: {reached} reached, {collided} collided, {touching} with links"
-        f" touching, stages {dict(stages)}",
+        f" touching, stages {dict(stages)}; reached by start fold (scenes, reached)"
+        f" {dict(sorted(starts.items()))}",
         flush=True,
     )
     return out
