@@ -45,6 +45,7 @@ COLUMNS = [
     "infeasible_gap",
     "set",
     "self_collided", "self_collided_at",
+    "insertion",
 ]  # fmt: skip
 """CSV columns (docs/csv.md): the contract's eight first, then the stop reason, the verifier's
 first touching increment (empty: none), soft-contact corrections, safety-net activations, field
@@ -56,7 +57,8 @@ each stage's wall time (empty where the scene did not enter the stage), for stat
 `infeasible` how far the tip's reachable set stays from the goal, the `--set` overrides as JSON
 (with `method` they give every setting: manip.method.method(method, overrides)), and
 self-contact from the exact verifier: two links of the arm touched (1/0), and the first
-increment they did (0: the start; empty: never)."""
+increment they did (0: the start; empty: never); for a base on a rail, the insertion at the
+end (the base's distance from the rail's start; empty without a rail)."""
 
 
 OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
@@ -167,6 +169,7 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
                 "set": overrides,
                 "self_collided": int(r.self_collided),
                 "self_collided_at": r.self_collided_at if r.self_collided else "",
+                "insertion": f"{r.insertion:.6g}" if math.isfinite(getattr(r, "insertion", math.nan)) else "",
             }
         )
     return rows

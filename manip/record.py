@@ -8,7 +8,8 @@ field variant the run followed, '' for the scene's own field), method, stage (th
 method's stage whose run this is), stage_s (JSON: the scene's share of each stage's wall time
 [s]), infeasible_gap (status infeasible: how far the tip's reachable set stays from the goal;
 NaN otherwise), self_collided and self_collided_at (two links of the arm touched, from the
-exact verifier, and the first increment they did: 0 the start, -1 never). Motion between two
+exact verifier, and the first increment they did: 0 the start, -1 never); with a base on a rail
+(docs/rail.md) `base` (T+1, 2), the base at every state, and `rail_s` (T+1,), its insertion. Motion between two
 recorded states is the straight line in absolute link angles; that is what the verifier checked.
 """
 
@@ -36,9 +37,13 @@ def record_arrays(
     if result.angles is None:
         raise ValueError("the run kept no history; run with keep=True")
     sc = result.scene
+    base = getattr(result, "base", None)  # a base on a rail (manip.rail.RailResult): per state
+    base = np.broadcast_to(sc.base, (len(result.angles), 2)) if base is None else np.asarray(base, np.float64)
+    rail = {} if sc.rail is None else {"base": base, "rail_s": np.asarray(result.rail_s, np.float64)}
     return {
         "angles": np.asarray(result.angles, np.float64),
-        "joints": geometry.chain_joints(sc.base, sc.link_length, result.angles),
+        "joints": geometry.chain_joints(base, sc.link_length, result.angles),
+        **rail,
         "reached": np.bool_(result.reached),
         "collided": np.bool_(result.collided),
         "scene": np.str_(sc.text),

@@ -30,7 +30,7 @@ DEFAULTS = {
 _KEYS = {
     "": {"name", "note", "envelope", "arm", "goal", "obstacle", "wall", "field", "control"},
     "envelope": {"size"},
-    "arm": {"base", "links", "initial"},
+    "arm": {"base", "links", "initial", "rail"},
     "goal": {"position", "tolerance"},
     "obstacle": {"center", "radii", "angle"},
     "wall": {"points"},
@@ -99,6 +99,8 @@ class Scene:
     """minimum and maximum margin-ellipse gap"""
     control_points: int
     """control points per link (eq 6)"""
+    rail: np.ndarray | None = None
+    """the base's rail (2, 2) [units]: its start and end (docs/rail.md), or None for a fixed base"""
 
     @property
     def nlink(self) -> int:
@@ -274,6 +276,20 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
             raise SceneError(source, "arm.initial", f"must list one angle per link ({len(link_length)})")
         initial = _vector(source, "arm.initial", initial, len(link_length))
 
+    rail = None
+    if "rail" in arm:
+        rail = _rail(source, arm["rail"], base, size)
+        heading = math.atan2(*(rail[1] - rail[0])[::-1])
+        if initial is None:  # the arm's start on a rail: straight along it
+            initial = np.full(len(link_length), heading)
+        elif abs(math.remainder(float(initial[0]) - heading, 2.0 * math.pi)) > 1e-9:
+            raise SceneError(
+                source,
+                "arm.initial",
+                f"the first link ({float(initial[0]):.6g} rad) must lie along arm.rail "
+                f"(heading {heading:.6g} rad) at the start",
+            )
+
     scene = Scene(
         name=name,
         note=note,
@@ -295,6 +311,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
         step=step,
         margin=(float(margin[0]), float(margin[1])),
         control_points=control_points,
+        rail=rail,
     )
     check_placement(scene)
     check_start_crossing(scene)
@@ -304,11 +321,22 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
 def check_placement(scene: Scene) -> None:
     """The checks a file's numbers alone cannot pass: base and goal strictly inside the
     envelope and in free space, and the initial configuration (if any) touching nothing.
-    Raises SceneError naming the key. `parse_scene` runs them on every scene it builds."""
-    _check_point_free(scene, "arm.base", scene.base)
+    Raises SceneError naming the key. `parse_scene` runs them on every scene it builds. With a
+    rail (docs/rail.md) the base may lie on the rail's part behind the envelope, the rail is
+    checked free of every obstacle and wall, and the start's links on that part are the
+    rail's (manip.rail.state_problem)."""
+    if scene.rail is None:
+        _check_point_free(scene, "arm.base", scene.base)
+    else:
+        _check_rail_free(scene)
     _check_point_free(scene, "goal.position", scene.goal)
     if scene.initial is not None:
-        why = geometry.chain_collision(scene, scene.initial)
+        if scene.rail is not None:
+            from manip.rail import state_problem
+
+            why = state_problem(scene, scene.base, scene.initial)
+        else:
+            why = geometry.chain_collision(scene, scene.initial)
         if why is not None:
             raise SceneError(scene.source, "arm.initial", f"the initial configuration collides: {why}")
 
@@ -347,6 +375,47 @@ def _check_point_free(scene: Scene, key: str, point: np.ndarray) -> None:
             raise SceneError(
                 scene.source, key, f"{point.tolist()} lies on wall segment {int(np.argmax(dist == 0))}"
             )
+
+
+RAIL_TOL = 1e-9
+"""a point within this share of the rail's length of the rail lies on it (docs/rail.md)"""
+
+
+def _rail(source: str, value, base: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """`arm.rail`, checked on its own numbers: two distinct points, the end strictly inside the
+    envelope, the base on the segment. (2, 2)."""
+    key = "arm.rail"
+    if not isinstance(value, list) or len(value) != 2:
+        raise SceneError(source, key, f"must be two points [[x0, y0], [x1, y1]] (start, end), got {value!r}")
+    rail = np.array([_vector(source, f"{key}[{i}]", p, 2) for i, p in enumerate(value)])
+    length = float(np.hypot(*(rail[1] - rail[0])))
+    if length == 0.0:
+        raise SceneError(source, key, "its start and end coincide (a rail needs a length)")
+    w, h = size
+    if not (0 < rail[1, 0] < w and 0 < rail[1, 1] < h):
+        raise SceneError(
+            source, key, f"its end {rail[1].tolist()} is not strictly inside the envelope [0, {w}] x [0, {h}]"
+        )
+    off = float(geometry.point_segment_distance(base, rail[0], rail[1]))
+    if off > RAIL_TOL * length:
+        raise SceneError(
+            source, key, f"arm.base {base.tolist()} is not on the rail (it lies {off:.6g} from it)"
+        )
+    return rail
+
+
+def _check_rail_free(scene: Scene) -> None:
+    a, b = scene.rail
+    hit = geometry.segment_hits_ellipse(
+        a, b, scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle
+    )
+    if hit.any():
+        raise SceneError(scene.source, "arm.rail", f"the rail touches obstacle {int(np.argmax(hit))}")
+    if scene.nwall:
+        hit = geometry.segment_hits_segment(a, b, scene.wall_start, scene.wall_end)
+        if hit.any():
+            raise SceneError(scene.source, "arm.rail", f"the rail touches wall segment {int(np.argmax(hit))}")
+    _check_point_free(scene, "arm.rail", b)
 
 
 def _check_keys(source: str, where: str, table: dict) -> None:

@@ -1,0 +1,108 @@
+"""A base on a rail (docs/rail.md): the loader, and the verifier for a moving base against
+the NumPy geometry at dense sub-steps."""
+
+import math
+
+import numpy as np
+import pytest
+
+from manip.scene import SceneError, parse_scene
+
+SCENE = """
+[envelope]
+size = [100.0, 100.0]
+[arm]
+base = [20.0, -30.0]
+links = [20.0, 20.0]
+{rail}
+[goal]
+position = [80.0, 80.0]
+[[wall]]
+points = [[60.0, 0.0], [60.0, 50.0]]
+"""
+
+
+def scene(rail='rail = [[20.0, -30.0], [20.0, 10.0]]', **kw):
+    text = SCENE.replace("{rail}", rail)
+    for k, v in kw.items():
+        text = text.replace(k, v)
+    return parse_scene(text, "<rail>")
+
+
+def test_rail_accepted_start_along_it():
+    sc = scene()
+    assert np.allclose(sc.rail, [[20, -30], [20, 10]])
+    assert np.allclose(sc.initial, math.pi / 2)  # straight along the rail
+
+
+@pytest.mark.parametrize(
+    "rail, words",
+    [
+        ("rail = [[20.0, -30.0], [20.0, -30.0]]", "coincide"),
+        ("rail = [[20.0, -30.0], [20.0, 120.0]]", "not strictly inside"),
+        ("rail = [[20.0, -30.0]]", "two points"),
+        ("rail = [[25.0, -30.0], [25.0, 10.0]]", "not on the rail"),
+        ("rail = [[20.0, -30.0], [70.0, 20.0]]", "touches wall"),
+        ('rail = "x"', "two points"),
+    ],
+)
+def test_rail_refused(rail, words):
+    with pytest.raises(SceneError) as err:
+        scene(rail)
+    assert "arm.rail" in str(err.value) and words in str(err.value)
+
+
+def test_rail_through_a_wall_refused():
+    with pytest.raises(SceneError, match="arm.rail: the rail touches wall"):
+        parse_scene(
+            SCENE.replace("{rail}", "rail = [[40.0, 40.0], [80.0, 40.0]]").replace(
+                "base = [20.0, -30.0]", "base = [40.0, 40.0]"
+            ),
+            "<rail>",
+        )
+
+
+def test_first_link_must_lie_along_the_rail():
+    with pytest.raises(SceneError, match="arm.initial: the first link"):
+        scene("rail = [[20.0, -30.0], [20.0, 10.0]]\ninitial = [0.0, 1.5707963267948966]")
+
+
+def test_start_off_the_rail_outside_refused():
+    # the second link turns while still behind the envelope: it leaves the envelope off the rail
+    with pytest.raises(SceneError, match="leaves the envelope off the rail"):
+        scene("rail = [[20.0, -30.0], [20.0, 10.0]]\ninitial = [1.5707963267948966, 0.0]")
+
+
+def _dense_numpy(sc, bases, angles, nsub):
+    from manip.rail import states_clear
+
+    f = np.arange(1, nsub + 1) / nsub
+    a = (angles[:-1, None] + f[None, :, None] * (angles[1:, None] - angles[:-1, None])).reshape(-1, angles.shape[1])
+    b = (bases[:-1, None] + f[None, :, None] * (bases[1:, None] - bases[:-1, None])).reshape(-1, 2)
+    ok, apart = states_clear(sc, np.concatenate([bases[:1], b]), np.concatenate([angles[:1], a]))
+    bad = np.flatnonzero(~ok)
+    touch = np.flatnonzero(~apart)
+    at = lambda g: 0 if g == 0 else (g - 1) // nsub + 1  # noqa: E731
+    return (at(bad[0]) if len(bad) else -1), (at(touch[0]) if len(touch) else -1)
+
+
+def test_moving_base_verifier_matches_numpy():
+    from manip.kernels.verify import verify_moving
+
+    sc = scene()
+    t = np.linspace(0, 1, 41)
+    # the base slides up the rail, the arm straight along it: clear while the tip stays inside
+    bases = np.stack([np.full_like(t, 20.0), -30.0 + 40.0 * t], -1)
+    angles = np.full((len(t), 2), math.pi / 2)
+    assert verify_moving(sc, bases, angles, 4) == (-1, -1) == _dense_numpy(sc, bases, angles, 4)
+    # then the second link turns right while the first still crosses the edge: clear (the first
+    # link lies along the rail), until the second link reaches the wall at x = 60 further on
+    bent = angles.copy()
+    bent[:, 1] = np.linspace(math.pi / 2, 0.0, len(t))
+    got = verify_moving(sc, bases, bent, 4)
+    assert got == _dense_numpy(sc, bases, bent, 4)
+    # the first link turned off the rail behind the envelope: touches
+    off = angles.copy()
+    off[:, 0] = np.linspace(math.pi / 2, 1.2, len(t))
+    got = verify_moving(sc, bases, off, 4)
+    assert got[0] > 0 and got == _dense_numpy(sc, bases, off, 4)
