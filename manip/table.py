@@ -57,6 +57,7 @@ TYPES = {
     "set": "string",
     "self_collided": "int64",
     "self_collided_at": "int64",
+    "insertion": "float64",
 }
 """Each known column's type; other columns are inferred (`infer_type`)."""
 
