@@ -38,6 +38,7 @@ import dataclasses
 import heapq
 import math
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -53,9 +54,11 @@ class RailSettings:
     offsets: tuple[float, ...] = (1.0, 0.9, 0.75, 0.5, 0.0)
     """the tip paths tried, in this order: the route pushed toward the outside of its bends by
     these shares of the room there (1: as far as the clearance lets it; 0: the route itself)"""
-    clearance: float = 1.0
+    clearances: tuple[str, ...] = ("max", "min")
     """the route's and the pushed path's clearance from every obstacle, wall and the envelope's
-    edge, in multiples of the scene's largest margin"""
+    edge: the scene's largest margin, then its smallest (each share at both before the next).
+    A smaller clearance lets a path along two facing walls lie further apart: a link longer
+    than the distance between two stretches of the path cannot follow it from one to the other"""
     ramp: float = 3.0
     """the push grows from 0 at the tip's start and falls to 0 at the goal over this many times
     its largest value along the path"""
@@ -70,8 +73,10 @@ class RailSettings:
         problems = []
         if not self.offsets or not all(isinstance(s, int | float) and 0 <= s <= 1 for s in self.offsets):
             problems.append(f"offsets must be numbers in [0, 1], got {self.offsets!r}")
-        if not (isinstance(self.clearance, int | float) and self.clearance > 0):
-            problems.append(f"clearance must be a positive number, got {self.clearance!r}")
+        if not self.clearances or not all(c in ("max", "min") for c in self.clearances):
+            problems.append(
+                f"clearances must name the scene's margins, 'max' or 'min', got {self.clearances!r}"
+            )
         if not (isinstance(self.ramp, int | float) and self.ramp > 0):
             problems.append(f"ramp must be a positive number, got {self.ramp!r}")
         if not isinstance(self.substeps, int) or self.substeps < 1:
@@ -176,7 +181,12 @@ def states_clear(scene: Scene, bases: np.ndarray, angles: np.ndarray) -> tuple[n
         ).any(axis=-1)
     for w in range(scene.nwall):
         bad |= geometry.segment_hits_segment(p, q, scene.wall_start[w], scene.wall_end[w]).any(axis=-1)
-    touch = np.array([geometry.self_contact_pairs(b, scene.link_length, a).any() for b, a in zip(bases, angles, strict=True)])
+    touch = np.array(
+        [
+            geometry.self_contact_pairs(b, scene.link_length, a).any()
+            for b, a in zip(bases, angles, strict=True)
+        ]
+    )
     return ~bad, ~touch
 
 
@@ -184,17 +194,24 @@ def clearances(scene: Scene, bases: np.ndarray, angles: np.ndarray) -> np.ndarra
     """Each state's smallest link clearance (m,) [units]: the exact distance to every wall
     segment, to every ellipse from 2048 points of its edge (at most r (pi / 2048)^2 / 2 more
     than the exact, r its larger semi-axis), and to the envelope's edge for the links strictly
-    inside it (a link that crosses the edge along the rail is left out of that term)."""
+    inside it, from its ends off the rail (a link that crosses the edge along the rail is left
+    out of that term, and a joint on the rail is the rail's: the arm is fed through the edge
+    there)."""
     joints = geometry.chain_joints(bases, scene.link_length, angles)
     p, q = joints[:, :-1], joints[:, 1:]
     w, h = scene.envelope_size
     size = np.array([w, h])
     inside = ((joints > 0) & (joints < size)).all(axis=-1)
     edge = np.minimum(joints, size - joints).min(axis=-1)  # (m, n + 1)
+    if scene.rail is not None:
+        on = geometry.point_segment_distance(joints, scene.rail[0], scene.rail[1]) <= rail_tolerance(scene)
+        edge = np.where(on, np.inf, edge)
     link_in = inside[:, :-1] & inside[:, 1:]
     best = np.where(link_in, np.minimum(edge[:, :-1], edge[:, 1:]), np.inf).min(axis=-1)
     for k in range(scene.nwall):
-        best = np.minimum(best, geometry.segment_distance(p, q, scene.wall_start[k], scene.wall_end[k]).min(axis=-1))
+        best = np.minimum(
+            best, geometry.segment_distance(p, q, scene.wall_start[k], scene.wall_end[k]).min(axis=-1)
+        )
     t = np.linspace(0.0, 2.0 * np.pi, 2048, endpoint=False)
     for o in range(scene.nobstacle):
         (cx, cy), (u, v), a = scene.obstacle_center[o], scene.obstacle_radii[o], scene.obstacle_angle[o]
@@ -227,7 +244,9 @@ def _clearance_at(scene: Scene, points: np.ndarray, ring: int = 256) -> np.ndarr
         edge = np.stack([cx + math.cos(a) * x - math.sin(a) * y, cy + math.sin(a) * x + math.cos(a) * y], -1)
         for chunk in np.array_split(np.arange(len(points)), max(1, len(points) // 512)):
             d = np.sqrt(((points[chunk, None] - edge[None]) ** 2).sum(-1)).min(-1)
-            inside = geometry.point_in_ellipse(points[chunk], scene.obstacle_center[o], scene.obstacle_radii[o], a)
+            inside = geometry.point_in_ellipse(
+                points[chunk], scene.obstacle_center[o], scene.obstacle_radii[o], a
+            )
             out[chunk] = np.minimum(out[chunk], np.where(inside, 0.0, d))
     return out
 
@@ -302,7 +321,9 @@ def _smooth(points: np.ndarray, half: int, passes: int = 3) -> np.ndarray:
     return out
 
 
-def offset(scene: Scene, line: np.ndarray, share: float, gap: float, ramp: float, spacing: float) -> np.ndarray:
+def offset(
+    scene: Scene, line: np.ndarray, share: float, gap: float, ramp: float, spacing: float
+) -> np.ndarray:
     """The path `line` (m, 2, evenly spaced) pushed toward the outside of its turn: the side
     away from the net turning of the path within two of the arm's longest links either side,
     by `share` of the room there (how far the point can go along the normal keeping `gap` from
@@ -316,8 +337,20 @@ def offset(scene: Scene, line: np.ndarray, share: float, gap: float, ramp: float
     window = max(1, int(2.0 * float(scene.link_length.max()) / spacing))
     turn = np.gradient(heading)
     net = np.convolve(turn, np.ones(2 * window + 1), mode="same")
-    # a right turn (net < 0) bends round its right: push left; a nearly straight stretch stays
-    side = np.where(np.abs(net) < TURNED, 0.0, -np.sign(net))
+    # a right turn (net < 0) bends round its right: push left. A nearly straight stretch takes
+    # the side of the nearest turned point along the path (the stretches that lead into and out
+    # of a bend lie along its outside too); a path with no turn stays
+    turned = np.abs(net) >= TURNED
+    side = np.where(turned, -np.sign(net), 0.0)
+    if turned.any() and not turned.all():
+        at = np.flatnonzero(turned)
+        k = np.clip(np.searchsorted(at, np.arange(len(line))), 1, len(at) - 1) if len(at) > 1 else None
+        if k is None:
+            side = np.full(len(line), side[at[0]])
+        else:
+            lo, hi = at[k - 1], at[k]
+            rows = np.arange(len(line))
+            side = np.where(turned, side, np.where(rows - lo <= hi - rows, side[lo], side[hi]))
     probe_step = 2.0 * spacing
     steps = np.arange(1, int(max(scene.envelope_size) / probe_step) + 1) * probe_step
     room = np.zeros(len(line))
@@ -395,8 +428,9 @@ class TipPath:
     label: str
 
 
-def tip_paths(scene: Scene, settings: RailSettings) -> tuple[list[TipPath], str]:
-    """The family of tip paths (`plan_rail`), and '' or why there is none."""
+def tip_paths(scene: Scene, settings: RailSettings) -> tuple[Iterator[TipPath] | None, str]:
+    """The family of tip paths (`plan_rail`), each made as it is asked for (None where there is
+    none), and '' or why a clearance has none."""
     a, b = scene.rail
     u = (b - a) / np.hypot(*(b - a))
     rail_len = float(np.hypot(*(b - a)))
@@ -409,20 +443,33 @@ def tip_paths(scene: Scene, settings: RailSettings) -> tuple[list[TipPath], str]
     if enter > 0:
         reach = max(reach, enter + float(scene.link_length.max()))
     start = a + reach * u
-    gap = settings.clearance * float(scene.margin[1])
     spacing = float(min(scene.envelope_size)) / 400.0
-    line = route(scene, start, gap)
-    if line is None:
-        return [], "no grid path from the tip's start to the goal keeps the clearance"
-    line = resample(_smooth(resample(line, spacing), max(1, int(ROUTE_SMOOTH / spacing))), spacing)
     behind = total + 10.0 * spacing
     straight = resample(np.array([a - behind * u, start]), spacing)
-    out = []
-    for share in settings.offsets:
-        bent = offset(scene, line, share, gap, settings.ramp, spacing)
-        points = resample(np.concatenate([straight, bent[1:]]), spacing)
-        out.append(TipPath(points, float(np.hypot(*np.diff(points, axis=0).T).mean()), behind, behind + s0 + total, f"offset {share:g}"))
-    return out, ""
+    lines, why = [], []
+    for name in settings.clearances:
+        gap = float(scene.margin[1] if name == "max" else scene.margin[0])
+        line = route(scene, start, gap)
+        if line is None:
+            why.append(f"no grid path from the tip's start to the goal keeps a clearance of {gap:g}")
+            continue
+        lines.append(
+            (gap, resample(_smooth(resample(line, spacing), max(1, int(ROUTE_SMOOTH / spacing))), spacing))
+        )
+    if not lines:
+        return None, "; ".join(why)
+
+    def made():
+        for share in settings.offsets:
+            for gap, line in lines:
+                bent = offset(scene, line, share, gap, settings.ramp, spacing)
+                points = resample(np.concatenate([straight, bent[1:]]), spacing)
+                mean = float(np.hypot(*np.diff(points, axis=0).T).mean())
+                yield TipPath(
+                    points, mean, behind, behind + s0 + total, f"clearance {gap:g}, offset {share:g}"
+                )
+
+    return made(), "; ".join(why)
 
 
 # --- follow the leader ---------------------------------------------------------------------
@@ -476,7 +523,9 @@ def _follow(path: TipPath, link_length: np.ndarray, tip: np.ndarray) -> tuple[np
         qb = 2.0 * (d * e).sum(-1)
         qc = (e * e).sum(-1) - length * length
         disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
-        t = np.clip(np.where(qa > 0, (-qb + disc) / (2.0 * np.where(qa > 0, qa, 1.0)), 0.0), 0.0, 1.0)
+        # |p0 - nxt| >= l and |p1 - nxt| < l: the quadratic is >= 0 at t = 0 and < 0 at t = 1,
+        # so the circle meets the segment at its smaller root (the larger lies beyond p1)
+        t = np.clip(np.where(qa > 0, (-qb - disc) / (2.0 * np.where(qa > 0, qa, 1.0)), 0.0), 0.0, 1.0)
         point = p0 + t[:, None] * d
         # exactly a link from the next joint (the root's rounding put back on the circle)
         diff = point - nxt
@@ -537,7 +586,11 @@ def insertion(scene: Scene, path: TipPath, step: float, limit: int):
         lo, hi = tip[max(k - 1, 0)], tip[k]
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if follow(path, lengths, np.array([mid]))[1][0] - path.behind < rail_len else (lo, mid)
+            lo, hi = (
+                (mid, hi)
+                if follow(path, lengths, np.array([mid]))[1][0] - path.behind < rail_len
+                else (lo, mid)
+            )
         tip = np.append(tip[:k], lo)
         joints, base_at = follow(path, lengths, tip)
         s = base_at - path.behind
@@ -550,10 +603,15 @@ def insertion(scene: Scene, path: TipPath, step: float, limit: int):
         gap = np.diff(tip)
         jump = (turn > step) & (gap < 1e-6 * path.spacing)
         if jump.any():  # a joint jumps along the path: these links cannot follow it
-            return f"a joint jumps at tip position {tip[int(np.argmax(jump))] - path.behind:.1f} along the path"
+            return (
+                f"a joint jumps at tip position {tip[int(np.argmax(jump))] - path.behind:.1f} along the path"
+            )
         if split.sum() + 1 > limit:
             return None
-        tip = np.concatenate([np.linspace(tip[i], tip[i + 1], split[i], endpoint=False) for i in range(len(tip) - 1)] + [tip[-1:]])
+        tip = np.concatenate(
+            [np.linspace(tip[i], tip[i + 1], split[i], endpoint=False) for i in range(len(tip) - 1)]
+            + [tip[-1:]]
+        )
         joints, base_at = follow(path, lengths, tip)
         s = base_at - path.behind
     else:
@@ -580,7 +638,7 @@ def plan_rail(scene: Scene, settings: RailSettings | None = None, device=None) -
     t0 = time.perf_counter()
     step = settings.step or float(scene.step)
     paths, why = tip_paths(scene, settings)
-    if not paths:
+    if paths is None:
         return RailPlan(None, None, None, False, "", False, 0, time.perf_counter() - t0, why)
     reasons, best, tried = [], None, 0
     for path in paths:
@@ -593,19 +651,27 @@ def plan_rail(scene: Scene, settings: RailSettings | None = None, device=None) -
         hit, self_hit = verify_moving(scene, bases, ang, settings.substeps, device)
         first = min([h for h in (hit, self_hit) if h >= 0], default=-1)
         if first < 0:
-            return RailPlan(ang, bases, s, True, path.label, at_goal, tried, time.perf_counter() - t0, path=path)
+            return RailPlan(
+                ang, bases, s, True, path.label, at_goal, tried, time.perf_counter() - t0, path=path
+            )
         what = "self-contact" if first == self_hit else "a touch"
         reasons.append(f"{path.label}: {what} at increment {first} of {len(ang) - 1}")
         keep = max(first - 1, 0)
         if best is None or keep > best[0]:
             best = (keep, ang[: keep + 1], bases[: keep + 1], s[: keep + 1], path.label, first, path)
     if best is None:
-        return RailPlan(None, None, None, False, "", False, tried, time.perf_counter() - t0, "; ".join(reasons))
+        return RailPlan(
+            None, None, None, False, "", False, tried, time.perf_counter() - t0, "; ".join(reasons)
+        )
     keep, ang, bases, s, label, first, path = best
-    return RailPlan(ang, bases, s, False, label, False, tried, time.perf_counter() - t0, "; ".join(reasons), first, path)
+    return RailPlan(
+        ang, bases, s, False, label, False, tried, time.perf_counter() - t0, "; ".join(reasons), first, path
+    )
 
 
-def run_rail(scene: Scene, control, field_settings, settings: RailSettings | None = None, device=None, history=True):
+def run_rail(
+    scene: Scene, control, field_settings, settings: RailSettings | None = None, device=None, history=True
+):
     """The run of a rail scene (the module docstring): a RailResult from the scene's start."""
     from manip.batch import SceneBatch
     from manip.control import Controller
@@ -614,7 +680,11 @@ def run_rail(scene: Scene, control, field_settings, settings: RailSettings | Non
     settings = settings or RailSettings()
     plan = plan_rail(scene, settings, device)
     if plan.angles is None:  # nothing to move along: the start, stalled
-        ang, bases, s = scene.initial[None], scene.base[None], np.array([float(np.dot(scene.base - scene.rail[0], _unit(scene)))])
+        ang, bases, s = (
+            scene.initial[None],
+            scene.base[None],
+            np.array([float(np.dot(scene.base - scene.rail[0], _unit(scene)))]),
+        )
     else:
         ang, bases, s = plan.angles, plan.bases, plan.rail_s
     t = len(ang) - 1
