@@ -552,7 +552,13 @@ def _rail_off(c: wp.vec2d, rail_a: wp.vec2d, rail_b: wp.vec2d, tol: wp.float64, 
 
 @wp.func
 def _link_leaves(
-    p: wp.vec2d, q: wp.vec2d, size: wp.vec2d, rail_a: wp.vec2d, rail_b: wp.vec2d, tol: wp.float64, has_rail: int
+    p: wp.vec2d,
+    q: wp.vec2d,
+    size: wp.vec2d,
+    rail_a: wp.vec2d,
+    rail_b: wp.vec2d,
+    tol: wp.float64,
+    has_rail: int,
 ):
     """Whether link pq has a point on or outside the envelope that is not on the rail: its ends
     not strictly inside, and where one is not, the points where it meets the envelope's edge
@@ -631,7 +637,6 @@ def _verify_moving(
         f = wp.float64(sub) / wp.float64(nsub)
         if sub < nsub:
             last = 0
-    zero = wp.float64(0.0)
     # the state: angles and base straight between state t and t + 1 (the end state exactly)
     p = base[t]
     if g > 0:

@@ -306,7 +306,7 @@ def cmd_run(args) -> int:
             on_frame=viewer.log_frame if viewer else None,
             on_start=viewer.log_batch if viewer else None,
         )
-    except (StartError, FieldMemoryError) as err:
+    except (StartError, FieldMemoryError, SceneError) as err:
         raise BadInput(str(err)) from None
     res = run.results[0]
     if viewer:
@@ -453,7 +453,7 @@ def cmd_batch(args) -> int:
             client=client,
             metadata={"command": ["manip", *args.argv]},
         )
-    except (StartError, FieldMemoryError) as err:
+    except (StartError, FieldMemoryError, SceneError) as err:
         raise BadInput(str(err)) from None
     finally:
         closing.close()

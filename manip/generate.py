@@ -36,7 +36,9 @@ HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left")
 right corridor or left of the divider (reach "bay", "left")"""
 
 
-def hairpin_toml(width: float = 50.0, link_length: float = 35.0, start: str = "default") -> str:
+def hairpin_toml(
+    width: float = 50.0, link_length: float = 35.0, start: str = "default", rail: bool = False
+) -> str:
     """The hairpin at corridor `width`, its arm ceil(750 s / L) links of `link_length` L.
 
     At width 50: envelope 100 x 350, a zero-thickness divider from (50, 0) to (50, 300),
@@ -44,7 +46,10 @@ def hairpin_toml(width: float = 50.0, link_length: float = 35.0, start: str = "d
     bottom of the left corridor, goal (75, 25) at the bottom of the right one. Every length
     scales by s = width / 50. Field and control settings are Example 1's (paper §3).
     `start` (`HAIRPIN_STARTS`): "zigzag" and "zigzag-left" write `hairpin_zigzag`'s start as
-    `arm.initial` (ValueError where it cannot be built).
+    `arm.initial` (ValueError where it cannot be built). `rail`: the base on a rail behind its
+    place (docs/rail.md): the rail runs straight down from (25 s, 10 s) for the arm's length, the
+    base starts at its far end with the whole arm on it (behind the envelope), and slides up to
+    (25 s, 10 s) at most (start "default" only).
     """
     if start not in HAIRPIN_STARTS:
         raise ValueError(f"hairpin start must be one of {', '.join(HAIRPIN_STARTS)}, got {start!r}")
@@ -62,6 +67,13 @@ def hairpin_toml(width: float = 50.0, link_length: float = 35.0, start: str = "d
             raise ValueError(f"no zigzag start for the hairpin of width {width:g}, links of {link_length:g}")
         initial = f"initial = [{', '.join(_fmt(a) for a in angles)}]\n"
     tag = "" if start == "default" else f"_{start}"
+    base = _pair((25 * s, 10 * s))
+    if rail:
+        if start != "default":
+            raise ValueError("a hairpin with a rail starts straight along it: start must be 'default'")
+        behind = _pair((25 * s, 10 * s - nlink * link_length))
+        base = f"{behind}\nrail = [{behind}, {_pair((25 * s, 10 * s))}]"
+        tag += "_rail"
     return f"""name = "hairpin_w{width:g}_l{link_length:g}{tag}"
 note = "Hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): width {width:g}, {nlink} links of {link_length:g}"
 
@@ -69,7 +81,7 @@ note = "Hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): width {width:g}, {nl
 size = {_pair((100 * s, 350 * s))}
 
 [arm]
-base = {_pair((25 * s, 10 * s))}
+base = {base}
 links = [{links}]
 {initial}
 [goal]
@@ -89,10 +101,12 @@ control_points = 14
 """
 
 
-def hairpin(width: float = 50.0, link_length: float = 35.0, start: str = "default") -> Scene:
+def hairpin(
+    width: float = 50.0, link_length: float = 35.0, start: str = "default", rail: bool = False
+) -> Scene:
     """The hairpin as a validated Scene (see `hairpin_toml`)."""
-    text = hairpin_toml(width, link_length, start)
-    tag = "" if start == "default" else f" start={start}"
+    text = hairpin_toml(width, link_length, start, rail)
+    tag = ("" if start == "default" else f" start={start}") + (" rail" if rail else "")
     return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}{tag}>", "hairpin")
 
 

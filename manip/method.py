@@ -22,6 +22,10 @@
      controller in each, every scene's route fields of a round in one batch. Where no goal
      configuration is found and the reachable sets prove that none exists, the scene ends
      `infeasible`.
+  6. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
+     alone (manip/rail.py): follow-the-leader insertion along a family of tip paths, each
+     checked exactly with a moving base, the persistent controller finishing from where the
+     base stops. The other stages take only fixed bases.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
@@ -58,7 +62,10 @@ from manip.control import (
 )
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
-from manip.scene import Scene
+from manip.rail import RailSettings, run_rail
+from manip.rail import frames as rail_frames
+from manip.rail import without_history as rail_without_history
+from manip.scene import Scene, SceneError
 from manip.shape import ShapeSettings, finish, plan_shape
 
 
@@ -92,6 +99,9 @@ class Stage:
     shape: ShapeSettings | None = None
     """the shape planner's settings (the shape stage); its finishing controller is
     `variants[0].control`"""
+    rail: RailSettings | None = None
+    """the rail planner's settings (the rail stage, scenes with `arm.rail` only); its finishing
+    controller is `variants[0].control`"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,6 +128,7 @@ class Method:
                     ],
                     "plan": dataclasses.asdict(st.plan) if st.plan is not None else None,
                     "shape": dataclasses.asdict(st.shape) if st.shape is not None else None,
+                    "rail": dataclasses.asdict(st.rail) if st.rail is not None else None,
                 }
                 for st in self.stages
             ],
@@ -140,14 +151,15 @@ VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
-STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape")
+STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
-DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan")
+DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan", "rail")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 0.9 ms a random field from the
 default start, whose fold has links touching; 6.6 ms from the `across` start), so it runs right
 after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
-is last: it costs about 2 s a scene it takes (docs/results.md)"""
+is last: it costs about 2 s a scene it takes (docs/results.md). The rail stage takes the scenes
+with a base on a rail (`arm.rail`) and only those; no other stage takes them"""
 
 
 def _default_stages(overrides: dict) -> dict[str, Stage]:
@@ -159,6 +171,7 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
         "variants": Stage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
         "plan": Stage("plan", (Variant(persist),), PlanSettings()),
         "shape": Stage("shape", (Variant(persist),), shape=ShapeSettings()),
+        "rail": Stage("rail", (Variant(persist),), rail=RailSettings()),
     }
 
 
@@ -241,7 +254,8 @@ def method(name: str = "default", overrides: dict | None = None) -> Method:
             raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
         control = dataclasses.replace(MODES[name], **overrides)
         return Method(name, (Stage(name, (Variant(control),)),), overrides)
-    if stages is not None and stages[0] == "shape":
+    fixed = [s for s in stages or () if s != "rail"]
+    if fixed and fixed[0] == "shape":
         raise ValueError("--set stages: shape takes the scenes an earlier stage leaves; it cannot be first")
     table = _default_stages(overrides)
     picked = tuple(table[s] for s in (stages or DEFAULT_STAGES))
@@ -310,6 +324,106 @@ def run_variants(
 
 
 def solve(
+    scenes: Sequence[Scene],
+    how: Method | str = "default",
+    field_settings: FieldSettings | None = None,
+    device: str | None = None,
+    keep: bool | Sequence[int] = False,
+    watch: Sequence[int] = (),
+    on_frame=None,
+    on_start=None,
+) -> MethodRun:
+    """Run `how` on every scene and return the results (`_solve_fixed` for the scenes with a
+    fixed base). A scene with a base on a rail is the rail stage's alone (`run_rail`); a method
+    without that stage refuses it (SceneError naming the scene and arm.rail). With rail scenes in
+    the batch the field is solved for every scene (the run's `field`, as the CSV's measures
+    need), and again for the fixed scenes in their own batch."""
+    how = method(how) if isinstance(how, str) else how
+    rails = [i for i, sc in enumerate(scenes) if sc.rail is not None]
+    if not rails:
+        return _solve_fixed(scenes, how, field_settings, device, keep, watch, on_frame, on_start)
+    stage = next((st for st in how.stages if st.rail is not None), None)
+    if stage is None:
+        raise SceneError(
+            scenes[rails[0]].source,
+            "arm.rail",
+            f"a base on a rail moves only in the default method's rail stage (method {how.name!r} has none)",
+        )
+    field_settings = field_settings or FieldSettings()
+    n = len(scenes)
+    keep_ids = set(range(n)) if keep is True else set(keep or ())
+    fixed = [i for i in range(n) if scenes[i].rail is None]
+    t0 = time.perf_counter()
+    batch = SceneBatch(list(scenes), device)
+    field = solve_field(batch, field_settings)
+    t1 = time.perf_counter()
+    if on_start is not None:
+        on_start(_Started(batch, field), watch)
+    results: list = [None] * n
+    stage_s: dict = {}
+    control = stage.variants[0].control
+    if fixed:
+        rest = dataclasses.replace(how, stages=tuple(st for st in how.stages if st.rail is None))
+        if not rest.stages:
+            raise SceneError(scenes[fixed[0]].source, "", "a fixed base needs a stage other than rail")
+        where = {i: k for k, i in enumerate(fixed)}
+
+        def frame_to_batch(frame):
+            on_frame(dataclasses.replace(frame, sceneid=fixed[frame.sceneid]))
+
+        sub = _solve_fixed(
+            [scenes[i] for i in fixed], rest, field_settings, device,
+            [where[i] for i in fixed if i in keep_ids], [where[i] for i in watch if i in where],
+            frame_to_batch if on_frame is not None else None, None,
+        )  # fmt: skip
+        for k, i in enumerate(fixed):
+            results[i] = sub.results[k]
+        stage_s.update(sub.stage_s)
+        control = sub.control
+    ts = time.perf_counter()
+    for i in rails:
+        tp = time.perf_counter()
+        r = run_rail(
+            scenes[i],
+            stage.variants[0].control,
+            field_settings,
+            stage.rail,
+            batch.device.alias,
+            i in keep_ids or i in watch,
+        )
+        results[i] = dataclasses.replace(
+            r,
+            stage_s={"rail": time.perf_counter() - tp},
+            field_iterations=int(field.iterations[i]),
+            field_s=(t1 - t0) / n,
+            run_s=time.perf_counter() - tp,
+        )
+    stage_s["rail"] = time.perf_counter() - ts
+    out = MethodRun([], field, t1 - t0, time.perf_counter() - t1, field_settings, control, {}, how, stage_s)
+    settings = out.settings_json()
+    results = [dataclasses.replace(r, settings_json=settings) for r in results]
+    for sceneid in watch:
+        if on_frame is not None and scenes[sceneid].rail is not None:
+            for frame in rail_frames(results[sceneid], sceneid):
+                on_frame(frame)
+    # the fixed scenes' results are as _solve_fixed left them; the rail scenes' kept only if asked
+    out.results = [
+        r if i in keep_ids or scenes[i].rail is None else rail_without_history(r)
+        for i, r in enumerate(results)
+    ]
+    return out
+
+
+@dataclasses.dataclass
+class _Started:
+    """What `solve`'s `on_start` is given where the batch holds rail scenes: the whole batch and
+    its field (the viewer's `log_batch` reads these two)."""
+
+    batch: SceneBatch
+    field: object
+
+
+def _solve_fixed(
     scenes: Sequence[Scene],
     how: Method | str = "default",
     field_settings: FieldSettings | None = None,

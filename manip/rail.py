@@ -43,7 +43,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from manip import geometry
-from manip.control import RunResult, without_history
+from manip.control import RunResult
+from manip.control import without_history as _without_controller_history
 from manip.scene import RAIL_TOL, Scene
 
 
@@ -615,7 +616,8 @@ def insertion(scene: Scene, path: TipPath, step: float, limit: int):
         joints, base_at = follow(path, lengths, tip)
         s = base_at - path.behind
     else:
-        return f"a joint jumps near tip position {tip[int(np.argmax(turn > step))] - path.behind:.1f} along the path"
+        where = tip[int(np.argmax(turn > step))] - path.behind
+        return f"a joint jumps near tip position {where:.1f} along the path"
     if len(tip) > limit:
         return None
     ang = _angles(joints)
@@ -669,6 +671,10 @@ def plan_rail(scene: Scene, settings: RailSettings | None = None, device=None) -
     )
 
 
+_SET_BY_RUN = ("collided_at", "self_collided", "self_collided_at", "collided", "corrections", "net_scaled")
+"""the result fields the controller's run sets after insertion"""
+
+
 def run_rail(
     scene: Scene, control, field_settings, settings: RailSettings | None = None, device=None, history=True
 ):
@@ -703,7 +709,7 @@ def run_rail(
         corrections=0,
         net_scaled=0,
         initial=np.asarray(scene.initial, float),
-        planned=f"rail, {plan.label}" if plan.label else "rail",
+        planned=plan.label,
         stage="rail",
     )
     zeros = np.zeros(t, np.int32)
@@ -715,7 +721,7 @@ def run_rail(
             corrections_per_increment=zeros, moved_links=zeros, margin=np.zeros(t),
             base=bases, rail_s=s, insertion=float(s[-1]), **base,
         )  # fmt: skip
-        return r if history else _without(r)
+        return r if history else without_history(r)
     # insertion stopped with the arm inside the envelope: the controller, the base fixed there
     fixed = dataclasses.replace(scene, base=np.array(bases[-1]), rail=None, initial=np.array(ang[-1]))
     batch = SceneBatch([fixed], device)
@@ -734,7 +740,7 @@ def run_rail(
         min_clearance=0.0 if r.collided else float(min(r.min_clearance, clear.min())),
         collided_at=shifted(r.collided_at), self_collided=r.self_collided,
         self_collided_at=shifted(r.self_collided_at),
-        **{k: v for k, v in base.items() if k not in ("collided_at", "self_collided", "self_collided_at", "collided", "corrections", "net_scaled")},
+        **{k: v for k, v in base.items() if k not in _SET_BY_RUN},
         collided=r.collided, corrections=r.corrections, net_scaled=r.net_scaled,
         insertion=float(s[-1]),
     )  # fmt: skip
@@ -772,8 +778,10 @@ def _unit(scene: Scene) -> np.ndarray:
     return (b - a) / np.hypot(*(b - a))
 
 
-def _without(r: RailResult) -> RailResult:
-    return dataclasses.replace(without_history(r), base=None, rail_s=None)
+def without_history(r: RailResult) -> RailResult:
+    """A RailResult without its per-state arrays (manip.control.without_history, and the base
+    and insertion)."""
+    return dataclasses.replace(_without_controller_history(r), base=None, rail_s=None)
 
 
 def frames(result: RailResult, sceneid: int):

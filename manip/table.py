@@ -53,6 +53,7 @@ TYPES = {
     "variants_s": "float64",
     "plan_s": "float64",
     "shape_s": "float64",
+    "rail_s": "float64",
     "infeasible_gap": "float64",
     "set": "string",
     "self_collided": "int64",

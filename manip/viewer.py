@@ -116,6 +116,12 @@ class RunViewer:
         if sc.nwall:
             walls = [_flip([a, b], hh) for a, b in zip(sc.wall_start, sc.wall_end, strict=True)]
             log(f"{root}/world/walls", rr.LineStrips2D(walls, colors=[40, 40, 40], radii=1.0), static=True)
+        if sc.rail is not None:  # a base on a rail (docs/rail.md): the segment it slides along
+            log(
+                f"{root}/world/rail",
+                rr.LineStrips2D([_flip(sc.rail, hh)], colors=[0, 140, 70], radii=1.5),
+                static=True,
+            )
         log(
             f"{root}/world/goal",
             rr.Points2D(_flip([sc.goal], hh), colors=[230, 180, 0], radii=6.0),
@@ -171,7 +177,9 @@ class RunViewer:
             )
             self.rec.log(f"{root}/result", rr.TextDocument(text), static=True)
             if result.angles is not None:
-                tips = geometry.chain_joints(sc.base, sc.link_length, result.angles)[:, -1]
+                base = getattr(result, "base", None)  # a base on a rail moves: its own per state
+                base = sc.base if base is None else base
+                tips = geometry.chain_joints(base, sc.link_length, result.angles)[:, -1]
                 self.rec.log(
                     f"{root}/world/tip_path",
                     rr.LineStrips2D([_flip(tips, hh)], colors=[255, 140, 0]),

@@ -22,7 +22,7 @@ points = [[60.0, 0.0], [60.0, 50.0]]
 """
 
 
-def scene(rail='rail = [[20.0, -30.0], [20.0, 10.0]]', **kw):
+def scene(rail="rail = [[20.0, -30.0], [20.0, 10.0]]", **kw):
     text = SCENE.replace("{rail}", rail)
     for k, v in kw.items():
         text = text.replace(k, v)
@@ -77,7 +77,8 @@ def _dense_numpy(sc, bases, angles, nsub):
     from manip.rail import states_clear
 
     f = np.arange(1, nsub + 1) / nsub
-    a = (angles[:-1, None] + f[None, :, None] * (angles[1:, None] - angles[:-1, None])).reshape(-1, angles.shape[1])
+    a = angles[:-1, None] + f[None, :, None] * (angles[1:, None] - angles[:-1, None])
+    a = a.reshape(-1, angles.shape[1])
     b = (bases[:-1, None] + f[None, :, None] * (bases[1:, None] - bases[:-1, None])).reshape(-1, 2)
     ok, apart = states_clear(sc, np.concatenate([bases[:1], b]), np.concatenate([angles[:1], a]))
     bad = np.flatnonzero(~ok)
