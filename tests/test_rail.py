@@ -107,3 +107,56 @@ def test_moving_base_verifier_matches_numpy():
     off[:, 0] = np.linspace(math.pi / 2, 1.2, len(t))
     got = verify_moving(sc, bases, off, 4)
     assert got[0] > 0 and got == _dense_numpy(sc, bases, off, 4)
+
+
+def test_follow_puts_every_joint_on_the_path_a_link_from_the_next():
+    # an oracle for follow-the-leader: on a path that turns a right angle, every joint lies on
+    # the path (not only near a vertex of it) and exactly a link from the next joint
+    from manip.geometry import point_segment_distance
+    from manip.rail import TipPath, _follow, resample
+
+    pts = resample(np.array([[0.0, 0.0], [0.0, 100.0], [80.0, 100.0]]), 0.37)
+    path = TipPath(pts, 0.37, 0.0, 0.0, "corner")
+    lengths = np.array([30.0, 25.0, 20.0])
+    tip = np.linspace(80.0, 175.0, 57)
+    joints, at = _follow(path, lengths, tip)
+    on = np.min(
+        [point_segment_distance(joints.reshape(-1, 2), pts[i], pts[i + 1]) for i in range(len(pts) - 1)], axis=0
+    )
+    np.testing.assert_allclose(on, 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(*np.diff(joints, axis=1).transpose(2, 0, 1)), lengths[None].repeat(57, 0))
+    assert (np.diff(at) > 0).all()  # the base only advances
+
+
+def test_rail_settings_refuse_bad_clearances():
+    from manip.rail import RailSettings
+
+    with pytest.raises(ValueError, match="clearances"):
+        RailSettings(clearances=("wide",))
+
+
+def test_only_the_rail_stage_moves_a_base_on_a_rail():
+    from manip.method import solve
+
+    with pytest.raises(SceneError, match="arm.rail: a base on a rail moves only in the default"):
+        solve([scene()], "paper")
+
+
+@pytest.mark.slow
+def test_hairpin_w50_links_of_90_reached_on_a_rail_and_every_state_rechecked():
+    import manip
+    from manip import generate
+    from manip.record import record_arrays
+
+    sc = generate.hairpin(50.0, 90.0, rail=True)
+    r = manip.run(sc, method="default")
+    assert r.stage == "rail" and r.reached and not r.collided and not r.self_collided
+    arrays = record_arrays(r, r.settings_json, r.field_iterations, r.field_s, r.run_s)
+    bases, angles = arrays["base"], arrays["angles"]
+    # the base slides along the rail, up to its end at most, and never back
+    a, b = sc.rail
+    assert np.allclose(bases[:, 0], a[0]) and (np.diff(bases[:, 1]) >= 0).all() and bases[-1, 1] <= b[1]
+    np.testing.assert_allclose(arrays["insertion"], bases[:, 1] - a[1])
+    np.testing.assert_allclose(arrays["joints"][-1, -1], sc.goal, atol=sc.goal_tolerance)
+    # every recorded state and one between each two, in NumPy apart from the kernel
+    assert _dense_numpy(sc, bases, angles, 2) == (-1, -1)
