@@ -120,11 +120,11 @@ def test_follow_puts_every_joint_on_the_path_a_link_from_the_next():
     lengths = np.array([30.0, 25.0, 20.0])
     tip = np.linspace(80.0, 175.0, 57)
     joints, at = _follow(path, lengths, tip)
-    on = np.min(
-        [point_segment_distance(joints.reshape(-1, 2), pts[i], pts[i + 1]) for i in range(len(pts) - 1)], axis=0
-    )
+    flat = joints.reshape(-1, 2)
+    on = np.min([point_segment_distance(flat, pts[i], pts[i + 1]) for i in range(len(pts) - 1)], axis=0)
     np.testing.assert_allclose(on, 0.0, atol=1e-9)
-    np.testing.assert_allclose(np.hypot(*np.diff(joints, axis=1).transpose(2, 0, 1)), lengths[None].repeat(57, 0))
+    link = np.hypot(*np.diff(joints, axis=1).transpose(2, 0, 1))
+    np.testing.assert_allclose(link, np.broadcast_to(lengths, link.shape))
     assert (np.diff(at) > 0).all()  # the base only advances
 
 
