@@ -53,10 +53,12 @@ TYPES = {
     "variants_s": "float64",
     "plan_s": "float64",
     "shape_s": "float64",
+    "rail_s": "float64",
     "infeasible_gap": "float64",
     "set": "string",
     "self_collided": "int64",
     "self_collided_at": "int64",
+    "insertion": "float64",
 }
 """Each known column's type; other columns are inferred (`infer_type`)."""
 
