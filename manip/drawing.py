@@ -27,6 +27,8 @@ def draw_scene(ax, scene) -> None:
         ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="0.2", lw=2)
     w, hh = scene.envelope_size
     ax.plot([0, w, w, 0, 0], [0, 0, hh, hh, 0], "k-", lw=1)
+    if scene.rail is not None:  # the base's rail, clipped to the axes below
+        ax.plot(scene.rail[:, 0], scene.rail[:, 1], "-", color="tab:blue", lw=3, alpha=0.6, label="rail")
     ax.plot(*scene.base, "ks", ms=5, zorder=5)
     ax.plot(*scene.goal, "y*", ms=14, mec="k", zorder=5)
     ax.set_xlim(-0.02 * w, 1.02 * w)
@@ -49,7 +51,9 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     ax.imshow(depth.T, origin="lower", extent=extent, cmap="viridis_r", interpolation="nearest", alpha=0.6)
     draw_scene(ax, scene)
     angles = res.angles
-    joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+    bases = getattr(res, "base", None)  # a base on a rail moves: its place at every state
+    base = scene.base if bases is None else bases
+    joints = geometry.chain_joints(base, scene.link_length, angles)
     ax.plot(joints[:, -1, 0], joints[:, -1, 1], "-", color="orange", lw=1, label="tip path")
     idx = np.unique(np.linspace(0, len(angles) - 1, poses).astype(int))
     for n, i in enumerate(idx):

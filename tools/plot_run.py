@@ -5,8 +5,9 @@
     python tools/plot_run.py example1 example2 example3 hairpin --method paper --method default
     python tools/plot_run.py random:144 random:190 --method default --out tools/figures/missed.png
 
-Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED` or
-`horn:N` (manip.generate.horn, OMPL's horn). Rows
+Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED`,
+`horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.generate.hairpin; with
+`rail`, its base on a rail). Rows
 are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
 stages=fast,persist,variants`) or presets (`--mode`, manip.control.MODES).
 
@@ -31,7 +32,7 @@ import warp as wp  # noqa: E402
 from manip.control import MODES, run_scenes  # noqa: E402
 from manip.drawing import draw_run, save  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
-from manip.generate import horn, mirror, random_scene  # noqa: E402
+from manip.generate import hairpin, horn, mirror, random_scene  # noqa: E402
 from manip.method import METHOD_NAMES, method, parse_set, plan_scene, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
@@ -39,13 +40,17 @@ wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def scene_of(spec: str):
-    """A file, a packaged name, `mirror:NAME`, `random:SEED` or `horn:N` (OMPL's horn)."""
+    """A file, a packaged name, `mirror:NAME`, `random:SEED`, `horn:N` (OMPL's horn) or
+    `hairpin:W:L[:rail]` (manip.generate.hairpin)."""
     if spec.startswith("mirror:"):
         return mirror(scene_of(spec.split(":", 1)[1]))
     if spec.startswith("random:"):
         return random_scene(int(spec.split(":", 1)[1]))
     if spec.startswith("horn:"):
         return horn(int(spec.split(":", 1)[1]))
+    if spec.startswith("hairpin:"):  # hairpin:W:L or hairpin:W:L:rail
+        parts = spec.split(":")[1:]
+        return hairpin(float(parts[0]), float(parts[1]), rail=parts[2:] == ["rail"])
     return load_scene(scene_path(spec))
 
 
