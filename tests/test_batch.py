@@ -269,6 +269,7 @@ def test_field_bytes_do_not_wrap_at_the_largest_grid():
     assert field_bytes(SceneBatch([scene] * 250), "float64") == 2 * ngroup * nx * ny * 8 * 8 > 2**32
 
 
+@pytest.mark.slow
 def test_memory_guard_refuses_the_largest_grid_before_allocating(tmp_path, capsys):
     """`manip batch --random 1000 --grid 4096` at its real size: exit 2, one line, nothing written
     (the first chunk's 250 fields need about 64 GiB; the guard allows half the machine's memory)."""

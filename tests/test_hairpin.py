@@ -34,6 +34,7 @@ def test_divider_distance_is_the_exact_segment_distance():
     np.testing.assert_allclose(bound.divider_distance(p, q, 50.0), want, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_link_turns_round_below_the_bound_and_not_above():
     """Width 50, clearance 2.5 (m_max): the claim's sqrt((w - 2c)^2 + (w - c)^2) is 65.4; on a
     grid of 1 unit and 1 degree (a grid step moves a point at most e = 1.2, a pose lies at most

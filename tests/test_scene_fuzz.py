@@ -3,6 +3,7 @@
 import math
 import tomllib
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -119,6 +120,7 @@ def test_the_fuzzers_writer_round_trips_a_valid_scene():
     assert scene.nobstacle == 4 and scene.nwall == 1
 
 
+@pytest.mark.slow
 @settings(
     max_examples=60,
     deadline=None,
