@@ -83,5 +83,9 @@ def lay_link(
         i = wp.min(int(wp.floor(q[0] / h)), nx - 1)
         j = wp.min(int(wp.floor(q[1] / h)), ny - 1)
         cost = src_cost[s] + turn * turn
-        key = (wp.int64(cost * wp.float64(COST_SCALE)) << wp.int64(32)) + wp.int64(s) * wp.int64(nangle) + wp.int64(a)
+        key = (
+            (wp.int64(cost * wp.float64(COST_SCALE)) << wp.int64(32))
+            + wp.int64(s) * wp.int64(nangle)
+            + wp.int64(a)
+        )
         wp.atomic_min(best, i, j, key)

@@ -132,8 +132,12 @@ def _advance(
                 for ci in range(i0, i1 + 1):
                     for cj in range(j0, j1 + 1):
                         if reach_out[ci, cj] == wp.uint8(0):
-                            dx = wp.max(wp.max(wp.float64(ci) * h - q[0], q[0] - wp.float64(ci + 1) * h), zero)
-                            dy = wp.max(wp.max(wp.float64(cj) * h - q[1], q[1] - wp.float64(cj + 1) * h), zero)
+                            dx = wp.max(
+                                wp.max(wp.float64(ci) * h - q[0], q[0] - wp.float64(ci + 1) * h), zero
+                            )
+                            dy = wp.max(
+                                wp.max(wp.float64(cj) * h - q[1], q[1] - wp.float64(cj + 1) * h), zero
+                            )
                             if dx * dx + dy * dy <= delta * delta:
                                 known = 0
                 if known == 1:

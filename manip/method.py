@@ -663,7 +663,9 @@ def plan_scenes(
             got = next(configs[i], None)
             if got is None:
                 gap = infeasible_gap(scenes[i], settings) if not found[i] else None
-                plans[i] = Plan(False, None, "", found[i], variants[i], time.perf_counter() - t0, infeasible_gap=gap)
+                plans[i] = Plan(
+                    False, None, "", found[i], variants[i], time.perf_counter() - t0, infeasible_gap=gap
+                )
                 continue
             angles, gap, seed = got
             found[i] += 1
@@ -675,7 +677,9 @@ def plan_scenes(
                     batch_scenes.append(sc)
                     shapes.append(joints)
                     widths.append(w * scenes[i].grid_spacing)
-                    names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scenes[i].grid_spacing:g}")
+                    names.append(
+                        f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scenes[i].grid_spacing:g}"
+                    )
         if not items:
             break
         route, field = route_field(batch_scenes, shapes, widths, field_settings, device)
@@ -690,7 +694,9 @@ def plan_scenes(
             if good:
                 best = min(good, key=lambda k: runs[k].increments)
                 r = dataclasses.replace(runs[best], scene=scenes[i])
-                plans[i] = Plan(True, r, names[best], found[i], variants[i], time.perf_counter() - t0, items[best][1])
+                plans[i] = Plan(
+                    True, r, names[best], found[i], variants[i], time.perf_counter() - t0, items[best][1]
+                )
     return [
         p if p is not None else Plan(False, None, "", found[i], variants[i], time.perf_counter() - t0)
         for i, p in enumerate(plans)

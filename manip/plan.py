@@ -301,7 +301,9 @@ def goal_configurations(scene: Scene, settings: PlanSettings):
     m = float(scene.margin[1])
     for g in settings.gaps:
         gap = g * m
-        for rank, angles in enumerate(laid_configurations(grown(scene, gap), gap, settings, settings.seeds, pool)):
+        for rank, angles in enumerate(
+            laid_configurations(grown(scene, gap), gap, settings, settings.seeds, pool)
+        ):
             yield angles, gap, rank
 
 

@@ -190,7 +190,11 @@ def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     monkeypatch.setattr(method, "_beaten", lambda owner: None)
     for scene, plan in zip(scenes, together, strict=True):
         alone = plan_scene(scene, scene.initial, PERSIST, FieldSettings(), settings)
-        assert (plan.reached, plan.route, plan.configurations) == (alone.reached, alone.route, alone.configurations)
+        assert (plan.reached, plan.route, plan.configurations) == (
+            alone.reached,
+            alone.route,
+            alone.configurations,
+        )
         if plan.reached:
             assert plan.result.increments == alone.result.increments
             np.testing.assert_array_equal(plan.result.angles, alone.result.angles)

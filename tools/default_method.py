@@ -38,9 +38,9 @@ import warp as wp
 from manip.cli import main as manip_main
 from manip.control import StartError
 from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
-from manip.start import fold_shape
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
+from manip.start import fold_shape
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
