@@ -156,8 +156,8 @@ STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
 DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan", "rail")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
-not apply (docs/method.md, tools/shape_fields.py: a median of 0.9 ms a random field from the
-default start, whose fold has links touching; 6.6 ms from the `across` start), so it runs right
+not apply (docs/method.md, tools/shape_fields.py: a median of 6.6 ms a random field from its
+`across` start, 0.9 ms from the accordion, whose fold has links touching), so it runs right
 after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
 is last: it costs about 2 s a scene it takes (docs/results.md). The rail stage takes the scenes
 with a base on a rail (`arm.rail`) and only those; no other stage takes them"""
