@@ -442,8 +442,11 @@ def _solve_fixed(
     n = len(scenes)
     keep_ids = set(range(n)) if keep is True else set(keep or ())
     track = keep_ids | set(watch)
-    first = how.stages[0]
-    one_stage = len(how.stages) == 1 and len(first.variants) == 1 and first.plan is None
+    stages = [st for st in how.stages if st.rail is None]  # the rail stage takes no fixed base
+    if not stages:
+        raise SceneError(scenes[0].source if scenes else "", "", "a fixed base needs a stage other than rail")
+    first = stages[0]
+    one_stage = len(stages) == 1 and len(first.variants) == 1 and first.plan is None
     batch = SceneBatch(list(scenes), device)
     t0 = time.perf_counter()
     field = solve_field(batch, field_settings)
@@ -463,7 +466,7 @@ def _solve_fixed(
     starts = ctl.initial
     stage_s = {first.name: (t1 - t0) + (t2 - t1)}
     share = {i: {first.name: stage_s[first.name] / max(n, 1)} for i in range(n)}
-    for stage in how.stages[1:]:
+    for stage in stages[1:]:
         todo = [
             i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
         ]

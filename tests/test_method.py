@@ -222,3 +222,19 @@ def test_presets_page_lists_the_presets():
     for name, items in PRESETS.items():
         want = items[0] if items[0].startswith("--method") else " ".join(f"--set {x}" for x in items)
         assert rows.get(name) == f"`{want}`", name
+
+
+def test_the_rail_stage_takes_no_fixed_base():
+    """Example 2's fast stage stalls; a rail stage after it leaves the scene as the fast stage
+    left it (it moves only bases on a rail), and a method of the rail stage alone refuses it."""
+    from manip.scene import SceneError
+
+    scene = load_scene(packaged_scene_path("example2"))
+    run = solve([scene], method("default", parse_set(["stages=fast,rail"])))
+    r = run.results[0]
+    assert r.stage == "fast" and not r.reached
+    assert set(run.stage_s) == {"fast"}
+    settings = run.settings_json()
+    assert '"rail"' in settings  # the method as asked for is recorded whole
+    with pytest.raises(SceneError, match="a fixed base needs a stage other than rail"):
+        solve([scene], method("default", parse_set(["stages=rail"])))
