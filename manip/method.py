@@ -159,7 +159,7 @@ DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan", "rail")
 not apply (docs/method.md, tools/shape_fields.py: a median of 6.6 ms a random field from its
 `across` start, 0.9 ms from the accordion, whose fold has links touching), so it runs right
 after the fast stage: on the scenes it reaches the persistent stage is not needed. The planner
-is last: it costs about 2 s a scene it takes (docs/results.md). The rail stage takes the scenes
+is last: it costs about 1.7 s a scene it takes (docs/results.md). The rail stage takes the scenes
 with a base on a rail (`arm.rail`) and only those; no other stage takes them"""
 
 
