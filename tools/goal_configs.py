@@ -3,6 +3,7 @@
     python tools/goal_configs.py example2 example3             # reachable sets, a few minutes
     python tools/goal_configs.py example3 --gap 2.5            # keeping a gap of 2.5 everywhere
     python tools/goal_configs.py example3 --random-seconds 60  # the random samplers as well
+    python tools/goal_configs.py example3 --gap 5 --laid       # the planner's laid arms as well
 
 Reachable sets (kernels/reach.py, `guided`): where joint k can be, from the base and from the
 goal, on a grid of --cell units and --angles directions per link; the goal is excluded (a
@@ -14,6 +15,9 @@ found keeps g from the envelope and from round ellipses, less at the sharp ends 
 true scene is printed.
 Random samplers (--random-seconds): (a) random absolute angles for all links but the last two
 and an analytic two-link solve onto the goal; (b) damped least squares from random angles.
+Laid arms (--laid): the planner's search (manip.plan.laid_configurations, kernels/lay.py: one
+state per joint index and cell, the last two links solved onto the goal) in the same grown
+scene, timed in the same command as the reachable sets (the ratio compares like with like).
 Every candidate is checked exactly (manip.geometry.chain_collision); the tip must be within
 the scene's tolerance. A find proves a goal configuration exists.
 """
@@ -29,8 +33,9 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
+from manip.field import launch_pool
 from manip.method import configuration_clearance
-from manip.plan import dls_goal, grown, guided, two_link_goals
+from manip.plan import PlanSettings, dls_goal, grown, guided, laid_configurations, two_link_goals
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -57,6 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--angles", type=int, default=400, help="directions per link")
     ap.add_argument("--gap", type=float, default=0.0, help="clearance to keep [units]")
     ap.add_argument("--random-seconds", type=float, default=0.0, help="also run the random samplers")
+    ap.add_argument("--laid", action="store_true", help="also the planner's laid arms, timed beside the sets")
     args = ap.parse_args(argv)
     for name in args.scenes:
         scene = load_scene(packaged_scene_path(name) if name in packaged_names() else name)
@@ -69,6 +75,21 @@ def main(argv=None) -> int:
             print(f"{scene.name}: reachable sets hold the goal; search gave up ({laid} links, {took:.0f} s)")
         else:
             report(scene, a, f"reachable sets, {laid} links laid, {took:.0f} s, gap asked {args.gap:g}")
+        if args.laid:
+            laid_configurations(grown(scene, args.gap), args.gap, PlanSettings(), 1)  # warm the kernel
+            t1 = time.perf_counter()
+            found = laid_configurations(
+                grown(scene, args.gap), args.gap, PlanSettings(), 1, launch_pool(None)
+            )
+            took_laid = time.perf_counter() - t1
+            if found:
+                report(scene, found[0], f"laid arms, {took_laid:.2f} s, gap asked {args.gap:g}")
+            else:
+                print(f"{scene.name}: laid arms: none at gap {args.gap:g} ({took_laid:.2f} s)")
+            print(
+                f"{scene.name}: reachable sets and search {took:.1f} s, laid arms {took_laid:.2f} s"
+                f" (ratio {took / took_laid:.0f})"
+            )
         if args.random_seconds > 0:
             a, tries, took = search(scene, args.random_seconds)
             if a is None:
