@@ -366,7 +366,9 @@ def solve(
     if fixed:
         rest = dataclasses.replace(how, stages=tuple(st for st in how.stages if st.rail is None))
         if not rest.stages:
-            raise SceneError(scenes[fixed[0]].source, "", "a fixed base needs a stage other than rail")
+            raise SceneError(
+                scenes[fixed[0]].source, "--set stages", "a fixed base needs a stage other than rail"
+            )
         where = {i: k for k, i in enumerate(fixed)}
 
         def frame_to_batch(frame):
@@ -444,7 +446,9 @@ def _solve_fixed(
     track = keep_ids | set(watch)
     stages = [st for st in how.stages if st.rail is None]  # the rail stage takes no fixed base
     if not stages:
-        raise SceneError(scenes[0].source if scenes else "", "", "a fixed base needs a stage other than rail")
+        raise SceneError(
+            scenes[0].source if scenes else "", "--set stages", "a fixed base needs a stage other than rail"
+        )
     first = stages[0]
     one_stage = len(stages) == 1 and len(first.variants) == 1 and first.plan is None
     batch = SceneBatch(list(scenes), device)
