@@ -160,3 +160,29 @@ def test_hairpin_w50_links_of_90_reached_on_a_rail_and_every_state_rechecked():
     np.testing.assert_allclose(arrays["joints"][-1, -1], sc.goal, atol=sc.goal_tolerance)
     # every recorded state and one between each two, in NumPy apart from the kernel
     assert _dense_numpy(sc, bases, angles, 2) == (-1, -1)
+
+
+@pytest.mark.slow
+def test_a_rail_run_through_the_command_line_writes_a_valid_recording_and_csv(tmp_path, capsys):
+    import csv
+    import subprocess
+    import sys
+
+    from manip import generate
+    from manip.cli import main
+
+    path = tmp_path / "rail.toml"
+    path.write_text(generate.hairpin_toml(50.0, 90.0, "default", True))
+    rrd = tmp_path / "r.rrd"
+    assert main(["run", str(path), "--rerun", str(rrd)]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "(rail stage, " in line and "reached after" in line and "no collision" in line
+    proc = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "b.csv"
+    assert main(["batch", str(path), "example1", "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["stage"], r["reached"]) for r in rows] == [("rail", "1"), ("fast", "1")]
+    assert float(rows[0]["insertion"]) > 0 and rows[1]["insertion"] == ""
