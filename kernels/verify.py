@@ -113,6 +113,20 @@ def turn_folds(turn_from: wp.float64, turn_to: wp.float64):
 
 
 @wp.func
+def _links_touch(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d, e: wp.float64):
+    """Whether links pq and ab come within e of each other (exact segment distance; boxes grown
+    by e that miss each other are ruled out first)."""
+    if (
+        wp.min(p[0], q[0]) > wp.max(a[0], b[0]) + e
+        or wp.min(a[0], b[0]) > wp.max(p[0], q[0]) + e
+        or wp.min(p[1], q[1]) > wp.max(a[1], b[1]) + e
+        or wp.min(a[1], b[1]) > wp.max(p[1], q[1]) + e
+    ):
+        return False
+    return segment_distance(p, q, a, b) <= e
+
+
+@wp.func
 def _pairs_touch(sceneid: int, chk: Check, nself: int):
     """Whether two non-neighbouring links of the state in chk.joint touch: link i against links
     i + 2 .. pair_last[i], for i < nself (a pair whose boxes, grown by the tolerance, miss each
@@ -129,15 +143,7 @@ def _pairs_touch(sceneid: int, chk: Check, nself: int):
         for j in range(i + 2, last + 1):
             a = joint[sceneid, j]
             b = joint[sceneid, j + 1]
-            e = SELF_CONTACT_TOL * (li + link_length[sceneid, j])
-            if (
-                wp.min(p[0], q[0]) > wp.max(a[0], b[0]) + e
-                or wp.min(a[0], b[0]) > wp.max(p[0], q[0]) + e
-                or wp.min(p[1], q[1]) > wp.max(a[1], b[1]) + e
-                or wp.min(a[1], b[1]) > wp.max(p[1], q[1]) + e
-            ):
-                continue
-            if segment_distance(p, q, a, b) <= e:
+            if _links_touch(p, q, a, b, SELF_CONTACT_TOL * (li + link_length[sceneid, j])):
                 return True
     return False
 
@@ -686,15 +692,7 @@ def _verify_moving(
         for j in range(i + 2, n):
             c = joint[tid, j]
             dd = joint[tid, j + 1]
-            e = SELF_CONTACT_TOL * (link_length[i] + link_length[j])
-            if (
-                wp.min(p[0], q[0]) > wp.max(c[0], dd[0]) + e
-                or wp.min(c[0], dd[0]) > wp.max(p[0], q[0]) + e
-                or wp.min(p[1], q[1]) > wp.max(c[1], dd[1]) + e
-                or wp.min(c[1], dd[1]) > wp.max(p[1], q[1]) + e
-            ):
-                continue
-            if segment_distance(p, q, c, dd) <= e:
+            if _links_touch(p, q, c, dd, SELF_CONTACT_TOL * (link_length[i] + link_length[j])):
                 touch = 1
                 break
     self_out[tid] = touch

@@ -199,6 +199,11 @@ def self_contact_pairs(base, link_length, link_angle, tol: float = SELF_CONTACT_
     return out
 
 
+def wrap_turn(phi) -> np.ndarray:
+    """Angles wrapped into [-pi, pi) (kernels/geometry.py's `wrap_turn`)."""
+    return phi - 2.0 * np.pi * np.floor((phi + np.pi) / (2.0 * np.pi))
+
+
 def chain_gaps(base, link_length, link_angle) -> tuple[np.ndarray, np.ndarray]:
     """For configurations (..., nlink): the smallest exact segment distance between two
     non-neighbouring links (inf for fewer than 3 links), and the smallest room [rad] between a
@@ -211,8 +216,7 @@ def chain_gaps(base, link_length, link_angle) -> tuple[np.ndarray, np.ndarray]:
     gap = np.full(link_angle.shape[:-1], np.inf)
     if len(i):
         gap = segment_distance(p[..., i, :], q[..., i, :], p[..., j, :], q[..., j, :]).min(axis=-1)
-    turn = link_angle[..., 1:] - link_angle[..., :-1]
-    turn = turn - 2.0 * np.pi * np.floor((turn + np.pi) / (2.0 * np.pi))
+    turn = wrap_turn(link_angle[..., 1:] - link_angle[..., :-1])
     room = np.pi - np.abs(turn).max(axis=-1, initial=0.0)
     return gap, room
 

@@ -605,35 +605,9 @@ def plan_scene(
     device=None,
 ) -> Plan:
     """Plan for one scene (manip/plan.py's docstring): goal configurations, route fields, the
-    controller from `start` in each, until one reaches. `run_scenes`' planner."""
-    t0 = time.perf_counter()
-    found = variants = 0
-    for angles, gap, seed in goal_configurations(scene, settings):
-        found += 1
-        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
-        scenes, widths, names = [], [], []
-        for mult in settings.grids:
-            sc = scene.replace(grid=scene.grid * mult)
-            for w in settings.widths:
-                scenes.append(sc)
-                widths.append(w * scene.grid_spacing)
-                names.append(f"gap {gap:g}, seed {seed}, grid {sc.grid}, tube {w * scene.grid_spacing:g}")
-        batch, field = route_field(scenes, [joints] * len(scenes), widths, field_settings, device)
-        ctl = Controller(batch, field, control, initial=[start] * len(scenes))
-        for _ in ctl.run(keep=True, stop=_beaten([0] * len(scenes))):
-            pass
-        variants += len(scenes)
-        results = ctl.results()
-        good = [i for i, r in enumerate(results) if r.reached and not r.collided]
-        if good:
-            best = min(good, key=lambda i: results[i].increments)
-            r = dataclasses.replace(results[best], scene=scene)
-            return Plan(True, r, names[best], found, variants, time.perf_counter() - t0, angles)
-        if found >= settings.configurations:
-            break
-    # no configuration at any kept gap: does one exist at all?
-    gap = infeasible_gap(scene, settings) if not found else None
-    return Plan(False, None, "", found, variants, time.perf_counter() - t0, infeasible_gap=gap)
+    controller from `start` in each, until one reaches (`plan_scenes` of the one scene).
+    `run_scenes`' planner."""
+    return plan_scenes([scene], [start], control, field_settings, settings, device)[0]
 
 
 def plan_scenes(
@@ -645,10 +619,11 @@ def plan_scenes(
     device=None,
     chunk: int = 16,
 ) -> list[Plan]:
-    """`plan_scene` for many scenes, each the same as alone, `chunk` scenes at a time in
-    rounds: a round takes the next goal configuration of every scene not yet reached and runs
-    all their route fields as one controller batch (histories kept, so a chunk bounds the
-    memory)."""
+    """Plan for many scenes, each as alone (manip/plan.py's docstring), `chunk` scenes at a time
+    in rounds: a round takes the next goal configuration of every scene not yet reached and
+    runs all their route fields as one controller batch (histories kept, so a chunk bounds the
+    memory); the reached run with no collision and the fewest increments is a scene's result,
+    and its next configuration is tried only where none reached."""
     if len(scenes) > chunk:
         return [
             p

@@ -40,6 +40,7 @@ import warp as wp
 from manip import geometry
 from manip.batch import SceneBatch
 from manip.field import Field, launch_pool, rasterize_field, relax_field
+from manip.kernels.field import launch_split
 from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 from manip.scene import Scene
 
@@ -216,52 +217,35 @@ def laid_configurations(
             wp.array(cost, dtype=wp.float64, device="cpu"),
         )
 
-        def launch(row0, rows, src=src, best=best, k=k):
-            wp.launch(
-                lay_kernels.lay_link,
-                dim=rows,
-                inputs=[
-                    *src, int(k == 0), row0, float(lengths[k]), settings.lay_angles, h, wp.vec2d(w, hh),
-                    float(math.pi - settings.fold_room), float(gap), *geo,
-                ],
-                outputs=[best],
-                device="cpu",
-            )  # fmt: skip
-
-        m = len(point)
-        if pool is None or m < 64:
-            launch(0, m)
-        else:
-            half = m // 2
-            for f in [pool.submit(launch, 0, half), pool.submit(launch, half, m - half)]:
-                f.result()
+        launch_split(
+            lay_kernels.lay_link,
+            len(point),
+            lambda row0, src=src, best=best, k=k: [
+                *src, int(k == 0), row0, float(lengths[k]), settings.lay_angles, h, wp.vec2d(w, hh),
+                float(math.pi - settings.fold_room), float(gap), *geo, best,
+            ],
+            pool,
+            "cpu",
+        )  # fmt: skip
         keys = best.numpy().ravel()
         keys = np.sort(keys[keys != lay_kernels.NONE])
         index = keys & 0xFFFFFFFF
         parent, a = index // settings.lay_angles, index % settings.lay_angles
         th = thetas[a]
         q = point[parent] + lengths[k] * np.stack([np.cos(th), np.sin(th)], axis=1)
-        turn = np.abs(_wrap(th - heading[parent])) if k else np.zeros(len(th))
+        turn = np.abs(geometry.wrap_turn(th - heading[parent])) if k else np.zeros(len(th))
         levels.append((q, th, cost[parent] + turn * turn, parent))
-    # the last two links onto the goal, from every state of joint n - 2
+    # the last two links onto the goal, from every state of joint n - 2 (the base where n = 2)
     point, heading, cost, _ = levels[-1]
     if n == 1:
         d = scene.goal - scene.base
-        ends = [(np.array([math.atan2(d[1], d[0])]), 0.0)]
-        return [a for a, _ in ends if _clear_chain(scene, a, gap, settings)][:count]
-    la, lb = float(lengths[-2]), float(lengths[-1])
-    d = scene.goal - point
-    dist = np.hypot(d[:, 0], d[:, 1])
-    ok = (dist >= abs(la - lb)) & (dist <= la + lb) & (dist > 0)
+        a = np.array([math.atan2(d[1], d[0])])
+        return [a] if _clear_chain(scene, a, gap, settings) else []
+    pairs, ok = elbows(point, float(lengths[-2]), float(lengths[-1]), scene.goal)
     cands = []
-    for sign in (1.0, -1.0):
-        cos_alpha = np.clip((la * la + dist * dist - lb * lb) / (2 * la * np.maximum(dist, 1e-300)), -1, 1)
-        t1 = np.arctan2(d[:, 1], d[:, 0]) + sign * np.arccos(cos_alpha)
-        elbow = point + la * np.stack([np.cos(t1), np.sin(t1)], axis=1)
-        e = scene.goal - elbow
-        t2 = np.arctan2(e[:, 1], e[:, 0])
-        turn1 = np.abs(_wrap(t1 - heading)) if n > 2 else np.zeros(len(t1))
-        turn2 = np.abs(_wrap(t2 - t1))
+    for t1, t2 in pairs:
+        turn1 = np.abs(geometry.wrap_turn(t1 - heading)) if n > 2 else np.zeros(len(t1))
+        turn2 = np.abs(geometry.wrap_turn(t2 - t1))
         good = ok & (turn1 <= math.pi - settings.fold_room) & (turn2 <= math.pi - settings.fold_room)
         for idx in np.flatnonzero(good):
             cands.append((float(cost[idx] + turn1[idx] ** 2 + turn2[idx] ** 2), idx, t1[idx], t2[idx]))
@@ -279,10 +263,6 @@ def laid_configurations(
             if len(out) >= count:
                 break
     return out
-
-
-def _wrap(d):
-    return d - 2.0 * np.pi * np.floor((d + np.pi) / (2.0 * np.pi))
 
 
 def _clear_chain(scene: Scene, a: np.ndarray, gap: float, settings: PlanSettings) -> bool:
@@ -307,24 +287,35 @@ def goal_configurations(scene: Scene, settings: PlanSettings):
             yield angles, gap, rank
 
 
+def elbows(point: np.ndarray, la: float, lb: float, goal: np.ndarray):
+    """Two links of lengths la, lb from each of many points (m, 2) with the second's end exactly
+    at the goal: for each elbow (sign +1, then -1) the headings (t1, t2), each (m,), and where
+    the goal is within their reach (m,) (t1, t2 are meaningless elsewhere)."""
+    d = np.asarray(goal, float) - point
+    dist = np.hypot(d[:, 0], d[:, 1])
+    ok = (dist >= abs(la - lb)) & (dist <= la + lb) & (dist > 0)
+    cos_alpha = np.clip((la * la + dist * dist - lb * lb) / (2 * la * np.maximum(dist, 1e-300)), -1.0, 1.0)
+    out = []
+    for sign in (1.0, -1.0):
+        t1 = np.arctan2(d[:, 1], d[:, 0]) + sign * np.arccos(cos_alpha)
+        e = goal - (point + la * np.stack([np.cos(t1), np.sin(t1)], axis=1))
+        out.append((t1, np.arctan2(e[:, 1], e[:, 0])))
+    return out, ok
+
+
 def two_link_goals(scene: Scene, a: np.ndarray) -> list[np.ndarray]:
     """A random sampler of goal configurations (no reachable sets, nothing checked): keep a's
-    angles for all links but the last two and solve those two onto the goal: both elbows, or
-    none where the goal is out of their reach."""
+    angles for all links but the last two and solve those two onto the goal (`elbows`): both
+    elbows, or none where the goal is out of their reach."""
     lengths, n = scene.link_length, scene.nlink
-    la, lb = lengths[-2], lengths[-1]
     p = scene.base + np.sum(lengths[: n - 2, None] * np.stack([np.cos(a[: n - 2]), np.sin(a[: n - 2])], 1), 0)
-    d = scene.goal - p
-    dist = float(np.linalg.norm(d))
-    if not (abs(la - lb) <= dist <= la + lb) or dist == 0:
+    pairs, ok = elbows(p[None], float(lengths[-2]), float(lengths[-1]), scene.goal)
+    if not ok[0]:
         return []
-    alpha = math.acos(max(-1.0, min(1.0, (la * la + dist * dist - lb * lb) / (2 * la * dist))))
     out = []
-    for sign in (1, -1):
+    for t1, t2 in pairs:
         a2 = a.copy()
-        a2[n - 2] = math.atan2(d[1], d[0]) + sign * alpha
-        e = scene.goal - (p + la * np.array([math.cos(a2[n - 2]), math.sin(a2[n - 2])]))
-        a2[n - 1] = math.atan2(e[1], e[0])
+        a2[n - 2], a2[n - 1] = t1[0], t2[0]
         out.append(a2)
     return out
 

@@ -46,6 +46,7 @@ from manip import geometry
 from manip.control import RunResult
 from manip.control import without_history as _without_controller_history
 from manip.scene import RAIL_TOL, Scene
+from manip.shape import path_problems
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,12 +81,7 @@ class RailSettings:
             )
         if not (isinstance(self.ramp, int | float) and self.ramp > 0):
             problems.append(f"ramp must be a positive number, got {self.ramp!r}")
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            problems.append(f"substeps must be an integer >= 1, got {self.substeps!r}")
-        if not (isinstance(self.step, int | float) and 0 <= self.step < 1):
-            problems.append(f"step must be a number in [0, 1), got {self.step!r}")
-        if not isinstance(self.max_states, int) or self.max_states < 2:
-            problems.append(f"max_states must be an integer >= 2, got {self.max_states!r}")
+        problems += path_problems(self.substeps, self.step, self.max_states)
         if problems:
             raise ValueError("; ".join(problems))
 

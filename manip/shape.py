@@ -61,14 +61,22 @@ class ShapeSettings:
         problems = []
         if not self.squeezes or not all(isinstance(s, int | float) and 0 < s < 1 for s in self.squeezes):
             problems.append(f"squeezes must be numbers in (0, 1), got {self.squeezes!r}")
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            problems.append(f"substeps must be an integer >= 1, got {self.substeps!r}")
-        if not (isinstance(self.step, int | float) and 0 <= self.step < 1):
-            problems.append(f"step must be a number in [0, 1), got {self.step!r}")
-        if not isinstance(self.max_states, int) or self.max_states < 2:
-            problems.append(f"max_states must be an integer >= 2, got {self.max_states!r}")
+        problems += path_problems(self.substeps, self.step, self.max_states)
         if problems:
             raise ValueError("; ".join(problems))
+
+
+def path_problems(substeps, step, max_states) -> list[str]:
+    """What is wrong with a planner's path settings (its verifier sub-states an increment, its
+    largest turn between states, its states at most): one line each, none where all is well."""
+    problems = []
+    if not isinstance(substeps, int) or substeps < 1:
+        problems.append(f"substeps must be an integer >= 1, got {substeps!r}")
+    if not (isinstance(step, int | float) and 0 <= step < 1):
+        problems.append(f"step must be a number in [0, 1), got {step!r}")
+    if not isinstance(max_states, int) or max_states < 2:
+        problems.append(f"max_states must be an integer >= 2, got {max_states!r}")
+    return problems
 
 
 def _asin_over(x: np.ndarray) -> np.ndarray:

@@ -110,7 +110,7 @@ def fold_shape(angles: np.ndarray) -> str:
         return "other"
 
     def same(x):
-        return bool(np.all(np.abs(np.remainder(x - x[0] + np.pi, 2 * np.pi) - np.pi) < 1e-9))
+        return bool(np.all(np.abs(geometry.wrap_turn(x - x[0])) < 1e-9))
 
     if same(a[0::2]) and same(a[1::2]):
         return "sawtooth"
