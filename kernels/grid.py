@@ -125,25 +125,38 @@ def free_nodes(scene) -> np.ndarray:
     return out.numpy()[0].astype(bool)
 
 
+def _run_bfs(free: np.ndarray, start, end) -> tuple[int, np.ndarray]:
+    nx, ny = free.shape
+    out = wp.zeros(1, dtype=wp.int32, device="cpu")
+    steps = wp.zeros((1, nx, ny), dtype=wp.int32, device="cpu")
+    wp.launch(
+        _bfs,
+        dim=1,
+        inputs=[
+            wp.array(np.asarray(free, np.uint8)[None], dtype=wp.uint8, device="cpu"),
+            wp.array([start], dtype=wp.vec2i, device="cpu"),
+            wp.array([end], dtype=wp.vec2i, device="cpu"),
+            wp.zeros((1, nx * ny), dtype=wp.int32, device="cpu"),
+            steps,
+        ],
+        outputs=[out],
+        device="cpu",
+    )
+    return int(out.numpy()[0]), steps.numpy()[0]
+
+
+def grid_distances(free: np.ndarray, source: tuple[int, int]) -> np.ndarray:
+    """Fewest 4-connected unit steps from node `source` to every node (nx, ny) through nodes
+    where the boolean grid `free` is True (`source` counts as free); -1 where none."""
+    free = np.array(free, dtype=np.uint8)
+    free[tuple(source)] = 1
+    return _run_bfs(free, source, (-1, -1))[1]
+
+
 def grid_steps(free: np.ndarray, start: tuple[int, int], end: tuple[int, int]) -> int | None:
     """Fewest 4-connected unit steps from node `start` to node `end` through nodes where the
     boolean grid `free` (nx, ny) is True (start and end count as free); None if none."""
     free = np.array(free, dtype=np.uint8)
     free[tuple(start)] = free[tuple(end)] = 1
-    nx, ny = free.shape
-    out = wp.zeros(1, dtype=wp.int32, device="cpu")
-    wp.launch(
-        _bfs,
-        dim=1,
-        inputs=[
-            wp.array(free[None], dtype=wp.uint8, device="cpu"),
-            wp.array([start], dtype=wp.vec2i, device="cpu"),
-            wp.array([end], dtype=wp.vec2i, device="cpu"),
-            wp.zeros((1, nx * ny), dtype=wp.int32, device="cpu"),
-            wp.zeros((1, nx, ny), dtype=wp.int32, device="cpu"),
-        ],
-        outputs=[out],
-        device="cpu",
-    )
-    steps = int(out.numpy()[0])
+    steps = _run_bfs(free, start, end)[0]
     return None if steps < 0 else steps

@@ -49,7 +49,7 @@ from manip.kernels.types import (
 )
 from manip.plan import PlanSettings
 from manip.scene import Scene
-from manip.start import FOLDS, StartError, default_start  # noqa: F401  (StartError: also manip.control.StartError)
+from manip.start import SHAPES, StartError, default_start  # noqa: F401  (StartError: also manip.control.StartError)
 
 STATUS = {
     control_kernels.RUNNING: "running",
@@ -150,8 +150,9 @@ class ControlSettings:
     substeps: int = 4
     """verifier states per increment (the end state and substeps - 1 between)"""
     start: str = "along"
-    """default start where a scene gives none: 'along' (default; crosses itself), 'across' or
-    'sawtooth' (manip/start.py `default_start`)"""
+    """default start where a scene gives none: 'along' (default; crosses itself), 'route' (a
+    zigzag laid along the route, the default method's), 'across' or 'sawtooth'
+    (manip/start.py `default_start`)"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -168,8 +169,8 @@ class ControlSettings:
             problems.append(f"margin_shape must be one of {MARGIN_SHAPES}, got {self.margin_shape!r}")
         if self.proposal not in PROPOSALS:
             problems.append(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
-        if self.start not in FOLDS:
-            problems.append(f"start must be one of {tuple(FOLDS)}, got {self.start!r}")
+        if self.start not in SHAPES:
+            problems.append(f"start must be one of {SHAPES}, got {self.start!r}")
         if self.floor not in FLOORS:
             problems.append(f"floor must be one of {FLOORS}, got {self.floor!r}")
         if (

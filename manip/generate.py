@@ -19,7 +19,7 @@ import numpy as np
 from manip import geometry
 from manip.kernels.grid import free_nodes, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
-from manip.start import StartError, default_start
+from manip.start import StartError, default_start, route_zigzag
 
 
 def _fmt(x: float) -> str:
@@ -197,14 +197,22 @@ def grid_route_length(scene: Scene) -> float | None:
     return None if steps is None else steps * scene.grid_spacing
 
 
+RANDOM_STARTS = ("route", "across")
+"""the starts a random field may be written with (`random_scene`)"""
+
+
 def random_scene_toml(
-    seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
+    seed: int,
+    grid: int = 100,
+    nobstacle_max: int = 10,
+    size: tuple[float, float] | None = None,
+    start: str = "route",
 ) -> str:
     """The TOML text of `random_scene` (see there)."""
-    return _random_scene(seed, grid, nobstacle_max, size)[0]
+    return _random_scene(seed, grid, nobstacle_max, size, start)[0]
 
 
-def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, Scene]:
+def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "route") -> tuple[str, Scene]:
     """A seeded random obstacle field .
 
     Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
@@ -213,10 +221,15 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
     0.3 x max(W, H) apart and the controller's "across" start fold (toward the goal, a zigzag
     that does not cross itself) touches nothing and a route joins them; 6-12 equal links whose
     total is the larger of 1.5 x the straight base-goal distance and 1.1 x the measured route
-    (`grid_route_length`). The start
-    is written into the file (`arm.initial`), so every mode starts from the same place.
+    (`grid_route_length`). The start is written into the file (`arm.initial`), so every method
+    starts from the same place: with `start` "route" (the default) the route zigzag
+    (`manip.start.route_zigzag`: the links laid along the route from the base in a zigzag that
+    does not cross itself) or, where none is laid, that "across" fold; with "across" the fold.
+    The start changes nothing else in the scene.
     The same seed gives the same scene everywhere (NumPy's PCG64).
     """
+    if start not in RANDOM_STARTS:
+        raise ValueError(f"start must be one of {RANDOM_STARTS}, got {start!r}")
     rng = np.random.default_rng(seed)
     w, h = rng.uniform(400.0, 1000.0, 2)
     if size is not None:
@@ -241,7 +254,9 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size) -> tuple[str, 
         # the probe with its links (exactly what the file's repr'd floats read back as)
         sized = dataclasses.replace(probe, link_length=np.full(nlink, float(link)))
         try:
-            initial = default_start(sized, goal - base, "across")
+            initial = default_start(sized, goal - base, "across")  # none: draw again
+            laid = route_zigzag(sized) if start == "route" else None
+            initial = initial if laid is None else laid
             text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
             # What reading `text` back gives (every number in it is a float's repr), checked
             # as the loader checks a file (tests/test_generate.py compares it with the parse).
@@ -322,11 +337,15 @@ iterations = {_RANDOM_ITERATIONS}
 
 
 def random_scene(
-    seed: int, grid: int = 100, nobstacle_max: int = 10, size: tuple[float, float] | None = None
+    seed: int,
+    grid: int = 100,
+    nobstacle_max: int = 10,
+    size: tuple[float, float] | None = None,
+    start: str = "route",
 ) -> Scene:
     """A seeded random obstacle field as a validated Scene, the one its TOML text reads back
-    as (`_random_scene` documents the distribution)."""
-    return _random_scene(seed, grid, nobstacle_max, size)[1]
+    as (`_random_scene` documents the distribution and `start`)."""
+    return _random_scene(seed, grid, nobstacle_max, size, start)[1]
 
 
 def scene_toml(scene: Scene, name: str | None = None, note: str | None = None) -> str:

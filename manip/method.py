@@ -140,7 +140,7 @@ def _jsonable(v):
     return list(v) if isinstance(v, tuple) else v
 
 
-SELF_CONTACT = {"self_collision": True, "start": "across"}
+SELF_CONTACT = {"self_collision": True, "start": "route"}
 """what the default method's controllers add to the presets they start from: links keep off
 each other (`ControlSettings.self_collision`), from a start that does not cross itself"""
 FAST = dataclasses.replace(MODES["slide-fast"], **SELF_CONTACT)

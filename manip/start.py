@@ -1,6 +1,7 @@
-"""The default start: a fold of the arm at its base where a scene gives none (SPEC §5, §8).
+"""The default start where a scene gives none (SPEC §5, §8): a zigzag laid along the route
+from the base (`route_zigzag`), or a fold of the arm at its base.
 
-The controller asks for it in each field it runs in (the fold starts at the field's descent
+The controller asks for it in each field it runs in (a fold starts at the field's descent
 direction at the base), the random-field generator writes it into its files, and the loader
 compares nothing with it: a scene's own `arm.initial` that crosses itself is refused.
 """
@@ -13,6 +14,7 @@ import numpy as np
 
 from manip import geometry
 from manip.kernels import control as control_kernels
+from manip.kernels.grid import free_nodes, grid_distances
 from manip.scene import Scene
 
 FOLDS = {
@@ -21,6 +23,80 @@ FOLDS = {
     "sawtooth": (0.3, -0.3, 0.5, -0.5, 0.2, -0.2, 0.8, -0.8),
 }
 """Start shapes and the openings tried, in order (`default_start`)."""
+
+SHAPES = ("route", *FOLDS)
+"""the starts `ControlSettings.start` may name: the route zigzag, then the folds"""
+
+ROUTE_GAPS = (2.0, 1.0, 0.6)
+"""the route zigzag's gaps from everything, in multiples of the largest margin, roomiest first"""
+
+ROUTE_ADVANCE = math.radians(10.0)
+"""each link of the route zigzag goes at least sin(this) x its length nearer the goal"""
+
+
+def route_distances(scene: Scene) -> np.ndarray:
+    """Distance [units] from the goal along the scene's free grid nodes to every node (nx, ny),
+    4-connected steps of one grid spacing (kernels/grid.py); inf where no path."""
+    steps = grid_distances(free_nodes(scene), scene.node(scene.goal))
+    return np.where(steps < 0, np.inf, steps * scene.grid_spacing)
+
+
+def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
+    """A start that stores the arm's length in a zigzag laid along the route from the base:
+    absolute link angles (nlink,), or None where none is laid.
+
+    Link by link from the base, of `angles` directions the one whose far joint stays farthest
+    from the goal along the route (`route_distances`, at the nearest grid node) while coming at
+    least l sin(10 degrees) nearer than the link's own joint, keeping a gap g from the envelope,
+    every ellipse (grown by g), every wall and every earlier link but its neighbour (exact
+    segment distances), and its turn from the link before 2 x the self-contact fold limit from
+    folded. In open space that is a zigzag across the route; round an obstacle it follows the
+    route. g is `ROUTE_GAPS` times the largest margin, the roomiest that lays every link; the
+    links never touch each other and straightening the zigzag releases the stored length."""
+    dist = route_distances(scene)
+    nx, ny = dist.shape
+    h = scene.grid_spacing
+
+    def along(points):  # at the nearest node, as `Scene.node` picks it
+        ij = np.floor(np.asarray(points, float) / h + 0.5).astype(int)
+        return dist[np.clip(ij[..., 0], 1, nx - 2), np.clip(ij[..., 1], 1, ny - 2)]
+
+    theta = np.arange(angles) * (2.0 * math.pi / angles)
+    heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    room = math.pi - 2.0 * control_kernels.FOLD_LIMIT
+    for factor in ROUTE_GAPS:
+        gap = factor * scene.margin[1]
+        out: list[float] = []
+        joints = [np.asarray(scene.base, float)]
+        while len(out) < scene.nlink:
+            length = float(scene.link_length[len(out)])
+            p = joints[-1]
+            q = p + heading * length
+            far = along(q)
+            ok = np.isfinite(far) & (far <= along(p) - length * math.sin(ROUTE_ADVANCE))
+            if out:
+                ok &= np.abs(geometry.wrap_turn(theta - out[-1])) < room
+            pick = np.flatnonzero(ok)
+            order = pick[np.argsort(-far[pick], kind="stable")]  # farthest first, then by angle
+            link = scene.replace(base=p, link_length=np.array([length]))
+            best = None
+            for lo in range(0, len(order), 64):  # test the farthest first; most links take one
+                tried = order[lo : lo + 64]
+                clear = geometry.chains_clear(link, theta[tried, None], gap=gap)
+                if len(joints) > 2:  # every earlier link but the last
+                    a, b = np.array(joints[:-2]), np.array(joints[1:-1])
+                    apart = geometry.segment_distance(p, q[tried, None], a, b) > gap
+                    clear &= apart.all(axis=-1)
+                if clear.any():
+                    best = int(tried[np.argmax(clear)])
+                    break
+            if best is None:
+                break
+            out.append(float(theta[best]))
+            joints.append(q[best])
+        if len(out) == scene.nlink:
+            return np.array(out)
+    return None
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
@@ -46,8 +122,9 @@ def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.nd
 def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray:
     """The controller's start where a scene gives none (SPEC §5, §8 item 2).
 
-    A fold at the base along a direction psi, which starts at the field's descent direction at
-    the base and turns away from it in 15-degree steps:
+    "route" (the default method's): the route zigzag (`route_zigzag`); where none is laid, the
+    "across" fold below. Otherwise a fold at the base along a direction psi, which starts at
+    the field's descent direction at the base and turns away from it in 15-degree steps:
     - "along" (the ControlSettings default: paper and settle): an accordion, link 0 along psi,
       odd links back along psi + pi -/+ alpha (alternating, so the fold does not drift
       sideways), alpha 0.3, 0.5, 0.2, 0.8 rad; it crosses itself;
@@ -63,6 +140,11 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     touch nothing, more than none) and neighbours keep twice the self-contact fold limit from
     folded.
     """
+    if shape == "route":
+        laid = route_zigzag(scene)
+        if laid is not None:
+            return laid
+        shape = "across"
     psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
     m = 2.0 * scene.margin[1]
     apart = ("across", "sawtooth")
@@ -119,6 +201,17 @@ def fold_shape(angles: np.ndarray) -> str:
     if same(a[0::2]) and len(a) >= 4 and same(a[1::4]) and same(a[3::4]):
         return "along"
     return "other"
+
+
+def start_shape(scene: Scene) -> str:
+    """How a scene's own start (`arm.initial`) is laid: "route" where it is the route zigzag,
+    else its `fold_shape`; "none" where the scene gives none."""
+    if scene.initial is None:
+        return "none"
+    laid = route_zigzag(scene)
+    if laid is not None and np.array_equal(laid, scene.initial):
+        return "route"
+    return fold_shape(scene.initial)
 
 
 class StartError(ValueError):

@@ -102,7 +102,7 @@ def test_random_fields_never_collide(mode):
     starts 0.066 from something: slide-persist's net floor is then half that."""
     from manip import geometry
 
-    scenes = [random_scene(s) for s in [687, *range(100, 139)]]
+    scenes = [random_scene(s, start="across") for s in [687, *range(100, 139)]]
     results = run_scenes(scenes, dataclasses.replace(MODES[mode], budget=1500), keep=True).results
     assert sum(r.collided for r in results) == 0
     for r in results[:10]:
@@ -112,7 +112,7 @@ def test_random_fields_never_collide(mode):
 
 def test_watch_failures_records_exactly_the_failures(tmp_path):
     out, rrd = tmp_path / "r.csv", tmp_path / "w.rrd"
-    args = ["batch", "--random", "6", "--method", "paper", "--budget", "300", "--rerun", str(rrd)]
+    args = ["batch", "--random", "6", "--method", "paper", "--budget", "2000", "--rerun", str(rrd)]
     assert main([*args, "--watch", "failures", "--out", str(out), "--quiet"]) == 0
     rows = _read(out)
     failed = {

@@ -463,7 +463,7 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
     fields 5, 26, 30 and 39 (where half the room scales hundreds of increments) no recorded
     state comes nearer anything than the floor, m_min / 2, and the runs are scaled less often
     and take fewer increments than with half the room; bad values are refused."""
-    scenes = [random_scene(s) for s in (5, 26, 30, 39)]
+    scenes = [random_scene(s, start="across") for s in (5, 26, 30, 39)]
     full = run_scenes(scenes, MODES["slide-fast"], keep=True).results
     half = run_scenes(scenes, dataclasses.replace(MODES["slide-fast"], net_room=0.5)).results
     for r in full:
@@ -617,7 +617,7 @@ def test_start_floor_lets_a_tight_start_move():
     """Random seed 687 starts 0.07 from something, under the net's floor m_min / 2 = 0.75: with
     the margin floor the arm never moves; with floor="start" it moves, touches nothing, and
     keeps above half its start clearance."""
-    sc = random_scene(687)
+    sc = random_scene(687, start="across")
     frozen = run_scenes([sc], dataclasses.replace(MODES["slide"], budget=300), keep=True).results[0]
     assert np.all(frozen.angles == frozen.angles[0])
     control = dataclasses.replace(MODES["slide"], budget=300, floor="start")
@@ -636,7 +636,7 @@ def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
     m_min) from everything; the runs touch
     nothing (verifier, and NumPy at 8 states an increment) and take fewer increments than
     slide; renorm alone leaves runs without contacts as they were; bad values are refused."""
-    scenes = [random_scene(s) for s in (0, 1, 2, 3, 5)]
+    scenes = [random_scene(s, start="across") for s in (0, 1, 2, 3, 5)]
     fast = run_scenes(scenes, MODES["slide-fast"], keep=True).results
     slide = run_scenes(scenes, MODES["slide"]).results
     renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True)).results
@@ -669,7 +669,7 @@ def test_freeze_stops_an_arm_at_rest_and_only_one():
     still reaches, in the same increments. Bad values are refused."""
     fast = MODES["slide-fast"]
     assert fast.freeze == 200
-    scenes = [random_scene(s) for s in (58, 60, 188)]
+    scenes = [random_scene(s, start="across") for s in (58, 60, 188)]
     on = run_scenes(scenes, fast, keep=True).results
     off = run_scenes(scenes, dataclasses.replace(fast, freeze=0)).results
     for r, r0 in zip(on[:2], off[:2], strict=True):
@@ -702,7 +702,7 @@ def test_persist_settings():
     """Escalating shake windows (shake_grow) match the constant ones through the first shake and
     descent windows, 300 + 2 x 300 increments without progress, and differ later; slide-persist
     touches nothing (verifier) on scenes it shakes in; bad values are refused."""
-    scenes = [random_scene(s) for s in (223, 278)]  # long stretches without progress
+    scenes = [random_scene(s, start="across") for s in (223, 278)]  # long stretches without progress
     constant = dataclasses.replace(MODES["slide-shake"], shake=(300, 300), budget=2500)
     a = run_scenes(scenes, constant, keep=True).results
     b = run_scenes(scenes, dataclasses.replace(constant, shake_grow=1.3), keep=True).results

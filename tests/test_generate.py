@@ -3,11 +3,13 @@ search, the free-node mask, the vectorised chain test, and the default start."""
 
 import numpy as np
 import pytest
-from manip.kernels.grid import free_nodes, grid_steps
+from manip.kernels.control import FOLD_LIMIT
+from manip.kernels.grid import free_nodes, grid_distances, grid_steps
 
 from manip import geometry
 from manip.control import default_start
 from manip.generate import grid_route_length, hairpin, random_scene
+from manip.start import ROUTE_ADVANCE, ROUTE_GAPS, route_distances, route_zigzag
 
 
 def _wavefront(free, start, end):
@@ -85,20 +87,67 @@ def test_chains_clear_is_chain_collision_vectorised():
 
 
 def test_default_start_touches_nothing_and_is_the_random_fields_start():
-    """Random fields carry the "across" fold toward the goal, which touches nothing and does not
-    cross itself; the "along" accordion crosses itself."""
+    """Random fields carry the route zigzag (else the "across" fold toward the goal), which
+    touches nothing and does not cross itself; the "along" accordion crosses itself; the same
+    seed with the "across" start differs from it in the start alone."""
+    laid = 0
     for scene in [random_scene(s) for s in range(20)]:
-        start = default_start(scene, scene.goal - scene.base, "across")
+        start = default_start(scene, scene.goal - scene.base, "route")
         assert geometry.chain_collision(scene, start) is None
         assert geometry.chain_self_contact(scene.base, scene.link_length, start) is None
         assert (start == scene.initial).all()  # the generator wrote the same start
+        zigzag = route_zigzag(scene)
+        laid += zigzag is not None
+        fold = default_start(scene, scene.goal - scene.base, "across")
+        assert (start == (fold if zigzag is None else zigzag)).all()
+        folded = random_scene(int(scene.name[-5:]), start="across")
+        assert (folded.initial == fold).all()
+        assert folded.text.replace(_initial(folded.text), _initial(scene.text)) == scene.text
         along = default_start(scene, scene.goal - scene.base, "along")
         assert geometry.chain_collision(scene, along) is None
+    assert laid >= 15
     assert geometry.chain_collision(hairpin(50, 35), default_start(hairpin(50, 35))) is None
     crossing = default_start(random_scene(0), random_scene(0).goal - random_scene(0).base, "along")
     assert (
         geometry.chain_self_contact(random_scene(0).base, random_scene(0).link_length, crossing) is not None
     )
+
+
+def _initial(text: str) -> str:
+    return next(line for line in text.splitlines() if line.startswith("initial = "))
+
+
+def test_grid_distances_match_a_wavefront():
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        free = rng.random((int(rng.integers(2, 30)), int(rng.integers(2, 30)))) < 0.7
+        source = tuple(int(rng.integers(0, n)) for n in free.shape)
+        got = grid_distances(free, source)
+        for end in np.ndindex(free.shape):
+            want = _wavefront(free, source, end) if free[end] or end == source else None
+            assert got[end] == (-1 if want is None else want), (trial, end)
+
+
+def test_the_route_zigzag_keeps_its_gap_and_goes_nearer_the_goal_every_link():
+    """Every link of the route zigzag is clear of everything by one of its gaps (exactly), its
+    non-neighbours farther apart than that gap, its turns clear of folded, and each joint at
+    least l sin(10 degrees) nearer the goal along the route than the one before."""
+    laid = 0
+    for seed in range(12):
+        scene = random_scene(seed)
+        angles = route_zigzag(scene)
+        if angles is None:
+            continue
+        laid += 1
+        gaps = [f * scene.margin[1] for f in ROUTE_GAPS]
+        gap = next(g for g in gaps if geometry.chains_clear(scene, angles[None], gap=g)[0])
+        nearest, room = geometry.chain_gaps(scene.base, scene.link_length, angles[None])
+        assert nearest[0] > gap and room[0] > 2 * FOLD_LIMIT
+        dist = route_distances(scene)
+        joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+        drop = np.diff([dist[scene.node(j)] for j in joints])
+        assert np.all(drop[1:] <= -scene.link_length[1:] * np.sin(ROUTE_ADVANCE))
+    assert laid >= 10
 
 
 def test_the_probe_is_what_parsing_its_text_gives():

@@ -89,8 +89,9 @@ def test_fast_stage_is_the_fast_controller_bit_for_bit():
 
 
 def test_later_stages_take_only_the_scenes_not_yet_reached():
-    """Seed 137 is one the fast and persistent passes miss and a field variant reaches."""
-    scenes = [random_scene(s) for s in (0, 137)]
+    """Seed 137 from the "across" fold is one the fast and persistent passes miss and a field
+    variant reaches."""
+    scenes = [random_scene(s, start="across") for s in (0, 137)]
     run = solve(scenes, "default", keep=True)
     r0, r137 = run.results
     assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}

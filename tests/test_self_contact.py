@@ -128,7 +128,7 @@ def test_the_default_start_crosses_itself():
 
 
 def test_fold_shape_names_each_fold_and_nothing_else():
-    from manip.start import FOLDS, _fold, fold_shape
+    from manip.start import FOLDS, _fold, fold_shape, start_shape
 
     lengths = np.full(9, 10.0)
     for shape, openings in FOLDS.items():
@@ -136,8 +136,9 @@ def test_fold_shape_names_each_fold_and_nothing_else():
             assert fold_shape(_fold(9, 0.7, shape, opening, lengths)) == shape
     assert fold_shape(np.linspace(0.0, 1.0, 9)) == "other"
     assert fold_shape(np.zeros(2)) == "other"
-    # the random fields carry their start: every one is a fold the start code lays
-    assert {fold_shape(random_scene(s).initial) for s in range(40)} <= {"across", "sawtooth"}
+    # the random fields carry their start: every one is the route zigzag or a fold
+    assert {start_shape(random_scene(s)) for s in range(40)} <= {"route", "across", "sawtooth"}
+    assert {start_shape(random_scene(s, start="across")) for s in range(40)} <= {"across", "sawtooth"}
 
 
 @wp.kernel

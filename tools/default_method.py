@@ -40,7 +40,7 @@ from manip.control import StartError
 from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
-from manip.start import fold_shape
+from manip.start import start_shape
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -156,7 +156,7 @@ def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
         for sc, r in zip(scenes, run.results, strict=True):
             collided += r.collided
             touching += r.self_collided
-            kind = starts.setdefault(fold_shape(sc.initial), [0, 0])
+            kind = starts.setdefault(start_shape(sc), [0, 0])
             kind[0] += 1
             kind[1] += bool(r.reached and not r.collided and not r.self_collided)
             if r.reached and not r.collided and not r.self_collided:
