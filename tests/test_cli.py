@@ -191,13 +191,13 @@ def test_rerunning_onto_the_same_output_replaces_it(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
-    """A random field the fast and persistent passes miss (seed 155): `manip run` says which
-    stage and field variant reached, the record says so too, and its replayed frames make a valid
-    recording."""
+    """A random field the fast and persistent passes miss (seed 155 from the "across" fold):
+    `manip run` says which stage and field variant reached, the record says so too, and its
+    replayed frames make a valid recording."""
     from manip.generate import random_scene
 
     scene = tmp_path / "s155.toml"
-    scene.write_text(random_scene(155).text)
+    scene.write_text(random_scene(155, start="across").text)
     out, rrd = tmp_path / "r.npz", tmp_path / "r.rrd"
     assert main(["run", str(scene), "--out", str(out), "--rerun", str(rrd)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]

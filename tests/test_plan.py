@@ -111,13 +111,13 @@ def test_frames_replayed_from_a_kept_history():
 
 @pytest.mark.slow
 def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not():
-    """Random field 155: slide-persist-stride stalls; the planner's first goal configuration
-    (the roomiest gap, seed 0) gives a route field in which the same controller, from the same
-    start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
+    """Random field 155 from the "across" fold: slide-persist-stride stalls; the planner's first
+    goal configuration (the roomiest gap, seed 0) gives a route field in which the same
+    controller, from the same start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
     from manip.generate import random_scene
     from manip.record import record_arrays
 
-    scene = random_scene(155)
+    scene = random_scene(155, start="across")
     first = run_scenes([scene], MODES["slide-persist-stride"]).results[0]
     assert not first.reached and not first.collided
     control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))
@@ -184,7 +184,7 @@ def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     from manip.generate import random_scene
     from manip.method import PERSIST, plan_scenes
 
-    scenes = [random_scene(s) for s in (423, 592, 440)]
+    scenes = [random_scene(s, start="across") for s in (423, 592, 440)]
     settings = PlanSettings()
     together = plan_scenes(scenes, [s.initial for s in scenes], PERSIST, FieldSettings(), settings, chunk=2)
     monkeypatch.setattr(method, "_beaten", lambda owner: None)
