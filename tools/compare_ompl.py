@@ -114,9 +114,9 @@ def problems(families: list[str], nrandom: int) -> list[tuple[str, str, str]]:
     if "hairpin" in families:
         for width, link in ((50, 20), (50, 35), (40, 30), (60, 50)):
             out.append(("hairpin", f"hairpin_w{width}_l{link}", hairpin_toml(width, link)))
-    if "random" in families:
+    if "random" in families:  # the fields with the fold start at the base, a query OMPL can take
         for seed in range(nrandom):
-            out.append(("random", f"random_{seed:05d}", random_scene_toml(seed)))
+            out.append(("random", f"random_{seed:05d}", random_scene_toml(seed, start="across")))
     if "horn" in families:
         for n in (10, 20, 30, 50):
             out.append(("horn", f"horn_{n}", horn_toml(n)[0]))

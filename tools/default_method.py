@@ -15,8 +15,9 @@ Prints markdown tables and writes tools/results/default_method.json:
   stage that reached, increments, collided, the first increment at which links touch each other
   (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall and CPU time
   and the shape stage's wall time, each the best of 3 runs;
-- random fields from each --seeds S (seeds S .. S + N - 1): reached by stage, collisions, the
-  scenes no stage reached (their seeds);
+- random fields from each --seeds S (seeds S .. S + N - 1), written with the --start given (the
+  route zigzag, or `across`: the fold at the base): reached by stage, collisions, the scenes no
+  stage reached (their seeds), and the reach of each kind of start;
 - throughput: `manip batch --random N` end to end (generation, fields, every stage, the CSV), the
   default against the fast stage alone (`--set stages=fast`), alternating, `--rounds` times;
   runs/s and the ratio, median over rounds.
@@ -37,7 +38,7 @@ import warp as wp
 
 from manip.cli import main as manip_main
 from manip.control import StartError
-from manip.generate import hairpin, hairpin_lengths, horn, mirror, random_scene
+from manip.generate import RANDOM_STARTS, hairpin, hairpin_lengths, horn, mirror, random_scene
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 from manip.start import start_shape
@@ -145,13 +146,13 @@ def horns() -> list[dict]:
     return rows
 
 
-def random_fields(seed: int, n: int, chunk: int = 250) -> dict:
+def random_fields(seed: int, n: int, start: str = "route", chunk: int = 250) -> dict:
     stages: collections.Counter = collections.Counter()
     missed, collided, touching, statuses = [], 0, 0, collections.Counter()
     starts: dict = {}  # the start's fold shape: [scenes, reached]
     t0 = time.perf_counter()
     for first in range(seed, seed + n, chunk):
-        scenes = [random_scene(s) for s in range(first, min(first + chunk, seed + n))]
+        scenes = [random_scene(s, start=start) for s in range(first, min(first + chunk, seed + n))]
         run = solve(scenes, "default")
         for sc, r in zip(scenes, run.results, strict=True):
             collided += r.collided
@@ -212,6 +213,9 @@ def main() -> None:
     ap.add_argument("--random", type=int, default=1000, help="random fields a seed set")
     ap.add_argument("--seeds", type=int, action="append", help="first seed of a set (default 0 and 10000)")
     ap.add_argument("--rounds", type=int, default=3, help="throughput rounds")
+    ap.add_argument(
+        "--start", choices=RANDOM_STARTS, default="route", help="the random fields' start (random_scene)"
+    )
     ap.add_argument("--out", default=str(RESULTS / "default_method.json"))
     args = ap.parse_args()
     parts = args.only or ["examples", "hairpin", "horn", "random", "throughput"]
@@ -248,7 +252,7 @@ def main() -> None:
             print(f"{head} | {r['collided']} | {cross} | {r['seconds']:.3f}, {r['cpu_s']:.3f} | {shape} |")
     if "random" in parts:
         print("random fields:")
-        report["random"] = [random_fields(s, args.random) for s in (args.seeds or [0, 10000])]
+        report["random"] = [random_fields(s, args.random, args.start) for s in (args.seeds or [0, 10000])]
         print("\n| seeds | reached | by stage | collided | missed |\n|---|---|---|---|---|")
         for r in report["random"]:
             print(

@@ -5,7 +5,8 @@
     python tools/plot_run.py example1 example2 example3 hairpin --method paper --method default
     python tools/plot_run.py random:144 random:190 --method default --out tools/figures/missed.png
 
-Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED`,
+Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED[:START]`
+(manip.generate.random_scene, START `route` or `across`),
 `horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.generate.hairpin; with
 `rail`, its base on a rail). Rows
 are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
@@ -40,12 +41,13 @@ wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def scene_of(spec: str):
-    """A file, a packaged name, `mirror:NAME`, `random:SEED`, `horn:N` (OMPL's horn) or
+    """A file, a packaged name, `mirror:NAME`, `random:SEED[:START]`, `horn:N` (OMPL's horn) or
     `hairpin:W:L[:rail]` (manip.generate.hairpin)."""
     if spec.startswith("mirror:"):
         return mirror(scene_of(spec.split(":", 1)[1]))
     if spec.startswith("random:"):
-        return random_scene(int(spec.split(":", 1)[1]))
+        seed, _, start = spec.split(":", 1)[1].partition(":")
+        return random_scene(int(seed), start=start or "route")
     if spec.startswith("horn:"):
         return horn(int(spec.split(":", 1)[1]))
     if spec.startswith("hairpin:"):  # hairpin:W:L or hairpin:W:L:rail
