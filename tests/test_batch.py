@@ -112,7 +112,7 @@ def test_random_fields_never_collide(mode):
 
 def test_watch_failures_records_exactly_the_failures(tmp_path):
     out, rrd = tmp_path / "r.csv", tmp_path / "w.rrd"
-    args = ["batch", "--random", "6", "--method", "paper", "--budget", "2000", "--rerun", str(rrd)]
+    args = ["batch", "--random", "6", "--method", "paper", "--budget", "400", "--rerun", str(rrd)]
     assert main([*args, "--watch", "failures", "--out", str(out), "--quiet"]) == 0
     rows = _read(out)
     failed = {
