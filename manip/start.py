@@ -79,13 +79,17 @@ def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
             pick = np.flatnonzero(ok)
             order = pick[np.argsort(-far[pick], kind="stable")]  # farthest first, then by angle
             link = scene.replace(base=p, link_length=np.array([length]))
+            near = np.zeros((0, 2, 2))
+            if len(joints) > 2:  # every earlier link but the last, those within reach of p
+                ends = np.stack([np.array(joints[:-2]), np.array(joints[1:-1])], axis=1)
+                reach = geometry.point_segment_distance(p, ends[:, 0], ends[:, 1])
+                near = ends[reach <= length + gap]
             best = None
             for lo in range(0, len(order), 64):  # test the farthest first; most links take one
                 tried = order[lo : lo + 64]
                 clear = geometry.chains_clear(link, theta[tried, None], gap=gap)
-                if len(joints) > 2:  # every earlier link but the last
-                    a, b = np.array(joints[:-2]), np.array(joints[1:-1])
-                    apart = geometry.segment_distance(p, q[tried, None], a, b) > gap
+                if len(near):  # the earlier links that a link from p could come within gap of
+                    apart = geometry.segment_distance(p, q[tried, None], near[:, 0], near[:, 1]) > gap
                     clear &= apart.all(axis=-1)
                 if clear.any():
                     best = int(tried[np.argmax(clear)])
