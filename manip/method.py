@@ -470,7 +470,10 @@ def _solve_fixed(
     starts = ctl.initial
     stage_s = {first.name: (t1 - t0) + (t2 - t1)}
     share = {i: {first.name: stage_s[first.name] / max(n, 1)} for i in range(n)}
-    for stage in stages[1:]:
+    # A first stage with a planner or field variants is run whole after its controller's run
+    # in the scene's own field, on the scenes that run leaves.
+    whole = first.plan is not None or len(first.variants) > 1
+    for stage in stages if whole else stages[1:]:
         todo = [
             i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
         ]
@@ -489,7 +492,7 @@ def _solve_fixed(
                 r = _planned(results[i], plan, stage, i in track)
                 if r is not None:
                     results[i] = r
-                share[i][stage.name] = wall / len(todo)
+                share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
         elif stage.shape is not None:  # one scene at a time
             one = _shape
             for i in todo:
@@ -507,8 +510,8 @@ def _solve_fixed(
                 results[i] = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
             wall = time.perf_counter() - ts
             for i in todo:
-                share[i][stage.name] = wall / len(todo)
-        stage_s[stage.name] = time.perf_counter() - ts
+                share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
+        stage_s[stage.name] = stage_s.get(stage.name, 0.0) + time.perf_counter() - ts
     t3 = time.perf_counter()
     out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s)
     settings = out.settings_json()

@@ -88,6 +88,17 @@ def test_fast_stage_is_the_fast_controller_bit_for_bit():
         _same(got[i], ref[i])
 
 
+def test_a_first_stage_with_field_variants_runs_them_all():
+    """`--set stages=variants` runs the controller in the scene's own field and then every field
+    variant on what that leaves: Example 2 is reached only in the finer converged field."""
+    scene = load_scene(packaged_scene_path("example2"))
+    alone = solve([scene], method("default", parse_set(["stages=persist"]))).results[0]
+    r = solve([scene], method("default", parse_set(["stages=variants"]))).results[0]
+    assert not alone.reached
+    assert r.reached and not r.collided and r.stage == "variants" and "grid x2" in r.planned
+    assert set(r.stage_s) == {"variants"}
+
+
 def test_later_stages_take_only_the_scenes_not_yet_reached():
     """Seed 137 from the "across" fold is one the fast and persistent passes miss and a field
     variant reaches."""
