@@ -30,10 +30,15 @@ def _pair(p) -> str:
     return f"[{_fmt(p[0])}, {_fmt(p[1])}]"
 
 
-HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left")
-"""the hairpin's starts: "default" writes none (the controller's fold); "zigzag" writes
-`hairpin_zigzag`'s (reach "route"), "zigzag-bay" and "zigzag-left" the same kept out of the
-right corridor or left of the divider (reach "bay", "left")"""
+HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left", "retracted")
+"""the hairpin's starts: "default" writes none (the default method lays the route zigzag);
+"zigzag" writes `hairpin_zigzag`'s (reach "route"), "zigzag-bay" and "zigzag-left" the same kept
+out of the right corridor or left of the divider (reach "bay", "left"); "retracted" writes
+`hairpin_retracted`'s (out of the right corridor, with backward links)"""
+
+RETRACT_TIP = (0.5, 5.6)
+"""where `hairpin_retracted` pulls the tip back to, in corridor widths: the left corridor's
+middle, 0.4 w below the divider's top"""
 
 
 def hairpin_toml(
@@ -61,7 +66,12 @@ def hairpin_toml(
     nlink = math.ceil(750.0 * s / link_length - 1e-9)
     links = ", ".join([_fmt(link_length)] * nlink)
     initial = ""
-    if start != "default":
+    if start == "retracted":
+        angles = hairpin_retracted(width, link_length)
+        if angles is None:
+            raise ValueError(f"no retracted start: hairpin of width {width:g}, links of {link_length:g}")
+        initial = f"initial = [{', '.join(_fmt(a) for a in angles)}]\n"
+    elif start != "default":
         angles = hairpin_zigzag(width, link_length, reach={"zigzag": "route"}.get(start, start[7:]))
         if angles is None:
             raise ValueError(f"no zigzag start for the hairpin of width {width:g}, links of {link_length:g}")
@@ -179,6 +189,39 @@ def hairpin_zigzag(
         if len(angles) == n:
             return np.array(angles)
     return None
+
+
+def hairpin_retracted(width: float, link_length: float):
+    """A start for the hairpin kept out of the right corridor that holds some of the arm's length
+    in backward links: absolute link angles (nlink,), or None.
+
+    The arm is laid in a goal configuration (the planner's first, at its roomiest gap:
+    `manip.plan.goal_configurations`) and the default method, with the goal moved to
+    `RETRACT_TIP` (the left corridor's middle, 0.4 w below the divider's top), pulls the tip back;
+    its last state is the start where every joint right of the divider's line lies more than
+    m_min above the divider's top (the left corridor and the bay), else None. Every state of that
+    run is checked by the exact verifier, links kept apart, as in every run; whether the goal
+    moved to is reached does not matter, only where the arm ends. The run from this start to the
+    true goal is a separate run of whatever method is asked (it is not the retraction reversed)."""
+    import numpy as np
+
+    from manip import geometry
+    from manip.method import solve
+    from manip.plan import PlanSettings, goal_configurations
+
+    scene = hairpin(width, link_length)
+    laid = next(goal_configurations(scene, PlanSettings()), None)
+    if laid is None:
+        return None
+    tip = np.array(RETRACT_TIP) * width
+    back = scene.replace(goal=tip, initial=np.asarray(laid[0], float))
+    result = solve([back], "default", keep=True).results[0]
+    if result.collided or result.self_collided:
+        return None
+    angles = np.asarray(result.angles[-1], float)
+    joints = geometry.chain_joints(scene.base, scene.link_length, angles)
+    kept = (joints[:, 0] < width) | (joints[:, 1] > 6.0 * width + scene.margin[0])
+    return angles if kept.all() else None
 
 
 def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:

@@ -105,3 +105,22 @@ def test_default_method_reaches_from_the_left_zigzag():
 
     result = manip.run(hairpin(50.0, 50.0, "zigzag-left"))
     assert result.reached and not result.collided
+
+
+def test_default_method_turns_backward_links_round_from_a_retracted_start():
+    """Links of 60 at width 50 (above the left zigzag's 50, below the turn-round bound 67.5): the
+    retracted start keeps out of the right corridor and holds backward links, which can turn
+    round only about the divider's top; from it the default method reaches the goal with no
+    collision and no two links touching, links that pointed backward pointing forward."""
+    import manip
+
+    scene = hairpin(50.0, 60.0, "retracted")
+    joints = geometry.chain_joints(scene.base, scene.link_length, scene.initial)
+    assert np.all((joints[:, 0] < 50.0) | (joints[:, 1] > 300.0))
+    backward = np.diff(hairpin_progress(50.0, joints)) < 0
+    assert backward.sum() >= 2
+    result = manip.run(scene)
+    assert result.reached and not result.collided and not result.self_collided
+    end = geometry.chain_joints(scene.base, scene.link_length, result.angles[-1])
+    turned = backward & (np.diff(hairpin_progress(50.0, end)) > 0)
+    assert turned.sum() >= 2
