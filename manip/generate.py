@@ -50,11 +50,11 @@ def hairpin_toml(
     so two corridors of width 50 joined by a 100 x 50 bay at the top; base (25, 10) at the
     bottom of the left corridor, goal (75, 25) at the bottom of the right one. Every length
     scales by s = width / 50. Field and control settings are Example 1's (paper §3).
-    `start` (`HAIRPIN_STARTS`): "zigzag" and "zigzag-left" write `hairpin_zigzag`'s start as
-    `arm.initial` (ValueError where it cannot be built). `rail`: the base on a rail behind its
-    place (docs/rail.md): the rail runs straight down from (25 s, 10 s) for the arm's length, the
-    base starts at its far end with the whole arm on it (behind the envelope), and slides up to
-    (25 s, 10 s) at most (start "default" only).
+    `start` (`HAIRPIN_STARTS`): the zigzags write `hairpin_zigzag`'s start as `arm.initial`,
+    "retracted" `hairpin_retracted`'s (ValueError where it cannot be built). `rail`: the base
+    on a rail behind its place (docs/rail.md): the rail runs straight down from (25 s, 10 s) for
+    the arm's length, the base starts at its far end with the whole arm on it (behind the
+    envelope), and slides up to (25 s, 10 s) at most (start "default" only).
     """
     if start not in HAIRPIN_STARTS:
         raise ValueError(f"hairpin start must be one of {', '.join(HAIRPIN_STARTS)}, got {start!r}")

@@ -64,7 +64,7 @@ def test_progress_runs_along_the_route():
 @pytest.mark.parametrize("length", [35.0, 50.0, 60.0])
 def test_zigzag_starts_store_length_without_a_backward_link(length):
     w = 50.0
-    for start in HAIRPIN_STARTS[1:]:
+    for start in [s for s in HAIRPIN_STARTS if s.startswith("zigzag")]:
         reach = {"zigzag": "route"}.get(start, start[7:])
         angles = hairpin_zigzag(w, length, reach=reach)
         if start != "zigzag" and length > w:  # the arm does not fit left of the divider or in the bay
