@@ -20,7 +20,7 @@ import warp as wp
 
 from manip.control import MODES
 from manip.field import FieldSettings
-from manip.generate import random_scene
+from manip.generate import RANDOM_STARTS, random_scene
 from manip.method import PERSIST, Variant, run_variants
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -49,9 +49,10 @@ def main() -> None:
     ap.add_argument(
         "--shake-seeds", type=int, default=0, help="also the persistent stage with these shake seeds"
     )
+    ap.add_argument("--start", choices=RANDOM_STARTS, default="route", help="the random fields' start")
     args = ap.parse_args()
     seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else list(MISSED)
-    scenes = [random_scene(s) for s in seeds]
+    scenes = [random_scene(s, start=args.start) for s in seeds]
     print("| candidate | field | reached | seeds | s |\n|---|---|---|---|---|")
     for name, control in candidates(args.shake_seeds).items():
         for label, variant in (

@@ -31,7 +31,7 @@ import numpy as np
 import warp as wp
 
 from manip.control import MODES, run_scenes
-from manip.generate import hairpin, hairpin_lengths, random_scene
+from manip.generate import RANDOM_STARTS, hairpin, hairpin_lengths, random_scene
 from manip.method import plan_scene
 from manip.scene import load_scene, packaged_scene_path
 
@@ -92,8 +92,8 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
     return rows
 
 
-def randoms(mode: str, n: int) -> dict:
-    scenes = [random_scene(seed) for seed in range(n)]
+def randoms(mode: str, n: int, start: str = "route") -> dict:
+    scenes = [random_scene(seed, start=start) for seed in range(n)]
     run = run_scenes(scenes, MODES[mode], planner=plan_scene)
     res = run.results
     reached = [r for r in res if r.reached]
@@ -120,6 +120,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-hairpin", action="store_true")
     ap.add_argument("--widths", default=",".join(map(str, WIDTHS)), help="hairpin widths, e.g. 50")
     ap.add_argument("--out", default="tools/results/modes.json")
+    ap.add_argument("--start", choices=RANDOM_STARTS, default="route", help="the random fields' start")
     args = ap.parse_args(argv)
     modes = args.mode or [
         "settle",
@@ -140,7 +141,7 @@ def main(argv=None) -> int:
             out["hairpin"] += hairpins(mode, widths)
             print(f"[{mode}] hairpins done", file=sys.stderr, flush=True)
         if args.random:
-            out["random"].append(randoms(mode, args.random))
+            out["random"].append(randoms(mode, args.random, args.start))
             print(f"[{mode}] random done", file=sys.stderr, flush=True)
     if "settle" in modes:
         out["fig9d"] = examples("settle", iterations=100)
