@@ -299,12 +299,16 @@ def run_variants(
     field_settings: FieldSettings,
     device,
     keep: set,
+    beaten: bool = False,
 ) -> list[list[RunResult]]:
     """Every variant on every scene; out[v][i] is variant v's run of scene i (with scene i as
     given). Variants that share a controller and a field mode run in one batch: the controller's
     batch holds the true scenes (on the variant's grid), its field is solved on the variant's
-    field scenes, slot for slot."""
+    field scenes, slot for slot. With `beaten`, a run ends (status 'budget') once it can no
+    longer be `_pick`'s choice: another run of its scene has reached with no collision, in its
+    batch, or in an earlier batch in no more increments than it has run."""
     groups: dict = {}
+    best = np.full(len(scenes), np.iinfo(np.int64).max)  # fewest increments of a clean reach
     for v_id, v in enumerate(variants):
         groups.setdefault((v.control, v.converge), []).append(v_id)
     results: dict = {}
@@ -317,11 +321,33 @@ def run_variants(
         field = solve_field(SceneBatch(grown, device), fs)
         # the scene's own start where it gives one, else the default start in this variant's field
         ctl = Controller(batch, field, control)
-        for _ in ctl.run(keep=[k for k, (_, i) in enumerate(items) if i in keep]):
+        owner = [i for _, i in items]
+        stop = _outrun(owner, best[owner], control.self_collision) if beaten else None
+        for _ in ctl.run(keep=[k for k, (_, i) in enumerate(items) if i in keep], stop=stop):
             pass
         for k, r in enumerate(ctl.results()):
             results[items[k]] = dataclasses.replace(r, scene=scenes[items[k][1]])
+            if r.reached and not r.collided and not (r.self_collided and control.self_collision):
+                best[items[k][1]] = min(best[items[k][1]], r.increments)
     return [[results[(v_id, i)] for i in range(len(scenes))] for v_id in range(len(variants))]
+
+
+def _outrun(owner: Sequence[int], before: np.ndarray, self_collision: bool):
+    """`run_variants`' stop: the runs (owner[k]: the scene of run k) still going that another
+    run of their scene has beaten, in this batch (reached with no collision) or before it
+    (`before[k]` increments, a clean reach of run k's scene in an earlier batch)."""
+    owner = np.asarray(owner)
+
+    def stop(ctl) -> np.ndarray:
+        status = ctl.status.numpy()
+        won = (status == REACHED) & (ctl.collided_at.numpy() < 0)
+        if self_collision:
+            won &= ctl.check.self_collided_at.numpy() < 0
+        done = np.isin(owner, np.unique(owner[won]))
+        late = ctl.increments.numpy() >= before
+        return np.flatnonzero((done | late) & (status == RUNNING))
+
+    return stop
 
 
 def solve(
@@ -504,7 +530,7 @@ def _solve_fixed(
         else:
             runs = run_variants(
                 [scenes[i] for i in todo], stage.variants, field_settings,
-                batch.device.alias, {k for k, i in enumerate(todo) if i in track},
+                batch.device.alias, {k for k, i in enumerate(todo) if i in track}, beaten=True,
             )  # fmt: skip
             for k, i in enumerate(todo):
                 results[i] = _pick([runs[v][k] for v in range(len(stage.variants))], stage)

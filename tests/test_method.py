@@ -10,6 +10,7 @@ import pytest
 
 from manip import geometry
 from manip.control import MODES, run_scenes
+from manip.field import FieldSettings
 from manip.generate import mirror, random_scene
 from manip.method import METHOD_NAMES, PERSIST, method, parse_set, solve
 from manip.scene import load_scene, packaged_scene_path, parse_scene
@@ -97,6 +98,27 @@ def test_a_first_stage_with_field_variants_runs_them_all():
     assert not alone.reached
     assert r.reached and not r.collided and r.stage == "variants" and "grid x2" in r.planned
     assert set(r.stage_s) == {"variants"}
+
+
+def test_ending_beaten_variant_runs_changes_no_pick():
+    """The variants stage ends a run once another run of its scene has reached cleanly (in its
+    batch, or before it in fewer increments): each scene's pick is the same as with every run
+    going on to its own end."""
+    from manip.method import VARIANT_FIELDS, _pick, run_variants
+
+    scenes = [load_scene(packaged_scene_path("example2"))] + [
+        random_scene(s, start="across") for s in (137, 155)
+    ]
+    stage = method("default").stages[3]
+    assert stage.name == "variants" and len(stage.variants) == len(VARIANT_FIELDS)
+    picks = []
+    for beaten in (False, True):
+        runs = run_variants(scenes, stage.variants, FieldSettings(), "cpu", set(), beaten=beaten)
+        picks.append([_pick([runs[v][i] for v in range(len(runs))], stage) for i in range(len(scenes))])
+    assert any(p.reached for p in picks[0])
+    for a, b in zip(*picks, strict=True):
+        assert (a.reached, a.planned, a.increments) == (b.reached, b.planned, b.increments)
+        assert (a.status, a.tip_error) == (b.status, b.tip_error)
 
 
 def test_later_stages_take_only_the_scenes_not_yet_reached():
