@@ -132,6 +132,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
     b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
+    b.add_argument(
+        "--random-start",
+        choices=("route", "across"),
+        default="route",
+        help="the random fields' start: the route zigzag (default) or the fold at the base",
+    )
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
     _add_method_flags(b, "every scene")
     b.add_argument(
@@ -402,7 +408,7 @@ def cmd_batch(args) -> int:
     changes = _overrides(args)
     if args.random is not None:
         total = args.random
-        scenes = RandomFields(args.seed, total, changes)  # made a chunk at a time, where it runs
+        scenes = RandomFields(args.seed, total, changes, args.random_start)  # made where it runs
     else:
         paths = expand_paths(args.scenes)
         if not paths:

@@ -1,7 +1,7 @@
 """Batches on a Dask distributed cluster (`manip batch --scheduler ADDRESS | --workers N`).
 
 Each chunk of a batch is one task. A task carries the chunk's scenes as they are named, not
-made: random fields as a `RandomFields` slice (a first seed, a count and the scene changes),
+made: random fields as a `RandomFields` slice (a first seed, a count, the scene changes and the start),
 made on the worker; scene files as their parsed Scenes (a few KB each). The worker runs the
 chunk through `manip.evaluation.run_chunk`, the function a local batch runs, and sends back
 its rows. The client takes the rows in chunk order and keeps at most `window` chunks

@@ -512,13 +512,17 @@ def horn(n: int) -> Scene:
 
 
 class RandomFields(Sequence):
-    """`count` random fields, seeds `seed`.., each with the scene settings `changes` applied:
-    a sequence of callables that make the scene (`random_scene(seed + i).replace(**changes)`).
-    A slice is another RandomFields, a few numbers however many scenes it names, so a batch's
-    share can be sent to another process and made there."""
+    """`count` random fields, seeds `seed`.., written with `start` (`RANDOM_STARTS`), each with
+    the scene settings `changes` applied: a sequence of callables that make the scene
+    (`random_scene(seed + i, start=start).replace(**changes)`). A slice is another RandomFields,
+    a few numbers however many scenes it names, so a batch's share can be sent to another
+    process and made there."""
 
-    def __init__(self, seed: int, count: int, changes: dict | None = None):
+    def __init__(self, seed: int, count: int, changes: dict | None = None, start: str = "route"):
+        if start not in RANDOM_STARTS:
+            raise ValueError(f"start must be one of {RANDOM_STARTS}, got {start!r}")
         self.seed, self.count, self.changes = int(seed), int(count), dict(changes or {})
+        self.start = start
 
     def __len__(self) -> int:
         return self.count
@@ -528,17 +532,20 @@ class RandomFields(Sequence):
             start, stop, step = index.indices(self.count)
             if step != 1:
                 raise ValueError("RandomFields slices take step 1")
-            return RandomFields(self.seed + start, max(0, stop - start), self.changes)
+            return RandomFields(self.seed + start, max(0, stop - start), self.changes, self.start)
         if index < 0:
             index += self.count
         if not 0 <= index < self.count:
             raise IndexError(index)
-        return functools.partial(_random_with, self.seed + index, self.changes)
+        return functools.partial(_random_with, self.seed + index, self.changes, self.start)
 
     def __repr__(self) -> str:
-        return f"RandomFields(seed={self.seed}, count={self.count}, changes={self.changes})"
+        return (
+            f"RandomFields(seed={self.seed}, count={self.count}, changes={self.changes},"
+            f" start={self.start!r})"
+        )
 
 
-def _random_with(seed: int, changes: dict) -> Scene:
-    scene = random_scene(seed)
+def _random_with(seed: int, changes: dict, start: str = "route") -> Scene:
+    scene = random_scene(seed, start=start)
     return scene.replace(**changes) if changes else scene

@@ -110,6 +110,7 @@ def test_random_fields_never_collide(mode):
             assert geometry.chain_collision(r.scene, r.angles[t]) is None
 
 
+@pytest.mark.slow
 def test_watch_failures_records_exactly_the_failures(tmp_path):
     out, rrd = tmp_path / "r.csv", tmp_path / "w.rrd"
     args = ["batch", "--random", "6", "--method", "paper", "--budget", "400", "--rerun", str(rrd)]

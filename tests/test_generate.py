@@ -238,3 +238,25 @@ def test_horn_is_ompls_channel(n):
     straight = np.full(n, math.pi - 0.001)
     tip = geometry.chain_joints(scene.base, scene.link_length, straight)[-1]
     np.testing.assert_allclose(tip, scene.goal, atol=1e-12)
+
+
+def test_random_fields_are_made_with_the_start_asked_for(tmp_path):
+    """`RandomFields` (what `manip batch --random` runs, here and on a cluster) makes each seed's
+    scene with its start, slices keep it, and `--random-start across` runs the fold's fields."""
+    import pickle
+
+    from manip.cli import main
+    from manip.generate import RandomFields
+
+    for start in ("route", "across"):
+        fields = RandomFields(3, 4, start=start)
+        part = pickle.loads(pickle.dumps(fields[1:3]))
+        assert [s().initial.tolist() for s in part] == [
+            random_scene(s, start=start).initial.tolist() for s in (4, 5)
+        ]
+    assert random_scene(4).initial.tolist() != random_scene(4, start="across").initial.tolist()
+    with pytest.raises(ValueError, match="start must be one of"):
+        RandomFields(0, 1, start="accordion")
+    out = tmp_path / "r.csv"
+    args = ["batch", "--random", "2", "--random-start", "across", "--out", str(out), "--quiet"]
+    assert main([*args, "--set", "stages=fast"]) == 0 and len(out.read_text().splitlines()) == 3

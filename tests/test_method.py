@@ -100,6 +100,7 @@ def test_a_first_stage_with_field_variants_runs_them_all():
     assert set(r.stage_s) == {"variants"}
 
 
+@pytest.mark.slow
 def test_ending_beaten_variant_runs_changes_no_pick():
     """The variants stage ends a run once another run of its scene has reached cleanly (in its
     batch, or before it in fewer increments): each scene's pick is the same as with every run

@@ -42,6 +42,7 @@ def test_goal_beyond_the_arm_is_excluded_and_a_near_one_is_not():
     assert not goal_excluded(scene, sets, 8.0) and goal_gap(scene, sets, 8.0) <= 0
 
 
+@pytest.mark.slow
 def test_guided_search_finds_an_exactly_clear_goal_configuration():
     scene = load_scene(packaged_scene_path("example2"))
     a, _ = guided(scene, 4.0, 200)

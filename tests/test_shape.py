@@ -73,7 +73,7 @@ def test_fit_is_exact_on_an_arc_and_goal_arcs_end_at_the_goal():
         assert np.linalg.norm(tip[-1] - sc.goal) < 0.05 * sc.link_length.sum()
 
 
-@pytest.mark.parametrize("n", [10, 20])
+@pytest.mark.parametrize("n", [10, pytest.param(20, marks=pytest.mark.slow)])
 def test_horn_reached_by_the_shape_stage_with_no_touch(n):
     """The default method (its shape stage after the fast one): OMPL's horn reached by the
     shape stage, no collision and no self-contact by the verifier, and its whole history clear
