@@ -128,6 +128,7 @@ def test_watch_failures_records_exactly_the_failures(tmp_path):
     assert roots == failed
 
 
+@pytest.mark.slow
 def test_interrupted_batch_keeps_complete_rows(tmp_path):
     out = tmp_path / "r.csv"
     proc = subprocess.Popen(

@@ -266,6 +266,7 @@ def _manip(args, cwd, env=None):
     )
 
 
+@pytest.mark.slow
 def test_warp_start_up_messages_only_when_asked(tmp_path):
     """No Warp banner or driver warning on stderr or stdout unless --verbose asks for them."""
     quiet = _manip(["field", "--out", "f.npz"], tmp_path)
