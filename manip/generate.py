@@ -19,7 +19,7 @@ import numpy as np
 from manip import geometry
 from manip.kernels.grid import free_nodes, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
-from manip.start import StartError, default_start, route_zigzag
+from manip.start import StartError, default_start, lay_zigzag, route_zigzag
 
 
 def _fmt(x: float) -> str:
@@ -141,54 +141,28 @@ def hairpin_zigzag(
     """A start for the hairpin (`hairpin`) that stores the arm's length without a backward
     link: absolute link angles (nlink,), or None where none is found.
 
-    Link by link from the base, the direction (of 720) whose far joint goes least far along the
-    route (`hairpin_progress`) while going at least L sin 10 degrees further than the link's own
-    joint, keeping a gap of g from the envelope, the divider and every earlier link but its
-    neighbour (`manip.geometry.chains_clear`, `segment_distance`). Up the left corridor that
-    is a zigzag, each link tilted across the corridor as far as the gap allows (joints
-    alternately g from either wall); links that do not fit below the bay's top go on round the
-    bend the same way and down the right corridor (`reach` "route"). With `reach` "bay" every
-    joint right of the divider's line stays g above the divider's top (the left corridor and
-    the bay), with "left" g left of that line (the left corridor and the bay's left square);
-    there the start exists only where the whole arm fits. g is `gaps` times the largest margin, the
-    roomiest that lays every link; no two links touch (the loader checks `arm.initial`)."""
-    import numpy as np
+    `manip.start.lay_zigzag` along the hairpin's route (`hairpin_progress`): link by link from
+    the base, the direction whose far joint goes least far along while going at least L sin 10
+    degrees further, keeping a gap g from the envelope, the divider and every earlier link but
+    its neighbour. Up the left corridor that is a zigzag, each link tilted across the corridor
+    as far as the gap allows (joints alternately g from either wall); links that do not fit
+    below the bay's top go on round the bend the same way and down the right corridor (`reach`
+    "route"). With `reach` "bay" every joint right of the divider's line stays g above the
+    divider's top (the left corridor and the bay), with "left" g left of that line (the left
+    corridor and the bay's left square); there the start exists only where the whole arm fits.
+    g is `gaps` times the largest margin, the roomiest that lays every link; no two links touch
+    (the loader checks `arm.initial`)."""
+    if reach not in ("route", "bay", "left"):
+        raise ValueError(f"reach must be route, bay or left, got {reach!r}")
 
-    from manip import geometry
+    def keep(q, gap):
+        if reach == "left":
+            return q[:, 0] <= width - gap
+        if reach == "bay":
+            return (q[:, 0] <= width - gap) | (q[:, 1] >= 6.0 * width + gap)
+        return True
 
-    scene = hairpin(width, link_length)
-    n, length = scene.nlink, float(link_length)
-    theta = np.arange(720) * (2.0 * np.pi / 720)
-    step = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * length
-    for factor in gaps:
-        gap = factor * scene.margin[1]
-        angles: list[float] = []
-        joints = [np.array(scene.base, float)]
-        while len(angles) < n:
-            p = joints[-1]
-            q = p + step
-            part = scene.replace(link_length=scene.link_length[: len(angles) + 1])
-            cand = np.concatenate([np.tile(angles, (len(theta), 1)), theta[:, None]], axis=1)
-            ok = geometry.chains_clear(part, cand, gap=gap)
-            ok &= hairpin_progress(width, q) >= hairpin_progress(width, p) + length * math.sin(
-                math.radians(10)
-            )
-            if reach == "left":
-                ok &= q[:, 0] <= width - gap
-            elif reach == "bay":
-                ok &= (q[:, 0] <= width - gap) | (q[:, 1] >= 6.0 * width + gap)
-            elif reach != "route":
-                raise ValueError(f"reach must be route, bay or left, got {reach!r}")
-            for a, b in zip(joints[:-2], joints[1:-1], strict=True):  # every earlier link but the last
-                ok &= geometry.segment_distance(p, q, a, b) > gap
-            if not ok.any():
-                break
-            best = int(np.flatnonzero(ok)[np.argmin(hairpin_progress(width, q[ok]))])
-            angles.append(float(theta[best]))
-            joints.append(q[best])
-        if len(angles) == n:
-            return np.array(angles)
-    return None
+    return lay_zigzag(hairpin(width, link_length), lambda pts: hairpin_progress(width, pts), keep, gaps)
 
 
 def hairpin_retracted(width: float, link_length: float):
@@ -230,12 +204,13 @@ def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:
     return [step * k for k in range(1, int(2 * width / step) + 1)]
 
 
-def grid_route_length(scene: Scene) -> float | None:
+def grid_route_length(scene: Scene, free: np.ndarray | None = None) -> float | None:
     """Length of the shortest 4-connected path over the scene's grid nodes from the base's node
     to the goal's, through nodes outside every ellipse, off the envelope edge and more than
     half a cell from every wall; None where no such path exists. An upper bound on the route
-    (up to sqrt(2) x a diagonal), by a breadth-first search (kernels/grid.py)."""
-    free = free_nodes(scene)
+    (up to sqrt(2) x a diagonal), by a breadth-first search (kernels/grid.py). `free`: the
+    scene's free nodes (`free_nodes`) where already made."""
+    free = free_nodes(scene) if free is None else free
     steps = grid_steps(free, scene.node(scene.base), scene.node(scene.goal))
     return None if steps is None else steps * scene.grid_spacing
 
@@ -290,7 +265,8 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "
         if not (clear and np.linalg.norm(goal - base) >= 0.3 * longest):
             continue
         probe = _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obstacles)
-        route = grid_route_length(probe)
+        free = free_nodes(probe)  # the final scene's too: only the links differ
+        route = grid_route_length(probe, free)
         if route is None:  # base and goal in different pockets: no route to measure
             continue
         link = max(1.5 * float(np.linalg.norm(goal - base)), 1.1 * route) / nlink
@@ -298,7 +274,7 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "
         sized = dataclasses.replace(probe, link_length=np.full(nlink, float(link)))
         try:
             initial = default_start(sized, goal - base, "across")  # none: draw again
-            laid = route_zigzag(sized) if start == "route" else None
+            laid = route_zigzag(sized, free) if start == "route" else None
             initial = initial if laid is None else laid
             text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
             # What reading `text` back gives (every number in it is a float's repr), checked

@@ -322,7 +322,7 @@ def run_variants(
         # the scene's own start where it gives one, else the default start in this variant's field
         ctl = Controller(batch, field, control)
         owner = [i for _, i in items]
-        stop = _outrun(owner, best[owner], control.self_collision) if beaten else None
+        stop = _beaten(owner, best[owner], control.self_collision) if beaten else None
         for _ in ctl.run(keep=[k for k, (_, i) in enumerate(items) if i in keep], stop=stop):
             pass
         for k, r in enumerate(ctl.results()):
@@ -330,24 +330,6 @@ def run_variants(
             if r.reached and not r.collided and not (r.self_collided and control.self_collision):
                 best[items[k][1]] = min(best[items[k][1]], r.increments)
     return [[results[(v_id, i)] for i in range(len(scenes))] for v_id in range(len(variants))]
-
-
-def _outrun(owner: Sequence[int], before: np.ndarray, self_collision: bool):
-    """`run_variants`' stop: the runs (owner[k]: the scene of run k) still going that another
-    run of their scene has beaten, in this batch (reached with no collision) or before it
-    (`before[k]` increments, a clean reach of run k's scene in an earlier batch)."""
-    owner = np.asarray(owner)
-
-    def stop(ctl) -> np.ndarray:
-        status = ctl.status.numpy()
-        won = (status == REACHED) & (ctl.collided_at.numpy() < 0)
-        if self_collision:
-            won &= ctl.check.self_collided_at.numpy() < 0
-        done = np.isin(owner, np.unique(owner[won]))
-        late = ctl.increments.numpy() >= before
-        return np.flatnonzero((done | late) & (status == RUNNING))
-
-    return stop
 
 
 def solve(
@@ -714,17 +696,23 @@ def plan_scenes(
     ]
 
 
-def _beaten(owner: Sequence[int]):
-    """A `Controller.run` stop for route-field runs of which each scene keeps the reached run
-    with no collision and the fewest increments (owner[k]: the scene of run k): once one of a
-    scene's runs has so reached, its runs still going can only reach later, and end."""
+def _beaten(owner: Sequence[int], before: np.ndarray | None = None, self_collision: bool = False):
+    """A `Controller.run` stop for runs of which each scene keeps the reached run with no
+    collision (and, with `self_collision`, no self-contact) and the fewest increments (owner[k]:
+    the scene of run k): once one of a scene's runs has so reached, its runs still going can
+    only reach later, and end; so do runs that have gone `before[k]` increments (a clean reach of
+    run k's scene in an earlier batch) without reaching."""
     owner = np.asarray(owner)
 
     def stop(ctl) -> np.ndarray:
         status = ctl.status.numpy()
         won = (status == REACHED) & (ctl.collided_at.numpy() < 0)
-        done = np.unique(owner[won])
-        return np.flatnonzero(np.isin(owner, done) & (status == RUNNING))
+        if self_collision:
+            won &= ctl.check.self_collided_at.numpy() < 0
+        ended = np.isin(owner, np.unique(owner[won]))
+        if before is not None:
+            ended |= ctl.increments.numpy() >= before
+        return np.flatnonzero(ended & (status == RUNNING))
 
     return stop
 

@@ -34,37 +34,30 @@ ROUTE_ADVANCE = math.radians(10.0)
 """each link of the route zigzag goes at least sin(this) x its length nearer the goal"""
 
 
-def route_distances(scene: Scene) -> np.ndarray:
-    """Distance [units] from the goal along the scene's free grid nodes to every node (nx, ny),
-    4-connected steps of one grid spacing (kernels/grid.py); inf where no path."""
-    steps = grid_distances(free_nodes(scene), scene.node(scene.goal))
+def route_distances(scene: Scene, free: np.ndarray | None = None) -> np.ndarray:
+    """Distance [units] from the goal along the scene's free grid nodes (`free`, else
+    `free_nodes(scene)`) to every node (nx, ny), 4-connected steps of one grid spacing
+    (kernels/grid.py); inf where no path."""
+    steps = grid_distances(free_nodes(scene) if free is None else free, scene.node(scene.goal))
     return np.where(steps < 0, np.inf, steps * scene.grid_spacing)
 
 
-def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
-    """A start that stores the arm's length in a zigzag laid along the route from the base:
-    absolute link angles (nlink,), or None where none is laid.
+def lay_zigzag(scene: Scene, along, keep=None, gaps=ROUTE_GAPS, angles: int = 720) -> np.ndarray | None:
+    """An arm laid link by link from the base along a route, storing its length in a zigzag:
+    absolute link angles (nlink,), or None where no arm is laid.
 
-    Link by link from the base, of `angles` directions the one whose far joint stays farthest
-    from the goal along the route (`route_distances`, at the nearest grid node) while coming at
-    least l sin(10 degrees) nearer than the link's own joint, keeping a gap g from the envelope,
-    every ellipse (grown by g), every wall and every earlier link but its neighbour (exact
-    segment distances), and its turn from the link before 2 x the self-contact fold limit from
-    folded. In open space that is a zigzag across the route; round an obstacle it follows the
-    route. g is `ROUTE_GAPS` times the largest margin, the roomiest that lays every link; the
-    links never touch each other and straightening the zigzag releases the stored length."""
-    dist = route_distances(scene)
-    nx, ny = dist.shape
-    h = scene.grid_spacing
-
-    def along(points):  # at the nearest node, as `Scene.node` picks it
-        ij = np.floor(np.asarray(points, float) / h + 0.5).astype(int)
-        return dist[np.clip(ij[..., 0], 1, nx - 2), np.clip(ij[..., 1], 1, ny - 2)]
-
+    `along(points)` is how far along the route points (..., 2) lie (larger nearer the goal;
+    -inf where unknown). Each link takes, of `angles` directions, the one whose far joint goes
+    least far along while going at least l sin(10 degrees) (`ROUTE_ADVANCE`) further than the
+    link's own joint, within `keep(q, gap)` (a mask over the far joints q, where given), keeping
+    a gap g from the envelope, every ellipse (grown by g), every wall and every earlier link but
+    its neighbour (exact segment distances), its turn from the link before 2 x the self-contact
+    fold limit from folded; ties go to the first direction. g is `gaps` times the largest
+    margin, the roomiest that lays every link. No two links touch."""
     theta = np.arange(angles) * (2.0 * math.pi / angles)
     heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     room = math.pi - 2.0 * control_kernels.FOLD_LIMIT
-    for factor in ROUTE_GAPS:
+    for factor in gaps:
         gap = factor * scene.margin[1]
         out: list[float] = []
         joints = [np.asarray(scene.base, float)]
@@ -73,11 +66,13 @@ def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
             p = joints[-1]
             q = p + heading * length
             far = along(q)
-            ok = np.isfinite(far) & (far <= along(p) - length * math.sin(ROUTE_ADVANCE))
+            ok = np.isfinite(far) & (far >= along(p) + length * math.sin(ROUTE_ADVANCE))
+            if keep is not None:
+                ok &= keep(q, gap)
             if out:
                 ok &= np.abs(geometry.wrap_turn(theta - out[-1])) < room
             pick = np.flatnonzero(ok)
-            order = pick[np.argsort(-far[pick], kind="stable")]  # farthest first, then by angle
+            order = pick[np.argsort(far[pick], kind="stable")]  # least far first, then by angle
             link = scene.replace(base=p, link_length=np.array([length]))
             near = np.zeros((0, 2, 2))
             if len(joints) > 2:  # every earlier link but the last, those within reach of p
@@ -85,7 +80,7 @@ def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
                 reach = geometry.point_segment_distance(p, ends[:, 0], ends[:, 1])
                 near = ends[reach <= length + gap]
             best = None
-            for lo in range(0, len(order), 64):  # test the farthest first; most links take one
+            for lo in range(0, len(order), 64):  # test the least far first; most links take one
                 tried = order[lo : lo + 64]
                 clear = geometry.chains_clear(link, theta[tried, None], gap=gap)
                 if len(near):  # the earlier links that a link from p could come within gap of
@@ -101,6 +96,23 @@ def route_zigzag(scene: Scene, angles: int = 720) -> np.ndarray | None:
         if len(out) == scene.nlink:
             return np.array(out)
     return None
+
+
+def route_zigzag(scene: Scene, free: np.ndarray | None = None) -> np.ndarray | None:
+    """The default method's start: the arm laid along the grid route from the base
+    (`lay_zigzag`, how far along = minus the distance to the goal, `route_distances`, at the
+    nearest grid node as `Scene.node` picks it; `free`: the scene's free nodes where already
+    made). In open space that is a zigzag across the route; round an obstacle it follows the
+    route; straightening it releases the stored length."""
+    dist = route_distances(scene, free)
+    nx, ny = dist.shape
+    h = scene.grid_spacing
+
+    def along(points):
+        ij = np.floor(np.asarray(points, float) / h + 0.5).astype(int)
+        return -dist[np.clip(ij[..., 0], 1, nx - 2), np.clip(ij[..., 1], 1, ny - 2)]
+
+    return lay_zigzag(scene, along)
 
 
 def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:

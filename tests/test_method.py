@@ -112,11 +112,13 @@ def test_ending_beaten_variant_runs_changes_no_pick():
     ]
     stage = method("default").stages[3]
     assert stage.name == "variants" and len(stage.variants) == len(VARIANT_FIELDS)
-    picks = []
+    picks, ended = [], []
     for beaten in (False, True):
         runs = run_variants(scenes, stage.variants, FieldSettings(), "cpu", set(), beaten=beaten)
         picks.append([_pick([runs[v][i] for v in range(len(runs))], stage) for i in range(len(scenes))])
+        ended.append(sum(r.status == "budget" for v in runs for r in v))
     assert any(p.reached for p in picks[0])
+    assert ended[0] == 0 and ended[1] > 0  # runs were ended early
     for a, b in zip(*picks, strict=True):
         assert (a.reached, a.planned, a.increments) == (b.reached, b.planned, b.increments)
         assert (a.status, a.tip_error) == (b.status, b.tip_error)
