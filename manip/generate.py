@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from manip import geometry
-from manip.kernels.grid import free_nodes, grid_steps
+from manip.kernels.grid import free_nodes, grid_distances, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
 from manip.start import StartError, default_start, lay_zigzag, route_zigzag
 
@@ -215,6 +215,18 @@ def grid_route_length(scene: Scene, free: np.ndarray | None = None) -> float | N
     return None if steps is None else steps * scene.grid_spacing
 
 
+def _route_from(steps: np.ndarray, node: tuple[int, int], h: float) -> float | None:
+    """`grid_route_length` from the grid's steps to the goal (`grid_distances`): the steps at
+    `node`, or where that node is not free (the search counts it free) one more than its
+    nearest reached neighbour's; None where none is reached."""
+    i, j = node
+    if steps[i, j] >= 0:
+        return int(steps[i, j]) * h
+    near = [int(steps[a, b]) for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1))]
+    near = [x for x in near if x >= 0]
+    return (1 + min(near)) * h if near else None
+
+
 RANDOM_STARTS = ("route", "across")
 """the starts a random field may be written with (`random_scene`)"""
 
@@ -266,7 +278,8 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "
             continue
         probe = _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obstacles)
         free = free_nodes(probe)  # the final scene's too: only the links differ
-        route = grid_route_length(probe, free)
+        steps = grid_distances(free, probe.node(goal))  # the route length's and the zigzag's
+        route = _route_from(steps, probe.node(base), probe.grid_spacing)
         if route is None:  # base and goal in different pockets: no route to measure
             continue
         link = max(1.5 * float(np.linalg.norm(goal - base)), 1.1 * route) / nlink
@@ -274,7 +287,7 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "
         sized = dataclasses.replace(probe, link_length=np.full(nlink, float(link)))
         try:
             initial = default_start(sized, goal - base, "across")  # none: draw again
-            laid = route_zigzag(sized, free) if start == "route" else None
+            laid = route_zigzag(sized, steps=steps) if start == "route" else None
             initial = initial if laid is None else laid
             text = _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial)
             # What reading `text` back gives (every number in it is a float's repr), checked

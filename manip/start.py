@@ -14,6 +14,7 @@ import numpy as np
 
 from manip import geometry
 from manip.kernels import control as control_kernels
+from manip.kernels import start as start_kernels
 from manip.kernels.grid import free_nodes, grid_distances
 from manip.scene import Scene
 
@@ -33,6 +34,9 @@ ROUTE_GAPS = (2.0, 1.0, 0.6)
 ROUTE_ADVANCE = math.radians(10.0)
 """each link of the route zigzag goes at least sin(this) x its length nearer the goal"""
 
+ROUTE_ANGLES = 720
+"""the directions a link of the route zigzag is chosen from (equal steps of the circle)"""
+
 
 def route_distances(scene: Scene, free: np.ndarray | None = None) -> np.ndarray:
     """Distance [units] from the goal along the scene's free grid nodes (`free`, else
@@ -42,7 +46,9 @@ def route_distances(scene: Scene, free: np.ndarray | None = None) -> np.ndarray:
     return np.where(steps < 0, np.inf, steps * scene.grid_spacing)
 
 
-def lay_zigzag(scene: Scene, along, keep=None, gaps=ROUTE_GAPS, angles: int = 720) -> np.ndarray | None:
+def lay_zigzag(
+    scene: Scene, along, keep=None, gaps=ROUTE_GAPS, angles: int = ROUTE_ANGLES
+) -> np.ndarray | None:
     """An arm laid link by link from the base along a route, storing its length in a zigzag:
     absolute link angles (nlink,), or None where no arm is laid.
 
@@ -98,12 +104,31 @@ def lay_zigzag(scene: Scene, along, keep=None, gaps=ROUTE_GAPS, angles: int = 72
     return None
 
 
-def route_zigzag(scene: Scene, free: np.ndarray | None = None) -> np.ndarray | None:
+def route_zigzag(
+    scene: Scene, free: np.ndarray | None = None, steps: np.ndarray | None = None
+) -> np.ndarray | None:
     """The default method's start: the arm laid along the grid route from the base
-    (`lay_zigzag`, how far along = minus the distance to the goal, `route_distances`, at the
-    nearest grid node as `Scene.node` picks it; `free`: the scene's free nodes where already
-    made). In open space that is a zigzag across the route; round an obstacle it follows the
-    route; straightening it releases the stored length."""
+    (`lay_zigzag`'s rule, how far along = minus the distance to the goal, `route_distances`, at
+    the nearest grid node as `Scene.node` picks it, clamped to the interior nodes). In open
+    space that is a zigzag across the route; round an obstacle it follows the route;
+    straightening it releases the stored length. Laid by kernels/start.py in one launch, the
+    same angles bit for bit as `lay_zigzag(scene, route_along(scene))` (tests/test_start.py).
+    `free`: the scene's free nodes, `steps`: its grid steps to the goal
+    (`kernels.grid.grid_distances`), where already made."""
+    if steps is None:
+        steps = grid_distances(free_nodes(scene) if free is None else free, scene.node(scene.goal))
+    gaps = [factor * scene.margin[1] for factor in ROUTE_GAPS]
+    room = math.pi - 2.0 * control_kernels.FOLD_LIMIT
+    laid = start_kernels.lay_route_zigzag(scene, steps, gaps, ROUTE_ADVANCE, room, ROUTE_ANGLES)
+    if laid is None:
+        return None
+    theta = np.arange(ROUTE_ANGLES) * (2.0 * math.pi / ROUTE_ANGLES)
+    return theta[laid]
+
+
+def route_along(scene: Scene, free: np.ndarray | None = None):
+    """How far along the grid route points (..., 2) lie: minus `route_distances` at the nearest
+    interior grid node (-inf where no route); `lay_zigzag`'s `along` for the route zigzag."""
     dist = route_distances(scene, free)
     nx, ny = dist.shape
     h = scene.grid_spacing
@@ -112,11 +137,13 @@ def route_zigzag(scene: Scene, free: np.ndarray | None = None) -> np.ndarray | N
         ij = np.floor(np.asarray(points, float) / h + 0.5).astype(int)
         return -dist[np.clip(ij[..., 0], 1, nx - 2), np.clip(ij[..., 1], 1, ny - 2)]
 
-    return lay_zigzag(scene, along)
+    return along
 
 
-def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
-    """Absolute angles of a folded arm along direction psi (see `default_start`)."""
+def _fold(nlink: int, psi, shape: str, opening: float, link_length: np.ndarray) -> np.ndarray:
+    """Absolute angles of a folded arm along direction psi (see `default_start`): (nlink,), or
+    (..., nlink) for an array of directions (each row the same numbers as its scalar's)."""
+    psi = np.asarray(psi, float)[..., None]
     k = np.arange(nlink)
     if shape == "along":
         alt = np.where(k % 4 == 1, -1.0, 1.0)
@@ -127,12 +154,31 @@ def _fold(nlink: int, psi: float, shape: str, opening: float, link_length: np.nd
     # along psi, a = opening * l_0 / 2; link 0 reaches +a, every later link crosses over.
     a = 0.5 * opening * link_length[0]
     first = math.asin(min(1.0, a / link_length[0]))
-    out = np.empty(nlink)
-    out[0] = psi - first
+    out = np.empty(psi.shape[:-1] + (nlink,))
+    out[..., 0] = psi[..., 0] - first
     for i in range(1, nlink):
         gam = math.asin(min(1.0, 2 * a / link_length[i]))
-        out[i] = psi + gam if i % 2 == 1 else psi - gam
+        out[..., i] = psi[..., 0] + gam if i % 2 == 1 else psi[..., 0] - gam
     return out
+
+
+_APART = ("across", "sawtooth")
+"""the folds whose links keep apart from each other"""
+
+
+def fold_candidates(scene: Scene, descent: np.ndarray | None = None, shape: str = "along"):
+    """`default_start`'s folds in the order it tries them: absolute angles (ncandidate, nlink)
+    and whether each is a fold whose links keep apart (ncandidate,)."""
+    psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
+    shapes = [shape] + [f for f in FOLDS if f != shape and (shape not in _APART or f in _APART)]
+    turns = [(turn, sign) for turn in range(13) for sign in ((1, -1) if 0 < turn < 12 else (1,))]
+    psis = np.array([psi0 + sign * turn * math.pi / 12 for turn, sign in turns])
+    angles, apart = [], []
+    for fold in shapes:
+        block = np.stack([_fold(scene.nlink, psis, fold, o, scene.link_length) for o in FOLDS[fold]], axis=1)
+        angles.append(block.reshape(-1, scene.nlink))  # direction by direction, each opening in turn
+        apart += [fold in _APART] * len(block.reshape(-1, scene.nlink))
+    return np.concatenate(angles), np.array(apart)
 
 
 def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray:
@@ -154,48 +200,43 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     failing that, the first that touches nothing. "across" and "sawtooth" folds never cross
     themselves: their non-neighbouring links keep that gap from each other too (where they
     touch nothing, more than none) and neighbours keep twice the self-contact fold limit from
-    folded.
+    folded. The candidates are `fold_candidates`; kernels/start.py `first_fold` tests them in
+    one launch, exactly as `fold_search` does (tests/test_start.py).
     """
     if shape == "route":
         laid = route_zigzag(scene)
         if laid is not None:
             return laid
         shape = "across"
-    psi0 = math.atan2(descent[1], descent[0]) if descent is not None and np.any(descent) else math.pi / 2
-    m = 2.0 * scene.margin[1]
-    apart = ("across", "sawtooth")
-    shapes = [shape] + [f for f in FOLDS if f != shape and (shape not in apart or f in apart)]
-    candidates = [
-        (psi0 + sign * turn * math.pi / 12, fold, opening)
-        for fold in shapes
-        for turn in range(13)
-        for sign in ((1, -1) if 0 < turn < 12 else (1,))
-        for opening in FOLDS[fold]
-    ]
-    fallback = None
-    for block in range(0, len(candidates), 16):  # most scenes take one of the first few
-        angles = np.array(
-            [
-                _fold(scene.nlink, psi, fold, o, scene.link_length)
-                for psi, fold, o in candidates[block : block + 16]
-            ]
-        )
-        clear = geometry.chains_clear(scene, angles)
-        roomy = clear & geometry.chains_clear(scene, angles, gap=m)
-        across = np.array([fold in apart for _, fold, _ in candidates[block : block + 16]])
-        tested = np.flatnonzero(across & clear)  # only clear folds need their links apart
-        if len(tested):
-            gap, fold_room = geometry.chain_gaps(scene.base, scene.link_length, angles[tested])
-            folds_ok = fold_room > 2.0 * control_kernels.FOLD_LIMIT
-            clear[tested] = (gap > 0.0) & folds_ok
-            roomy[tested] &= (gap > m) & folds_ok
-        if roomy.any():
-            return angles[np.flatnonzero(roomy)[0]]
-        if fallback is None and clear.any():
-            fallback = angles[np.flatnonzero(clear)[0]]
-    if fallback is None:
+    angles, apart = fold_candidates(scene, descent, shape)
+    turn = geometry.wrap_turn(angles[:, 1:] - angles[:, :-1])
+    room = np.pi - np.abs(turn).max(axis=-1, initial=0.0)
+    roomy, clear = start_kernels.search_folds(
+        scene, angles, apart, room, 2.0 * scene.margin[1], 2.0 * control_kernels.FOLD_LIMIT
+    )
+    pick = roomy if roomy >= 0 else clear
+    if pick < 0:
         raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
-    return fallback
+    return angles[pick]
+
+
+def fold_search(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray | None:
+    """`default_start`'s fold, found in NumPy by `manip.geometry` (the reference its kernel is
+    tested against): the first roomy candidate, else the first clear one, else None."""
+    angles, apart = fold_candidates(scene, descent, shape)
+    m = 2.0 * scene.margin[1]
+    clear = geometry.chains_clear(scene, angles)
+    roomy = clear & geometry.chains_clear(scene, angles, gap=m)
+    tested = np.flatnonzero(apart & clear)  # only clear folds need their links apart
+    if len(tested):
+        gap, fold_room = geometry.chain_gaps(scene.base, scene.link_length, angles[tested])
+        folds_ok = fold_room > 2.0 * control_kernels.FOLD_LIMIT
+        clear[tested] = (gap > 0.0) & folds_ok
+        roomy[tested] &= (gap > m) & folds_ok
+    for found in (roomy, clear):
+        if found.any():
+            return angles[np.flatnonzero(found)[0]]
+    return None
 
 
 def fold_shape(angles: np.ndarray) -> str:

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import warp as wp
 
-from manip.kernels import control, field, grid, reach, route, verify
+from manip.kernels import control, field, grid, reach, route, start, verify
 from manip.kernels.types import Contact
 
 SLOW_S = 2.0
@@ -53,7 +53,7 @@ def load_kernels(
     slow_s: float = SLOW_S,
 ) -> None:
     """Compile (or load from the cache) the kernels of `parts` on `device` (None: Warp's default
-    device), and the random-scene generator's on the CPU, where it runs. `on_slow()` is called
+    device), and the start and random-scene kernels on the CPU, where they run. `on_slow()` is called
     once, from another thread, if this is still going after `slow_s` seconds."""
     timer = threading.Timer(slow_s, on_slow) if on_slow is not None else None
     if timer is not None:
@@ -62,7 +62,8 @@ def load_kernels(
     try:
         wp.force_load(device=wp.get_device(device), modules=kernel_modules(dtype, parts))
         if "run" in parts:
-            wp.force_load(device="cpu", modules=[wp.get_module(grid.__name__)])
+            cpu = [wp.get_module(grid.__name__), wp.get_module(start.__name__)]  # starts: host side
+            wp.force_load(device="cpu", modules=cpu)
     finally:
         if timer is not None:
             timer.cancel()

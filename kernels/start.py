@@ -1,0 +1,463 @@
+"""Start configurations (manip/start.py) in one thread a scene: the route zigzag and the folds.
+
+`lay_route`, the route zigzag (manip/start.py `lay_zigzag` along a grid route):
+Link by link from the base: of the sampled headings, the one whose far joint stays farthest
+from the goal (grid route distance) while coming at least `advance` nearer, its turn from the
+link before less than `room`, keeping more than `gap` from the envelope, from every ellipse
+grown by `gap`, from every wall and from every earlier link but its neighbour; ties to the
+first heading. The gaps are tried roomiest first until one lays every link.
+
+`first_fold`, the fold search of `manip.start.default_start`: of candidate configurations in
+order, the first that keeps a gap from everything (and, where asked, whose links keep it from
+each other and whose turns keep room from folded), else the first that touches nothing.
+
+Every test here is `manip.geometry`'s, operation for operation, in float64 with no fused
+multiply-adds (`fuse_fp` off), on the host's own cos/sin tables: the angles laid are those of
+`manip.start.lay_zigzag` bit for bit (tests/test_start.py compares them). Nothing here knows
+files, viewers or the controller.
+"""
+
+# No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+import warp as wp
+from manip.kernels import MODULE_OPTIONS
+
+wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
+
+_TWO_PI = wp.constant(wp.float64(6.283185307179586))
+_PI = wp.constant(wp.float64(3.141592653589793))
+_FAR_NONE = wp.constant(wp.float64(1.0e308))
+
+
+@wp.func
+def _wrap_turn(phi: wp.float64):
+    """`manip.geometry.wrap_turn`."""
+    return phi - _TWO_PI * wp.floor((phi + _PI) / _TWO_PI)
+
+
+@wp.func
+def _steps_at(point: wp.vec2d, steps: wp.array3d(dtype=wp.int32), sid: int, shape: wp.vec2i, h: wp.float64):
+    """Route steps at the grid node nearest `point`, clamped to the interior nodes (-1: none)."""
+    i = int(wp.floor(point[0] / h + wp.float64(0.5)))
+    j = int(wp.floor(point[1] / h + wp.float64(0.5)))
+    return steps[sid, wp.clamp(i, 1, shape[0] - 2), wp.clamp(j, 1, shape[1] - 2)]
+
+
+@wp.func
+def _frame(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, c: wp.float64, s: wp.float64):
+    """`manip.geometry.to_ellipse_frame`."""
+    d0 = p[0] - center[0]
+    d1 = p[1] - center[1]
+    return wp.vec2d((c * d0 + s * d1) / radii[0], (-s * d0 + c * d1) / radii[1])
+
+
+@wp.func
+def _hits_ellipse(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, c: wp.float64, s: wp.float64):
+    """`manip.geometry.segment_hits_ellipse`: the closed segment meets the closed ellipse."""
+    a = _frame(p, center, radii, c, s)
+    b = _frame(q, center, radii, c, s)
+    d0 = b[0] - a[0]
+    d1 = b[1] - a[1]
+    dd = d0 * d0 + d1 * d1
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = -(a[0] * d0 + a[1] * d1) / dd
+    t = wp.clamp(t, wp.float64(0.0), wp.float64(1.0))
+    x = a[0] + t * d0
+    y = a[1] + t * d1
+    return x * x + y * y <= wp.float64(1.0)
+
+
+@wp.func
+def _orient(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+
+@wp.func
+def _on_segment(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
+    return (
+        wp.min(a[0], b[0]) <= c[0]
+        and c[0] <= wp.max(a[0], b[0])
+        and wp.min(a[1], b[1]) <= c[1]
+        and c[1] <= wp.max(a[1], b[1])
+    )
+
+
+@wp.func
+def _hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """`manip.geometry.segment_hits_segment`."""
+    zero = wp.float64(0.0)
+    d1 = _orient(a, b, p)
+    d2 = _orient(a, b, q)
+    d3 = _orient(p, q, a)
+    d4 = _orient(p, q, b)
+    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
+        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
+    ):
+        return True
+    return (
+        (d1 == zero and _on_segment(a, b, p))
+        or (d2 == zero and _on_segment(a, b, q))
+        or (d3 == zero and _on_segment(p, q, a))
+        or (d4 == zero and _on_segment(p, q, b))
+    )
+
+
+@wp.func
+def _point_segment(pt: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """`manip.geometry.point_segment_distance`."""
+    d0 = b[0] - a[0]
+    d1 = b[1] - a[1]
+    dd = d0 * d0 + d1 * d1
+    t = wp.float64(0.0)
+    if dd > wp.float64(0.0):
+        t = ((pt[0] - a[0]) * d0 + (pt[1] - a[1]) * d1) / dd
+    t = wp.clamp(t, wp.float64(0.0), wp.float64(1.0))
+    x = pt[0] - (a[0] + t * d0)
+    y = pt[1] - (a[1] + t * d1)
+    return wp.sqrt(x * x + y * y)
+
+
+@wp.func
+def _ends_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    return wp.min(
+        wp.min(_point_segment(p, a, b), _point_segment(q, a, b)),
+        wp.min(_point_segment(a, p, q), _point_segment(b, p, q)),
+    )
+
+
+@wp.func
+def _clear(
+    joints: wp.array2d(dtype=wp.vec2d),
+    sid: int,
+    n: int,
+    size: wp.vec2d,
+    gap: wp.float64,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),
+    nobstacle: int,
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: int,
+):
+    """`manip.geometry.chains_clear` of one chain (joints[sid, 0..n])."""
+    for k in range(n + 1):
+        x = joints[sid, k]
+        if not (x[0] > gap and x[0] < size[0] - gap and x[1] > gap and x[1] < size[1] - gap):
+            return False
+    for k in range(n):
+        p = joints[sid, k]
+        q = joints[sid, k + 1]
+        for o in range(nobstacle):
+            r = obstacle_radii[sid, o]
+            rot = obstacle_rotation[sid, o]
+            if _hits_ellipse(p, q, obstacle_center[sid, o], wp.vec2d(r[0] + gap, r[1] + gap), rot[0], rot[1]):
+                return False
+        for m in range(nwall):
+            a = wall_start[sid, m]
+            b = wall_end[sid, m]
+            if _hits_segment(p, q, a, b):
+                return False
+            if gap > wp.float64(0.0) and _ends_distance(p, q, a, b) < gap:
+                return False
+    return True
+
+
+@wp.kernel
+def first_fold(
+    base: wp.array(dtype=wp.vec2d),  # (nscene,)
+    link_length: wp.array2d(dtype=wp.float64),  # (nscene, nlink_max)
+    nlink: wp.array(dtype=wp.int32),
+    size: wp.array(dtype=wp.vec2d),
+    gap: wp.array(dtype=wp.float64),  # the roomy candidates' gap
+    fold_room: wp.float64,  # the least room a turn keeps from folded, where links keep apart
+    cos_angle: wp.array3d(dtype=wp.float64),  # (nscene, ncandidate, nlink_max): the host's cos
+    sin_angle: wp.array3d(dtype=wp.float64),
+    apart: wp.array2d(dtype=wp.int32),  # (nscene, ncandidate): links must keep apart too
+    turn_room: wp.array2d(dtype=wp.float64),  # (nscene, ncandidate): pi - the largest |turn|
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    # Scratch (nscene, nlink_max + 1):
+    joints: wp.array2d(dtype=wp.vec2d),
+    # Out:
+    roomy_out: wp.array(dtype=wp.int32),  # the first roomy candidate, -1 where none
+    clear_out: wp.array(dtype=wp.int32),  # the first clear candidate, -1 where none
+):
+    sid = wp.tid()
+    n = nlink[sid]
+    zero = wp.float64(0.0)
+    roomy_out[sid] = -1
+    clear_out[sid] = -1
+    for c in range(cos_angle.shape[1]):
+        # `manip.geometry.chain_joints`: the steps summed from the base's origin, then the base
+        sx = zero
+        sy = zero
+        joints[sid, 0] = base[sid]
+        for k in range(n):
+            sx = sx + cos_angle[sid, c, k] * link_length[sid, k]
+            sy = sy + sin_angle[sid, c, k] * link_length[sid, k]
+            joints[sid, k + 1] = wp.vec2d(sx + base[sid][0], sy + base[sid][1])
+        no = nobstacle[sid]
+        nw = nwall[sid]
+        args_size = size[sid]
+        clear = _clear(
+            joints, sid, n, args_size, zero, obstacle_center, obstacle_radii, obstacle_rotation, no,
+            wall_start, wall_end, nw,
+        )  # fmt: skip
+        if not clear:
+            continue
+        m = gap[sid]
+        roomy = _clear(
+            joints, sid, n, args_size, m, obstacle_center, obstacle_radii, obstacle_rotation, no,
+            wall_start, wall_end, nw,
+        )  # fmt: skip
+        if apart[sid, c] != 0:
+            least = wp.float64(1.0e308)  # `manip.geometry.chain_gaps`: non-neighbours' least distance
+            for i in range(n):
+                for j in range(i + 2, n):
+                    p = joints[sid, i]
+                    q = joints[sid, i + 1]
+                    a = joints[sid, j]
+                    b = joints[sid, j + 1]
+                    d = zero
+                    if not _hits_segment(p, q, a, b):
+                        d = _ends_distance(p, q, a, b)
+                    least = wp.min(least, d)
+            folds_ok = turn_room[sid, c] > fold_room
+            clear = least > zero and folds_ok
+            roomy = roomy and least > m and folds_ok
+        if roomy:
+            roomy_out[sid] = c
+            if clear_out[sid] < 0:
+                clear_out[sid] = c
+            return
+        if clear and clear_out[sid] < 0:
+            clear_out[sid] = c
+
+
+@wp.kernel
+def lay_route(
+    base: wp.array(dtype=wp.vec2d),  # (nscene,)
+    link_length: wp.array2d(dtype=wp.float64),  # (nscene, nlink_max)
+    advance: wp.array2d(dtype=wp.float64),  # (nscene, nlink_max): each link's least progress
+    nlink: wp.array(dtype=wp.int32),
+    steps: wp.array3d(dtype=wp.int32),  # (nscene, nx_max, ny_max): route steps to the goal, -1 none
+    grid_shape: wp.array(dtype=wp.vec2i),
+    h: wp.array(dtype=wp.float64),
+    size: wp.array(dtype=wp.vec2d),
+    gaps: wp.array2d(dtype=wp.float64),  # (nscene, ngap), roomiest first
+    heading: wp.array(dtype=wp.vec2d),  # (nangle,): the host's (cos, sin) of each sampled angle
+    theta: wp.array(dtype=wp.float64),  # (nangle,)
+    room: wp.float64,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),  # (nscene, nobstacle_max)
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # the host's (cos, sin) of each angle
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),  # (nscene, nwall_max)
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    # Scratch (nscene, nlink_max + 1):
+    joints: wp.array2d(dtype=wp.vec2d),
+    # Out:
+    angle_out: wp.array2d(dtype=wp.int32),  # (nscene, nlink_max): heading index of each link
+    laid_out: wp.array(dtype=wp.int32),  # 1 where every link was laid
+):
+    sid = wp.tid()
+    n = nlink[sid]
+    hh = h[sid]
+    w = size[sid][0]
+    ht = size[sid][1]
+    shape = grid_shape[sid]
+    nangle = heading.shape[0]
+    zero = wp.float64(0.0)
+    laid_out[sid] = 0
+    for g in range(gaps.shape[1]):
+        gap = gaps[sid, g]
+        joints[sid, 0] = base[sid]
+        k = int(0)
+        while k < n:
+            length = link_length[sid, k]
+            p = joints[sid, k]
+            least = -_FAR_NONE  # no route at p: every route node is further along (the host's -inf)
+            sp = _steps_at(p, steps, sid, shape, hh)
+            if sp >= 0:
+                least = -(wp.float64(sp) * hh) + advance[sid, k]
+            # candidates in order of (how far along, index); `last_*` is the one tried before
+            last_far = -_FAR_NONE
+            last_a = int(-1)
+            best = int(-1)
+            while best < 0:
+                pick = int(-1)
+                pick_far = _FAR_NONE
+                for a in range(nangle):
+                    q = p + heading[a] * length
+                    sq = _steps_at(q, steps, sid, shape, hh)
+                    if sq < 0:
+                        continue
+                    far = -(wp.float64(sq) * hh)  # how far along: minus the route distance
+                    if not (far >= least):
+                        continue
+                    if k > 0:
+                        if not (wp.abs(_wrap_turn(theta[a] - theta[angle_out[sid, k - 1]])) < room):
+                            continue
+                    after = far > last_far or (far == last_far and a > last_a)
+                    if after and (far < pick_far or (far == pick_far and a < pick)):
+                        pick = a
+                        pick_far = far
+                if pick < 0:
+                    break
+                last_far = pick_far
+                last_a = pick
+                q = p + heading[pick] * length
+                clear = (
+                    p[0] > gap
+                    and p[0] < w - gap
+                    and p[1] > gap
+                    and p[1] < ht - gap
+                    and q[0] > gap
+                    and q[0] < w - gap
+                    and q[1] > gap
+                    and q[1] < ht - gap
+                )
+                o = int(0)
+                while clear and o < nobstacle[sid]:
+                    r = obstacle_radii[sid, o]
+                    rot = obstacle_rotation[sid, o]
+                    grown = wp.vec2d(r[0] + gap, r[1] + gap)
+                    if _hits_ellipse(p, q, obstacle_center[sid, o], grown, rot[0], rot[1]):
+                        clear = False
+                    o += 1
+                m = int(0)
+                while clear and m < nwall[sid]:
+                    a0 = wall_start[sid, m]
+                    b0 = wall_end[sid, m]
+                    if _hits_segment(p, q, a0, b0):
+                        clear = False
+                    elif gap > zero and _ends_distance(p, q, a0, b0) < gap:
+                        clear = False
+                    m += 1
+                e = int(0)
+                while clear and e + 1 < k:  # every earlier link but the neighbour
+                    a1 = joints[sid, e]
+                    b1 = joints[sid, e + 1]
+                    dist = zero
+                    if not _hits_segment(p, q, a1, b1):
+                        dist = _ends_distance(p, q, a1, b1)
+                    if not (dist > gap):
+                        clear = False
+                    e += 1
+                if clear:
+                    best = pick
+            if best < 0:
+                break
+            angle_out[sid, k] = best
+            joints[sid, k + 1] = p + heading[best] * length
+            k += 1
+        if k == n:
+            laid_out[sid] = 1
+            return
+
+
+def _arr(x, dtype, shape):
+    import numpy as np
+
+    kind = np.int32 if dtype in (wp.int32, wp.vec2i) else np.float64
+    return wp.array(np.asarray(x, kind).reshape(shape), dtype=dtype, device="cpu")
+
+
+def _scene_inputs(scene) -> list:
+    """One scene's obstacles and walls as the kernels' (1, n) inputs, with their counts."""
+    import numpy as np
+
+    rotation = np.stack([np.cos(scene.obstacle_angle), np.sin(scene.obstacle_angle)], axis=-1)
+    no, nw = len(scene.obstacle_center), len(scene.wall_start)
+    return [
+        _arr(scene.obstacle_center, wp.vec2d, (1, no, 2)),
+        _arr(scene.obstacle_radii, wp.vec2d, (1, no, 2)),
+        _arr(rotation, wp.vec2d, (1, no, 2)),
+        _arr([no], wp.int32, (1,)),
+        _arr(scene.wall_start, wp.vec2d, (1, nw, 2)),
+        _arr(scene.wall_end, wp.vec2d, (1, nw, 2)),
+        _arr([nw], wp.int32, (1,)),
+    ]
+
+
+def search_folds(scene, angles, apart, turn_room, gap: float, fold_room: float) -> tuple[int, int]:
+    """`first_fold` for one scene's candidates (absolute angles (ncandidate, nlink), whether
+    each must keep its links apart, pi less each one's largest |turn|): (first roomy, first
+    clear) candidate, -1 where none."""
+    import numpy as np
+
+    angles = np.asarray(angles, float)
+    nc, n = angles.shape
+    roomy = wp.zeros(1, dtype=wp.int32, device="cpu")
+    clear = wp.zeros(1, dtype=wp.int32, device="cpu")
+    wp.launch(
+        first_fold,
+        dim=1,
+        inputs=[
+            _arr(scene.base, wp.vec2d, (1, 2)),
+            _arr(scene.link_length, wp.float64, (1, n)),
+            _arr([n], wp.int32, (1,)),
+            _arr(scene.envelope_size, wp.vec2d, (1, 2)),
+            _arr([gap], wp.float64, (1,)),
+            float(fold_room),
+            _arr(np.cos(angles), wp.float64, (1, nc, n)),
+            _arr(np.sin(angles), wp.float64, (1, nc, n)),
+            _arr(apart, wp.int32, (1, nc)),
+            _arr(turn_room, wp.float64, (1, nc)),
+            *_scene_inputs(scene),
+            wp.zeros((1, n + 1), dtype=wp.vec2d, device="cpu"),
+        ],
+        outputs=[roomy, clear],
+        device="cpu",
+    )
+    return int(roomy.numpy()[0]), int(clear.numpy()[0])
+
+
+def lay_route_zigzag(scene, steps, gaps, advance_angle: float, room: float, nangle: int):
+    """One scene's route zigzag (`lay_route`): heading indices (nlink,) into `nangle` equal
+    steps of the circle, or None where no gap lays every link. `steps`: the grid's route steps
+    to the goal (nx, ny), -1 where none; `gaps` [units], roomiest first; each link comes at least
+    sin(`advance_angle`) of its length nearer; turns stay under `room` [rad]."""
+    import math
+
+    import numpy as np
+
+    theta = np.arange(nangle) * (2.0 * math.pi / nangle)
+    heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    n = scene.nlink
+    lengths = np.asarray(scene.link_length, float)
+    advance = np.array([float(x) * math.sin(advance_angle) for x in lengths])
+    nx, ny = np.shape(steps)
+    angle = wp.zeros((1, n), dtype=wp.int32, device="cpu")
+    laid = wp.zeros(1, dtype=wp.int32, device="cpu")
+    wp.launch(
+        lay_route,
+        dim=1,
+        inputs=[
+            _arr(scene.base, wp.vec2d, (1, 2)),
+            _arr(lengths, wp.float64, (1, n)),
+            _arr(advance, wp.float64, (1, n)),
+            _arr([n], wp.int32, (1,)),
+            _arr(steps, wp.int32, (1, nx, ny)),
+            _arr([nx, ny], wp.vec2i, (1, 2)),
+            _arr([scene.grid_spacing], wp.float64, (1,)),
+            _arr(scene.envelope_size, wp.vec2d, (1, 2)),
+            _arr(gaps, wp.float64, (1, len(gaps))),
+            _arr(heading, wp.vec2d, (nangle, 2)),
+            _arr(theta, wp.float64, (nangle,)),
+            float(room),
+            *_scene_inputs(scene),
+            wp.zeros((1, n + 1), dtype=wp.vec2d, device="cpu"),
+        ],
+        outputs=[angle, laid],
+        device="cpu",
+    )
+    return angle.numpy()[0] if laid.numpy()[0] else None
