@@ -10,11 +10,14 @@ the field's descent line (kernels/route.py) and is the same for every mode.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
 import glob
+import itertools
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -32,7 +35,7 @@ from manip.distributed import DaskChunks, process_peak_rss_mib
 from manip.field import FieldSettings, launch_pool
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
-from manip.method import Method, solve
+from manip.method import Method, method, solve
 from manip.record import record_arrays, save_npz_atomic
 from manip.scene import Scene, scene_path
 from manip.table import table_writer
@@ -187,25 +190,6 @@ def _chunks(items: Iterable, size: int) -> Iterator[list]:
         yield chunk
 
 
-def _made(chunks: Iterator[list]) -> Iterator[list]:
-    """Chunks with their scenes made (generated scenes are callables), the next chunk made on a
-    helper thread while the caller runs this one: generation is Python and NumPy, the run is
-    Warp kernels that release the GIL, so the two overlap."""
-
-    def make(items):
-        return [s() if callable(s) else s for s in items]
-
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="manip-make") as pool:
-        pending = None
-        for items in chunks:
-            nxt = pool.submit(make, items)
-            if pending is not None:
-                yield pending.result()
-            pending = nxt
-        if pending is not None:
-            yield pending.result()
-
-
 def _progress_bar(total: int | None):
     """A tqdm bar on stderr counting runs."""
     return tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True, leave=True)
@@ -227,25 +211,52 @@ def run_chunk(
     return run, rows_for(run, wall, how.name)
 
 
+def chunk_lanes(how: Method, field_settings: FieldSettings, device: str | None = None) -> int:
+    """How many chunks `evaluate` runs at once in this process: one a CPU core, each launching
+    its kernels from one thread, where the run is on the CPU and neither the method nor the field
+    settings fix a thread count; else one, with the launch threads they ask for. Whole chunks
+    side by side keep both cores busy through a chunk's host work (generation, the planner's
+    search, its stage changes), where one chunk on two launch threads leaves one idle."""
+    if "threads" in how.overrides or field_settings.threads is not None or not wp.get_device(device).is_cpu:
+        return 1
+    return max(1, os.cpu_count() or 1)
+
+
 def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
-    """Each chunk's rows, run in this process (records written, `on_chunk` called)."""
+    """Each chunk's rows, run in this process (records written, `on_chunk` called), in order:
+    `chunk_lanes` chunks at a time, each made and run on a thread of its own (the kernels release
+    the GIL), the next one queued behind them."""
     keep = records is not None or on_chunk is not None
-    for batch in _made(_chunks(scenes, chunk)):
-        run, rows = run_chunk(batch, how, field_settings, device=device, keep=keep)
-        if records is not None:
-            records.mkdir(exist_ok=True)  # made by the first finished chunk: nothing before
-            for sceneid, r in enumerate(run.results):
-                arrays = record_arrays(
-                    r,
-                    run.settings_json(),
-                    int(run.field.iterations[sceneid]),
-                    run.field_s / len(batch),
-                    run.run_s / len(batch),
-                )
-                save_npz_atomic(records / f"{scene_key(r.scene)}.npz", **arrays)
-        if on_chunk is not None:
-            on_chunk(run, run.results)
-        yield rows
+    lanes = chunk_lanes(how, field_settings, device)
+    if lanes > 1:  # one launch thread a chunk; every run is the same on any thread count
+        how = method(how.name, {**how.overrides, "threads": 1})
+        field_settings = dataclasses.replace(field_settings, threads=1)
+    pool = ThreadPoolExecutor(max_workers=lanes, thread_name_prefix="manip-chunk")
+    pending: collections.deque = collections.deque()
+    try:
+        batches = _chunks(scenes, chunk)
+        for items in itertools.chain(batches, [None]):
+            if items is not None:
+                pending.append((len(items), pool.submit(run_chunk, items, how, field_settings, device, keep)))
+            while pending and (items is None or len(pending) > lanes):
+                size, future = pending.popleft()
+                run, rows = future.result()
+                if records is not None:
+                    records.mkdir(exist_ok=True)  # made by the first finished chunk: nothing before
+                    for sceneid, r in enumerate(run.results):
+                        arrays = record_arrays(
+                            r,
+                            run.settings_json(),
+                            int(run.field.iterations[sceneid]),
+                            run.field_s / size,
+                            run.run_s / size,
+                        )
+                        save_npz_atomic(records / f"{scene_key(r.scene)}.npz", **arrays)
+                if on_chunk is not None:
+                    on_chunk(run, run.results)
+                yield rows
+    finally:  # interrupted: what is queued is dropped, the chunks running end on their own
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 class _NoTable:

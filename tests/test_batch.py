@@ -83,6 +83,22 @@ def test_random_batch_is_reproducible_and_order_free(tmp_path):
     assert [r["scene"] for r in rows_a] == [f"random_{s:05d}" for s in range(5, 17)]
 
 
+def test_chunks_side_by_side_give_the_rows_of_one_chunk_at_a_time(tmp_path):
+    from manip.evaluation import chunk_lanes
+    from manip.field import FieldSettings
+    from manip.method import method
+
+    assert chunk_lanes(method("default"), FieldSettings(), "cpu") == (os.cpu_count() or 1)
+    assert chunk_lanes(method("default", {"threads": 2}), FieldSettings(), "cpu") == 1
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    args = ["batch", "--random", "9", "--seed", "30", "--set", "stages=fast,persist", "--budget", "600"]
+    assert main([*args, "--chunk", "2", "--out", str(a), "--quiet"]) == 0  # side by side
+    assert main([*args, "--set", "threads=2", "--out", str(b), "--quiet"]) == 0  # one chunk
+    rows_a, rows_b = _strip_time(_read(a)), _strip_time(_read(b))
+    assert rows_a == rows_b
+    assert [r["scene"] for r in rows_a] == [f"random_{s:05d}" for s in range(30, 39)]
+
+
 def test_batch_order_and_threads_change_no_bit():
     scenes = [random_scene(s) for s in (0, 1, 2, 10, 31, 33, 60, 66)]  # 10, 31, ...: long stalls
     control = dataclasses.replace(MODES["slide-shake"], budget=900)  # the random push included
