@@ -222,22 +222,33 @@ def chunk_lanes(how: Method, field_settings: FieldSettings, device: str | None =
     return max(1, os.cpu_count() or 1)
 
 
+def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep):
+    """`run_chunk` of one chunk, its scenes made first while holding `making`."""
+    with making:
+        made = [s() if callable(s) else s for s in items]
+    return run_chunk(made, how, field_settings, device=device, keep=keep)
+
+
 def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
     """Each chunk's rows, run in this process (records written, `on_chunk` called), in order:
     `chunk_lanes` chunks at a time, each made and run on a thread of its own (the kernels release
-    the GIL), the next one queued behind them."""
+    the GIL), the next one queued behind them. The chunks' scenes are made one chunk at a time
+    (`_make_chunk`): the generator's many small launches, from two threads at once, wait on each
+    other (about 2x slower in all), while one chunk made beside another's run costs little."""
     keep = records is not None or on_chunk is not None
     lanes = chunk_lanes(how, field_settings, device)
     if lanes > 1:  # one launch thread a chunk; every run is the same on any thread count
         how = method(how.name, {**how.overrides, "threads": 1})
         field_settings = dataclasses.replace(field_settings, threads=1)
     pool = ThreadPoolExecutor(max_workers=lanes, thread_name_prefix="manip-chunk")
+    making = threading.Lock()
     pending: collections.deque = collections.deque()
     try:
         batches = _chunks(scenes, chunk)
         for items in itertools.chain(batches, [None]):
             if items is not None:
-                pending.append((len(items), pool.submit(run_chunk, items, how, field_settings, device, keep)))
+                job = pool.submit(_make_chunk, items, making, how, field_settings, device, keep)
+                pending.append((len(items), job))
             while pending and (items is None or len(pending) > lanes):
                 size, future = pending.popleft()
                 run, rows = future.result()
