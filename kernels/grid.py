@@ -1,10 +1,13 @@
 """Breadth-first search over a grid's free nodes: the route measure of the scene generator.
 
 One thread per grid (a serial BFS with its own queue), so a batch of grids runs at once and
-a single grid costs one launch. 4-connected, unit steps.
+a single grid costs one launch. 4-connected, unit steps. The free nodes too, for many scenes
+in one launch.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
+
+from collections.abc import Sequence
 
 import numpy as np
 import warp as wp
@@ -16,33 +19,42 @@ wp.set_module_options(MODULE_OPTIONS)
 
 @wp.kernel
 def _free_nodes(
-    h: wp.float64,
-    size: wp.vec2d,
-    obstacle_center: wp.array(dtype=wp.vec2d),
-    obstacle_radii: wp.array(dtype=wp.vec2d),
-    obstacle_rotation: wp.array(dtype=wp.vec2d),  # (cos, sin) of each angle
-    wall_start: wp.array(dtype=wp.vec2d),
-    wall_end: wp.array(dtype=wp.vec2d),
-    free_out: wp.array3d(dtype=wp.uint8),  # (1, nx, ny)
+    h: wp.array(dtype=wp.float64),  # (nscene,)
+    size: wp.array(dtype=wp.vec2d),
+    grid_shape: wp.array(dtype=wp.vec2i),
+    obstacle_center: wp.array2d(dtype=wp.vec2d),  # (nscene, nobstacle_max)
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),  # (cos, sin) of each angle
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),  # (nscene, nwall_max)
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    free_out: wp.array3d(dtype=wp.uint8),  # (nscene, nx_max, ny_max), 0 beyond a scene's grid
 ):
-    """Node (i, j) at (i h, j h) is free: strictly inside the envelope, outside every closed
-    ellipse and more than h / 2 from every wall segment."""
-    i, j = wp.tid()
-    p = wp.vec2d(wp.float64(i) * h, wp.float64(j) * h)
-    ok = p[0] > wp.float64(0.0) and p[0] < size[0] and p[1] > wp.float64(0.0) and p[1] < size[1]
-    for o in range(obstacle_center.shape[0]):
-        if _point_in_ellipse(p, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
+    """Node (i, j) of scene s at (i h, j h) is free: strictly inside the envelope, outside every
+    closed ellipse and more than h / 2 from every wall segment."""
+    s, i, j = wp.tid()
+    shape = grid_shape[s]
+    if i >= shape[0] or j >= shape[1]:
+        free_out[s, i, j] = wp.uint8(0)
+        return
+    hs = h[s]
+    box = size[s]
+    p = wp.vec2d(wp.float64(i) * hs, wp.float64(j) * hs)
+    ok = p[0] > wp.float64(0.0) and p[0] < box[0] and p[1] > wp.float64(0.0) and p[1] < box[1]
+    for o in range(nobstacle[s]):
+        if _point_in_ellipse(p, obstacle_center[s, o], obstacle_radii[s, o], obstacle_rotation[s, o]):
             ok = False
-    for w in range(wall_start.shape[0]):
-        a = wall_start[w]
-        d = wall_end[w] - a
+    for w in range(nwall[s]):
+        a = wall_start[s, w]
+        d = wall_end[s, w] - a
         dd = wp.dot(d, d)
         t = wp.float64(0.0)
         if dd > wp.float64(0.0):
             t = wp.clamp(wp.dot(p - a, d) / dd, wp.float64(0.0), wp.float64(1.0))
-        if not (wp.length(p - (a + t * d)) > wp.float64(0.5) * h):
+        if not (wp.length(p - (a + t * d)) > wp.float64(0.5) * hs):
             ok = False
-    free_out[0, i, j] = wp.uint8(1) if ok else wp.uint8(0)
+    free_out[s, i, j] = wp.uint8(1) if ok else wp.uint8(0)
 
 
 @wp.kernel
@@ -111,46 +123,104 @@ def scene_geometry(scene, device: str = "cpu") -> tuple[wp.array, ...]:
     )
 
 
-def free_nodes(scene) -> np.ndarray:
-    """The scene's free grid nodes (nx, ny) as `_free_nodes` defines them."""
-    nx, ny = scene.grid_shape
-    out = wp.zeros((1, nx, ny), dtype=wp.uint8, device="cpu")
+def padded_geometry(scenes, device: str = "cpu") -> list[wp.array]:
+    """Many scenes' obstacles and walls, padded to the most of any: centres, semi-axes, (cos,
+    sin) of each angle (nscene, nobstacle_max), the counts (nscene,), wall starts and ends
+    (nscene, nwall_max), the counts (the batched kernels' inputs)."""
+    n = len(scenes)
+    no = max((len(sc.obstacle_center) for sc in scenes), default=0)
+    nw = max((len(sc.wall_start) for sc in scenes), default=0)
+    parts = {k: np.zeros((n, m, 2)) for k, m in (("c", no), ("r", no), ("q", no), ("a", nw), ("b", nw))}
+    parts["r"][:] = 1.0  # unused slots: unit semi-axes (never read)
+    for s, sc in enumerate(scenes):
+        k, m = len(sc.obstacle_center), len(sc.wall_start)
+        parts["c"][s, :k], parts["r"][s, :k] = sc.obstacle_center, sc.obstacle_radii
+        parts["q"][s, :k] = np.stack([np.cos(sc.obstacle_angle), np.sin(sc.obstacle_angle)], axis=-1)
+        parts["a"][s, :m], parts["b"][s, :m] = sc.wall_start, sc.wall_end
+
+    def vec(key):
+        return wp.array(parts[key], dtype=wp.vec2d, device=device)
+
+    def count(values):
+        return wp.array(np.array(values, np.int32), dtype=wp.int32, device=device)
+
+    return [
+        vec("c"), vec("r"), vec("q"), count([len(sc.obstacle_center) for sc in scenes]),
+        vec("a"), vec("b"), count([len(sc.wall_start) for sc in scenes]),
+    ]  # fmt: skip
+
+
+def free_nodes_batch(scenes) -> list[np.ndarray]:
+    """Each scene's free grid nodes (nx, ny) as `_free_nodes` defines them, in one launch."""
+    shapes = np.array([sc.grid_shape for sc in scenes], np.int32).reshape(-1, 2)
+    nx, ny = shapes.max(axis=0) if len(shapes) else (0, 0)
+    out = wp.zeros((len(scenes), int(nx), int(ny)), dtype=wp.uint8, device="cpu")
+    if not len(scenes):
+        return []
     wp.launch(
         _free_nodes,
-        dim=(nx, ny),
-        inputs=[float(scene.grid_spacing), wp.vec2d(*scene.envelope_size), *scene_geometry(scene)],
+        dim=out.shape,
+        inputs=[
+            wp.array(np.array([sc.grid_spacing for sc in scenes], float), dtype=wp.float64, device="cpu"),
+            wp.array(np.array([sc.envelope_size for sc in scenes], float), dtype=wp.vec2d, device="cpu"),
+            wp.array(shapes, dtype=wp.vec2i, device="cpu"),
+            *padded_geometry(scenes),
+        ],
         outputs=[out],
         device="cpu",
     )
-    return out.numpy()[0].astype(bool)
+    free = out.numpy().astype(bool)
+    return [free[s, :a, :b] for s, (a, b) in enumerate(shapes)]
 
 
-def _run_bfs(free: np.ndarray, start, end) -> tuple[int, np.ndarray]:
-    nx, ny = free.shape
-    out = wp.zeros(1, dtype=wp.int32, device="cpu")
-    steps = wp.zeros((1, nx, ny), dtype=wp.int32, device="cpu")
+def free_nodes(scene) -> np.ndarray:
+    """The scene's free grid nodes (nx, ny) as `_free_nodes` defines them."""
+    return free_nodes_batch([scene])[0]
+
+
+def _run_bfs(free: Sequence[np.ndarray], start, end) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The search on each grid (free[g]: (nx_g, ny_g) uint8): steps from start[g] to end[g]
+    (-1 where unreachable) (ngrid,), and each grid's steps to every node (-1 where none)."""
+    shapes = np.array([np.shape(f) for f in free], np.int32).reshape(-1, 2)
+    nx, ny = (int(x) for x in shapes.max(axis=0))
+    padded = np.zeros((len(free), nx, ny), np.uint8)
+    for g, f in enumerate(free):
+        padded[g, : f.shape[0], : f.shape[1]] = f
+    out = wp.zeros(len(free), dtype=wp.int32, device="cpu")
+    steps = wp.zeros((len(free), nx, ny), dtype=wp.int32, device="cpu")
     wp.launch(
         _bfs,
-        dim=1,
+        dim=len(free),
         inputs=[
-            wp.array(np.asarray(free, np.uint8)[None], dtype=wp.uint8, device="cpu"),
-            wp.array([start], dtype=wp.vec2i, device="cpu"),
-            wp.array([end], dtype=wp.vec2i, device="cpu"),
-            wp.zeros((1, nx * ny), dtype=wp.int32, device="cpu"),
+            wp.array(padded, dtype=wp.uint8, device="cpu"),
+            wp.array(np.array(start, np.int32).reshape(-1, 2), dtype=wp.vec2i, device="cpu"),
+            wp.array(np.array(end, np.int32).reshape(-1, 2), dtype=wp.vec2i, device="cpu"),
+            wp.zeros((len(free), nx * ny), dtype=wp.int32, device="cpu"),
             steps,
         ],
         outputs=[out],
         device="cpu",
     )
-    return int(out.numpy()[0]), steps.numpy()[0]
+    all_steps = steps.numpy()
+    return out.numpy(), [all_steps[g, :a, :b] for g, (a, b) in enumerate(shapes)]
+
+
+def grid_distances_batch(free: Sequence[np.ndarray], sources) -> list[np.ndarray]:
+    """`grid_distances` of many grids in one launch."""
+    grids = []
+    for f, source in zip(free, sources, strict=True):
+        f = np.array(f, dtype=np.uint8)
+        f[tuple(source)] = 1
+        grids.append(f)
+    if not grids:
+        return []
+    return _run_bfs(grids, sources, [(-1, -1)] * len(grids))[1]
 
 
 def grid_distances(free: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     """Fewest 4-connected unit steps from node `source` to every node (nx, ny) through nodes
     where the boolean grid `free` is True (`source` counts as free); -1 where none."""
-    free = np.array(free, dtype=np.uint8)
-    free[tuple(source)] = 1
-    return _run_bfs(free, source, (-1, -1))[1]
+    return grid_distances_batch([free], [source])[0]
 
 
 def grid_steps(free: np.ndarray, start: tuple[int, int], end: tuple[int, int]) -> int | None:
@@ -158,5 +228,5 @@ def grid_steps(free: np.ndarray, start: tuple[int, int], end: tuple[int, int]) -
     boolean grid `free` (nx, ny) is True (start and end count as free); None if none."""
     free = np.array(free, dtype=np.uint8)
     free[tuple(start)] = free[tuple(end)] = 1
-    steps = _run_bfs(free, start, end)[0]
+    steps = int(_run_bfs([free], [start], [end])[0][0])
     return None if steps < 0 else steps

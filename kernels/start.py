@@ -19,8 +19,12 @@ files, viewers or the controller.
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
 
+import math
+
+import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
+from manip.kernels.grid import padded_geometry
 
 wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
 
@@ -169,6 +173,7 @@ def first_fold(
     base: wp.array(dtype=wp.vec2d),  # (nscene,)
     link_length: wp.array2d(dtype=wp.float64),  # (nscene, nlink_max)
     nlink: wp.array(dtype=wp.int32),
+    ncandidate: wp.array(dtype=wp.int32),
     size: wp.array(dtype=wp.vec2d),
     gap: wp.array(dtype=wp.float64),  # the roomy candidates' gap
     fold_room: wp.float64,  # the least room a turn keeps from folded, where links keep apart
@@ -194,7 +199,7 @@ def first_fold(
     zero = wp.float64(0.0)
     roomy_out[sid] = -1
     clear_out[sid] = -1
-    for c in range(cos_angle.shape[1]):
+    for c in range(ncandidate[sid]):
         # `manip.geometry.chain_joints`: the steps summed from the base's origin, then the base
         sx = zero
         sy = zero
@@ -364,100 +369,127 @@ def lay_route(
             return
 
 
-def _arr(x, dtype, shape):
-    import numpy as np
-
+def _arr(x, dtype):
     kind = np.int32 if dtype in (wp.int32, wp.vec2i) else np.float64
-    return wp.array(np.asarray(x, kind).reshape(shape), dtype=dtype, device="cpu")
+    return wp.array(np.asarray(x, kind), dtype=dtype, device="cpu")
 
 
-def _scene_inputs(scene) -> list:
-    """One scene's obstacles and walls as the kernels' (1, n) inputs, with their counts."""
-    import numpy as np
-
-    rotation = np.stack([np.cos(scene.obstacle_angle), np.sin(scene.obstacle_angle)], axis=-1)
-    no, nw = len(scene.obstacle_center), len(scene.wall_start)
-    return [
-        _arr(scene.obstacle_center, wp.vec2d, (1, no, 2)),
-        _arr(scene.obstacle_radii, wp.vec2d, (1, no, 2)),
-        _arr(rotation, wp.vec2d, (1, no, 2)),
-        _arr([no], wp.int32, (1,)),
-        _arr(scene.wall_start, wp.vec2d, (1, nw, 2)),
-        _arr(scene.wall_end, wp.vec2d, (1, nw, 2)),
-        _arr([nw], wp.int32, (1,)),
-    ]
+def _padded(rows, width: int, fill=0.0) -> np.ndarray:
+    """Ragged rows (each (k, ...)) as one array (nrow, width, ...), `fill` beyond each row."""
+    first = np.asarray(rows[0], float)
+    out = np.full((len(rows), width, *first.shape[1:]), fill)
+    for r, row in enumerate(rows):
+        out[r, : len(row)] = row
+    return out
 
 
-def search_folds(scene, angles, apart, turn_room, gap: float, fold_room: float) -> tuple[int, int]:
-    """`first_fold` for one scene's candidates (absolute angles (ncandidate, nlink), whether
-    each must keep its links apart, pi less each one's largest |turn|): (first roomy, first
-    clear) candidate, -1 where none."""
-    import numpy as np
-
-    angles = np.asarray(angles, float)
-    nc, n = angles.shape
-    roomy = wp.zeros(1, dtype=wp.int32, device="cpu")
-    clear = wp.zeros(1, dtype=wp.int32, device="cpu")
+def search_folds_batch(scenes, angles, apart, turn_room, gaps, fold_room: float) -> list[tuple[int, int]]:
+    """`first_fold` for many scenes in one launch: scene s's candidates angles[s] (absolute
+    angles (ncandidate, nlink)), whether each must keep its links apart (apart[s]), pi less each
+    one's largest |turn| (turn_room[s]), its roomy gap gaps[s]. Returns (first roomy, first
+    clear) candidate of each scene, -1 where none."""
+    n = len(scenes)
+    if not n:
+        return []
+    nlink = max(sc.nlink for sc in scenes)
+    nc = max(len(a) for a in angles)
+    cos = np.zeros((n, nc, nlink))
+    sin = np.zeros((n, nc, nlink))
+    keep = np.zeros((n, nc), np.int32)
+    room = np.zeros((n, nc))
+    for k, a in enumerate(angles):
+        a = np.asarray(a, float)
+        cos[k, : len(a), : a.shape[1]], sin[k, : len(a), : a.shape[1]] = np.cos(a), np.sin(a)
+        keep[k, : len(a)], room[k, : len(a)] = apart[k], turn_room[k]
+    # padding beyond a scene's own candidates and links is never read (their counts bound the loops)
+    roomy = wp.zeros(n, dtype=wp.int32, device="cpu")
+    clear = wp.zeros(n, dtype=wp.int32, device="cpu")
     wp.launch(
         first_fold,
-        dim=1,
+        dim=n,
         inputs=[
-            _arr(scene.base, wp.vec2d, (1, 2)),
-            _arr(scene.link_length, wp.float64, (1, n)),
-            _arr([n], wp.int32, (1,)),
-            _arr(scene.envelope_size, wp.vec2d, (1, 2)),
-            _arr([gap], wp.float64, (1,)),
+            _arr([sc.base for sc in scenes], wp.vec2d),
+            _arr(_padded([sc.link_length for sc in scenes], nlink), wp.float64),
+            _arr([sc.nlink for sc in scenes], wp.int32),
+            _arr([len(a) for a in angles], wp.int32),
+            _arr([sc.envelope_size for sc in scenes], wp.vec2d),
+            _arr(gaps, wp.float64),
             float(fold_room),
-            _arr(np.cos(angles), wp.float64, (1, nc, n)),
-            _arr(np.sin(angles), wp.float64, (1, nc, n)),
-            _arr(apart, wp.int32, (1, nc)),
-            _arr(turn_room, wp.float64, (1, nc)),
-            *_scene_inputs(scene),
-            wp.zeros((1, n + 1), dtype=wp.vec2d, device="cpu"),
+            _arr(cos, wp.float64),
+            _arr(sin, wp.float64),
+            _arr(keep, wp.int32),
+            _arr(room, wp.float64),
+            *padded_geometry(scenes),
+            wp.zeros((n, nlink + 1), dtype=wp.vec2d, device="cpu"),
         ],
         outputs=[roomy, clear],
         device="cpu",
     )
-    return int(roomy.numpy()[0]), int(clear.numpy()[0])
+    return list(zip(roomy.numpy().tolist(), clear.numpy().tolist(), strict=True))
 
 
-def lay_route_zigzag(scene, steps, gaps, advance_angle: float, room: float, nangle: int):
-    """One scene's route zigzag (`lay_route`): heading indices (nlink,) into `nangle` equal
-    steps of the circle, or None where no gap lays every link. `steps`: the grid's route steps
-    to the goal (nx, ny), -1 where none; `gaps` [units], roomiest first; each link comes at least
-    sin(`advance_angle`) of its length nearer; turns stay under `room` [rad]."""
-    import math
+def search_folds(scene, angles, apart, turn_room, gap: float, fold_room: float) -> tuple[int, int]:
+    """`search_folds_batch` of one scene."""
+    return search_folds_batch([scene], [angles], [apart], [turn_room], [gap], fold_room)[0]
 
-    import numpy as np
 
-    theta = np.arange(nangle) * (2.0 * math.pi / nangle)
-    heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    n = scene.nlink
-    lengths = np.asarray(scene.link_length, float)
-    advance = np.array([float(x) * math.sin(advance_angle) for x in lengths])
-    nx, ny = np.shape(steps)
-    angle = wp.zeros((1, n), dtype=wp.int32, device="cpu")
-    laid = wp.zeros(1, dtype=wp.int32, device="cpu")
+_TABLES: dict = {}
+
+
+def _heading_table(nangle: int):
+    """(cos, sin) and the angle of each of `nangle` equal steps of the circle, as the host
+    computes them (made once)."""
+    if nangle not in _TABLES:
+        theta = np.arange(nangle) * (2.0 * math.pi / nangle)
+        heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+        _TABLES[nangle] = (_arr(heading, wp.vec2d), _arr(theta, wp.float64))
+    return _TABLES[nangle]
+
+
+def lay_route_zigzag_batch(scenes, steps, gaps, advance_angle: float, room: float, nangle: int) -> list:
+    """`lay_route` for many scenes in one launch: each scene's heading indices (nlink,) into
+    `nangle` equal steps of the circle, or None where no gap lays every link. steps[s]: scene
+    s's grid steps to the goal (nx, ny), -1 where none; gaps[s] [units], roomiest first; each
+    link comes at least sin(`advance_angle`) of its length nearer; turns stay under `room` [rad]."""
+    n = len(scenes)
+    if not n:
+        return []
+    nlink = max(sc.nlink for sc in scenes)
+    shapes = np.array([np.shape(x) for x in steps], np.int32)
+    grid = np.full((n, *shapes.max(axis=0)), -1, np.int32)
+    for k, x in enumerate(steps):
+        grid[k, : x.shape[0], : x.shape[1]] = x
+    lengths = [np.asarray(sc.link_length, float) for sc in scenes]
+    advance = [[float(x) * math.sin(advance_angle) for x in row] for row in lengths]
+    heading, theta = _heading_table(nangle)
+    angle = wp.zeros((n, nlink), dtype=wp.int32, device="cpu")
+    laid = wp.zeros(n, dtype=wp.int32, device="cpu")
     wp.launch(
         lay_route,
-        dim=1,
+        dim=n,
         inputs=[
-            _arr(scene.base, wp.vec2d, (1, 2)),
-            _arr(lengths, wp.float64, (1, n)),
-            _arr(advance, wp.float64, (1, n)),
-            _arr([n], wp.int32, (1,)),
-            _arr(steps, wp.int32, (1, nx, ny)),
-            _arr([nx, ny], wp.vec2i, (1, 2)),
-            _arr([scene.grid_spacing], wp.float64, (1,)),
-            _arr(scene.envelope_size, wp.vec2d, (1, 2)),
-            _arr(gaps, wp.float64, (1, len(gaps))),
-            _arr(heading, wp.vec2d, (nangle, 2)),
-            _arr(theta, wp.float64, (nangle,)),
+            _arr([sc.base for sc in scenes], wp.vec2d),
+            _arr(_padded(lengths, nlink), wp.float64),
+            _arr(_padded(advance, nlink), wp.float64),
+            _arr([sc.nlink for sc in scenes], wp.int32),
+            wp.array(grid, dtype=wp.int32, device="cpu"),
+            _arr(shapes, wp.vec2i),
+            _arr([sc.grid_spacing for sc in scenes], wp.float64),
+            _arr([sc.envelope_size for sc in scenes], wp.vec2d),
+            _arr(np.asarray(gaps, float).reshape(n, -1), wp.float64),
+            heading,
+            theta,
             float(room),
-            *_scene_inputs(scene),
-            wp.zeros((1, n + 1), dtype=wp.vec2d, device="cpu"),
+            *padded_geometry(scenes),
+            wp.zeros((n, nlink + 1), dtype=wp.vec2d, device="cpu"),
         ],
         outputs=[angle, laid],
         device="cpu",
     )
-    return angle.numpy()[0] if laid.numpy()[0] else None
+    out, ok = angle.numpy(), laid.numpy()
+    return [out[k, : sc.nlink].copy() if ok[k] else None for k, sc in enumerate(scenes)]
+
+
+def lay_route_zigzag(scene, steps, gaps, advance_angle: float, room: float, nangle: int):
+    """`lay_route_zigzag_batch` of one scene."""
+    return lay_route_zigzag_batch([scene], [steps], [gaps], advance_angle, room, nangle)[0]

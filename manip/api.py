@@ -17,7 +17,7 @@ from manip.control import RunResult
 from manip.evaluation import COLUMNS
 from manip.evaluation import evaluate as _evaluate
 from manip.field import FieldSettings
-from manip.generate import random_scene
+from manip.generate import random_scenes_made
 from manip.method import Method, parse_set, solve
 from manip.method import method as _method
 from manip.record import record_arrays, save_npz_atomic
@@ -32,8 +32,9 @@ def load_scene(path_or_name: str | Path) -> Scene:
 
 
 def random_scenes(n: int, seed: int = 0) -> list[Scene]:
-    """n seeded random obstacle fields, seeds seed .. seed + n - 1 (manip.generate.random_scene)."""
-    return [random_scene(seed + i) for i in range(n)]
+    """n seeded random obstacle fields, seeds seed .. seed + n - 1 (manip.generate.random_scene),
+    made together (manip.generate.random_scenes_made)."""
+    return random_scenes_made(range(seed, seed + n))
 
 
 def _how(how: str | Method, settings: Mapping | Sequence[str] | None) -> Method:

@@ -33,6 +33,7 @@ from tqdm import tqdm
 from manip.control import RunResult
 from manip.distributed import DaskChunks, process_peak_rss_mib
 from manip.field import FieldSettings, launch_pool
+from manip.generate import RandomFields
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
 from manip.method import Method, method, solve
@@ -179,7 +180,12 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
     return rows
 
 
-def _chunks(items: Iterable, size: int) -> Iterator[list]:
+def _chunks(items: Iterable, size: int) -> Iterator:
+    """`size` items at a time: slices of a RandomFields (made together, `make_scenes`), else lists."""
+    if isinstance(items, RandomFields):
+        for start in range(0, len(items), size):
+            yield items[start : start + size]
+        return
     chunk = []
     for item in items:
         chunk.append(item)
@@ -204,7 +210,7 @@ def run_chunk(
 ):
     """One chunk in one batch a stage: (run, its rows). Callables among `scenes` are made first.
     The same function runs a chunk here and on a Dask worker (manip/distributed.py)."""
-    made = [s() if callable(s) else s for s in scenes]
+    made = make_scenes(scenes)
     t0 = time.perf_counter()
     run = solve(made, how, field_settings, device=device, keep=keep)
     wall = time.perf_counter() - t0
@@ -222,10 +228,18 @@ def chunk_lanes(how: Method, field_settings: FieldSettings, device: str | None =
     return max(1, os.cpu_count() or 1)
 
 
+def make_scenes(items) -> list[Scene]:
+    """A chunk's scenes: a RandomFields made together (`RandomFields.scenes`), else each callable
+    called and each Scene as it is."""
+    if isinstance(items, RandomFields):
+        return items.scenes()
+    return [s() if callable(s) else s for s in items]
+
+
 def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep):
     """`run_chunk` of one chunk, its scenes made first while holding `making`."""
     with making:
-        made = [s() if callable(s) else s for s in items]
+        made = make_scenes(items)
     return run_chunk(made, how, field_settings, device=device, keep=keep)
 
 

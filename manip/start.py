@@ -111,19 +111,22 @@ def route_zigzag(
     (`lay_zigzag`'s rule, how far along = minus the distance to the goal, `route_distances`, at
     the nearest grid node as `Scene.node` picks it, clamped to the interior nodes). In open
     space that is a zigzag across the route; round an obstacle it follows the route;
-    straightening it releases the stored length. Laid by kernels/start.py in one launch, the
-    same angles bit for bit as `lay_zigzag(scene, route_along(scene))` (tests/test_start.py).
-    `free`: the scene's free nodes, `steps`: its grid steps to the goal
-    (`kernels.grid.grid_distances`), where already made."""
+    straightening it releases the stored length. Laid by kernels/start.py, the same angles bit
+    for bit as `lay_zigzag(scene, route_along(scene))` (tests/test_start.py). `free`: the
+    scene's free nodes, `steps`: its grid steps to the goal (`kernels.grid.grid_distances`),
+    where already made."""
     if steps is None:
         steps = grid_distances(free_nodes(scene) if free is None else free, scene.node(scene.goal))
-    gaps = [factor * scene.margin[1] for factor in ROUTE_GAPS]
+    return route_zigzags([scene], [steps])[0]
+
+
+def route_zigzags(scenes, steps) -> list:
+    """`route_zigzag` of many scenes in one launch, steps[s] scene s's grid steps to the goal."""
+    gaps = [[factor * sc.margin[1] for factor in ROUTE_GAPS] for sc in scenes]
     room = math.pi - 2.0 * control_kernels.FOLD_LIMIT
-    laid = start_kernels.lay_route_zigzag(scene, steps, gaps, ROUTE_ADVANCE, room, ROUTE_ANGLES)
-    if laid is None:
-        return None
+    laid = start_kernels.lay_route_zigzag_batch(scenes, steps, gaps, ROUTE_ADVANCE, room, ROUTE_ANGLES)
     theta = np.arange(ROUTE_ANGLES) * (2.0 * math.pi / ROUTE_ANGLES)
-    return theta[laid]
+    return [None if k is None else theta[k] for k in laid]
 
 
 def route_along(scene: Scene, free: np.ndarray | None = None):
@@ -208,16 +211,30 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
         if laid is not None:
             return laid
         shape = "across"
-    angles, apart = fold_candidates(scene, descent, shape)
-    turn = geometry.wrap_turn(angles[:, 1:] - angles[:, :-1])
-    room = np.pi - np.abs(turn).max(axis=-1, initial=0.0)
-    roomy, clear = start_kernels.search_folds(
-        scene, angles, apart, room, 2.0 * scene.margin[1], 2.0 * control_kernels.FOLD_LIMIT
-    )
-    pick = roomy if roomy >= 0 else clear
-    if pick < 0:
+    fold = default_starts([scene], [descent], shape)[0]
+    if fold is None:
         raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
-    return angles[pick]
+    return fold
+
+
+def default_starts(scenes, descents, shape: str) -> list:
+    """`default_start`'s fold (`shape` one of `FOLDS`) of many scenes, their candidates tested in
+    one launch; None where a scene has none."""
+    angles, apart, room = [], [], []
+    for scene, descent in zip(scenes, descents, strict=True):
+        a, keep = fold_candidates(scene, descent, shape)
+        turn = geometry.wrap_turn(a[:, 1:] - a[:, :-1])
+        angles.append(a)
+        apart.append(keep)
+        room.append(np.pi - np.abs(turn).max(axis=-1, initial=0.0))
+    gaps = [2.0 * sc.margin[1] for sc in scenes]
+    picks = start_kernels.search_folds_batch(
+        scenes, angles, apart, room, gaps, 2.0 * control_kernels.FOLD_LIMIT
+    )
+    return [
+        a[roomy if roomy >= 0 else clear] if max(roomy, clear) >= 0 else None
+        for a, (roomy, clear) in zip(angles, picks, strict=True)
+    ]
 
 
 def fold_search(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray | None:

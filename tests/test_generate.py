@@ -260,3 +260,22 @@ def test_random_fields_are_made_with_the_start_asked_for(tmp_path):
     out = tmp_path / "r.csv"
     args = ["batch", "--random", "2", "--random-start", "across", "--out", str(out), "--quiet"]
     assert main([*args, "--set", "stages=fast"]) == 0 and len(out.read_text().splitlines()) == 3
+
+
+def test_random_fields_made_together_are_the_scenes_made_one_at_a_time():
+    """`RandomFields.scenes` (one launch a search step for all the seeds still drawing) gives
+    each seed's scene exactly: the same file, the same numbers; the changes applied to each."""
+    from manip.generate import RandomFields, random_scenes_made
+
+    seeds = [*range(28, 36), 402, 433, 460]  # 31, 402, 433, 460: base and goal drawn again
+    together = random_scenes_made(seeds)  # after no route or no fold (460: 15 rounds)
+    for seed, scene in zip(seeds, together, strict=True):
+        alone = random_scene(seed)
+        assert scene.text == alone.text and scene.source == alone.source
+        np.testing.assert_array_equal(scene.initial, alone.initial)
+        np.testing.assert_array_equal(scene.link_length, alone.link_length)
+    fields = RandomFields(7, 5, changes={"grid": 60}, start="across")
+    made = fields[1:4].scenes()
+    assert [s.text for s in made] == [random_scene(s, start="across").text for s in (8, 9, 10)]
+    assert {s.grid for s in made} == {60}
+    assert random_scenes_made([]) == []
