@@ -14,8 +14,9 @@ What runs is `manip batch`'s `--method NAME --set KEY=VALUE` (manip.method.metho
 parse_set; the presets as such items: docs/presets.md), default the default method. The
 controller hook (--self-all) reaches the method's first stage.
 
-Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing (generation
-speed is reported on its own line). Each batch size runs the first N scenes through
+Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing, 250 made
+together (RandomFields.scenes, as `manip batch` makes them; the rate is reported on its own
+line, and with --generate-only against one scene at a time). Each batch size runs the first N scenes through
 `manip.method.solve` (fields + controllers + verifier) in chunks of at most 1000, as `manip
 batch` does; a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
 command. Peak RSS (ru_maxrss) is read after every size. --self-all: the verifier's self-contact
@@ -46,7 +47,7 @@ import time
 
 import warp as wp
 
-from manip.generate import random_scene
+from manip.generate import RandomFields, random_scene
 from manip.method import method, parse_set, solve
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -142,10 +143,23 @@ def main(argv=None) -> int:
         ap.error("--ab needs a baseline: --versus-method or --versus-set")
     sizes = [int(x) for x in args.sizes.split(",")]
     t0 = time.perf_counter()
-    scenes = [random_scene(seed) for seed in range(max(sizes))]
+    total = max(sizes)
+    scenes = [s for c in range(0, total, 250) for s in RandomFields(c, min(250, total - c)).scenes()]
     gen = time.perf_counter() - t0
-    print(f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread)")
+    print(
+        f"generated {len(scenes)} scenes in {gen:.1f} s ({len(scenes) / gen:.0f} scenes/s, one thread,"
+        " 250 made together as manip batch makes them)"
+    )
     if args.generate_only:
+        count = min(len(scenes), 500)
+        t0 = time.perf_counter()
+        alone = [random_scene(seed) for seed in range(count)]
+        one = time.perf_counter() - t0
+        assert all(a.text == b.text for a, b in zip(alone, scenes, strict=False))
+        print(
+            f"one at a time (random_scene): {count} in {one:.1f} s ({count / one:.0f} scenes/s);"
+            f" made together {one / count / (gen / len(scenes)):.2f}x as fast, the same files"
+        )
         return 0
     solve(scenes[:2], how)  # compile / warm
     if args.ab and versus:
