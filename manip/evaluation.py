@@ -247,8 +247,8 @@ def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -
     """Each chunk's rows, run in this process (records written, `on_chunk` called), in order:
     `chunk_lanes` chunks at a time, each made and run on a thread of its own (the kernels release
     the GIL), the next one queued behind them. The chunks' scenes are made one chunk at a time
-    (`_make_chunk`): the generator's many small launches, from two threads at once, wait on each
-    other (about 2x slower in all), while one chunk made beside another's run costs little."""
+    (`_make_chunk`), beside the other chunks' runs: the generator's launches from two threads at
+    once gain nothing (tools/bench_batch.py --generate-only)."""
     keep = records is not None or on_chunk is not None
     lanes = chunk_lanes(how, field_settings, device)
     if lanes > 1:  # one launch thread a chunk; every run is the same on any thread count

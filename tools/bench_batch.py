@@ -44,6 +44,7 @@ import argparse
 import resource
 import statistics
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import warp as wp
 
@@ -159,6 +160,19 @@ def main(argv=None) -> int:
         print(
             f"one at a time (random_scene): {count} in {one:.1f} s ({count / one:.0f} scenes/s);"
             f" made together {one / count / (gen / len(scenes)):.2f}x as fast, the same files"
+        )
+        parts = [RandomFields(c, 250) for c in range(0, 1000, 250)]
+        t0 = time.perf_counter()
+        for part in parts:
+            part.scenes()
+        serial = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(2) as pool:
+            list(pool.map(lambda part: part.scenes(), parts))
+        threaded = time.perf_counter() - t0
+        print(
+            f"1000 made 250 together: one thread {serial:.2f} s, two threads {threaded:.2f} s"
+            f" ({threaded / serial:.2f}x the time: why manip batch makes one chunk at a time)"
         )
         return 0
     solve(scenes[:2], how)  # compile / warm
