@@ -69,6 +69,36 @@ def _table(head: str, rows: list[tuple[str, ...]]) -> list[str]:
     return ["  " + "  ".join(str(c).rjust(w) for c, w in zip(r, widths, strict=True)) for r in cells]
 
 
+def stage_time(columns: dict[str, np.ndarray], ok: np.ndarray) -> list[tuple[str, int, int, float]]:
+    """Where the default method's time went: for each stage with a `<stage>_s` column that some
+    row entered, (stage, scenes that entered it, scenes it reached with no collision, seconds:
+    the rows' shares of its wall time summed), in the method's order."""
+    from manip.method import STAGE_NAMES
+
+    out = []
+    for st in STAGE_NAMES:
+        t = columns.get(f"{st}_s")
+        if t is None or t.dtype.kind != "f":
+            continue
+        entered = np.isfinite(t)
+        if entered.any():
+            won = int((ok & (columns["stage"] == st)).sum()) if "stage" in columns else 0
+            out.append((st, int(entered.sum()), won, float(t[entered].sum())))
+    return out
+
+
+def _stage_time(columns, ok) -> list[str]:
+    rows = stage_time(columns, ok)
+    total = sum(r[3] for r in rows)
+    if not rows or total <= 0:
+        return []
+    lines = ["time by stage (each row's share of the stage's wall time, summed):"]
+    return lines + _table(
+        "stage|entered|reached there|seconds|share %",
+        [(st, n, won, f"{sec:.2f}", f"{100 * sec / total:.1f}") for st, n, won, sec in rows],
+    )
+
+
 def summary(columns: dict[str, np.ndarray], metadata: dict, name: str) -> str:
     for key in NEEDED:
         if key not in columns:
@@ -98,6 +128,8 @@ def summary(columns: dict[str, np.ndarray], metadata: dict, name: str) -> str:
         if key in columns:
             lines.append(f"{title}:")
             lines += _table(f"{key}|scenes|reach %", _groups(columns[key], ok))
+        if key == "stage":
+            lines += _stage_time(columns, ok)
     for key in sorted(k for k in columns if k.startswith("route_")):
         x = columns[key]
         if x.dtype.kind not in "if":

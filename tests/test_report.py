@@ -155,6 +155,33 @@ def test_report_counts_reach_stages_measures_and_collisions(tmp_path, capsys):
     assert lines[-1].startswith("throughput: 0.6 s inside the batched runs, 100 runs/s per process")
 
 
+def test_report_says_where_the_default_methods_time_went(tmp_path, capsys):
+    """Each stage's scenes entered (its `<stage>_s` cell filled), scenes reached there and
+    seconds (the cells summed), in the method's order, with its share of the whole."""
+    rows = []
+    for i in range(10):  # all enter fast; 2..9 persist; 6..9 plan; plan reaches 6, 7
+        stage = "fast" if i < 2 else ("persist" if i < 6 else "plan")
+        rows.append(
+            {
+                "scene": f"s{i}", "reached": int(i < 8), "collided": 0, "stage": stage,
+                "fast_s": "0.1", "persist_s": "" if i < 2 else "0.2", "plan_s": "" if i < 6 else "1.5",
+                "variants_s": "",
+            }
+        )  # fmt: skip
+    with table_writer(tmp_path / "t.csv", list(rows[0])) as table:
+        table.write(rows)
+    assert main(["report", str(tmp_path / "t.csv")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    at = lines.index("time by stage (each row's share of the stage's wall time, summed):")
+    assert [ln.split() for ln in lines[at + 1 : at + 5]] == [
+        ["stage", "entered", "reached", "there", "seconds", "share", "%"],
+        ["fast", "10", "2", "1.00", "11.6"],  # of 8.6 s in all
+        ["persist", "8", "4", "1.60", "18.6"],
+        ["plan", "4", "2", "6.00", "69.8"],
+    ]
+    assert not any(ln.split()[:1] == ["variants"] for ln in lines)  # a stage none entered
+
+
 def test_report_plot_draws_the_batch_figure(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     with table_writer(tmp_path / "t.parquet", HAND_COLUMNS) as table:
