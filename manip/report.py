@@ -72,11 +72,11 @@ def _table(head: str, rows: list[tuple[str, ...]]) -> list[str]:
 def stage_time(columns: dict[str, np.ndarray], ok: np.ndarray) -> list[tuple[str, int, int, float]]:
     """Where the default method's time went: for each stage with a `<stage>_s` column that some
     row entered, (stage, scenes that entered it, scenes it reached with no collision, seconds:
-    the rows' shares of its wall time summed), in the method's order."""
-    from manip.method import STAGE_NAMES
+    the rows' shares of its wall time summed), in the order the default method runs them."""
+    from manip.method import DEFAULT_STAGES, STAGE_NAMES
 
     out = []
-    for st in STAGE_NAMES:
+    for st in (*DEFAULT_STAGES, *(x for x in STAGE_NAMES if x not in DEFAULT_STAGES)):
         t = columns.get(f"{st}_s")
         if t is None or t.dtype.kind != "f":
             continue
