@@ -38,7 +38,8 @@ def main(argv=None) -> int:
     total = sum(r[3] for r in rows)
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4))
     left.bar([i - 0.2 for i in x], [r[1] for r in rows], 0.4, label="entered", color="#9ab")
-    left.bar([i + 0.2 for i in x], [r[2] or float("nan") for r in rows], 0.4, label="reached there", color="#357")
+    won = [r[2] or float("nan") for r in rows]  # none reached: no bar (a log scale)
+    left.bar([i + 0.2 for i in x], won, 0.4, label="reached there", color="#357")
     for i, r in zip(x, rows, strict=True):
         if not r[2]:
             left.text(i + 0.2, 1, "0", ha="center", va="bottom")
