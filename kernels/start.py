@@ -11,8 +11,9 @@ first heading. The gaps are tried roomiest first until one lays every link.
 order, the first that keeps a gap from everything (and, where asked, whose links keep it from
 each other and whose turns keep room from folded), else the first that touches nothing.
 
-Every test here is `manip.geometry`'s, operation for operation, in float64 with no fused
-multiply-adds (`fuse_fp` off), on the host's own cos/sin tables: the angles laid are those of
+Every test here is `manip.geometry`'s, operation for operation (the segment tests are the
+rasterizer's, kernels/field.py, compiled here), in float64 with no fused multiply-adds
+(`fuse_fp` off), on the host's own cos/sin tables: the angles laid are those of
 `manip.start.lay_zigzag` bit for bit (tests/test_start.py compares them). Nothing here knows
 files, viewers or the controller.
 """
@@ -24,6 +25,7 @@ import math
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
+from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
 from manip.kernels.grid import padded_geometry
 
 wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
@@ -45,66 +47,6 @@ def _steps_at(point: wp.vec2d, steps: wp.array3d(dtype=wp.int32), sid: int, shap
     i = int(wp.floor(point[0] / h + wp.float64(0.5)))
     j = int(wp.floor(point[1] / h + wp.float64(0.5)))
     return steps[sid, wp.clamp(i, 1, shape[0] - 2), wp.clamp(j, 1, shape[1] - 2)]
-
-
-@wp.func
-def _frame(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, c: wp.float64, s: wp.float64):
-    """`manip.geometry.to_ellipse_frame`."""
-    d0 = p[0] - center[0]
-    d1 = p[1] - center[1]
-    return wp.vec2d((c * d0 + s * d1) / radii[0], (-s * d0 + c * d1) / radii[1])
-
-
-@wp.func
-def _hits_ellipse(p: wp.vec2d, q: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, c: wp.float64, s: wp.float64):
-    """`manip.geometry.segment_hits_ellipse`: the closed segment meets the closed ellipse."""
-    a = _frame(p, center, radii, c, s)
-    b = _frame(q, center, radii, c, s)
-    d0 = b[0] - a[0]
-    d1 = b[1] - a[1]
-    dd = d0 * d0 + d1 * d1
-    t = wp.float64(0.0)
-    if dd > wp.float64(0.0):
-        t = -(a[0] * d0 + a[1] * d1) / dd
-    t = wp.clamp(t, wp.float64(0.0), wp.float64(1.0))
-    x = a[0] + t * d0
-    y = a[1] + t * d1
-    return x * x + y * y <= wp.float64(1.0)
-
-
-@wp.func
-def _orient(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-
-
-@wp.func
-def _on_segment(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (
-        wp.min(a[0], b[0]) <= c[0]
-        and c[0] <= wp.max(a[0], b[0])
-        and wp.min(a[1], b[1]) <= c[1]
-        and c[1] <= wp.max(a[1], b[1])
-    )
-
-
-@wp.func
-def _hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    """`manip.geometry.segment_hits_segment`."""
-    zero = wp.float64(0.0)
-    d1 = _orient(a, b, p)
-    d2 = _orient(a, b, q)
-    d3 = _orient(p, q, a)
-    d4 = _orient(p, q, b)
-    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
-        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
-    ):
-        return True
-    return (
-        (d1 == zero and _on_segment(a, b, p))
-        or (d2 == zero and _on_segment(a, b, q))
-        or (d3 == zero and _on_segment(p, q, a))
-        or (d4 == zero and _on_segment(p, q, b))
-    )
 
 
 @wp.func
@@ -156,12 +98,12 @@ def _clear(
         for o in range(nobstacle):
             r = obstacle_radii[sid, o]
             rot = obstacle_rotation[sid, o]
-            if _hits_ellipse(p, q, obstacle_center[sid, o], wp.vec2d(r[0] + gap, r[1] + gap), rot[0], rot[1]):
+            if _segment_hits_ellipse(p, q, obstacle_center[sid, o], wp.vec2d(r[0] + gap, r[1] + gap), rot):
                 return False
         for m in range(nwall):
             a = wall_start[sid, m]
             b = wall_end[sid, m]
-            if _hits_segment(p, q, a, b):
+            if _segment_hits_segment(p, q, a, b):
                 return False
             if gap > wp.float64(0.0) and _ends_distance(p, q, a, b) < gap:
                 return False
@@ -231,7 +173,7 @@ def first_fold(
                     a = joints[sid, j]
                     b = joints[sid, j + 1]
                     d = zero
-                    if not _hits_segment(p, q, a, b):
+                    if not _segment_hits_segment(p, q, a, b):
                         d = _ends_distance(p, q, a, b)
                     least = wp.min(least, d)
             folds_ok = turn_room[sid, c] > fold_room
@@ -335,14 +277,14 @@ def lay_route(
                     r = obstacle_radii[sid, o]
                     rot = obstacle_rotation[sid, o]
                     grown = wp.vec2d(r[0] + gap, r[1] + gap)
-                    if _hits_ellipse(p, q, obstacle_center[sid, o], grown, rot[0], rot[1]):
+                    if _segment_hits_ellipse(p, q, obstacle_center[sid, o], grown, rot):
                         clear = False
                     o += 1
                 m = int(0)
                 while clear and m < nwall[sid]:
                     a0 = wall_start[sid, m]
                     b0 = wall_end[sid, m]
-                    if _hits_segment(p, q, a0, b0):
+                    if _segment_hits_segment(p, q, a0, b0):
                         clear = False
                     elif gap > zero and _ends_distance(p, q, a0, b0) < gap:
                         clear = False
@@ -352,7 +294,7 @@ def lay_route(
                     a1 = joints[sid, e]
                     b1 = joints[sid, e + 1]
                     dist = zero
-                    if not _hits_segment(p, q, a1, b1):
+                    if not _segment_hits_segment(p, q, a1, b1):
                         dist = _ends_distance(p, q, a1, b1)
                     if not (dist > gap):
                         clear = False
