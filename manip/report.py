@@ -1,7 +1,8 @@
 """`manip report RESULTS`: a results table (CSV or Parquet) summarised, and its reach figure.
 
 Reach is a scene reached with no collision. The summary gives reach overall and by stage
-(where the table has a `stage` column), against each environment measure (the `route_*`
+(where the table has a `stage` column) with the time each of the default method's stages
+took (its `<stage>_s` column, `stage_time`), against each environment measure (the `route_*`
 columns: the field's descent line, SPEC §7) and the link count, the collisions the exact
 verifier found, and the throughput (the rows' `wall_s`: time inside the batched runs; a
 Parquet file's metadata adds the batch's whole time). Only the columns named here are needed;
