@@ -144,7 +144,7 @@ def _parser() -> argparse.ArgumentParser:
         "--chunk",
         type=_positive_int,
         default=250,
-        help="scenes a batch (default 250: bounds memory)",
+        help="scenes a batch (default 250: bounds memory; on the CPU one chunk a core runs at once)",
     )
     _add_device_flags(b, " the watched scenes")
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
