@@ -243,7 +243,7 @@ def random_scene_toml(
 
 
 def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "route") -> tuple[str, Scene]:
-    """A seeded random obstacle field .
+    """A seeded random obstacle field.
 
     Envelope W, H ~ U[400, 1000] each (or `size`); k ~ U{0..nobstacle_max} ellipses with centres
     uniform in the envelope, semi-axes ~ U[0.02, 0.15] x max(W, H) each, angle ~ U[0, pi);
