@@ -123,49 +123,28 @@ def scene_geometry(scene, device: str = "cpu") -> tuple[wp.array, ...]:
     )
 
 
-def padded_geometry(scenes, device: str = "cpu") -> list[wp.array]:
-    """Many scenes' obstacles and walls, padded to the most of any: centres, semi-axes, (cos,
-    sin) of each angle (nscene, nobstacle_max), the counts (nscene,), wall starts and ends
-    (nscene, nwall_max), the counts (the batched kernels' inputs)."""
-    n = len(scenes)
-    no = max((len(sc.obstacle_center) for sc in scenes), default=0)
-    nw = max((len(sc.wall_start) for sc in scenes), default=0)
-    parts = {k: np.zeros((n, m, 2)) for k, m in (("c", no), ("r", no), ("q", no), ("a", nw), ("b", nw))}
-    parts["r"][:] = 1.0  # unused slots: unit semi-axes (never read)
-    for s, sc in enumerate(scenes):
-        k, m = len(sc.obstacle_center), len(sc.wall_start)
-        parts["c"][s, :k], parts["r"][s, :k] = sc.obstacle_center, sc.obstacle_radii
-        parts["q"][s, :k] = np.stack([np.cos(sc.obstacle_angle), np.sin(sc.obstacle_angle)], axis=-1)
-        parts["a"][s, :m], parts["b"][s, :m] = sc.wall_start, sc.wall_end
-
-    def vec(key):
-        return wp.array(parts[key], dtype=wp.vec2d, device=device)
-
-    def count(values):
-        return wp.array(np.array(values, np.int32), dtype=wp.int32, device=device)
-
+def batch_geometry(batch) -> list[wp.array]:
+    """A CPU SceneBatch's obstacles and walls as the batched kernels take them: centres,
+    semi-axes, (cos, sin) of each angle (the host's NumPy values, as manip.geometry computes
+    them), counts, wall starts, wall ends, counts."""
+    angle = batch.obstacle_angle.numpy()
+    rotation = wp.array(np.stack([np.cos(angle), np.sin(angle)], axis=-1), dtype=wp.vec2d, device="cpu")
     return [
-        vec("c"), vec("r"), vec("q"), count([len(sc.obstacle_center) for sc in scenes]),
-        vec("a"), vec("b"), count([len(sc.wall_start) for sc in scenes]),
+        batch.obstacle_center, batch.obstacle_radii, rotation, batch.nobstacle,
+        batch.wall_start, batch.wall_end, batch.nwall,
     ]  # fmt: skip
 
 
-def free_nodes_batch(scenes) -> list[np.ndarray]:
-    """Each scene's free grid nodes (nx, ny) as `_free_nodes` defines them, in one launch."""
-    shapes = np.array([sc.grid_shape for sc in scenes], np.int32).reshape(-1, 2)
-    nx, ny = shapes.max(axis=0) if len(shapes) else (0, 0)
-    out = wp.zeros((len(scenes), int(nx), int(ny)), dtype=wp.uint8, device="cpu")
-    if not len(scenes):
-        return []
+def free_nodes_batch(batch) -> list[np.ndarray]:
+    """Each scene's free grid nodes (nx, ny) of a CPU SceneBatch, as `_free_nodes` defines them,
+    in one launch."""
+    shapes = batch.grid_shape_np
+    nx, ny = (int(x) for x in shapes.max(axis=0))
+    out = wp.zeros((batch.nscene, nx, ny), dtype=wp.uint8, device="cpu")
     wp.launch(
         _free_nodes,
         dim=out.shape,
-        inputs=[
-            wp.array(np.array([sc.grid_spacing for sc in scenes], float), dtype=wp.float64, device="cpu"),
-            wp.array(np.array([sc.envelope_size for sc in scenes], float), dtype=wp.vec2d, device="cpu"),
-            wp.array(shapes, dtype=wp.vec2i, device="cpu"),
-            *padded_geometry(scenes),
-        ],
+        inputs=[batch.grid_spacing, batch.envelope_size, batch.grid_shape, *batch_geometry(batch)],
         outputs=[out],
         device="cpu",
     )
@@ -175,7 +154,9 @@ def free_nodes_batch(scenes) -> list[np.ndarray]:
 
 def free_nodes(scene) -> np.ndarray:
     """The scene's free grid nodes (nx, ny) as `_free_nodes` defines them."""
-    return free_nodes_batch([scene])[0]
+    from manip.batch import SceneBatch
+
+    return free_nodes_batch(SceneBatch([scene], "cpu"))[0]
 
 
 def _run_bfs(free: Sequence[np.ndarray], start, end) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -26,7 +26,7 @@ import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
-from manip.kernels.grid import padded_geometry
+from manip.kernels.grid import batch_geometry
 
 wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
 
@@ -316,25 +316,14 @@ def _arr(x, dtype):
     return wp.array(np.asarray(x, kind), dtype=dtype, device="cpu")
 
 
-def _padded(rows, width: int, fill=0.0) -> np.ndarray:
-    """Ragged rows (each (k, ...)) as one array (nrow, width, ...), `fill` beyond each row."""
-    first = np.asarray(rows[0], float)
-    out = np.full((len(rows), width, *first.shape[1:]), fill)
-    for r, row in enumerate(rows):
-        out[r, : len(row)] = row
-    return out
-
-
-def search_folds_batch(scenes, angles, apart, turn_room, gaps, fold_room: float) -> list[tuple[int, int]]:
-    """`first_fold` for many scenes in one launch: scene s's candidates angles[s] (absolute
+def search_folds_batch(batch, angles, apart, turn_room, gaps, fold_room: float) -> list[tuple[int, int]]:
+    """`first_fold` for a CPU SceneBatch in one launch: scene s's candidates angles[s] (absolute
     angles (ncandidate, nlink)), whether each must keep its links apart (apart[s]), pi less each
     one's largest |turn| (turn_room[s]), its roomy gap gaps[s]. Returns (first roomy, first
     clear) candidate of each scene, -1 where none."""
-    n = len(scenes)
-    if not n:
-        return []
-    nlink = max(sc.nlink for sc in scenes)
+    n, nlink = batch.nscene, batch.nlink_max
     nc = max(len(a) for a in angles)
+    # padding beyond a scene's own candidates and links is never read (their counts bound the loops)
     cos = np.zeros((n, nc, nlink))
     sin = np.zeros((n, nc, nlink))
     keep = np.zeros((n, nc), np.int32)
@@ -343,36 +332,21 @@ def search_folds_batch(scenes, angles, apart, turn_room, gaps, fold_room: float)
         a = np.asarray(a, float)
         cos[k, : len(a), : a.shape[1]], sin[k, : len(a), : a.shape[1]] = np.cos(a), np.sin(a)
         keep[k, : len(a)], room[k, : len(a)] = apart[k], turn_room[k]
-    # padding beyond a scene's own candidates and links is never read (their counts bound the loops)
     roomy = wp.zeros(n, dtype=wp.int32, device="cpu")
     clear = wp.zeros(n, dtype=wp.int32, device="cpu")
     wp.launch(
         first_fold,
         dim=n,
         inputs=[
-            _arr([sc.base for sc in scenes], wp.vec2d),
-            _arr(_padded([sc.link_length for sc in scenes], nlink), wp.float64),
-            _arr([sc.nlink for sc in scenes], wp.int32),
-            _arr([len(a) for a in angles], wp.int32),
-            _arr([sc.envelope_size for sc in scenes], wp.vec2d),
-            _arr(gaps, wp.float64),
-            float(fold_room),
-            _arr(cos, wp.float64),
-            _arr(sin, wp.float64),
-            _arr(keep, wp.int32),
-            _arr(room, wp.float64),
-            *padded_geometry(scenes),
+            batch.base, batch.link_length, batch.nlink, _arr([len(a) for a in angles], wp.int32),
+            batch.envelope_size, _arr(gaps, wp.float64), float(fold_room), _arr(cos, wp.float64),
+            _arr(sin, wp.float64), _arr(keep, wp.int32), _arr(room, wp.float64), *batch_geometry(batch),
             wp.zeros((n, nlink + 1), dtype=wp.vec2d, device="cpu"),
         ],
         outputs=[roomy, clear],
         device="cpu",
-    )
+    )  # fmt: skip
     return list(zip(roomy.numpy().tolist(), clear.numpy().tolist(), strict=True))
-
-
-def search_folds(scene, angles, apart, turn_room, gap: float, fold_room: float) -> tuple[int, int]:
-    """`search_folds_batch` of one scene."""
-    return search_folds_batch([scene], [angles], [apart], [turn_room], [gap], fold_room)[0]
 
 
 _TABLES: dict = {}
@@ -388,50 +362,32 @@ def _heading_table(nangle: int):
     return _TABLES[nangle]
 
 
-def lay_route_zigzag_batch(scenes, steps, gaps, advance_angle: float, room: float, nangle: int) -> list:
-    """`lay_route` for many scenes in one launch: each scene's heading indices (nlink,) into
+def lay_route_zigzag_batch(batch, steps, gaps, advance_angle: float, room: float, nangle: int) -> list:
+    """`lay_route` for a CPU SceneBatch in one launch: each scene's heading indices (nlink,) into
     `nangle` equal steps of the circle, or None where no gap lays every link. steps[s]: scene
     s's grid steps to the goal (nx, ny), -1 where none; gaps[s] [units], roomiest first; each
     link comes at least sin(`advance_angle`) of its length nearer; turns stay under `room` [rad]."""
-    n = len(scenes)
-    if not n:
-        return []
-    nlink = max(sc.nlink for sc in scenes)
+    n = batch.nscene
     shapes = np.array([np.shape(x) for x in steps], np.int32)
     grid = np.full((n, *shapes.max(axis=0)), -1, np.int32)
     for k, x in enumerate(steps):
         grid[k, : x.shape[0], : x.shape[1]] = x
-    lengths = [np.asarray(sc.link_length, float) for sc in scenes]
-    advance = [[float(x) * math.sin(advance_angle) for x in row] for row in lengths]
+    advance = batch.link_length.numpy() * math.sin(advance_angle)
     heading, theta = _heading_table(nangle)
-    angle = wp.zeros((n, nlink), dtype=wp.int32, device="cpu")
+    angle = wp.zeros((n, batch.nlink_max), dtype=wp.int32, device="cpu")
     laid = wp.zeros(n, dtype=wp.int32, device="cpu")
     wp.launch(
         lay_route,
         dim=n,
         inputs=[
-            _arr([sc.base for sc in scenes], wp.vec2d),
-            _arr(_padded(lengths, nlink), wp.float64),
-            _arr(_padded(advance, nlink), wp.float64),
-            _arr([sc.nlink for sc in scenes], wp.int32),
-            wp.array(grid, dtype=wp.int32, device="cpu"),
-            _arr(shapes, wp.vec2i),
-            _arr([sc.grid_spacing for sc in scenes], wp.float64),
-            _arr([sc.envelope_size for sc in scenes], wp.vec2d),
-            _arr(np.asarray(gaps, float).reshape(n, -1), wp.float64),
-            heading,
-            theta,
-            float(room),
-            *padded_geometry(scenes),
-            wp.zeros((n, nlink + 1), dtype=wp.vec2d, device="cpu"),
+            batch.base, batch.link_length, _arr(advance, wp.float64), batch.nlink,
+            wp.array(grid, dtype=wp.int32, device="cpu"), _arr(shapes, wp.vec2i), batch.grid_spacing,
+            batch.envelope_size, _arr(np.asarray(gaps, float).reshape(n, -1), wp.float64), heading, theta,
+            float(room), *batch_geometry(batch),
+            wp.zeros((n, batch.nlink_max + 1), dtype=wp.vec2d, device="cpu"),
         ],
         outputs=[angle, laid],
         device="cpu",
-    )
+    )  # fmt: skip
     out, ok = angle.numpy(), laid.numpy()
-    return [out[k, : sc.nlink].copy() if ok[k] else None for k, sc in enumerate(scenes)]
-
-
-def lay_route_zigzag(scene, steps, gaps, advance_angle: float, room: float, nangle: int):
-    """`lay_route_zigzag_batch` of one scene."""
-    return lay_route_zigzag_batch([scene], [steps], [gaps], advance_angle, room, nangle)[0]
+    return [out[k, : sc.nlink].copy() if ok[k] else None for k, sc in enumerate(batch.scenes)]

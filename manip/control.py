@@ -49,7 +49,7 @@ from manip.kernels.types import (
 )
 from manip.plan import PlanSettings
 from manip.scene import Scene
-from manip.start import SHAPES, StartError, default_start  # noqa: F401  (StartError: also manip.control.StartError)
+from manip.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.StartError)
 
 STATUS = {
     control_kernels.RUNNING: "running",
@@ -443,17 +443,18 @@ class Controller:
         nl = batch.nlink_max
         scenes = batch.scenes
 
-        # Start: the scene's own, the caller's, or the default fold (`settings.start`).
-        starts = []
-        base_points = np.array([[sc.base + 1e-9] for sc in scenes])
-        _, grad = field.sample(base_points)
-        for sceneid, sc in enumerate(scenes):
-            given = initial[sceneid] if initial is not None else None
-            if given is None:
-                given = sc.initial
-            if given is None:
-                given = default_start(sc, -grad[sceneid, 0], opt.start)
-            starts.append(np.asarray(given, np.float64))
+        # Start: the caller's, the scene's own, or the default start (`settings.start`).
+        starts = [initial[sceneid] if initial is not None else None for sceneid in range(n)]
+        starts = [sc.initial if given is None else given for sc, given in zip(scenes, starts, strict=True)]
+        laid = [sceneid for sceneid, given in enumerate(starts) if given is None]
+        if laid:  # every default start of the batch, each search in one launch for them all
+            _, grad = field.sample(np.array([[sc.base + 1e-9] for sc in scenes]))  # every scene's row
+            made = default_starts([scenes[k] for k in laid], [-grad[k, 0] for k in laid], opt.start)
+            for k, given in zip(laid, made, strict=True):
+                if given is None:
+                    raise no_start(scenes[k])
+                starts[k] = given
+        starts = [np.asarray(given, np.float64) for given in starts]
         self.initial = starts
         angle = np.zeros((n, nl))
         for sceneid, a in enumerate(starts):

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from manip import geometry
+from manip.batch import SceneBatch
 from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances_batch, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
 from manip.start import default_starts, lay_zigzag, route_zigzags
@@ -329,7 +330,7 @@ def _random_batch(
     todo = list(range(len(seeds)))
     while todo:
         probes = [draws[k].next_probe() for k in todo]
-        free = free_nodes_batch(probes)  # the final scenes' too: only the links differ
+        free = free_nodes_batch(SceneBatch(probes, "cpu"))  # the final scenes' too: only the links differ
         steps = grid_distances_batch(free, [p.node(p.goal) for p in probes])  # route length and zigzag
         routed = []
         for k, probe, st in zip(todo, probes, steps, strict=True):
@@ -344,8 +345,9 @@ def _random_batch(
             [s for _, s, _, _ in routed], [s.goal - s.base for _, s, _, _ in routed], "across"
         )
         fold_found = [(r, f) for r, f in zip(routed, folds, strict=True) if f is not None]  # none: draw again
-        laid = route_zigzags([r[1] for r, _ in fold_found], [r[3] for r, _ in fold_found])
-        if start != "route":
+        if start == "route":
+            laid = route_zigzags([r[1] for r, _ in fold_found], [r[3] for r, _ in fold_found])
+        else:
             laid = [None] * len(fold_found)
         for ((k, sized, link, _), fold), zigzag in zip(fold_found, laid, strict=True):
             text, scene = draws[k].scene(sized, link, fold if zigzag is None else zigzag)

@@ -13,9 +13,10 @@ import math
 import numpy as np
 
 from manip import geometry
+from manip.batch import SceneBatch
 from manip.kernels import control as control_kernels
 from manip.kernels import start as start_kernels
-from manip.kernels.grid import free_nodes, grid_distances
+from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances, grid_distances_batch
 from manip.scene import Scene
 
 FOLDS = {
@@ -115,16 +116,22 @@ def route_zigzag(
     for bit as `lay_zigzag(scene, route_along(scene))` (tests/test_start.py). `free`: the
     scene's free nodes, `steps`: its grid steps to the goal (`kernels.grid.grid_distances`),
     where already made."""
+    if steps is None and free is not None:
+        steps = grid_distances(free, scene.node(scene.goal))
+    return route_zigzags([scene], None if steps is None else [steps])[0]
+
+
+def route_zigzags(scenes, steps=None) -> list:
+    """`route_zigzag` of many scenes, each step in one launch; steps[s]: scene s's grid steps to
+    the goal where already made."""
+    if not scenes:
+        return []
+    batch = SceneBatch(scenes, "cpu")
     if steps is None:
-        steps = grid_distances(free_nodes(scene) if free is None else free, scene.node(scene.goal))
-    return route_zigzags([scene], [steps])[0]
-
-
-def route_zigzags(scenes, steps) -> list:
-    """`route_zigzag` of many scenes in one launch, steps[s] scene s's grid steps to the goal."""
+        steps = grid_distances_batch(free_nodes_batch(batch), [sc.node(sc.goal) for sc in scenes])
     gaps = [[factor * sc.margin[1] for factor in ROUTE_GAPS] for sc in scenes]
     room = math.pi - 2.0 * control_kernels.FOLD_LIMIT
-    laid = start_kernels.lay_route_zigzag_batch(scenes, steps, gaps, ROUTE_ADVANCE, room, ROUTE_ANGLES)
+    laid = start_kernels.lay_route_zigzag_batch(batch, steps, gaps, ROUTE_ADVANCE, room, ROUTE_ANGLES)
     theta = np.arange(ROUTE_ANGLES) * (2.0 * math.pi / ROUTE_ANGLES)
     return [None if k is None else theta[k] for k in laid]
 
@@ -206,35 +213,45 @@ def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = 
     folded. The candidates are `fold_candidates`; kernels/start.py `first_fold` tests them in
     one launch, exactly as `fold_search` does (tests/test_start.py).
     """
+    start = default_starts([scene], [descent], shape)[0]
+    if start is None:
+        raise no_start(scene)
+    return start
+
+
+def no_start(scene: Scene) -> StartError:
+    """The error of a scene that gives no start where no default one touches nothing."""
+    return StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
+
+
+def default_starts(scenes, descents, shape: str = "along") -> list:
+    """`default_start` of many scenes, each search in one launch for them all (the route
+    zigzags, then the folds of the scenes left); None where a scene has none."""
+    out: list = [None] * len(scenes)
+    if not scenes:
+        return out
     if shape == "route":
-        laid = route_zigzag(scene)
-        if laid is not None:
-            return laid
+        out = route_zigzags(scenes)
         shape = "across"
-    fold = default_starts([scene], [descent], shape)[0]
-    if fold is None:
-        raise StartError(f"{scene.source}: arm.initial: no collision-free default start; give one")
-    return fold
-
-
-def default_starts(scenes, descents, shape: str) -> list:
-    """`default_start`'s fold (`shape` one of `FOLDS`) of many scenes, their candidates tested in
-    one launch; None where a scene has none."""
+    todo = [k for k in range(len(scenes)) if out[k] is None]
+    if not todo:
+        return out
     angles, apart, room = [], [], []
-    for scene, descent in zip(scenes, descents, strict=True):
-        a, keep = fold_candidates(scene, descent, shape)
+    for k in todo:
+        a, keep = fold_candidates(scenes[k], descents[k], shape)
         turn = geometry.wrap_turn(a[:, 1:] - a[:, :-1])
         angles.append(a)
         apart.append(keep)
         room.append(np.pi - np.abs(turn).max(axis=-1, initial=0.0))
-    gaps = [2.0 * sc.margin[1] for sc in scenes]
+    left = [scenes[k] for k in todo]
     picks = start_kernels.search_folds_batch(
-        scenes, angles, apart, room, gaps, 2.0 * control_kernels.FOLD_LIMIT
-    )
-    return [
-        a[roomy if roomy >= 0 else clear] if max(roomy, clear) >= 0 else None
-        for a, (roomy, clear) in zip(angles, picks, strict=True)
-    ]
+        SceneBatch(left, "cpu"), angles, apart, room, [2.0 * sc.margin[1] for sc in left],
+        2.0 * control_kernels.FOLD_LIMIT,
+    )  # fmt: skip
+    for k, a, (roomy, clear) in zip(todo, angles, picks, strict=True):
+        pick = roomy if roomy >= 0 else clear
+        out[k] = a[pick] if pick >= 0 else None
+    return out
 
 
 def fold_search(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray | None:
