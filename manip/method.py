@@ -675,12 +675,6 @@ def plan_scenes(
                     )
         if not items:
             break
-        # fields of one grid size side by side: a relaxation group sweeps its largest lane's
-        # grid (each lane's values are its own whatever its neighbours); ties keep this order
-        order = sorted(range(len(items)), key=lambda k: tuple(batch_scenes[k].grid_shape))
-        items, batch_scenes, shapes, widths, names = (
-            [x[k] for k in order] for x in (items, batch_scenes, shapes, widths, names)
-        )
         route, field = route_field(batch_scenes, shapes, widths, field_settings, device)
         ctl = Controller(route, field, control, initial=[starts[i] for i, _ in items])
         for _ in ctl.run(keep=True, stop=_beaten([i for i, _ in items])):
@@ -690,8 +684,8 @@ def plan_scenes(
             mine = [k for k, (j, _) in enumerate(items) if j == i]
             variants[i] += len(mine)
             good = [k for k in mine if runs[k].reached and not runs[k].collided]
-            if good:  # the fewest increments, ties to the configuration's first variant
-                best = min(good, key=lambda k: (runs[k].increments, order[k]))
+            if good:
+                best = min(good, key=lambda k: runs[k].increments)
                 r = dataclasses.replace(runs[best], scene=scenes[i])
                 plans[i] = Plan(
                     True, r, names[best], found[i], variants[i], time.perf_counter() - t0, items[best][1]
