@@ -10,7 +10,6 @@ from manip.generate import _route_from, grid_route_length, hairpin, mirror, rand
 from manip.scene import load_scene, packaged_scene_path
 from manip.start import (
     FOLDS,
-    ROUTE_ANGLES,
     default_start,
     fold_candidates,
     fold_search,
@@ -79,17 +78,20 @@ def test_fold_candidates_are_the_folds_one_by_one():
 
 
 def test_one_search_from_the_goal_gives_the_route_length():
+    """`_route_from` (the steps of one search from the goal) against a search from the node,
+    from free nodes and from nodes inside an obstacle, at its centre and just inside its rim
+    (the search from the node counts the node free, so a rim node steps out to a neighbour)."""
+    rim = 0
     for seed in range(0, 60, 7):
         scene = random_scene(seed)
         free = free_nodes(scene)
-        for node in (scene.node(scene.base), (1, 1), (3, 5)):
+        steps = grid_distances(free, scene.node(scene.goal))
+        inside = []
+        for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+            inside += [scene.node(c), scene.node(c + 0.99 * r[0] * np.array([np.cos(a), np.sin(a)]))]
+        for node in (scene.node(scene.base), (1, 1), (3, 5), *inside):
             far = scene.replace(base=np.array(node, float) * scene.grid_spacing)
-            steps = grid_distances(free, scene.node(scene.goal))
-            assert _route_from(steps, node, scene.grid_spacing) == grid_route_length(far, free)
-
-
-def test_the_route_zigzag_kernel_stores_heading_indices_of_its_circle():
-    scene = random_scene(11)
-    angles = route_zigzag(scene)
-    steps = angles / (2.0 * math.pi / ROUTE_ANGLES)
-    assert np.allclose(steps, np.round(steps), atol=1e-9)
+            got = _route_from(steps, node, scene.grid_spacing)
+            assert got == grid_route_length(far, free), (seed, node)
+            rim += not free[node] and got is not None
+    assert rim >= 3  # nodes that are not free, with a route out of them
