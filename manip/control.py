@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 import warp as wp
 
-from manip import geometry
+from manip import fmath, geometry
 from manip.batch import SceneBatch
 from manip.field import Field, FieldSettings, solve_field
 from manip.field import launch_pool as _executor
@@ -471,7 +471,7 @@ class Controller:
         tip = geometry.chain_joints(self._bases, lengths, angle)[:, -1]
         dist = np.linalg.norm(tip - np.array([sc.goal for sc in scenes]), axis=1)
         reach = np.array([sc.link_length.sum() for sc in scenes])
-        base_goal = np.array([np.linalg.norm(sc.goal - sc.base) for sc in scenes])
+        base_goal = np.array([fmath.norm(sc.goal - sc.base) for sc in scenes])
         tol = np.array([sc.goal_tolerance for sc in scenes])
         status[dist <= tol] = control_kernels.REACHED
         status[(status == 0) & (reach + tol < base_goal)] = control_kernels.UNREACHABLE
@@ -761,7 +761,7 @@ class Controller:
                     self_collided=bool(self_collided_at[sceneid] >= 0),
                     self_collided_at=int(self_collided_at[sceneid]),
                     increments=int(increments[sceneid]),
-                    tip_error=float(np.linalg.norm(tip - sc.goal)),
+                    tip_error=float(fmath.norm(tip - sc.goal)),
                     min_clearance=min_clear,
                     corrections=int(corrections[sceneid]),
                     net_scaled=int(scaled[sceneid]),

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import geometry
+from manip import fmath, geometry
 from manip.batch import SceneBatch
 from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances_batch, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
@@ -131,7 +131,7 @@ def hairpin_progress(width: float, points):
     p = np.asarray(points, float)
     x, y = p[..., 0], p[..., 1]
     top = 6.0 * width
-    phi = np.arctan2(np.maximum(y - top, 0.0), x - width)
+    phi = fmath.arctan2(np.maximum(y - top, 0.0), x - width)
     bend = top + (np.pi - phi) * width / 2.0
     return np.where(y >= top, bend, np.where(x < width, y, top + np.pi * width / 2.0 + (top - y)))
 
@@ -293,7 +293,7 @@ class _Draws:
                 geometry.point_in_ellipse(p, self.center, self.radii * 1.05, self.angle).any()
                 for p in (base, goal)
             )
-            if clear and np.linalg.norm(goal - base) >= 0.3 * self.longest:
+            if clear and fmath.norm(goal - base) >= 0.3 * self.longest:
                 return _probe_scene(
                     self.seed, w, h, base, goal, self.nlink, self.center, self.radii, self.angle,
                     self.grid, self.obstacles,
@@ -338,7 +338,7 @@ def _random_batch(
             if route is None:  # base and goal in different pockets: no route to measure
                 continue
             d = draws[k]
-            link = max(1.5 * float(np.linalg.norm(probe.goal - probe.base)), 1.1 * route) / d.nlink
+            link = max(1.5 * float(fmath.norm(probe.goal - probe.base)), 1.1 * route) / d.nlink
             sized = dataclasses.replace(probe, link_length=np.full(d.nlink, float(link)))
             routed.append((k, sized, link, st))
         folds = default_starts(

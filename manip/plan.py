@@ -37,7 +37,7 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
-from manip import geometry
+from manip import fmath, geometry
 from manip.batch import SceneBatch
 from manip.field import Field, launch_pool, rasterize_field, relax_field
 from manip.kernels.field import launch_split
@@ -158,7 +158,7 @@ def guided(
             d = scene.goal - p
             a = math.atan2(d[1], d[0])
             q = p + length * np.array([math.cos(a), math.sin(a)])
-            if np.linalg.norm(q - scene.goal) <= scene.goal_tolerance and clear(k, p, [a])[0]:
+            if fmath.norm(q - scene.goal) <= scene.goal_tolerance and clear(k, p, [a])[0]:
                 return angles + [a]
             return None
         q = p + length * u
@@ -178,7 +178,7 @@ def guided(
     a = np.array(angles)
     tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
     assert geometry.chain_collision(scene, a) is None
-    assert np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    assert fmath.norm(tip - scene.goal) <= scene.goal_tolerance
     return a, laid[0]
 
 
@@ -270,7 +270,7 @@ def _clear_chain(scene: Scene, a: np.ndarray, gap: float, settings: PlanSettings
         return False
     pair, room = geometry.chain_gaps(scene.base, scene.link_length, a[None])
     tip = geometry.chain_joints(scene.base, scene.link_length, a)[-1]
-    near = np.linalg.norm(tip - scene.goal) <= scene.goal_tolerance
+    near = fmath.norm(tip - scene.goal) <= scene.goal_tolerance
     return bool(near and pair[0] > gap and room[0] >= settings.fold_room)
 
 
@@ -297,9 +297,9 @@ def elbows(point: np.ndarray, la: float, lb: float, goal: np.ndarray):
     cos_alpha = np.clip((la * la + dist * dist - lb * lb) / (2 * la * np.maximum(dist, 1e-300)), -1.0, 1.0)
     out = []
     for sign in (1.0, -1.0):
-        t1 = np.arctan2(d[:, 1], d[:, 0]) + sign * np.arccos(cos_alpha)
+        t1 = fmath.arctan2(d[:, 1], d[:, 0]) + sign * fmath.arccos(cos_alpha)
         e = goal - (point + la * np.stack([np.cos(t1), np.sin(t1)], axis=1))
-        out.append((t1, np.arctan2(e[:, 1], e[:, 0])))
+        out.append((t1, fmath.arctan2(e[:, 1], e[:, 0])))
     return out, ok
 
 
@@ -328,19 +328,23 @@ def dls_goal(scene: Scene, a: np.ndarray, steps: int, close: float) -> np.ndarra
     lam = 0.1 * float(lengths.max())
     for _ in range(steps):
         cs, sn = np.cos(a), np.sin(a)
-        err = scene.goal - (scene.base + np.array([lengths @ cs, lengths @ sn]))
-        if np.linalg.norm(err) < close * scene.goal_tolerance:
+        err = scene.goal - (scene.base + np.array([fmath.dot(lengths, cs), fmath.dot(lengths, sn)]))
+        if fmath.norm(err) < close * scene.goal_tolerance:
             break
-        jac = np.stack([-lengths * sn, lengths * cs])
-        a = a + jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(2), err)
-    tip = scene.base + np.array([lengths @ np.cos(a), lengths @ np.sin(a)])
-    return a if np.linalg.norm(scene.goal - tip) <= scene.goal_tolerance else None
+        jx, jy = -lengths * sn, lengths * cs  # the tip's Jacobian, rows x and y
+        # (J J^T + lam^2 I) w = err, the 2 x 2 system solved in closed form.
+        m00, m01, m11 = fmath.dot(jx, jx) + lam * lam, fmath.dot(jx, jy), fmath.dot(jy, jy) + lam * lam
+        det = m00 * m11 - m01 * m01
+        wx, wy = (m11 * err[0] - m01 * err[1]) / det, (m00 * err[1] - m01 * err[0]) / det
+        a = a + (jx * wx + jy * wy)
+    tip = scene.base + np.array([fmath.dot(lengths, np.cos(a)), fmath.dot(lengths, np.sin(a))])
+    return a if fmath.norm(scene.goal - tip) <= scene.goal_tolerance else None
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = b - a
-    dd = float(d @ d)
-    t = np.clip(((points - a) @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(points))
+    dd = float(fmath.dot(d, d))
+    t = np.clip(fmath.dot(points - a, d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(points))
     return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
 
 

@@ -42,7 +42,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from manip import geometry
+from manip import fmath, geometry
 from manip.control import RunResult
 from manip.control import without_history as _without_controller_history
 from manip.scene import RAIL_TOL, Scene
@@ -329,7 +329,7 @@ def offset(
     if share == 0:
         return line
     d = np.gradient(line, axis=0)
-    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    heading = np.unwrap(fmath.arctan2(d[:, 1], d[:, 0]))
     normal = np.stack([-np.sin(heading), np.cos(heading)], -1)  # left of travel
     window = max(1, int(2.0 * float(scene.link_length.max()) / spacing))
     turn = np.gradient(heading)
@@ -431,7 +431,7 @@ def tip_paths(scene: Scene, settings: RailSettings) -> tuple[Iterator[TipPath] |
     a, b = scene.rail
     u = (b - a) / np.hypot(*(b - a))
     rail_len = float(np.hypot(*(b - a)))
-    s0 = float(np.dot(scene.base - a, u))
+    s0 = float(fmath.dot(scene.base - a, u))
     total = float(scene.link_length.sum())
     # the straight part: the rail, the start's arm beyond it, and where the rail enters the
     # envelope from behind, the longest link past that (a link crosses the edge along the rail)
@@ -533,7 +533,7 @@ def _follow(path: TipPath, link_length: np.ndarray, tip: np.ndarray) -> tuple[np
 
 def _angles(joints: np.ndarray) -> np.ndarray:
     d = np.diff(joints, axis=1)
-    return np.arctan2(d[..., 1], d[..., 0])
+    return fmath.arctan2(d[..., 1], d[..., 0])
 
 
 @dataclasses.dataclass
@@ -621,7 +621,7 @@ def insertion(scene: Scene, path: TipPath, step: float, limit: int):
     for i in range(1, len(ang)):  # each state unwrapped from the last (the straight motion between)
         ang[i] = ang[i] + 2.0 * np.pi * np.round((ang[i - 1] - ang[i]) / (2.0 * np.pi))
     s = np.clip(s, 0.0, rail_len)
-    s[0] = float(np.dot(scene.base - a, u))
+    s[0] = float(fmath.dot(scene.base - a, u))
     bases = a + s[:, None] * u
     bases[0] = scene.base
     return ang, bases, s, at_goal
@@ -685,7 +685,7 @@ def run_rail(
         ang, bases, s = (
             scene.initial[None],
             scene.base[None],
-            np.array([float(np.dot(scene.base - scene.rail[0], _unit(scene)))]),
+            np.array([float(fmath.dot(scene.base - scene.rail[0], _unit(scene)))]),
         )
     else:
         ang, bases, s = plan.angles, plan.bases, plan.rail_s

@@ -38,6 +38,7 @@ import time
 
 import numpy as np
 
+from manip import fmath
 from manip.scene import Scene
 
 
@@ -83,7 +84,7 @@ def _asin_over(x: np.ndarray) -> np.ndarray:
     """asin(x) / x, 1 at 0."""
     small = np.abs(x) < 1e-6
     safe = np.where(small, 1.0, x)
-    return np.where(small, 1.0 + x * x / 6.0, np.arcsin(np.clip(safe, -1.0, 1.0)) / safe)
+    return np.where(small, 1.0 + x * x / 6.0, fmath.arcsin(np.clip(safe, -1.0, 1.0)) / safe)
 
 
 def lay(base, link_length, psi, amp, kappa) -> np.ndarray:
@@ -118,7 +119,7 @@ def lay(base, link_length, psi, amp, kappa) -> np.ndarray:
             + o1[:, None] * np.stack([-np.sin(normal), np.cos(normal)], axis=-1)
         )
         d = point - prev
-        out[:, k] = np.arctan2(d[:, 1], d[:, 0])
+        out[:, k] = fmath.arctan2(d[:, 1], d[:, 0])
         prev, o = point, o1
     out[bad] = np.nan
     return out
@@ -139,7 +140,7 @@ def fit(scene: Scene, angles: np.ndarray) -> tuple[float, float, float]:
     want = float(a[-1] - a[0])
 
     def turn(kappa):  # lay's turn from the first chord to the last: half turns at both ends
-        half = np.arcsin(np.clip(0.5 * kappa * length, -1.0, 1.0))
+        half = fmath.arcsin(np.clip(0.5 * kappa * length, -1.0, 1.0))
         return float(2.0 * half.sum() - half[0] - half[-1])
 
     top = 2.0 / float(length.max())
@@ -412,7 +413,7 @@ def _least_clearance(ctl, scene: Scene, states: np.ndarray, every: int = 16) -> 
     m = len(states)
     if m == 0:
         return math.inf
-    move = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(states, axis=0)) @ scene.link_length)])
+    move = np.concatenate([[0.0], np.cumsum(fmath.dot(np.abs(np.diff(states, axis=0)), scene.link_length))])
     known = np.full(m, np.nan)
     picks = np.unique(np.r_[np.arange(0, m, every), m - 1])
     known[picks] = _clearances(ctl, states[picks])

@@ -107,16 +107,20 @@ def test_default_method_reaches_from_the_left_zigzag():
     assert result.reached and not result.collided
 
 
-def test_default_method_turns_backward_links_round_from_a_retracted_start():
-    """Links of 60 at width 50 (above the left zigzag's 50, below the turn-round bound 67.5): the
-    retracted start keeps out of the right corridor and holds backward links, which can turn
-    round only about the divider's top; from it the default method reaches the goal with no
-    collision and no two links touching, links that pointed backward pointing forward."""
+@pytest.mark.parametrize("link_length", [52.5, 65.0])
+def test_default_method_turns_backward_links_round_from_a_retracted_start(link_length):
+    """Links of 52.5 and 65 at width 50 (above the left zigzag's 50, below the turn-round bound
+    67.5): the retracted start keeps out of the right corridor, here with at least 10 units to
+    spare (so that no last bit of a long retraction decides the case), and holds backward links,
+    which can turn round only about the divider's top; from it the default method reaches the
+    goal with no collision and no two links touching, links that pointed backward pointing
+    forward."""
     import manip
 
-    scene = hairpin(50.0, 60.0, "retracted")
+    scene = hairpin(50.0, link_length, "retracted")
     joints = geometry.chain_joints(scene.base, scene.link_length, scene.initial)
-    assert np.all((joints[:, 0] < 50.0) | (joints[:, 1] > 300.0))
+    right = joints[:, 0] >= 50.0
+    assert np.all(joints[right, 1] > 300.0 + scene.margin[0] + 10.0)
     backward = np.diff(hairpin_progress(50.0, joints)) < 0
     assert backward.sum() >= 2
     result = manip.run(scene)
