@@ -1,4 +1,4 @@
-"""Warp kernels: numbers in, numbers out. No files, no viewers, no policy (STYLE.md)."""
+"""Warp kernels: numbers in, numbers out. No files, no viewers, no policy (README, Layout)."""
 
 import warp as wp
 

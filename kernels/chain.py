@@ -1,5 +1,5 @@
 """The chain: joints, exact clearances and contacts of every link, and one link's turn (paper
-§1.4, §2; SPEC §3-4).
+§1.4, §2; docs/method.md, The controller).
 
 `chain_clearance` gives each link's exact clearance to every obstacle, wall and the envelope
 (kernels/geometry.py), bounded beyond a reach, and the soft contacts within a band;

@@ -1,11 +1,11 @@
-"""The contact layers after settling (paper §2.2, eqs 12-14; SPEC §3-4).
+"""The contact layers after settling (paper §2.2, eqs 12-14; docs/method.md, The controller).
 
 - Contact.NONE and Contact.PAPER (`settle_links`): settling link by link, proximal first (eq
   6); for the paper, the margin m_k of eq 13 (m_k = clamp(d_theta l_t, m_min, m_max), and
   where d_theta l_t exceeds m_max link k turns by m_max / l_t instead: "slows down as the
   device extends"), detection on the settled position against the margins (`margin_hit`),
   ELLIPSE (`ellipse_side`: toward the side of the chord with less ellipse, eq 12) and BACK
-  (eq 14 as SPEC §4 reads it), bounded by a counter (§4.1.2).
+  (eq 14 as docs/method.md reads it), bounded by a counter (§4.1.2).
 - Contact.SLIDE (`find_contacts`, `project`): each link whose true clearance to something is
   under the activation distance contributes a linear constraint "this clearance may shrink at
   most to m_min"; the proposal is projected onto those half-spaces (cyclic projections,
@@ -351,7 +351,7 @@ def settle_links_func(scalar_name: str, contact: Contact):
         """Settling link by link, proximal first (eq 6), each link d_theta in the sense of tau; with
         the paper's layer (Contact.PAPER) the margin m_k of eq 13, detection on the settled
         position, ELLIPSE's turn the other way on a hit and BACK over the distal links (eq 14
-        as SPEC §4 reads it, bounded by back_limit). Returns (pulled, corrections, links
+        as docs/method.md reads it, bounded by back_limit). Returns (pulled, corrections, links
         moved as a bit mask, the largest margin used)."""
         zero = wp.float64(0.0)
         one = wp.float64(1.0)
@@ -412,7 +412,7 @@ def settle_links_func(scalar_name: str, contact: Contact):
                     repulse = side * dk
                     corrections += 1
                     moved_links = moved_links | (1 << wp.min(k, 30))
-                    # BACK (eq 14 as SPEC §4 reads it): the tip moved by the
+                    # BACK (eq 14 as docs/method.md reads it): the tip moved by the
                     # correction (repulse - turn) about the link's own length.
                     lever = lk
                     corr = repulse - turn

@@ -1,4 +1,5 @@
-"""One increment of the paper's Fig. 8 loop, batched over scenes (paper §1.4, §2; SPEC §3-4, §8).
+"""One increment of the paper's Fig. 8 loop, batched over scenes (paper §1.4, §2;
+docs/method.md, The controller).
 
 One Warp thread advances one scene by `nstep` increments; a host loop (manip/control.py)
 launches chunks of increments and turns the history into frames. This file is the increment's

@@ -1,4 +1,4 @@
-"""Laplacian potential field (paper §1.3, eqs 4-5; SPEC §2), batched over scenes.
+"""Laplacian potential field (paper §1.3, eqs 4-5; docs/method.md, The field), batched over scenes.
 
 Layout: scenes are packed in groups of `nlane` lanes (8 for float64, 16 for float32), and a
 field cell holds one small vector with the value of that cell in each lane's scene:
@@ -13,10 +13,11 @@ Stages, each a public host function:
   ellipses that a grid edge would otherwise cross) held at 0, the goal cell at the caller's
   value (manip.scene.GOAL_VALUE, -2^126).
 - `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
-  alternate +x+y, -x-y, +x-y, -x+y (SPEC §2: a value crosses the grid within one sweep).
+  alternate +x+y, -x-y, +x-y, -x+y (docs/method.md, The field: a value crosses the grid within one sweep).
 - `relax_converge`: red-black SOR for the bulk until a lane's worst residual stops halving
   between checks, then alternating Gauss-Seidel sweeps, which clear the sign-flipping noise
-  floor that SOR leaves deep in corridors, each lane until the CONTRACT.md criterion holds.
+  floor that SOR leaves deep in corridors, each lane until the --converge criterion holds
+  (docs/method.md, The field).
 - `sample`: bilinear value and the gradient of the same interpolant at arbitrary points.
 """
 
@@ -311,7 +312,7 @@ def _relax_kernels(dtype: str):
         tolerance: scalar,
     ):
         # Per lane, > 0 means not converged: the largest |residual| - tolerance |phi| over
-        # free cells (CONTRACT.md). Stricter than the contract in two ways: a cell at exactly
+        # free cells (docs/method.md, The field). Stricter than the contract in two ways: a cell at exactly
         # 0 beside a non-zero one counts (a field still spreading is never "converged"), and
         # so does a free non-zero cell with no strictly lower neighbour (a flat or a false
         # minimum), so steepest descent from any reached cell ends at the goal.

@@ -1,4 +1,4 @@
-"""Exact distances and hit tests in the plane, for the controller (paper §2; SPEC §3-4).
+"""Exact distances and hit tests in the plane, for the controller (paper §2; docs/method.md, The controller).
 
 Segment to ellipse through the support point and Eberly's robust point-ellipse distance,
 segment to segment, a joint to the envelope's edges; the unit-disk and box hit tests the

@@ -1,4 +1,5 @@
-"""The safety net: conservative advancement along the increment's straight path (SPEC §3).
+"""The safety net: conservative advancement along the increment's straight path
+(docs/method.md, The controller).
 
 A whole increment moves every point of link j by at most D_j = sum_{i<j} l_i |dtheta_i| +
 l_j |dtheta_j| along the straight joint-space path. From t (start 0) the increment may advance

@@ -1,4 +1,4 @@
-"""What an increment proposes before any contact is seen (paper §1.4, eq 6; SPEC §8).
+"""What an increment proposes before any contact is seen (paper §1.4, eq 6; docs/method.md, The controller).
 
 - settling (eq 6): n_c control points along each link; tau = sum_i sin(beta_i) i / n_c with
   beta_i the angle from the link to the field's descent direction (`torque`);

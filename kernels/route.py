@@ -1,4 +1,4 @@
-"""The environment measure (paper §4.2; SPEC §7) along the field's descent line, batched.
+"""The environment measure (paper §4.2; docs/csv.md) along the field's descent line, batched.
 
 From the base, follow the field's unit descent direction in steps of h / 4 (h the grid
 spacing) until within the goal tolerance, the field gives no direction, or 40 x (nx + ny)

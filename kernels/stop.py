@@ -1,4 +1,4 @@
-"""After an increment: progress, and why a run stops (SPEC §8).
+"""After an increment: progress, and why a run stops (docs/method.md, The controller).
 
 Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper in the field
 (a route distance: in a hairpin the tip must first move away). A run stops as reached (the tip

@@ -4,7 +4,7 @@ watch records. The command line is a thin layer over the same functions.
     import manip
     scene = manip.load_scene("example2")            # a TOML path or a packaged name
     result = manip.run(scene)                        # the default method; a RunResult
-    manip.save_record(result, "run.npz")             # the run record (CONTRACT.md)
+    manip.save_record(result, "run.npz")             # the run record (docs/csv.md)
     rows = manip.evaluate(manip.random_scenes(100))  # one dict a scene, the CSV's columns
 """
 
@@ -66,7 +66,7 @@ def run(
 
 
 def save_record(result: RunResult, path: str | Path) -> None:
-    """Write a result's run record (CONTRACT.md RUN.npz), atomically."""
+    """Write a result's run record (docs/csv.md, Run record), atomically."""
     arrays = record_arrays(
         result, result.settings_json, result.field_iterations, result.field_s, result.run_s
     )

@@ -6,10 +6,10 @@ with the exact verifier (kernels/verify.py), and yields `Frame`s for the scenes 
 It knows nothing of files or viewers. `run_scenes` is the one-call form: scenes in, results
 (and optionally histories) out.
 
-Modes (ControlSettings.mode; SPEC §3-4, §8):
+Modes (ControlSettings.mode; docs/method.md, The controller):
 - "settle": Graham's settling alone (paper Fig. 9d): no geometric layer, no safety net;
 - "paper": the paper's method as read: settling, margin ellipses (u + m, v + m), ELLIPSE,
-  BACK (eq 14 as SPEC §4 reads it), dynamic margins (eq 13), and an exact safety net;
+  BACK (eq 14 as docs/method.md reads it), dynamic margins (eq 13), and an exact safety net;
 - "slide": our soft contact that keeps the arm moving (see kernels/control.py).
 """
 

@@ -1,10 +1,10 @@
-"""Batch evaluation (CONTRACT.md `manip batch`): many scenes, in chunks, to a results table.
+"""Batch evaluation (README, Command line): many scenes, in chunks, to a results table.
 
 Scenes come from files or a generator, are run `chunk` at a time in one batch each (so memory
 stays bounded whatever the count), and each finished chunk appends its rows to the CSV's
 temporary file; the file is renamed into place at the end, or when interrupted (Ctrl-C,
 SIGTERM) with the rows finished so far, never with half a row. Every row's `collided` comes
-from the exact verifier. The environment measure (SPEC §7) of each scene is computed along
+from the exact verifier. The environment measure (docs/csv.md) of each scene is computed along
 the field's descent line (kernels/route.py) and is the same for every mode.
 """
 

@@ -1,12 +1,12 @@
-"""The global layer: a Laplacian potential field per scene (paper §1.3; SPEC §2).
+"""The global layer: a Laplacian potential field per scene (paper §1.3; docs/method.md, The field).
 
 `solve_field(batch, settings)` rasterizes and relaxes every scene of a SceneBatch in Warp
 kernels and returns a `Field`. Two modes:
 - fixed (default): each scene's own `iterations` in-place Gauss-Seidel sweeps alternating
-  +x+y, -x-y, +x-y, -x+y, the reading of the paper's "7 iterations" (SPEC §2);
+  +x+y, -x-y, +x-y, -x+y, the reading of the paper's "7 iterations" (docs/method.md, The field);
 - converge: red-black SOR until a scene's residual stops halving between checks (the
   sign-flipping noise floor SOR leaves deep in corridors), then alternating Gauss-Seidel
-  sweeps, until on every free cell |5-point residual| <= tolerance * |phi| (CONTRACT.md,
+  sweeps, until on every free cell |5-point residual| <= tolerance * |phi| (docs/method.md, The field;
   tolerance 1e-2), each scene on its own count.
 """
 
@@ -33,7 +33,7 @@ class FieldSettings:
     dtype: str = "float64"
     """'float64' (default) or 'float32' (docs/method.md: where float32 underflows)"""
     converge: bool = False
-    """solve to the CONTRACT.md tolerance instead of a fixed sweep count"""
+    """solve to the --converge tolerance (docs/method.md, The field) instead of a fixed sweep count"""
     iterations: int | None = None
     """fixed-mode sweeps; None uses each scene's own [field] iterations"""
     tolerance: float = 1e-2

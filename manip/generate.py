@@ -1,4 +1,4 @@
-"""Scene generators: the hairpin benchmark (paper §4.2, Fig. 13; SPEC §6).
+"""Scene generators: the hairpin benchmark (paper §4.2, Fig. 13; docs/hairpin.md).
 
 Generators write TOML text and return the Scene that reading it back gives, so a generated
 scene's record carries a file that reproduces it. The hairpin is read back through the scene
@@ -86,7 +86,7 @@ def hairpin_toml(
         base = f"{behind}\nrail = [{behind}, {_pair((25 * s, 10 * s))}]"
         tag += "_rail"
     return f"""name = "hairpin_w{width:g}_l{link_length:g}{tag}"
-note = "Hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): width {width:g}, {nlink} links of {link_length:g}"
+note = "Hairpin benchmark (paper §4.2, Fig. 13): width {width:g}, {nlink} links of {link_length:g}"
 
 [envelope]
 size = {_pair((100 * s, 350 * s))}
@@ -201,7 +201,7 @@ def hairpin_retracted(width: float, link_length: float):
 
 def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:
     """The hairpin sweep's link lengths at this width: step, 2 step, ..., up to 2 width (the
-    geometric limit of one horizontal link in the bay, SPEC §6)."""
+    geometric limit of one horizontal link in the bay, docs/hairpin.md)."""
     return [step * k for k in range(1, int(2 * width / step) + 1)]
 
 

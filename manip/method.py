@@ -1,4 +1,4 @@
-"""Methods: how `manip run`, `manip batch` and `manip.run` move an arm (CONTRACT.md `--method`).
+"""Methods: how `manip run`, `manip batch` and `manip.run` move an arm (README, Command line).
 
 - `default`: the project's method. It escalates over the batch, each stage taking only the
   scenes that no earlier stage reached:
@@ -29,7 +29,7 @@
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
   run from its start, the run of the stage that reached (`stage`), or the last stage's where
   none did. A scene that gives no start gets the default start in each variant's own field.
-- `paper`: the method as SPEC reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
+- `paper`: the method as docs/method.md reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
 

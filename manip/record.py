@@ -1,4 +1,4 @@
-"""Run records (CONTRACT.md `RUN.npz`): one scene's run, standing alone.
+"""Run records (docs/csv.md, Run record): one scene's run, standing alone.
 
 Contract keys: angles (T+1, n), joints (T+1, n+1, 2), reached, collided, scene (TOML text),
 settings (JSON). Extra keys: status, increments, tip_error, min_clearance, collided_at,

@@ -3,7 +3,7 @@
 Reach is a scene reached with no collision. The summary gives reach overall and by stage
 (where the table has a `stage` column) with the time each of the default method's stages
 took (its `<stage>_s` column, `stage_time`), against each environment measure (the `route_*`
-columns: the field's descent line, SPEC §7) and the link count, the collisions the exact
+columns: the field's descent line, docs/csv.md) and the link count, the collisions the exact
 verifier found, and the throughput (the rows' `wall_s`: time inside the batched runs; a
 Parquet file's metadata adds the batch's whole time). Only the columns named here are needed;
 any others are carried along unread.

@@ -1,6 +1,6 @@
-"""Scene files (CONTRACT.md): load, validate, and hold one scene.
+"""Scene files (docs/scene.md): load, validate, and hold one scene.
 
-A scene is the paper's problem (SPEC §1): a rectangular envelope [0, W] x [0, H], a planar
+A scene is the paper's problem (docs/scene.md): a rectangular envelope [0, W] x [0, H], a planar
 arm of n links on a fixed base, a goal point, ellipse obstacles (paper §2, Tables II-III)
 and zero-thickness walls (the paper's "line-line" case). Every problem in a file is refused
 with one `SceneError` naming the file, the key and what is wrong.
@@ -25,7 +25,7 @@ DEFAULTS = {
     "field": {"grid": 100, "iterations": 7},
     "control": {"step": 0.006, "margin": [1.5, 4.4], "control_points": 14},
 }
-"""The paper's settings, used where a scene is silent (SPEC §5)."""
+"""The paper's settings, used where a scene is silent (docs/method.md, Our reading of the paper)."""
 
 _KEYS = {
     "": {"name", "note", "envelope", "arm", "goal", "obstacle", "wall", "field", "control"},
@@ -90,7 +90,7 @@ class Scene:
     wall_end: np.ndarray
     """wall segment ends (nwall, 2) [units]"""
     grid: int
-    """grid cells along the envelope's longer side (SPEC §2)"""
+    """grid cells along the envelope's longer side (docs/method.md, The field)"""
     iterations: int
     """field sweeps in the fixed-count mode"""
     step: float

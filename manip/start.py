@@ -1,4 +1,4 @@
-"""The default start where a scene gives none (SPEC §5, §8): a zigzag laid along the route
+"""The default start where a scene gives none (docs/results.md, The start): a zigzag laid along the route
 from the base (`route_zigzag`), or a fold of the arm at its base.
 
 The controller asks for it in each field it runs in (a fold starts at the field's descent
@@ -192,7 +192,7 @@ def fold_candidates(scene: Scene, descent: np.ndarray | None = None, shape: str 
 
 
 def default_start(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray:
-    """The controller's start where a scene gives none (SPEC §5, §8 item 2).
+    """The controller's start where a scene gives none (docs/results.md, The start).
 
     "route" (the default method's): the route zigzag (`route_zigzag`); where none is laid, the
     "across" fold below. Otherwise a fold at the base along a direction psi, which starts at

@@ -1,4 +1,4 @@
-"""Results tables (CONTRACT.md `RESULTS.csv`): written as CSV or Apache Parquet, read back as columns.
+"""Results tables (docs/csv.md): written as CSV or Apache Parquet, read back as columns.
 
 Both formats hold the same columns in the same order with the same values: a CSV cell is the
 text `manip.evaluate.rows_for` wrote, a Parquet cell is that text read as the column's type

@@ -1,4 +1,4 @@
-"""`manip batch` (CONTRACT.md): files, folders, globs and random fields to one CSV; records;
+"""`manip batch` (README, Command line): files, folders, globs and random fields to one CSV; records;
 determinism across batch size, order and threads; interruption; --watch failures."""
 
 import csv

@@ -1,4 +1,4 @@
-"""The command line (CONTRACT.md): `manip run`, `manip field`, and bad input's one message and exit 2."""
+"""The command line (README): `manip run`, `manip field`, and bad input's one message and exit 2."""
 
 import json
 import os

@@ -1,4 +1,4 @@
-"""The Laplacian field (SPEC §2): exact solutions, NumPy oracles, batch equivalence, descent."""
+"""The Laplacian field (docs/method.md): exact solutions, NumPy oracles, batch equivalence, descent."""
 
 import numpy as np
 import pytest
@@ -233,7 +233,7 @@ def test_fixed_mode_uses_each_scenes_iterations():
 
 
 def test_seven_alternating_sweeps_leave_no_free_cell_at_zero():
-    """SPEC §2: after the paper's 7 sweeps, every reachable free cell has a direction."""
+    """docs/method.md, The field: after the paper's 7 sweeps, every reachable free cell has a direction."""
     field = solve_field(SceneBatch([PACKAGED[1]]))  # example2
     phi, fixed = field.phi_scene(0), field.fixed_scene(0)
     assert (phi[~fixed] < 0).all()

@@ -1,4 +1,4 @@
-"""Scene files (CONTRACT.md): packaged scenes load; bad files get one clear SceneError."""
+"""Scene files (docs/scene.md): packaged scenes load; bad files get one clear SceneError."""
 
 import numpy as np
 import pytest

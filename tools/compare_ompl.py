@@ -9,7 +9,7 @@
 The peer plans over the chain's absolute link angles (a compound of SO2 spaces) with our
 exact collision model: links as segments against the true ellipses (manip.geometry), walls,
 and joints inside the envelope; walls and the envelope edge get a skin of half the motion
-resolution, so the peer solves a slightly stricter problem (PEERS.md: nothing else stops a
+resolution, so the peer solves a slightly stricter problem (nothing else stops a
 link hopping across a zero-thickness wall while lying nearly parallel to it). Motions are
 checked every r of point displacement, r = min(half a grid cell, the smallest ellipse
 semi-axis); a point of the chain moves at most max(l) * sum |d theta| between checks. The
@@ -20,7 +20,7 @@ time. Every solution is re-checked by us at 50 states per path segment.
 
 Planners: RRTConnect, RRT, KPIECE1, BKPIECE1, LBKPIECE1 (the tip position is the
 projection). Not run: STRIDE and EST (absent from the bindings), PRM (hangs when its roadmap
-thread calls a Python checker, PEERS.md). One process per planner and seed (the seed takes
+thread calls a Python checker). One process per planner and seed (the seed takes
 effect only before the first random number).
 
 Families: the paper's examples, hairpins (width, link), random fields, and OMPL's own

@@ -3,7 +3,7 @@
     python tools/converge_stages.py
 
 Fourteen scenes (the packaged four, a hairpin at width 80, a straight corridor of L / w = 30
-on a 301-node grid, 8 random fields), each solved to the CONTRACT.md tolerance with at most
+on a 301-node grid, 8 random fields), each solved to the --converge tolerance with at most
 20,000 iterations. `sor_iterations` caps SOR; in every row a scene also leaves SOR for
 Gauss-Seidel once its residual stops halving between checks, except where SOR is capped at 0.
 """

@@ -1,4 +1,4 @@
-"""Measure where a float32 field loses its direction: long straight corridors (SPEC §2).
+"""Measure where a float32 field loses its direction: long straight corridors (docs/method.md, The field).
 
     python tools/float32_limit.py            # corridors of 10 cells width, L / w from 10 to 80
 

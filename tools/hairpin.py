@@ -1,4 +1,4 @@
-"""The hairpin benchmark (paper §4.2, Fig. 13; SPEC §6): the longest navigable link length.
+"""The hairpin benchmark (paper §4.2, Fig. 13; docs/hairpin.md): the longest navigable link length.
 
     python tools/hairpin.py --width 50 --mode slide         # record + picture of the longest
     python tools/hairpin.py --width 40 --width 60 --width 80 --mode slide --mode paper
@@ -55,7 +55,7 @@ def bay_start(scene, width: float) -> np.ndarray | None:
     n = scene.nlink
     length = scene.link_length[0]
     gap = 2.0 * scene.margin[1]
-    top = 6.0 * width  # the divider's top (SPEC §6: 300 at width 50)
+    top = 6.0 * width  # the divider's top (300 at width 50)
     angles: list[float] = []
     y = scene.base[1]
     while len(angles) < n and y + length < top - gap:
@@ -76,7 +76,7 @@ def bay_start(scene, width: float) -> np.ndarray | None:
 
 
 def turn_bound(width: float, clearance: float) -> float:
-    """The longest link that can turn between forward and backward (SPEC §9; checked by
+    """The longest link that can turn between forward and backward (docs/hairpin.md; checked by
     tools/hairpin_bound.py): sqrt((w - 2c)^2 + (w - c)^2)."""
     return math.hypot(width - 2.0 * clearance, width - clearance)
 

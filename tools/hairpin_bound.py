@@ -1,9 +1,9 @@
-"""The hairpin's turn-round bound (SPEC §9), checked over one link's free poses.
+"""The hairpin's turn-round bound (docs/hairpin.md, The turn-round bound), checked over one link's free poses.
 
     python tools/hairpin_bound.py                                  # widths 40/50/60/80, c 0.75 and 0
     python tools/hairpin_bound.py --width 50 --clearance 0.75 --cell 0.5 --dtheta 0.5   # finer
 
-The claim: a link of the hairpin (SPEC §6; corridor width w) can turn between pointing
+The claim: a link of the hairpin (docs/hairpin.md; corridor width w) can turn between pointing
 forward (up the left corridor, right in the bay, down the right one) and backward only by
 pivoting with its proximal joint over the divider's top inside the w x w corner, which needs
 L^2 <= (w - 2c)^2 + (w - c)^2 for clearance c from every wall and envelope edge.

@@ -1,4 +1,4 @@
-"""Write a hairpin benchmark scene (SPEC §6) for any corridor width and link length.
+"""Write a hairpin benchmark scene (docs/hairpin.md) for any corridor width and link length.
 
 python tools/make_hairpin.py --width 40 --link 30 --out hairpin_w40_l30.toml
 """

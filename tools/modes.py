@@ -12,7 +12,7 @@ Prints markdown tables and writes tools/results/modes.json:
   scene's d_theta and margins, 14 control points): reached, collided (exact verifier),
   increments, minimum clearance, field and run time (each example alone, warm cache);
 - Fig. 9d's contrast: settling alone with a 100-iteration field;
-- hairpin (SPEC §6) at widths 40, 50, 60, 80: every link length 5, 10, ... 2w in one batch;
+- hairpin (docs/hairpin.md) at widths 40, 50, 60, 80: every link length 5, 10, ... 2w in one batch;
   the longest that reached with no collision (and whether any shorter one failed);
 - random fields (manip.generate.random_scene, seeds 0..N-1): reach rate, collisions, stalls,
   median increments of the reached, runs/s of the whole batch.
