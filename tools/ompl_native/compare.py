@@ -85,7 +85,9 @@ def missing() -> str | None:
 def build(cache: str | os.PathLike | None = None) -> pathlib.Path:
     """The planner binary, built from plan.cpp into `cache` (default ~/.cache/manip-ompl-native)
     under the source's hash, so an edited source builds anew."""
-    root = pathlib.Path(cache or os.environ.get("MANIP_OMPL_CACHE", pathlib.Path.home() / ".cache/manip-ompl-native"))
+    root = pathlib.Path(
+        cache or os.environ.get("MANIP_OMPL_CACHE", pathlib.Path.home() / ".cache/manip-ompl-native")
+    )
     digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
     out = root / digest / "plan"
     if not out.exists():
@@ -138,7 +140,9 @@ def check_states(binary, scene, angles, skin: float = 0.0, self_contact: bool = 
         sp.write_text(scene_text(scene, angles[0]))
         st.write_text(f"{len(angles)}\n" + "\n".join(" ".join(map(_num, a)) for a in angles) + "\n")
         cmd = [str(binary), str(sp), "--check", str(st), "--skin", _num(skin)]
-        out = subprocess.run(cmd + ([] if self_contact else ["--no-self"]), check=True, capture_output=True, text=True)
+        out = subprocess.run(
+            cmd + ([] if self_contact else ["--no-self"]), check=True, capture_output=True, text=True
+        )
     return np.array(out.stdout.split(), dtype=int)
 
 
@@ -193,7 +197,9 @@ def default_row(scene) -> dict:
     except Exception as e:  # noqa: BLE001 - a scene with no start: its row says why
         return dict(solved=False, wall_s=None, cpu_s=None, status=f"{type(e).__name__}: {e}", start=None)
     solved = bool(r.reached and not r.collided and not r.self_collided)
-    return dict(solved=solved, wall_s=wall, cpu_s=cpu, status=r.status, stage=r.stage, start=np.asarray(r.initial))
+    return dict(
+        solved=solved, wall_s=wall, cpu_s=cpu, status=r.status, stage=r.stage, start=np.asarray(r.initial)
+    )
 
 
 def start_of(scene, default_start, self_contact: bool = True) -> np.ndarray:
@@ -203,7 +209,9 @@ def start_of(scene, default_start, self_contact: bool = True) -> np.ndarray:
     from manip.start import default_start as fold
 
     start = scene.initial if scene.initial is not None else default_start
-    if start is None or (self_contact and chain_self_contact(scene.base, scene.link_length, start) is not None):
+    if start is None or (
+        self_contact and chain_self_contact(scene.base, scene.link_length, start) is not None
+    ):
         start = fold(scene, scene.goal - scene.base, "across")
     return np.asarray(start, float)
 
@@ -217,7 +225,9 @@ def _query(binary, text: str, planner: str, seed: int, limit: float, self_contac
             cmd.append("--no-self")
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=10 * limit + 60)
         if out.returncode != 0:
-            return dict(planner=planner, seed=seed, solved=False, status=f"exit {out.returncode}: {out.stderr[-300:]}")
+            return dict(
+                planner=planner, seed=seed, solved=False, status=f"exit {out.returncode}: {out.stderr[-300:]}"
+            )
         return json.loads(out.stdout)
     except subprocess.TimeoutExpired:
         return dict(planner=planner, seed=seed, solved=False, status="wall-clock timeout")
@@ -238,7 +248,11 @@ def table(result: dict) -> str:
     out = [head, "|" + "---|" * (4 + len(planners))]
     for sc in result["scenes"]:
         d = sc["default"]
-        dflt = f"{'yes' if d['solved'] else 'no'}, {d['wall_s']:.2f} ({d['cpu_s']:.2f})" if d["wall_s"] else d["status"]
+        dflt = (
+            f"{'yes' if d['solved'] else 'no'}, {d['wall_s']:.2f} ({d['cpu_s']:.2f})"
+            if d["wall_s"]
+            else d["status"]
+        )
         cells, best = [], None
         for p in planners:
             rows = [q for q in sc["queries"] if q["planner"] == p]
@@ -316,7 +330,9 @@ def main(argv=None) -> int:
                 if q.get("solved"):
                     p_ = np.asarray(path, float)
                     tip = np.linalg.norm(
-                        sc.base + np.array([sc.link_length @ np.cos(p_[-1]), sc.link_length @ np.sin(p_[-1])]) - sc.goal
+                        sc.base
+                        + np.array([sc.link_length @ np.cos(p_[-1]), sc.link_length @ np.sin(p_[-1])])
+                        - sc.goal
                     )
                     if np.max(np.abs(p_[0] - start)) > 1e-9:
                         q["why"] = "does not start at the start"
@@ -329,7 +345,9 @@ def main(argv=None) -> int:
                     q["states"] = len(path)
                 queries.append(q)
         result["scenes"].append(
-            dict(scene=sc.name, links=sc.nlink, spacing=d, start=start.tolist(), default=dflt, queries=queries)
+            dict(
+                scene=sc.name, links=sc.nlink, spacing=d, start=start.tolist(), default=dflt, queries=queries
+            )
         )
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -338,7 +356,7 @@ def main(argv=None) -> int:
     note = (
         f"{args.seeds} seeds, {args.time:g} s CPU a query, self-contact {'on' if self_contact else 'off'}; "
         f"cells: verified solutions / runs, median CPU s (goal pool included). "
-        f"`python tools/ompl_native/compare.py --time {args.time:g} --seeds {args.seeds} --random {args.random}`"
+        f"`python tools/ompl_native/compare.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
     )
     out.with_suffix(".md").write_text(note + "\n\n" + md + "\n")
     print(md)
