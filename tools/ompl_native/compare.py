@@ -25,8 +25,8 @@ self-contact, neighbours folding anywhere along each straight motion) after each
 into steps that move no point more than d / 4, 2 states a step; a solution counts only if it
 starts at the start, ends with the tip within tolerance and passes (self-contact included
 unless --no-self). Beside each scene: the default method (`manip.run(scene)`), wall and CPU
-time of one run after a warm-up run of the same scene, solved where it reached with no
-collision and no self-contact.
+time of the median of three runs after a warm-up run of the same scene, solved where it
+reached with no collision and no self-contact.
 
 Start: the scene's `arm.initial` if given, else the default run's start (its route zigzag or
 "across" fold); with self-contact on, a start whose links touch is replaced by the "across"
@@ -186,14 +186,18 @@ def scenes(names: list[str] | None, nrandom: int) -> list:
 
 
 def default_row(scene) -> dict:
-    """The default method on one scene: a warm-up run, then one timed run."""
+    """The default method on one scene: a warm-up run, then three timed runs; the median's wall
+    and CPU time."""
     import manip
 
     try:
         manip.run(scene, settings={"budget": 50})
-        w0, c0 = time.perf_counter(), time.process_time()
-        r = manip.run(scene)
-        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        runs = []
+        for _ in range(3):
+            w0, c0 = time.perf_counter(), time.process_time()
+            r = manip.run(scene)
+            runs.append((time.perf_counter() - w0, time.process_time() - c0))
+        wall, cpu = sorted(runs)[1]
     except Exception as e:  # noqa: BLE001 - a scene with no start: its row says why
         return dict(solved=False, wall_s=None, cpu_s=None, status=f"{type(e).__name__}: {e}", start=None)
     solved = bool(r.reached and not r.collided and not r.self_collided)
