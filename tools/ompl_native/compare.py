@@ -93,7 +93,9 @@ def build(cache: str | os.PathLike | None = None) -> pathlib.Path:
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".{os.getpid()}")
-        subprocess.run(build_command(tmp), check=True, capture_output=True, text=True)
+        done = subprocess.run(build_command(tmp), capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"building plan.cpp failed:\n{done.stderr[-2000:]}")
         tmp.replace(out)
     return out
 
@@ -357,10 +359,10 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(result, indent=1, default=float))
     md = table(result)
+    command = " ".join(["python tools/ompl_native/compare.py", *(sys.argv[1:] if argv is None else argv)])
     note = (
         f"{args.seeds} seeds, {args.time:g} s CPU a query, self-contact {'on' if self_contact else 'off'}; "
-        f"cells: verified solutions / runs, median CPU s (goal pool included). "
-        f"`python tools/ompl_native/compare.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
+        f"cells: verified solutions / runs, median CPU s (goal pool included). `{command}`"
     )
     out.with_suffix(".md").write_text(note + "\n\n" + md + "\n")
     print(md)
