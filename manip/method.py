@@ -42,6 +42,7 @@ every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stage
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 import typing
@@ -112,6 +113,15 @@ class Method:
     overrides: dict = dataclasses.field(default_factory=dict)
 
     def to_json(self) -> dict:
+        """Every setting of every stage, as JSON types (a new dict each call)."""
+        return json.loads(self._json_text)
+
+    @functools.cached_property
+    def _json_text(self) -> str:
+        """`to_json`'s text, made once a Method (a frozen dataclass: it never changes)."""
+        return json.dumps(self._json())
+
+    def _json(self) -> dict:
         return {
             "method": self.name,
             "overrides": {k: _jsonable(v) for k, v in self.overrides.items()},
@@ -245,7 +255,18 @@ def _parse_value(key: str, text: str, kind):
 
 def method(name: str = "default", overrides: dict | None = None) -> Method:
     """The method `name` with `overrides` applied (ValueError for an unknown name or a bad
-    value, naming the key)."""
+    value, naming the key). Without overrides, the one Method of that name (built once)."""
+    if not overrides and name in METHOD_NAMES:
+        return _plain_method(name)
+    return _build_method(name, overrides)
+
+
+@functools.cache
+def _plain_method(name: str) -> Method:
+    return _build_method(name, None)
+
+
+def _build_method(name: str, overrides: dict | None) -> Method:
     overrides = dict(overrides or {})
     stages = overrides.pop("stages", None)
     if name not in METHOD_NAMES:
