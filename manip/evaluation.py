@@ -92,6 +92,9 @@ class Summary:
     interrupted: bool = False
     stopped: str = ""
     """why the cluster could go no further (BatchStopped), where it could not"""
+    recording_s: float = 0.0
+    """time spent in `evaluate`'s `on_chunk` (the viewer's recording) [s]: part of `wall_s`, left
+    out of the runs a second"""
 
     @property
     def reached(self) -> int:
@@ -115,7 +118,8 @@ class Summary:
 
     def line(self) -> str:
         med = f"{np.median(self.increments_reached):.0f}" if self.increments_reached else "-"
-        rate = self.n / self.wall_s if self.wall_s > 0 else float("nan")
+        running = self.wall_s - self.recording_s
+        rate = self.n / running if running > 0 else float("nan")
         pct = 100.0 * self.reached / self.n if self.n else 0.0
         head = "STOPPED after " if self.stopped else "INTERRUPTED after " if self.interrupted else ""
         ends = ", ".join(f"{k} {v}" for k, v in self.outcomes.items() if k not in ("reached", "collided"))
@@ -123,6 +127,7 @@ class Summary:
             f"{head}{self.n} scenes: reached without collision {self.reached} ({pct:.1f} %), "
             f"collided {self.collided}; not reached: {ends}; "
             f"median increments (reached) {med}, {rate:.3g} runs/s"
+            + (f"; recording: {self.recording_s:.3g} s (not in runs/s)" if self.recording_s > 0 else "")
         )
 
 
@@ -323,6 +328,16 @@ def evaluate(
         raise ValueError("records and on_chunk need the runs in this process, not on a cluster")
     summary = Summary()
     started = time.perf_counter()
+    if on_chunk is not None:  # timed apart: a recording's cost is not the runs'
+        watched = on_chunk
+
+        def on_chunk(run, results):
+            t0 = time.perf_counter()
+            try:
+                watched(run, results)
+            finally:
+                summary.recording_s += time.perf_counter() - t0
+
     meta = {
         "settings": {"field": dataclasses.asdict(field_settings), **how.to_json()},
         "chunk": chunk,

@@ -10,10 +10,13 @@ Entity paths, per watched scene under `scenes/<name>/`:
 - `scalars/tip_distance`, `scalars/clearance`, `scalars/corrections`, `scalars/margin` per increment;
 - `result` (text): reached / stalled / budget and collided or not.
 The controller yields frames and never imports this module; an unwatched run pays nothing.
+Frames are buffered and sent a block at a time as columns (`rr.send_columns`): one `rr.log`
+call an entity a frame cost about 2 ms a frame (docs/viewer.md).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +24,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from manip import geometry
-from manip.control import frames_of
 from manip.field import field_depth
 from manip.kernels import MASK_BITS
 
@@ -31,6 +33,18 @@ def _ellipse(center, radii, angle, n=96) -> np.ndarray:
     x, y = radii[0] * np.cos(t), radii[1] * np.sin(t)
     c, s = np.cos(angle), np.sin(angle)
     return np.stack([center[0] + c * x - s * y, center[1] + s * x + c * y], axis=1)
+
+
+def _ellipses(sc, grow: float, height: float, n=96) -> np.ndarray:
+    """Every obstacle of scene `sc` grown by `grow`, as closed strips flipped for the view
+    (nobstacle, n + 1, 2)."""
+    t = np.linspace(0, 2 * np.pi, n + 1)
+    r = sc.obstacle_radii + grow
+    x, y = r[:, :1] * np.cos(t), r[:, 1:] * np.sin(t)
+    c, s = np.cos(sc.obstacle_angle)[:, None], np.sin(sc.obstacle_angle)[:, None]
+    px = sc.obstacle_center[:, :1] + c * x - s * y
+    py = sc.obstacle_center[:, 1:] + s * x + c * y
+    return _flip(np.stack([px, py], axis=2), height)
 
 
 def _flip(points: np.ndarray, height: float) -> np.ndarray:
@@ -44,6 +58,12 @@ def entity(scene_name: str) -> str:
     return f"scenes/{scene_name}"
 
 
+FLUSH_FRAMES = 5000
+"""buffered frames of one scene that are sent at once"""
+FLUSH_S = 0.25
+"""a scene's buffered frames are sent once they are this old, so a live viewer follows [s]"""
+
+
 class RunViewer:
     """A Rerun recording of one or more watched scenes."""
 
@@ -53,6 +73,9 @@ class RunViewer:
         self.spawn = spawn
         self.scenes = {}
         self.margins = {}
+        self.pending: dict = {}
+        """each scene's frames not yet sent, by key"""
+        self.sent_at = time.perf_counter()
         self.tmp = None
         if spawn:
             self.rec.spawn()
@@ -76,8 +99,19 @@ class RunViewer:
         key = (id(run), sceneid)
         self._log_scene(key, name, res.scene, run.field, sceneid)
         self._send_blueprint()
-        for frame in frames_of(res, key):
-            self.log_frame(frame)
+        base = getattr(res, "base", None)  # a base on a rail moves: its own per state
+        t = len(res.angles)
+        self._send(
+            key,
+            np.arange(t),
+            geometry.chain_joints(
+                res.scene.base if base is None else base, res.scene.link_length, res.angles
+            ),
+            np.concatenate([[0], res.moved_links]),
+            np.concatenate([[0.0], res.margin]),
+            np.concatenate([[np.nan], res.clearance]),
+            np.concatenate([[0], res.corrections_per_increment]),
+        )
         self.log_end(res)
 
     def _send_blueprint(self) -> None:
@@ -138,33 +172,114 @@ class RunViewer:
         log(f"{root}/field", rr.Image(np.flipud(img.T)), static=True)
 
     def log_frame(self, frame) -> None:
+        """Buffer one frame; a scene's frames are sent as columns when enough have come or
+        enough time has passed (`FLUSH_FRAMES`, `FLUSH_S`), and at `log_end` and `close`."""
         if frame.sceneid not in self.scenes:
             return
-        root, sc = self.scenes[frame.sceneid]
+        frames = self.pending.setdefault(frame.sceneid, [])
+        frames.append(frame)
+        if len(frames) >= FLUSH_FRAMES or time.perf_counter() - self.sent_at > FLUSH_S:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send every buffered frame."""
+        for key, frames in self.pending.items():
+            if frames:
+                self._send(
+                    key,
+                    np.array([f.increment for f in frames], np.int64),
+                    np.array([f.joint for f in frames]),
+                    np.array([f.moved_links for f in frames], np.int64),
+                    np.array([f.margin for f in frames], np.float64),
+                    np.array([f.clearance for f in frames], np.float64),
+                    np.array([f.corrections for f in frames], np.float64),
+                )
+        self.pending = {}
+        self.sent_at = time.perf_counter()
+
+    def _send(self, key, steps, joints, moved_links, margin, clearance, corrections) -> None:
+        """One scene's increments `steps` as columns on the `step` timeline (a few calls, whatever
+        their count): joints (T, nlink + 1, 2), and per increment the moved links' bit mask, the
+        margin in use, the clearance (nan: none) and the corrections."""
+        root, sc = self.scenes[key]
         hh = float(sc.envelope_size[1])
-        self.rec.set_time("step", sequence=frame.increment)
-        j = _flip(frame.joint, hh)
-        self.rec.log(f"{root}/arm/links", rr.LineStrips2D([j], colors=[200, 30, 30], radii=1.2))
-        self.rec.log(f"{root}/arm/joints", rr.Points2D(j, colors=[120, 0, 0], radii=2.0))
-        self.rec.log(f"{root}/arm/tip", rr.Points2D(j[-1:], colors=[255, 140, 0], radii=2.0))
-        # The links the soft-contact layer moved this increment (ELLIPSE, BACK, projection).
-        moved = [j[k : k + 2] for k in range(len(j) - 1) if frame.moved_links & (1 << min(k, MASK_BITS))]
-        self.rec.log(f"{root}/arm/moved", rr.LineStrips2D(moved, colors=[30, 120, 255], radii=2.0))
-        if frame.margin > 0 and frame.margin != self.margins.get(root) and sc.nobstacle:
-            self.margins[root] = frame.margin
-            grown = [
-                _flip(_ellipse(c, r + frame.margin, a), hh)
-                for c, r, a in zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True)
-            ]
-            self.rec.log(f"{root}/world/margin", rr.LineStrips2D(grown, colors=[120, 120, 255], radii=0.5))
-        self.rec.log(f"{root}/scalars/margin", rr.Scalars(float(frame.margin)))
-        tip = frame.joint[-1]
-        self.rec.log(f"{root}/scalars/tip_distance", rr.Scalars(float(np.linalg.norm(tip - sc.goal))))
-        if np.isfinite(frame.clearance):
-            self.rec.log(f"{root}/scalars/clearance", rr.Scalars(min(float(frame.clearance), 1e6)))
-        self.rec.log(f"{root}/scalars/corrections", rr.Scalars(float(frame.corrections)))
+        rec = self.rec
+        steps = np.asarray(steps, np.int64)
+        raw, joints = joints, _flip(joints, hh)
+        nt, nj = joints.shape[:2]
+        ones = np.ones(nt, np.int64)
+
+        def send(path, columns):
+            rec.send_columns(path, indexes=[rr.TimeColumn("step", sequence=steps)], columns=columns)
+
+        red = np.tile(np.array([[200, 30, 30, 255]], np.uint8), (nt, 1))
+        send(
+            f"{root}/arm/links",
+            rr.LineStrips2D.columns(strips=joints, colors=red, radii=np.full(nt, 1.2)).partition(ones),
+        )
+        send(
+            f"{root}/arm/joints",
+            rr.Points2D.columns(
+                positions=joints.reshape(-1, 2),
+                colors=np.tile(np.array([[120, 0, 0, 255]], np.uint8), (nt * nj, 1)),
+                radii=np.full(nt * nj, 2.0),
+            ).partition(np.full(nt, nj, np.int64)),
+        )
+        orange = np.tile(np.array([[255, 140, 0, 255]], np.uint8), (nt, 1))
+        send(
+            f"{root}/arm/tip",
+            rr.Points2D.columns(positions=joints[:, -1], colors=orange, radii=np.full(nt, 2.0)).partition(
+                ones
+            ),
+        )
+        # The links the soft-contact layer moved each increment (ELLIPSE, BACK, projection).
+        bit = np.minimum(np.arange(nj - 1), MASK_BITS)
+        mask = (np.asarray(moved_links, np.int64)[:, None] >> bit) & 1 == 1
+        counts = mask.sum(axis=1).astype(np.int64)
+        strips = np.stack([joints[:, :-1], joints[:, 1:]], axis=2)[mask]  # (moved, 2, 2), in order
+        total = int(counts.sum())
+        send(
+            f"{root}/arm/moved",
+            rr.LineStrips2D.columns(
+                strips=strips,
+                colors=np.tile(np.array([[30, 120, 255, 255]], np.uint8), (total, 1)),
+                radii=np.full(total, 2.0),
+            ).partition(counts),
+        )
+        # The margin ellipses where eq 13 changes the margin in use: one set of strips a change.
+        changes, last = [], self.margins.get(root)
+        for t, m in zip(steps, margin, strict=True):
+            if m > 0 and m != last and sc.nobstacle:
+                changes.append((int(t), float(m)))
+                last = m
+        if changes:
+            self.margins[root] = last
+            grown = np.concatenate([_ellipses(sc, m, hh) for _, m in changes])
+            nobs = np.full(len(changes), sc.nobstacle, np.int64)
+            rec.send_columns(
+                f"{root}/world/margin",
+                indexes=[rr.TimeColumn("step", sequence=[t for t, _ in changes])],
+                columns=rr.LineStrips2D.columns(
+                    strips=grown,
+                    colors=np.tile(np.array([[120, 120, 255, 255]], np.uint8), (len(grown), 1)),
+                    radii=np.full(len(grown), 0.5),
+                ).partition(nobs),
+            )
+        send(f"{root}/scalars/margin", rr.Scalars.columns(scalars=np.asarray(margin, np.float64)))
+        distance = np.linalg.norm(raw[:, -1] - sc.goal, axis=1)
+        send(f"{root}/scalars/tip_distance", rr.Scalars.columns(scalars=distance))
+        clear = np.asarray(clearance, np.float64)
+        finite = np.isfinite(clear)
+        if finite.any():
+            rec.send_columns(
+                f"{root}/scalars/clearance",
+                indexes=[rr.TimeColumn("step", sequence=steps[finite])],
+                columns=rr.Scalars.columns(scalars=np.minimum(clear[finite], 1e6)),
+            )
+        send(f"{root}/scalars/corrections", rr.Scalars.columns(scalars=np.asarray(corrections, np.float64)))
 
     def log_end(self, result) -> None:
+        self.flush()
         for root, sc in self.scenes.values():
             if result.scene is not sc:
                 continue
@@ -187,6 +302,7 @@ class RunViewer:
                 )
 
     def close(self) -> None:
+        self.flush()
         self.rec.flush()
         if self.path is not None:
             self.rec.disconnect()

@@ -49,3 +49,24 @@ def test_unwatched_run_imports_no_rerun():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.stdout.strip().splitlines()[-1] == "False", proc.stderr
+
+
+def test_batch_recording_has_every_increment_and_is_timed_apart(tmp_path, capsys):
+    """A watched scene of a batch is sent as columns: one row an increment (the start too) on
+    every per-increment entity; the summary gives the recording's time apart from runs/s."""
+    import csv
+
+    rrd, out = tmp_path / "b.rrd", tmp_path / "b.csv"
+    args = ["batch", "example2", "--set", "stages=fast", "--budget", "150", "--watch", "0"]
+    assert main([*args, "--rerun", str(rrd), "--out", str(out), "--quiet"]) == 0
+    line = capsys.readouterr().out
+    assert "runs/s; recording: " in line and "s (not in runs/s)" in line
+    with open(out) as f:
+        (row,) = list(csv.DictReader(f))
+    rows, static = _rows(rrd)
+    root = "/scenes/00000_example2"
+    nframe = int(row["increments"]) + 1
+    for name in ("arm/links", "arm/joints", "arm/tip", "arm/moved", "scalars/tip_distance", "scalars/margin"):
+        assert rows[f"{root}/{name}"] == nframe, name
+    assert rows[f"{root}/scalars/clearance"] == nframe - 1  # none at the start
+    assert not any(p.startswith(f"{root}/arm") for p in static)
