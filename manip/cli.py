@@ -537,31 +537,11 @@ def _watch_filter(spec: str):
     return lambda index, r: index in indices or bool({r.scene.name, scene_key(r.scene)} & names)
 
 
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Send file descriptor 2 to the null device for a while: Warp's native start-up messages
-    (such as the missing CUDA driver's warning) are written there, below Python's sys.stderr."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
 def _init_warp(verbose: bool, device: str) -> None:
     """Start Warp quietly unless --verbose, or a CUDA device, asks to hear from it."""
-    import warp as wp
+    from manip.quiet import init_warp
 
-    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING  # banner, kernel loads
-    if verbose or str(device).startswith("cuda"):
-        wp.init()
-        return
-    with _quiet_stderr():
-        wp.init()
+    init_warp(verbose, device)
 
 
 def _load_kernels(args, parts: tuple[str, ...]) -> None:

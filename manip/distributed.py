@@ -168,11 +168,12 @@ def _task(scenes, how, field_settings, device, host_threads=None):
     """On a worker: one chunk's rows, as (columns, rows of values). Where the settings leave the
     thread count open, the task takes this machine's cores divided by the Dask threads on it
     (`host_threads`: host -> threads, as the client last read them from the scheduler)."""
-    import warp as wp
+    from manip.quiet import init_warp
+
+    init_warp()  # once a worker: no banner, kernel-cache lines or CUDA driver warning
 
     from manip.evaluation import run_chunk
 
-    wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
     _, rows = run_chunk(scenes, _worker_method(how, host_threads), field_settings, device)
     columns = tuple(rows[0]) if rows else ()
     return columns, [tuple(r[c] for c in columns) for r in rows]

@@ -67,3 +67,17 @@ def test_import_manip_loads_no_warp():
         "import sys, manip; assert 'warp' not in sys.modules; manip.load_scene; assert 'warp' in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_api_prints_nothing_of_its_own(tmp_path):
+    """Warp starts as quietly as on the command line: no banner, no kernel-loading lines, no CUDA
+    driver warning, on stdout or stderr; only what the script prints."""
+    code = (
+        "import manip; r = manip.run(manip.load_scene('example1')); "
+        "rows = manip.evaluate(manip.random_scenes(2), settings={'stages': ('fast',)}); "
+        "print('reached', r.reached, len(rows))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "reached True 2\n"
+    assert proc.stderr == ""

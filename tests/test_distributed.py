@@ -201,6 +201,7 @@ def test_sigterm_keeps_finished_rows_and_stops_the_workers(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "INTERRUPTED" in stdout and "Traceback" not in stderr
+    assert "Warp" not in stdout + stderr  # the workers start Warp as quietly as the command line
     rows = _read(out)
     assert 40 <= len(rows) < 5000 and len(rows) % 20 == 0
     index = [int(r["scene"].removeprefix("random_")) for r in rows]
