@@ -104,6 +104,26 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    """An integer >= 1 (a count: scenes, a chunk, workers, increments); 0 and below get the
+    one message."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _integer(text: str) -> int:
+    """An integer whose bounds the scene's own checks give (--grid, --iterations, ...)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
 def _parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
     p = _Parser(prog="manip", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)
@@ -120,8 +140,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     f.add_argument("--out", required=True, help="output .npz: phi, spacing, origin, fixed")
     f.add_argument("--converge", action="store_true", help="solve to the contract's tolerance")
-    f.add_argument("--iterations", type=_positive_int, help="fixed-mode sweeps (overrides the scene)")
-    f.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides the scene)")
+    f.add_argument("--iterations", type=_integer, help="fixed-mode sweeps (overrides the scene)")
+    f.add_argument("--grid", type=_integer, help="cells along the longer side (overrides the scene)")
     f.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     f.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
@@ -130,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_device_flags(r, "")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
-    b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
+    b.add_argument("--random", type=_count, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument(
         "--random-start",
@@ -142,7 +162,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_method_flags(b, "every scene")
     b.add_argument(
         "--chunk",
-        type=_positive_int,
+        type=_count,
         default=250,
         help="scenes a batch (default 250: bounds memory; on the CPU one chunk a core runs at once)",
     )
@@ -150,7 +170,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler's cluster")
-    b.add_argument("--workers", type=_positive_int, help="run the chunks on N local Dask worker processes")
+    b.add_argument("--workers", type=_count, help="run the chunks on N local Dask worker processes")
     for s in (r, b, f):
         s.add_argument(
             "--verbose", action="store_true", help="show Warp's start-up and kernel-loading messages"
@@ -178,16 +198,14 @@ def _add_method_flags(p: argparse.ArgumentParser, scenes: str) -> None:
         "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
     )
     p.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
-    p.add_argument("--iterations", type=_positive_int, help=f"field sweeps (overrides {scenes})")
-    p.add_argument("--grid", type=_positive_int, help=f"cells along the longer side (overrides {scenes})")
+    p.add_argument("--iterations", type=_integer, help=f"field sweeps (overrides {scenes})")
+    p.add_argument("--grid", type=_integer, help=f"cells along the longer side (overrides {scenes})")
     p.add_argument("--step", type=_positive_float, help=f"d_theta, rad (overrides {scenes})")
-    p.add_argument(
-        "--control-points", type=_positive_int, help=f"control points per link (overrides {scenes})"
-    )
-    p.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
+    p.add_argument("--control-points", type=_integer, help=f"control points per link (overrides {scenes})")
+    p.add_argument("--budget", type=_count, help="most increments (default 50000)")
     p.add_argument(
         "--stall",
-        type=_positive_int,
+        type=_count,
         help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
     )
 
@@ -351,11 +369,9 @@ def _method_from_args(args):
         changes = parse_set(args.set)
     except ValueError as err:
         raise BadInput(str(err)) from None
-    for flag, key in (("--budget", "budget"), ("--stall", "stall")):
+    for key in ("budget", "stall"):  # each >= 1 (`_count`)
         value = getattr(args, key)
         if value is not None:
-            if value == 0:
-                raise BadInput(f"{flag}: must be >= 1")
             changes[key] = value
     try:
         return method(name, changes)
@@ -387,14 +403,10 @@ def cmd_batch(args) -> int:
         raise BadInput(f"--out {err}") from None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
     _check_spawn(args.spawn)
-    if args.random == 0:
-        raise BadInput("--random 0: nothing to run; give N >= 1")
     if args.random is None and not args.scenes:
         raise BadInput("batch: give scene files, folders or globs, or --random N")
     if args.random is not None and args.scenes:
         raise BadInput("batch: give scene files or --random N, not both")
-    if args.chunk == 0:
-        raise BadInput("--chunk: must be >= 1")
     records = None
     if args.records:
         records = Path(args.records)
@@ -493,8 +505,6 @@ def _distributed_from_args(args) -> dict | None:
     flag = "--scheduler" if args.scheduler is not None else "--workers"
     if args.scheduler is not None and args.workers is not None:
         raise BadInput("batch: give --scheduler ADDRESS or --workers N, not both")
-    if args.workers == 0:
-        raise BadInput("--workers: must be >= 1")
     if args.scheduler is not None and not args.scheduler.strip():
         raise BadInput("--scheduler: give an address, such as tcp://10.0.0.5:8786")
     for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):

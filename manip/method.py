@@ -184,6 +184,17 @@ def control_fields() -> dict[str, type]:
     }
 
 
+SCENE_KEYS = {
+    "grid": "--grid",
+    "iterations": "--iterations",
+    "step": "--step",
+    "control_points": "--control-points",
+    "margin": "control.margin",
+    "tolerance": "goal.tolerance",
+}
+"""scene keys that `--set` does not take: the flag that overrides each, or its key in the file"""
+
+
 def parse_set(items: Sequence[str]) -> dict:
     """`--set KEY=VALUE` items to a dict of typed values; ValueError names the bad item."""
     fields = control_fields()
@@ -200,6 +211,10 @@ def parse_set(items: Sequence[str]) -> dict:
                 raise ValueError(f"--set stages={text}: stages are a comma list of {', '.join(STAGE_NAMES)}")
             out[key] = names
             continue
+        if key in SCENE_KEYS:
+            flag = SCENE_KEYS[key]
+            how = f"use {flag} {text}" if flag.startswith("--") else f"give it in the scene file ({flag})"
+            raise ValueError(f"--set {key}: a scene setting, not a controller one; {how}")
         if key not in fields:
             raise ValueError(f"--set {key}: unknown setting (known: stages, {', '.join(sorted(fields))})")
         out[key] = _parse_value(key, text, fields[key])

@@ -162,12 +162,29 @@ def load_scene(path: str | Path) -> Scene:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise SceneError(source, "", "no such file") from None
+        raise SceneError(source, "", "no such file" + _did_you_mean(path)) from None
     except IsADirectoryError:
         raise SceneError(source, "", "is a folder, not a scene file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise SceneError(source, "", f"cannot be read ({err})") from None
     return parse_scene(text, source, default_name=path.stem)
+
+
+def _did_you_mean(path: Path) -> str:
+    """'; did you mean example2?' where a missing file's name (no folder) is close to packaged
+    scenes' names (difflib), the closest ones; else ''."""
+    if len(path.parts) != 1:
+        return ""
+    import difflib
+
+    name = path.stem if path.suffix == ".toml" else path.name
+    scores = {n: difflib.SequenceMatcher(None, name, n).ratio() for n in packaged_names()}
+    best = max(scores.values(), default=0.0)
+    if best < 0.6:
+        return ""
+    close = [n for n, score in scores.items() if score == best]
+    names = close[0] if len(close) == 1 else f"{', '.join(close[:-1])} or {close[-1]}"
+    return f"; did you mean {names}?"
 
 
 def packaged_scene_path(name: str) -> Path:

@@ -196,7 +196,12 @@ def test_interrupted_batch_keeps_complete_rows(tmp_path):
         (["batch", "--random", "3", "--out", "{tmp}/r.txt"], "must end in .csv"),
         (["batch", "--random", "3", "--chunk", "0", "--out", "{tmp}/r.csv"], "--chunk"),
         (["batch", "--random", "x", "--out", "{tmp}/r.csv"], "--random"),
-        (["batch", "--random", "0", "--out", "{tmp}/r.csv"], "--random 0: nothing to run"),
+        (["batch", "--random", "0", "--out", "{tmp}/r.csv"], "argument --random: must be >= 1, got 0"),
+        (["batch", "--random", "-3", "--out", "{tmp}/r.csv"], "argument --random: must be >= 1, got -3"),
+        (
+            ["batch", "--random", "3", "--chunk", "-1", "--out", "{tmp}/r.csv"],
+            "--chunk: must be >= 1, got -1",
+        ),
         (["batch", "--random", "2", "--grid", "5000", "--out", "{tmp}/r.csv"], "--grid 5000: must satisfy"),
         (["batch", "example9", "--out", "{tmp}/r.csv"], "example9: no such file"),
         (

@@ -80,6 +80,15 @@ def test_field_overrides_and_float32(tmp_path):
         (["run", "--control-points", "0"], "--control-points 0: must satisfy 1 <= control_points"),
         (["run", "--grid", "5000"], "--grid 5000: must satisfy 2 <= grid <= 4096"),
         (["run", "--step", "0.9"], "--step 0.9: must lie in (0, 0.5] rad"),
+        (["run", "--grid", "-1"], "--grid -1: must satisfy 2 <= grid <= 4096"),  # one bound, one message
+        (["run", "--budget", "-2"], "--budget: must be >= 1, got -2"),
+        (["run", "--set", "step=abc"], "--set step: a scene setting, not a controller one; use --step abc"),
+        (["run", "--set", "grid=200"], "use --grid 200"),
+        (["run", "--set", "iterations=9"], "use --iterations 9"),
+        (["run", "--set", "control_points=3"], "use --control-points 3"),
+        (["run", "--set", "margin=1"], "give it in the scene file (control.margin)"),
+        (["run", "exampel2"], "exampel2: no such file; did you mean example2?"),
+        (["run", "example9.toml"], "did you mean example1, example2 or example3?"),
     ],
 )
 def test_bad_command_line(tmp_path, capsys, args, needle):
