@@ -27,6 +27,7 @@ from manip.method import method as _method  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 from manip.scene import Scene, scene_path  # noqa: E402
 from manip.scene import load_scene as _load_scene  # noqa: E402
+from manip.start import no_start  # noqa: E402
 
 
 def load_scene(path_or_name: str | Path) -> Scene:
@@ -64,8 +65,12 @@ def run(
 ) -> RunResult:
     """Run one scene with `method` ('default', 'paper' or 'settle'); `settings` overrides control
     settings as a dict ({'stall': 1000}) or as `--set` items (['stall=1000']). The result holds
-    the record's fields, its history included (`angles`), and saves with `save_record`."""
+    the record's fields, its history included (`angles`), and saves with `save_record`. Where no
+    collision-free default start can be laid (the scene gives none), raises
+    manip.start.StartError; `evaluate` gives such a scene a row with status 'no start'."""
     run_ = solve([scene], _how(method, settings), field, device=device, keep=True)
+    if run_.results[0].status == "no start":
+        raise no_start(scene)
     return run_.results[0]
 
 

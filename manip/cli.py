@@ -304,7 +304,7 @@ def cmd_field(args) -> int:
 def cmd_run(args) -> int:
     from manip.field import FieldMemoryError, FieldSettings
     from manip.method import solve
-    from manip.start import StartError
+    from manip.start import StartError, no_start
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -333,6 +333,10 @@ def cmd_run(args) -> int:
     except (StartError, FieldMemoryError, SceneError) as err:
         raise BadInput(str(err)) from None
     res = run.results[0]
+    if res.status == "no start":  # one scene: bad input, nothing written
+        if viewer:
+            viewer.discard()
+        raise BadInput(str(no_start(scene)))
     if viewer:
         viewer.log_end(res)
         viewer.close()

@@ -51,7 +51,12 @@ from manip.plan import PlanSettings
 from manip.scene import Scene
 from manip.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.StartError)
 
+NO_START = 7
+"""status of a scene for which no collision-free default start could be laid (`no_start`): set
+here, never by a kernel (they advance RUNNING scenes alone); its run has no increment"""
+
 STATUS = {
+    NO_START: "no start",
     control_kernels.RUNNING: "running",
     control_kernels.REACHED: "reached",
     control_kernels.STALLED: "stalled",
@@ -447,12 +452,16 @@ class Controller:
         starts = [initial[sceneid] if initial is not None else None for sceneid in range(n)]
         starts = [sc.initial if given is None else given for sc, given in zip(scenes, starts, strict=True)]
         laid = [sceneid for sceneid, given in enumerate(starts) if given is None]
+        self.no_start = []
+        """scenes for which no default start could be laid: status 'no start', never advanced
+        (their angles all 0, a stand-in no result reads)"""
         if laid:  # every default start of the batch, each search in one launch for them all
             _, grad = field.sample(np.array([[sc.base + 1e-9] for sc in scenes]))  # every scene's row
             made = default_starts([scenes[k] for k in laid], [-grad[k, 0] for k in laid], opt.start)
             for k, given in zip(laid, made, strict=True):
                 if given is None:
-                    raise no_start(scenes[k])
+                    self.no_start.append(k)
+                    given = np.zeros(scenes[k].nlink)
                 starts[k] = given
         starts = [np.asarray(given, np.float64) for given in starts]
         self.initial = starts
@@ -475,6 +484,7 @@ class Controller:
         tol = np.array([sc.goal_tolerance for sc in scenes])
         status[dist <= tol] = control_kernels.REACHED
         status[(status == 0) & (reach + tol < base_goal)] = control_kernels.UNREACHABLE
+        status[self.no_start] = NO_START
         self.status = wp.array(status, dtype=wp.int32, device=d)
         self.increments = wp.zeros(n, dtype=wp.int32, device=d)
         self.best_distance = wp.array(dist, dtype=wp.float64, device=d)
@@ -747,6 +757,9 @@ class Controller:
         out = []
         tips = geometry.chain_joints(self._bases, self._lengths, angle)[:, -1]  # padding adds zeros
         for sceneid, sc in enumerate(self.batch.scenes):
+            if sceneid in self.no_start:
+                out.append(no_start_result(sc, self.initial[sceneid], sceneid in self._keep))
+                continue
             tip = tips[sceneid]
             hist = self._history.get(sceneid) if sceneid in self._keep else None
             collided = bool(collided_at[sceneid] >= 0)
@@ -776,6 +789,31 @@ class Controller:
                 )
             )
         return out
+
+
+def no_start_result(scene: Scene, initial: np.ndarray, history: bool = False) -> RunResult:
+    """The result of a scene for which no default start could be laid: no run, no collision,
+    no tip error or clearance (nan); `initial` the stand-in angles, the one state of a history."""
+    return RunResult(
+        scene=scene,
+        status=STATUS[NO_START],
+        reached=False,
+        collided=False,
+        collided_at=-1,
+        self_collided=False,
+        self_collided_at=-1,
+        increments=0,
+        tip_error=math.nan,
+        min_clearance=math.nan,
+        corrections=0,
+        net_scaled=0,
+        initial=initial,
+        angles=initial[None].copy() if history else None,
+        clearance=np.zeros(0) if history else None,
+        corrections_per_increment=np.zeros(0, np.int32) if history else None,
+        moved_links=np.zeros(0, np.int32) if history else None,
+        margin=np.zeros(0) if history else None,
+    )
 
 
 @dataclasses.dataclass

@@ -66,9 +66,13 @@ increment they did (0: the start; empty: never); for a base on a rail, the inser
 end (the base's distance from the rail's start; empty without a rail)."""
 
 
-OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
+OUTCOMES = (
+    "reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction",
+    "no start",
+)  # fmt: skip
 """How a run ends, for the summary: `collided` where the verifier flagged any increment (whatever
-the stop reason), else the run's status; so `reached` counts runs that reached with no collision."""
+the stop reason), else the run's status; so `reached` counts runs that reached with no collision,
+and `no start` the scenes for which no collision-free default start could be laid (no run)."""
 
 
 RUNTIME = ("threads", "chunk")
@@ -158,8 +162,8 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
                 "collided": int(r.collided),
                 "increments": r.increments,
                 "wall_s": f"{wall_s / len(run.results):.6g}",
-                "min_clearance": f"{r.min_clearance:.6g}",
-                "tip_error": f"{r.tip_error:.6g}",
+                "min_clearance": _cell(r.min_clearance),
+                "tip_error": _cell(r.tip_error),
                 "status": r.status,
                 "collided_at": r.collided_at if r.collided else "",
                 "corrections": r.corrections,
@@ -183,6 +187,11 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
             }
         )
     return rows
+
+
+def _cell(x: float) -> str:
+    """A number's cell; empty where there is none (nan: a scene with no start had no run)."""
+    return f"{x:.6g}" if math.isfinite(x) else ""
 
 
 def _chunks(items: Iterable, size: int) -> Iterator:

@@ -27,8 +27,11 @@
      checked exactly with a moving base, the persistent controller finishing from where the
      base stops. The other stages take only fixed bases.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
-  run from its start, the run of the stage that reached (`stage`), or the last stage's where
-  none did. A scene that gives no start gets the default start in each variant's own field.
+  run from its start, the run of the stage that reached (`stage`), or where none did the last
+  run a stage made (the planner and the shape planner keep the earlier run where they find
+  nothing), its `stage` then the last stage that ran on the scene. A scene that gives no start
+  gets the default start in each variant's own field; where none can be laid in its own field,
+  its result has status `no start` and no run (`manip.control.no_start_result`).
 - `paper`: the method as SPEC reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
@@ -530,10 +533,15 @@ def _solve_fixed(
                 batch.device.alias, {k for k, i in enumerate(todo) if i in track}, beaten=True,
             )  # fmt: skip
             for k, i in enumerate(todo):
-                results[i] = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
+                picked = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
+                # no variant's field gave a start: the scene keeps the run it had
+                results[i] = picked if picked.status != "no start" else results[i]
             wall = time.perf_counter() - ts
             for i in todo:
                 share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
+        for i in todo:  # a scene no stage has reached names the last stage that ran on it
+            if not results[i].reached:
+                results[i] = dataclasses.replace(results[i], stage=stage.name)
         stage_s[stage.name] = stage_s.get(stage.name, 0.0) + time.perf_counter() - ts
     t3 = time.perf_counter()
     out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s)
@@ -569,8 +577,8 @@ def _pick(runs: Sequence[RunResult], stage: Stage) -> RunResult:
     ]
     if good:
         v = min(good, key=lambda v: runs[v].increments)
-    else:
-        v = min(range(len(runs)), key=lambda v: runs[v].tip_error)
+    else:  # a run that had a start before one that had none (its tip error nan)
+        v = min(range(len(runs)), key=lambda v: (runs[v].status == "no start", runs[v].tip_error))
     label = stage.variants[v].label if len(stage.variants) > 1 else ""
     return dataclasses.replace(runs[v], stage=stage.name, planned=label)
 

@@ -125,6 +125,9 @@ def summary(columns: dict[str, np.ndarray], metadata: dict, name: str) -> str:
     if "status" in columns:
         counts = ", ".join(f"{s} {c}" for s, c, _ in _groups(columns["status"], ok))
         lines.append(f"  status: {counts}")
+        unstarted = int((columns["status"] == "no start").sum())
+        if unstarted:
+            lines.append(f"  no start: {unstarted} scenes had no collision-free default start (no run)")
     for key, title in (("stage", "by stage"), ("links", "by link count")):
         if key in columns:
             lines.append(f"{title}:")

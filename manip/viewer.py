@@ -301,6 +301,13 @@ class RunViewer:
                     static=True,
                 )
 
+    def discard(self) -> None:
+        """Stop recording and leave no file."""
+        self.pending = {}
+        self.rec.disconnect()
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+
     def close(self) -> None:
         self.flush()
         self.rec.flush()

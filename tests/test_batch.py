@@ -265,7 +265,8 @@ def test_summary_counts_each_outcome_apart():
     assert summary.n == 8 and summary.reached == 2 and summary.collided == 2
     assert summary.line() == (
         "8 scenes: reached without collision 2 (25.0 %), collided 2; not reached: stalled 1, frozen 1, "
-        "budget 1, unreachable 1, infeasible 0, no direction 0; median increments (reached) 10, 4 runs/s"
+        "budget 1, unreachable 1, infeasible 0, no direction 0, no start 0; median increments (reached) 10, "
+        "4 runs/s"
     )
 
 
@@ -306,3 +307,42 @@ def test_memory_guard_refuses_the_largest_grid_before_allocating(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "GiB" in err and "--chunk" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+TIGHT = """name = "tight"
+[envelope]
+size = [100.0, 100.0]
+[arm]
+base = [50.0, 50.0]
+links = [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0]
+[goal]
+position = [20.0, 20.0]
+"""
+"""eight links of 60 from the middle of a 100 x 100 envelope: no fold of them fits, so no
+collision-free default start can be laid"""
+
+
+def test_a_scene_with_no_start_is_a_row_and_the_batch_goes_on(tmp_path, capsys):
+    from manip.scene import load_scene
+    from manip.start import no_start
+
+    tight = tmp_path / "tight.toml"
+    tight.write_text(TIGHT)
+    out = tmp_path / "r.csv"
+    assert main(["batch", str(tight), "example1", "--out", str(out), "--quiet"]) == 0
+    summary = capsys.readouterr().out
+    assert "reached without collision 1 (50.0 %)" in summary and "no start 1;" in summary
+    first, second = _read(out)
+    assert first["scene"] == "tight" and first["status"] == "no start"
+    assert (first["reached"], first["collided"], first["increments"]) == ("0", "0", "0")
+    assert first["tip_error"] == first["min_clearance"] == first["collided_at"] == ""
+    assert first["self_collided"] == "0" and first["stage"] == "fast"
+    assert second["scene"] == "example1" and second["reached"] == "1"
+    assert main(["report", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "status: no start 1, reached 1" in report and "no start: 1 scenes" in report
+    # one scene on its own is bad input: exit 2, the start's message, nothing written
+    rrd = tmp_path / "t.rrd"
+    assert main(["run", str(tight), "--rerun", str(rrd)]) == 2
+    assert capsys.readouterr().err.strip() == f"manip: error: {no_start(load_scene(tight))}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.csv", "tight.toml"]

@@ -275,3 +275,13 @@ def test_the_rail_stage_takes_no_fixed_base():
     assert '"rail"' in settings  # the method as asked for is recorded whole
     with pytest.raises(SceneError, match="a fixed base needs a stage other than rail"):
         solve([scene], method("default", parse_set(["stages=rail"])))
+
+
+def test_stage_names_the_last_stage_that_ran_where_none_reached():
+    """Where no stage reaches, `stage` is the last stage that ran on the scene, even one that made
+    no run of its own (the shape planner finding nothing keeps the fast stage's run)."""
+    import manip
+
+    r = manip.run(manip.load_scene("example2"), settings={"stages": ("fast", "shape"), "budget": 20})
+    assert not r.reached and r.status == "budget" and r.increments == 20
+    assert r.stage == "shape" and set(r.stage_s) == {"fast", "shape"}
