@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip import METHOD_NAMES, __version__, report
+from manip import METHOD_NAMES, __version__, progress, report
 from manip.record import record_arrays, save_npz_atomic
 from manip.scene import SceneError, check_settings, load_scene, scene_path
 from manip.table import SUFFIXES, TableError, check_suffix, read_table
@@ -319,19 +319,24 @@ def cmd_run(args) -> int:
         from manip import viewer as viewer_mod
 
         viewer = viewer_mod.RunViewer(f"manip run {scene.name}", path=rrd, spawn=args.spawn)
+    line = _ProgressLine(sys.stderr) if sys.stderr.isatty() else None
     try:
-        run = solve(
-            [scene],
-            how,
-            field_settings,
-            device=device,
-            keep=True,
-            watch=[0] if viewer else (),
-            on_frame=viewer.log_frame if viewer else None,
-            on_start=viewer.log_batch if viewer else None,
-        )
+        with progress.reporting(line) if line else contextlib.nullcontext():
+            run = solve(
+                [scene],
+                how,
+                field_settings,
+                device=device,
+                keep=True,
+                watch=[0] if viewer else (),
+                on_frame=viewer.log_frame if viewer else None,
+                on_start=viewer.log_batch if viewer else None,
+            )
     except (StartError, FieldMemoryError, SceneError) as err:
         raise BadInput(str(err)) from None
+    finally:
+        if line:
+            line.end()
     res = run.results[0]
     if res.status == "no start":  # one scene: bad input, nothing written
         if viewer:
@@ -361,6 +366,30 @@ def cmd_run(args) -> int:
         + (f"{',' if out else ' ->'} recording {rrd}" if rrd else "")
     )
     return 0 if res.reached and not res.collided else 1
+
+
+class _ProgressLine:
+    """`manip run`'s progress on a terminal (manip/progress.py): one line on `stream`, written
+    over in place, cleared at the end."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.shown = False
+        self.started = time.perf_counter()
+
+    def __call__(self, stage: str, increments: int, tip: float) -> None:
+        took = time.perf_counter() - self.started
+        what = f"{stage} stage, " if stage else ""
+        self.stream.write(
+            f"\rmanip: {what}{increments:,} increments, tip {tip:.1f} from goal, {took:.0f} s\x1b[K"
+        )
+        self.stream.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
 
 
 def _method_from_args(args):

@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 import warp as wp
 
-from manip import geometry
+from manip import geometry, interrupt, progress
 from manip.batch import SceneBatch
 from manip.field import Field, FieldSettings, solve_field
 from manip.field import launch_pool as _executor
@@ -662,6 +662,11 @@ class Controller:
         self._launch()
         return before, self.done.numpy().copy()
 
+    def tip_distance(self) -> np.ndarray:
+        """Each scene's tip distance from its goal now (nscene,) [units]."""
+        tips = geometry.chain_joints(self._bases, self._lengths, self.angle.numpy())[:, -1]
+        return np.linalg.norm(tips - np.array([sc.goal for sc in self.batch.scenes]), axis=1)
+
     @property
     def running(self) -> bool:
         return bool((self.status.numpy() == control_kernels.RUNNING).any())
@@ -691,7 +696,9 @@ class Controller:
         for sceneid in watch:
             yield self._frame(sceneid, 0, self.initial[sceneid], np.nan, 0, 1.0)
         while self.running:
+            interrupt.check()  # Ctrl-C or SIGTERM: a batch's chunk ends within one chunk of increments
             before, done = self.advance()
+            progress.tick(self)
             if track:
                 clear = self.clearance_out.numpy()
                 corr = self.corrections_out.numpy()

@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 from tqdm import tqdm
 
+from manip import interrupt
 from manip.control import RunResult
 from manip.distributed import DaskChunks, process_peak_rss_mib
 from manip.field import FieldSettings, launch_pool
@@ -250,11 +251,14 @@ def make_scenes(items) -> list[Scene]:
     return [s() if callable(s) else s for s in items]
 
 
-def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep):
-    """`run_chunk` of one chunk, its scenes made first while holding `making`."""
-    with making:
-        made = make_scenes(items)
-    return run_chunk(made, how, field_settings, device=device, keep=keep)
+def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep, stop: threading.Event):
+    """`run_chunk` of one chunk, its scenes made first while holding `making`; it ends early
+    (manip.interrupt.Interrupted) once `stop` is set."""
+    with interrupt.bound(stop):
+        with making:
+            interrupt.check()
+            made = make_scenes(items)
+        return run_chunk(made, how, field_settings, device=device, keep=keep)
 
 
 def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
@@ -270,12 +274,13 @@ def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -
         field_settings = dataclasses.replace(field_settings, threads=1)
     pool = ThreadPoolExecutor(max_workers=lanes, thread_name_prefix="manip-chunk")
     making = threading.Lock()
+    stop = threading.Event()  # set on the way out: the chunks still running end within seconds
     pending: collections.deque = collections.deque()
     try:
         batches = _chunks(scenes, chunk)
         for items in itertools.chain(batches, [None]):
             if items is not None:
-                job = pool.submit(_make_chunk, items, making, how, field_settings, device, keep)
+                job = pool.submit(_make_chunk, items, making, how, field_settings, device, keep, stop)
                 pending.append((len(items), job))
             while pending and (items is None or len(pending) > lanes):
                 size, future = pending.popleft()
@@ -294,7 +299,8 @@ def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -
                 if on_chunk is not None:
                     on_chunk(run, run.results)
                 yield rows
-    finally:  # interrupted: what is queued is dropped, the chunks running end on their own
+    finally:  # interrupted: what is queued is dropped, the chunks running end at their next look
+        stop.set()
         pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -373,6 +379,8 @@ def evaluate(
                 if bar is not None:
                     bar.update(len(rows))
         except (KeyboardInterrupt, BatchStopped) as err:  # the finished rows are kept and published
+            if client is None:
+                source.close()  # its chunks still running are told to end (manip/interrupt.py)
             summary.interrupted = True
             summary.stopped = str(err) if isinstance(err, BatchStopped) else ""
             for rows in source.drain(written) if client is not None else ():

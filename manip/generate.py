@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import geometry
+from manip import geometry, interrupt
 from manip.batch import SceneBatch
 from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances_batch, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
@@ -368,8 +368,19 @@ def random_scenes_made(
     start: str = "route",
 ) -> list[Scene]:
     """`random_scene` of each seed, the same scenes, made together (`_random_batch`): about
-    four times the scenes a second of one at a time."""
-    return [scene for _, scene in _random_batch(list(seeds), grid, nobstacle_max, size, start)]
+    four times the scenes a second of one at a time. Made `GENERATE_BLOCK` seeds at a time (each
+    seed's scene is the same in any block), the interrupt flag looked at before each block."""
+    seeds = list(seeds)
+    out = []
+    for b in range(0, len(seeds), GENERATE_BLOCK):
+        interrupt.check()
+        out += [s for _, s in _random_batch(seeds[b : b + GENERATE_BLOCK], grid, nobstacle_max, size, start)]
+    return out
+
+
+GENERATE_BLOCK = 250
+"""seeds `random_scenes_made` makes in one `_random_batch`: a few seconds' work at most, so an
+interrupt is seen within that however many scenes a chunk holds"""
 
 
 def _obstacles_text(center, radii, angle) -> str:

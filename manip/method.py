@@ -52,7 +52,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import METHOD_NAMES, geometry
+from manip import METHOD_NAMES, geometry, interrupt, progress
 from manip.batch import SceneBatch
 from manip.control import (
     MODES,
@@ -410,7 +410,9 @@ def solve(
         stage_s.update(sub.stage_s)
         control = sub.control
     ts = time.perf_counter()
+    progress.set_stage(stage.name)
     for i in rails:
+        interrupt.check()
         tp = time.perf_counter()
         r = run_rail(
             scenes[i],
@@ -484,6 +486,7 @@ def _solve_fixed(
     ctl = Controller(batch, field, first.variants[0].control)
     if on_start is not None:
         on_start(ctl, watch)
+    progress.set_stage(first.name)
     if one_stage:
         for frame in ctl.run(watch=watch, keep=keep):
             if on_frame is not None:
@@ -508,6 +511,7 @@ def _solve_fixed(
         if not todo:
             continue
         ts = time.perf_counter()
+        progress.set_stage(stage.name)
         if stage.plan is not None:  # every scene's route fields of one round in one batch
             planned = plan_scenes(
                 [results[i].scene for i in todo], [starts[i] for i in todo],
@@ -522,6 +526,7 @@ def _solve_fixed(
         elif stage.shape is not None:  # one scene at a time
             one = _shape
             for i in todo:
+                interrupt.check()
                 tp = time.perf_counter()
                 r = one(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
                 if r is not None:
@@ -672,6 +677,7 @@ def plan_scenes(
     found, variants = [0] * n, [0] * n
     plans: list[Plan | None] = [None] * n
     for _ in range(settings.configurations):
+        interrupt.check()
         items, batch_scenes, shapes, widths, names = [], [], [], [], []
         for i in range(n):
             if plans[i] is not None:

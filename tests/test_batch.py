@@ -346,3 +346,45 @@ def test_a_scene_with_no_start_is_a_row_and_the_batch_goes_on(tmp_path, capsys):
     assert main(["run", str(tight), "--rerun", str(rrd)]) == 2
     assert capsys.readouterr().err.strip() == f"manip: error: {no_start(load_scene(tight))}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.csv", "tight.toml"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("what", ["generation", "stages"])
+def test_sigterm_ends_a_large_chunk_within_seconds(tmp_path, what):
+    """One chunk of 10,000 random fields (SIGTERM while they are made), or of 200 copies of
+    Example 3 read from files (while the stages run): the batch ends soon after, exit 130, with
+    the rows it finished (here none) and nothing left half-written. The bound is generous: a
+    behaviour check, not a benchmark (a chunk ran on for minutes before)."""
+    out = tmp_path / "gen.csv"
+    if what == "generation":
+        scenes = ["--random", "10000", "--chunk", "10000"]
+    else:
+        text = packaged_scene_path("example3").read_text()
+        folder = tmp_path / "scenes"
+        folder.mkdir()
+        for k in range(200):
+            (folder / f"e{k:03d}.toml").write_text(text)
+        scenes = [str(folder), "--chunk", "200"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip", "batch", *scenes, "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+        time.sleep(0.1)  # the table's temporary file: the batch has started
+    time.sleep(4.0)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    sent = time.time()
+    try:
+        stdout, stderr = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        stdout, stderr = proc.communicate()
+        raise AssertionError(f"running 20 s after SIGTERM; stderr {stderr!r}") from None
+    assert proc.returncode == 130, stderr
+    assert "INTERRUPTED" in stdout and "Traceback" not in stderr, stderr
+    assert time.time() - sent < 20
+    assert out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]

@@ -342,3 +342,23 @@ def test_first_run_on_an_empty_kernel_cache_says_it_compiles(tmp_path):
     assert len(lines) == 1 and "compiling the Warp kernels" in lines[0], proc.stderr
     assert str(tmp_path / "cache") in lines[0]
     assert proc.stdout.startswith("example2: settle: ")
+
+
+def test_run_shows_progress_on_a_terminal_only(capsys, monkeypatch):
+    """On a terminal `manip run` keeps one progress line on stderr (stage, increments, tip),
+    written over in place and cleared before the summary; elsewhere it writes none. The delay
+    before it shows (3 s) is set to 0 here."""
+    from manip import progress
+
+    args = ["run", "example2", "--set", "stages=fast", "--budget", "300"]
+    assert main(args) == 1
+    quiet = capsys.readouterr()
+    assert quiet.err == ""
+    monkeypatch.setattr(progress, "SHOW_AFTER", 0.0)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(args) == 1
+    shown = capsys.readouterr()
+    assert shown.out.split(", field ")[0] == quiet.out.split(", field ")[0]  # the same line, bar the times
+    assert shown.err.startswith("\rmanip: fast stage, ") and shown.err.endswith("\r\x1b[K")
+    first = shown.err.split("\r")[1]
+    assert " increments, tip " in first and " from goal, " in first and "\n" not in shown.err
