@@ -462,6 +462,15 @@ def cmd_batch(args) -> int:
         if changes:
             scenes = [s.replace(**changes) for s in scenes]
         total = len(scenes)
+    chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
+    if distributed is None:  # before anything is built: the chunks side by side must fit
+        from manip.evaluation import check_memory
+
+        try:
+            check_memory(scenes, chunk, how, FieldSettings(dtype=args.dtype), device)
+        except FieldMemoryError as err:
+            flags = f"--chunk {args.chunk}" + (f" --grid {args.grid}" if args.grid is not None else "")
+            raise BadInput(f"{flags}: {err}") from None
     watch = None
     if rrd or args.spawn:
         from manip import viewer as viewer_mod
@@ -477,7 +486,6 @@ def cmd_batch(args) -> int:
                     viewer.log_history(run, sceneid, f"{index:05d}_{scene_key(r.scene)}")
             seen[0] += len(results)
 
-    chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
     if distributed is None:
         _load_kernels(args, ("field", "run"))
     closing = contextlib.ExitStack()  # the cluster's client, where there is one

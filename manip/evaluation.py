@@ -33,8 +33,9 @@ from tqdm import tqdm
 from manip import interrupt
 from manip.control import RunResult
 from manip.distributed import DaskChunks, process_peak_rss_mib
-from manip.field import FieldSettings, launch_pool
+from manip.field import FieldMemoryError, FieldSettings, launch_pool, memory_limit
 from manip.generate import RandomFields
+from manip.kernels import field as field_kernels
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
 from manip.method import Method, method, solve
@@ -243,6 +244,64 @@ def chunk_lanes(how: Method, field_settings: FieldSettings, device: str | None =
     return max(1, os.cpu_count() or 1)
 
 
+CONTROL_BYTES_LINK = 256 * 8 + 64 * 8
+"""a controller's bytes a link of a scene: each increment's angles of a chunk of 256
+increments, and its per-link state and scratch (about 64 numbers)"""
+CONTROL_BYTES_SCENE = 256 * 8 * 6 + 64 * 8
+"""a controller's bytes a scene besides its links: its per-increment outputs of a chunk and
+its per-scene state"""
+
+
+def chunk_bytes(scenes: Sequence, chunk: int, field_settings: FieldSettings) -> tuple[int, int, int, int]:
+    """What the largest chunk of `scenes` (Scenes, or a RandomFields) takes in its first stage:
+    (bytes, scenes in it, nx_max, ny_max). Its fields are three arrays of the padded grid a
+    scene (values and free flags, lane-packed, and the controller's scene-major copy of the
+    values), measured at 23-24 bytes a cell in float64 (grids 800 and 1600, 16 scenes); its
+    controller adds `CONTROL_BYTES_LINK` a link, the link pairs' distances where links keep
+    apart (3 x 8 bytes a pair), and `CONTROL_BYTES_SCENE`. A later stage on a grid twice as fine
+    (the variants) takes more for the scenes it runs; that is not counted."""
+    itemsize = 8 if field_settings.dtype == "float64" else 4
+    nlane = field_kernels.NLANE[field_settings.dtype]
+
+    def need(n, nx, ny, nlink):
+        groups = -(-n // nlane) * nlane
+        per_link = CONTROL_BYTES_LINK + 24 * nlink
+        return 3 * groups * nx * ny * itemsize + n * (CONTROL_BYTES_SCENE + nlink * per_link)
+
+    if isinstance(scenes, RandomFields):  # not made yet: every envelope side is at most the longer
+        grid = int(scenes.changes.get("grid", 100))
+        n = min(chunk, len(scenes))
+        return need(n, grid + 1, grid + 1, 12), n, grid + 1, grid + 1
+    best = (0, 0, 0, 0)
+    for start in range(0, len(scenes), chunk):
+        part = scenes[start : start + chunk]
+        shapes = np.array([s.grid_shape for s in part])
+        nx, ny = (int(v) for v in shapes.max(axis=0))
+        got = need(len(part), nx, ny, max(s.nlink for s in part))
+        best = max(best, (got, len(part), nx, ny))
+    return best
+
+
+def check_memory(scenes: Sequence, chunk: int, how: Method, field_settings: FieldSettings, device=None):
+    """Raise FieldMemoryError where the chunks that run side by side (`chunk_lanes`) would take
+    more than half this machine's memory in their first stage (`chunk_bytes`); the message says
+    how many scenes a chunk would fit. Nothing is built."""
+    need, n, nx, ny = chunk_bytes(scenes, chunk, field_settings)
+    most = chunk_lanes(how, field_settings, device)
+    lanes = min(most, -(-len(scenes) // chunk))
+    limit = memory_limit()
+    if need * lanes <= limit:
+        return
+    side = f" ({lanes} chunks side by side: {need * lanes / 2**30:.1f} GiB)" if lanes > 1 else ""
+    fit = int(n * limit / (need * most))  # smaller chunks run `most` side by side
+    raise FieldMemoryError(
+        f"a chunk of {n} scenes on grids up to {nx} x {ny} needs about {need / 2**30:.1f} GiB{side}, "
+        f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); "
+        + (f"at most about {fit} scenes a chunk fit: use a smaller chunk (--chunk) or grid (--grid)"
+           if fit else "use a smaller grid (--grid)")
+    )  # fmt: skip
+
+
 def make_scenes(items) -> list[Scene]:
     """A chunk's scenes: a RandomFields made together (`RandomFields.scenes`), else each callable
     called and each Scene as it is."""
@@ -341,6 +400,8 @@ def evaluate(
     field_settings = field_settings or FieldSettings()
     if client is not None and (records is not None or on_chunk is not None):
         raise ValueError("records and on_chunk need the runs in this process, not on a cluster")
+    if client is None and isinstance(scenes, Sequence):  # before anything is made or written
+        check_memory(scenes, chunk, how, field_settings, device)
     summary = Summary()
     started = time.perf_counter()
     if on_chunk is not None:  # timed apart: a recording's cost is not the runs'

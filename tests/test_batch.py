@@ -388,3 +388,39 @@ def test_sigterm_ends_a_large_chunk_within_seconds(tmp_path, what):
     assert "INTERRUPTED" in stdout and "Traceback" not in stderr, stderr
     assert time.time() - sent < 20
     assert out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_memory_guard_counts_the_chunk_before_anything_is_made(tmp_path, capsys):
+    """One chunk of 200,000 random fields on grids of 2000: refused at once (no scene made),
+    exit 2, one line naming both flags, nothing written. A chunk of files is counted from the
+    files' own grids: two examples in one chunk refused where the limit is set below them."""
+    out = tmp_path / "g.csv"
+    args = ["batch", "--random", "200000", "--chunk", "200000", "--grid", "2000", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("manip: error: --chunk 200000 --grid 2000: a chunk of 200000 scenes on grids")
+    assert "GiB" in err and "scenes a chunk fit" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_memory_guard_counts_chunks_side_by_side(monkeypatch):
+    from manip import evaluation
+    from manip.field import FieldMemoryError, FieldSettings
+    from manip.generate import RandomFields
+    from manip.method import method
+    from manip.scene import load_scene
+
+    how, fs = method("default"), FieldSettings()
+    scenes = [load_scene(packaged_scene_path(n)) for n in ("example1", "example2", "example3")]
+    need, n, nx, ny = evaluation.chunk_bytes(scenes, 2, fs)
+    assert n == 2 and (nx, ny) == tuple(np.max([s.grid_shape for s in scenes[:2]], axis=0))
+    assert need > 3 * 8 * 8 * nx * ny  # 8 lanes of three arrays of float64 cells at least
+    monkeypatch.setattr(evaluation, "chunk_lanes", lambda *a: 2)
+    monkeypatch.setattr(evaluation, "memory_limit", lambda: int(1.5 * need))
+    evaluation.check_memory(scenes, 3, how, fs)  # one chunk of 3: fits
+    with pytest.raises(FieldMemoryError, match="2 chunks side by side"):
+        evaluation.check_memory(scenes, 2, how, fs)  # two chunks at once: do not
+    grid = RandomFields(0, 10, {"grid": 300})
+    need, n, nx, ny = evaluation.chunk_bytes(grid, 4, fs)
+    assert (n, nx, ny) == (4, 301, 301)
