@@ -123,7 +123,13 @@ def test_a_scene_the_family_cannot_do_is_given_up_cleanly():
     looser = plan_shape(sc, sc.initial, ShapeSettings(squeezes=(0.9, 0.999)))
     assert looser.path is None and looser.tried == 4 and "squeeze 0.999" not in looser.reason
     r = solve([sc], method("default", {"stages": ("fast", "shape")})).results[0]
-    assert r.stage == "fast"
+    fast = solve([sc], method("default", {"stages": ("fast",)})).results[0]
+    assert r.stage == "shape" and not r.reached  # the last stage that ran ...
+    assert (r.status, r.increments, r.tip_error) == (
+        fast.status,
+        fast.increments,
+        fast.tip_error,
+    )  # ... on fast's run
     far = dataclasses.replace(sc, goal=sc.base + np.array([1.05, 0.0]))
     assert plan_shape(far, far.initial).reason == "the goal is beyond the arm's reach"
 
