@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip import METHOD_NAMES, __version__, report
+from manip import METHOD_NAMES, __version__, progress, report
 from manip.record import record_arrays, save_npz_atomic
 from manip.scene import SceneError, check_settings, load_scene, scene_path
 from manip.table import SUFFIXES, TableError, check_suffix, read_table
@@ -104,6 +104,26 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    """An integer >= 1 (a count: scenes, a chunk, workers, increments); 0 and below get the
+    one message."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _integer(text: str) -> int:
+    """An integer whose bounds the scene's own checks give (--grid, --iterations, ...)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
 def _parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
     p = _Parser(prog="manip", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)
@@ -120,8 +140,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
     f.add_argument("--out", required=True, help="output .npz: phi, spacing, origin, fixed")
     f.add_argument("--converge", action="store_true", help="solve to the contract's tolerance")
-    f.add_argument("--iterations", type=_positive_int, help="fixed-mode sweeps (overrides the scene)")
-    f.add_argument("--grid", type=_positive_int, help="cells along the longer side (overrides the scene)")
+    f.add_argument("--iterations", type=_integer, help="fixed-mode sweeps (overrides the scene)")
+    f.add_argument("--grid", type=_integer, help="cells along the longer side (overrides the scene)")
     f.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     f.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: packaged example2)")
@@ -130,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_device_flags(r, "")
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
-    b.add_argument("--random", type=_positive_int, help="run N random obstacle fields instead")
+    b.add_argument("--random", type=_count, help="run N random obstacle fields instead")
     b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
     b.add_argument(
         "--random-start",
@@ -142,7 +162,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_method_flags(b, "every scene")
     b.add_argument(
         "--chunk",
-        type=_positive_int,
+        type=_count,
         default=250,
         help="scenes a batch (default 250: bounds memory; on the CPU one chunk a core runs at once)",
     )
@@ -150,7 +170,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--watch", help="scenes to record: indices and names, comma separated, or 'failures'")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler's cluster")
-    b.add_argument("--workers", type=_positive_int, help="run the chunks on N local Dask worker processes")
+    b.add_argument("--workers", type=_count, help="run the chunks on N local Dask worker processes")
     for s in (r, b, f):
         s.add_argument(
             "--verbose", action="store_true", help="show Warp's start-up and kernel-loading messages"
@@ -178,16 +198,14 @@ def _add_method_flags(p: argparse.ArgumentParser, scenes: str) -> None:
         "--settle-only", action="store_true", help="Graham's settling alone (same as --method settle)"
     )
     p.add_argument("--converge", action="store_true", help="solve the field to the contract's tolerance")
-    p.add_argument("--iterations", type=_positive_int, help=f"field sweeps (overrides {scenes})")
-    p.add_argument("--grid", type=_positive_int, help=f"cells along the longer side (overrides {scenes})")
+    p.add_argument("--iterations", type=_integer, help=f"field sweeps (overrides {scenes})")
+    p.add_argument("--grid", type=_integer, help=f"cells along the longer side (overrides {scenes})")
     p.add_argument("--step", type=_positive_float, help=f"d_theta, rad (overrides {scenes})")
-    p.add_argument(
-        "--control-points", type=_positive_int, help=f"control points per link (overrides {scenes})"
-    )
-    p.add_argument("--budget", type=_positive_int, help="most increments (default 50000)")
+    p.add_argument("--control-points", type=_integer, help=f"control points per link (overrides {scenes})")
+    p.add_argument("--budget", type=_count, help="most increments (default 50000)")
     p.add_argument(
         "--stall",
-        type=_positive_int,
+        type=_count,
         help="increments without progress before stopping, in every stage (default 2000; persist 6000)",
     )
 
@@ -286,7 +304,7 @@ def cmd_field(args) -> int:
 def cmd_run(args) -> int:
     from manip.field import FieldMemoryError, FieldSettings
     from manip.method import solve
-    from manip.start import StartError
+    from manip.start import StartError, no_start
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -301,20 +319,29 @@ def cmd_run(args) -> int:
         from manip import viewer as viewer_mod
 
         viewer = viewer_mod.RunViewer(f"manip run {scene.name}", path=rrd, spawn=args.spawn)
+    line = _ProgressLine(sys.stderr) if sys.stderr.isatty() else None
     try:
-        run = solve(
-            [scene],
-            how,
-            field_settings,
-            device=device,
-            keep=True,
-            watch=[0] if viewer else (),
-            on_frame=viewer.log_frame if viewer else None,
-            on_start=viewer.log_batch if viewer else None,
-        )
+        with progress.reporting(line) if line else contextlib.nullcontext():
+            run = solve(
+                [scene],
+                how,
+                field_settings,
+                device=device,
+                keep=True,
+                watch=[0] if viewer else (),
+                on_frame=viewer.log_frame if viewer else None,
+                on_start=viewer.log_batch if viewer else None,
+            )
     except (StartError, FieldMemoryError, SceneError) as err:
         raise BadInput(str(err)) from None
+    finally:
+        if line:
+            line.end()
     res = run.results[0]
+    if res.status == "no start":  # one scene: bad input, nothing written
+        if viewer:
+            viewer.discard()
+        raise BadInput(str(no_start(scene)))
     if viewer:
         viewer.log_end(res)
         viewer.close()
@@ -341,6 +368,30 @@ def cmd_run(args) -> int:
     return 0 if res.reached and not res.collided else 1
 
 
+class _ProgressLine:
+    """`manip run`'s progress on a terminal (manip/progress.py): one line on `stream`, written
+    over in place, cleared at the end."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.shown = False
+        self.started = time.perf_counter()
+
+    def __call__(self, stage: str, increments: int, tip: float) -> None:
+        took = time.perf_counter() - self.started
+        what = f"{stage} stage, " if stage else ""
+        self.stream.write(
+            f"\rmanip: {what}{increments:,} increments, tip {tip:.1f} from goal, {took:.0f} s\x1b[K"
+        )
+        self.stream.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+
+
 def _method_from_args(args):
     from manip.method import method, parse_set
 
@@ -351,11 +402,9 @@ def _method_from_args(args):
         changes = parse_set(args.set)
     except ValueError as err:
         raise BadInput(str(err)) from None
-    for flag, key in (("--budget", "budget"), ("--stall", "stall")):
+    for key in ("budget", "stall"):  # each >= 1 (`_count`)
         value = getattr(args, key)
         if value is not None:
-            if value == 0:
-                raise BadInput(f"{flag}: must be >= 1")
             changes[key] = value
     try:
         return method(name, changes)
@@ -387,14 +436,10 @@ def cmd_batch(args) -> int:
         raise BadInput(f"--out {err}") from None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
     _check_spawn(args.spawn)
-    if args.random == 0:
-        raise BadInput("--random 0: nothing to run; give N >= 1")
     if args.random is None and not args.scenes:
         raise BadInput("batch: give scene files, folders or globs, or --random N")
     if args.random is not None and args.scenes:
         raise BadInput("batch: give scene files or --random N, not both")
-    if args.chunk == 0:
-        raise BadInput("--chunk: must be >= 1")
     records = None
     if args.records:
         records = Path(args.records)
@@ -417,6 +462,15 @@ def cmd_batch(args) -> int:
         if changes:
             scenes = [s.replace(**changes) for s in scenes]
         total = len(scenes)
+    chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
+    if distributed is None:  # before anything is built: the chunks side by side must fit
+        from manip.evaluation import check_memory
+
+        try:
+            check_memory(scenes, chunk, how, FieldSettings(dtype=args.dtype), device)
+        except FieldMemoryError as err:
+            flags = f"--chunk {args.chunk}" + (f" --grid {args.grid}" if args.grid is not None else "")
+            raise BadInput(f"{flags}: {err}") from None
     watch = None
     if rrd or args.spawn:
         from manip import viewer as viewer_mod
@@ -432,7 +486,6 @@ def cmd_batch(args) -> int:
                     viewer.log_history(run, sceneid, f"{index:05d}_{scene_key(r.scene)}")
             seen[0] += len(results)
 
-    chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
     if distributed is None:
         _load_kernels(args, ("field", "run"))
     closing = contextlib.ExitStack()  # the cluster's client, where there is one
@@ -493,8 +546,6 @@ def _distributed_from_args(args) -> dict | None:
     flag = "--scheduler" if args.scheduler is not None else "--workers"
     if args.scheduler is not None and args.workers is not None:
         raise BadInput("batch: give --scheduler ADDRESS or --workers N, not both")
-    if args.workers == 0:
-        raise BadInput("--workers: must be >= 1")
     if args.scheduler is not None and not args.scheduler.strip():
         raise BadInput("--scheduler: give an address, such as tcp://10.0.0.5:8786")
     for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):
@@ -537,31 +588,11 @@ def _watch_filter(spec: str):
     return lambda index, r: index in indices or bool({r.scene.name, scene_key(r.scene)} & names)
 
 
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Send file descriptor 2 to the null device for a while: Warp's native start-up messages
-    (such as the missing CUDA driver's warning) are written there, below Python's sys.stderr."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
 def _init_warp(verbose: bool, device: str) -> None:
     """Start Warp quietly unless --verbose, or a CUDA device, asks to hear from it."""
-    import warp as wp
+    from manip.quiet import init_warp
 
-    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING  # banner, kernel loads
-    if verbose or str(device).startswith("cuda"):
-        wp.init()
-        return
-    with _quiet_stderr():
-        wp.init()
+    init_warp(verbose, device)
 
 
 def _load_kernels(args, parts: tuple[str, ...]) -> None:

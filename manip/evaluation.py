@@ -30,10 +30,12 @@ import numpy as np
 import warp as wp
 from tqdm import tqdm
 
+from manip import interrupt
 from manip.control import RunResult
 from manip.distributed import DaskChunks, process_peak_rss_mib
-from manip.field import FieldSettings, launch_pool
+from manip.field import FieldMemoryError, FieldSettings, launch_pool, memory_limit
 from manip.generate import RandomFields
+from manip.kernels import field as field_kernels
 from manip.kernels import route as route_kernels
 from manip.method import STAGE_NAMES as STAGES
 from manip.method import Method, method, solve
@@ -66,9 +68,13 @@ increment they did (0: the start; empty: never); for a base on a rail, the inser
 end (the base's distance from the rail's start; empty without a rail)."""
 
 
-OUTCOMES = ("reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction")
+OUTCOMES = (
+    "reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction",
+    "no start",
+)  # fmt: skip
 """How a run ends, for the summary: `collided` where the verifier flagged any increment (whatever
-the stop reason), else the run's status; so `reached` counts runs that reached with no collision."""
+the stop reason), else the run's status; so `reached` counts runs that reached with no collision,
+and `no start` the scenes for which no collision-free default start could be laid (no run)."""
 
 
 RUNTIME = ("threads", "chunk")
@@ -92,6 +98,9 @@ class Summary:
     interrupted: bool = False
     stopped: str = ""
     """why the cluster could go no further (BatchStopped), where it could not"""
+    recording_s: float = 0.0
+    """time spent in `evaluate`'s `on_chunk` (the viewer's recording) [s]: part of `wall_s`, left
+    out of the runs a second"""
 
     @property
     def reached(self) -> int:
@@ -115,7 +124,8 @@ class Summary:
 
     def line(self) -> str:
         med = f"{np.median(self.increments_reached):.0f}" if self.increments_reached else "-"
-        rate = self.n / self.wall_s if self.wall_s > 0 else float("nan")
+        running = self.wall_s - self.recording_s
+        rate = self.n / running if running > 0 else float("nan")
         pct = 100.0 * self.reached / self.n if self.n else 0.0
         head = "STOPPED after " if self.stopped else "INTERRUPTED after " if self.interrupted else ""
         ends = ", ".join(f"{k} {v}" for k, v in self.outcomes.items() if k not in ("reached", "collided"))
@@ -123,6 +133,7 @@ class Summary:
             f"{head}{self.n} scenes: reached without collision {self.reached} ({pct:.1f} %), "
             f"collided {self.collided}; not reached: {ends}; "
             f"median increments (reached) {med}, {rate:.3g} runs/s"
+            + (f"; recording: {self.recording_s:.3g} s (not in runs/s)" if self.recording_s > 0 else "")
         )
 
 
@@ -153,8 +164,8 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
                 "collided": int(r.collided),
                 "increments": r.increments,
                 "wall_s": f"{wall_s / len(run.results):.6g}",
-                "min_clearance": f"{r.min_clearance:.6g}",
-                "tip_error": f"{r.tip_error:.6g}",
+                "min_clearance": _cell(r.min_clearance),
+                "tip_error": _cell(r.tip_error),
                 "status": r.status,
                 "collided_at": r.collided_at if r.collided else "",
                 "corrections": r.corrections,
@@ -178,6 +189,11 @@ def rows_for(run, wall_s: float, method: str) -> list[dict]:
             }
         )
     return rows
+
+
+def _cell(x: float) -> str:
+    """A number's cell; empty where there is none (nan: a scene with no start had no run)."""
+    return f"{x:.6g}" if math.isfinite(x) else ""
 
 
 def _chunks(items: Iterable, size: int) -> Iterator:
@@ -228,6 +244,64 @@ def chunk_lanes(how: Method, field_settings: FieldSettings, device: str | None =
     return max(1, os.cpu_count() or 1)
 
 
+CONTROL_BYTES_LINK = 256 * 8 + 64 * 8
+"""a controller's bytes a link of a scene: each increment's angles of a chunk of 256
+increments, and its per-link state and scratch (about 64 numbers)"""
+CONTROL_BYTES_SCENE = 256 * 8 * 6 + 64 * 8
+"""a controller's bytes a scene besides its links: its per-increment outputs of a chunk and
+its per-scene state"""
+
+
+def chunk_bytes(scenes: Sequence, chunk: int, field_settings: FieldSettings) -> tuple[int, int, int, int]:
+    """What the largest chunk of `scenes` (Scenes, or a RandomFields) takes in its first stage:
+    (bytes, scenes in it, nx_max, ny_max). Its fields are three arrays of the padded grid a
+    scene (values and free flags, lane-packed, and the controller's scene-major copy of the
+    values), measured at 23-24 bytes a cell in float64 (grids 800 and 1600, 16 scenes); its
+    controller adds `CONTROL_BYTES_LINK` a link, the link pairs' distances where links keep
+    apart (3 x 8 bytes a pair), and `CONTROL_BYTES_SCENE`. A later stage on a grid twice as fine
+    (the variants) takes more for the scenes it runs; that is not counted."""
+    itemsize = 8 if field_settings.dtype == "float64" else 4
+    nlane = field_kernels.NLANE[field_settings.dtype]
+
+    def need(n, nx, ny, nlink):
+        groups = -(-n // nlane) * nlane
+        per_link = CONTROL_BYTES_LINK + 24 * nlink
+        return 3 * groups * nx * ny * itemsize + n * (CONTROL_BYTES_SCENE + nlink * per_link)
+
+    if isinstance(scenes, RandomFields):  # not made yet: every envelope side is at most the longer
+        grid = int(scenes.changes.get("grid", 100))
+        n = min(chunk, len(scenes))
+        return need(n, grid + 1, grid + 1, 12), n, grid + 1, grid + 1
+    best = (0, 0, 0, 0)
+    for start in range(0, len(scenes), chunk):
+        part = scenes[start : start + chunk]
+        shapes = np.array([s.grid_shape for s in part])
+        nx, ny = (int(v) for v in shapes.max(axis=0))
+        got = need(len(part), nx, ny, max(s.nlink for s in part))
+        best = max(best, (got, len(part), nx, ny))
+    return best
+
+
+def check_memory(scenes: Sequence, chunk: int, how: Method, field_settings: FieldSettings, device=None):
+    """Raise FieldMemoryError where the chunks that run side by side (`chunk_lanes`) would take
+    more than half this machine's memory in their first stage (`chunk_bytes`); the message says
+    how many scenes a chunk would fit. Nothing is built."""
+    need, n, nx, ny = chunk_bytes(scenes, chunk, field_settings)
+    most = chunk_lanes(how, field_settings, device)
+    lanes = min(most, -(-len(scenes) // chunk))
+    limit = memory_limit()
+    if need * lanes <= limit:
+        return
+    side = f" ({lanes} chunks side by side: {need * lanes / 2**30:.1f} GiB)" if lanes > 1 else ""
+    fit = int(n * limit / (need * most))  # smaller chunks run `most` side by side
+    raise FieldMemoryError(
+        f"a chunk of {n} scenes on grids up to {nx} x {ny} needs about {need / 2**30:.1f} GiB{side}, "
+        f"more than half this machine's memory ({2 * limit / 2**30:.1f} GiB); "
+        + (f"at most about {fit} scenes a chunk fit: use a smaller chunk (--chunk) or grid (--grid)"
+           if fit else "use a smaller grid (--grid)")
+    )  # fmt: skip
+
+
 def make_scenes(items) -> list[Scene]:
     """A chunk's scenes: a RandomFields made together (`RandomFields.scenes`), else each callable
     called and each Scene as it is."""
@@ -236,11 +310,14 @@ def make_scenes(items) -> list[Scene]:
     return [s() if callable(s) else s for s in items]
 
 
-def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep):
-    """`run_chunk` of one chunk, its scenes made first while holding `making`."""
-    with making:
-        made = make_scenes(items)
-    return run_chunk(made, how, field_settings, device=device, keep=keep)
+def _make_chunk(items, making: threading.Lock, how, field_settings, device, keep, stop: threading.Event):
+    """`run_chunk` of one chunk, its scenes made first while holding `making`; it ends early
+    (manip.interrupt.Interrupted) once `stop` is set."""
+    with interrupt.bound(stop):
+        with making:
+            interrupt.check()
+            made = make_scenes(items)
+        return run_chunk(made, how, field_settings, device=device, keep=keep)
 
 
 def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -> Iterator[list[dict]]:
@@ -256,12 +333,13 @@ def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -
         field_settings = dataclasses.replace(field_settings, threads=1)
     pool = ThreadPoolExecutor(max_workers=lanes, thread_name_prefix="manip-chunk")
     making = threading.Lock()
+    stop = threading.Event()  # set on the way out: the chunks still running end within seconds
     pending: collections.deque = collections.deque()
     try:
         batches = _chunks(scenes, chunk)
         for items in itertools.chain(batches, [None]):
             if items is not None:
-                job = pool.submit(_make_chunk, items, making, how, field_settings, device, keep)
+                job = pool.submit(_make_chunk, items, making, how, field_settings, device, keep, stop)
                 pending.append((len(items), job))
             while pending and (items is None or len(pending) > lanes):
                 size, future = pending.popleft()
@@ -280,7 +358,8 @@ def _local_rows(scenes, chunk, how, field_settings, records, on_chunk, device) -
                 if on_chunk is not None:
                     on_chunk(run, run.results)
                 yield rows
-    finally:  # interrupted: what is queued is dropped, the chunks running end on their own
+    finally:  # interrupted: what is queued is dropped, the chunks running end at their next look
+        stop.set()
         pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -321,8 +400,20 @@ def evaluate(
     field_settings = field_settings or FieldSettings()
     if client is not None and (records is not None or on_chunk is not None):
         raise ValueError("records and on_chunk need the runs in this process, not on a cluster")
+    if client is None and isinstance(scenes, Sequence):  # before anything is made or written
+        check_memory(scenes, chunk, how, field_settings, device)
     summary = Summary()
     started = time.perf_counter()
+    if on_chunk is not None:  # timed apart: a recording's cost is not the runs'
+        watched = on_chunk
+
+        def on_chunk(run, results):
+            t0 = time.perf_counter()
+            try:
+                watched(run, results)
+            finally:
+                summary.recording_s += time.perf_counter() - t0
+
     meta = {
         "settings": {"field": dataclasses.asdict(field_settings), **how.to_json()},
         "chunk": chunk,
@@ -349,6 +440,8 @@ def evaluate(
                 if bar is not None:
                     bar.update(len(rows))
         except (KeyboardInterrupt, BatchStopped) as err:  # the finished rows are kept and published
+            if client is None:
+                source.close()  # its chunks still running are told to end (manip/interrupt.py)
             summary.interrupted = True
             summary.stopped = str(err) if isinstance(err, BatchStopped) else ""
             for rows in source.drain(written) if client is not None else ():

@@ -27,8 +27,11 @@
      checked exactly with a moving base, the persistent controller finishing from where the
      base stops. The other stages take only fixed bases.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
-  run from its start, the run of the stage that reached (`stage`), or the last stage's where
-  none did. A scene that gives no start gets the default start in each variant's own field.
+  run from its start, the run of the stage that reached (`stage`), or where none did the last
+  run a stage made (the planner and the shape planner keep the earlier run where they find
+  nothing), its `stage` then the last stage that ran on the scene. A scene that gives no start
+  gets the default start in each variant's own field; where none can be laid in its own field,
+  its result has status `no start` and no run (`manip.control.no_start_result`).
 - `paper`: the method as docs/method.md reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
@@ -50,7 +53,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import METHOD_NAMES, geometry
+from manip import METHOD_NAMES, geometry, interrupt, progress
 from manip.batch import SceneBatch
 from manip.control import (
     MODES,
@@ -194,6 +197,17 @@ def control_fields() -> dict[str, type]:
     }
 
 
+SCENE_KEYS = {
+    "grid": "--grid",
+    "iterations": "--iterations",
+    "step": "--step",
+    "control_points": "--control-points",
+    "margin": "control.margin",
+    "tolerance": "goal.tolerance",
+}
+"""scene keys that `--set` does not take: the flag that overrides each, or its key in the file"""
+
+
 def parse_set(items: Sequence[str]) -> dict:
     """`--set KEY=VALUE` items to a dict of typed values; ValueError names the bad item."""
     fields = control_fields()
@@ -210,6 +224,10 @@ def parse_set(items: Sequence[str]) -> dict:
                 raise ValueError(f"--set stages={text}: stages are a comma list of {', '.join(STAGE_NAMES)}")
             out[key] = names
             continue
+        if key in SCENE_KEYS:
+            flag = SCENE_KEYS[key]
+            how = f"use {flag} {text}" if flag.startswith("--") else f"give it in the scene file ({flag})"
+            raise ValueError(f"--set {key}: a scene setting, not a controller one; {how}")
         if key not in fields:
             raise ValueError(f"--set {key}: unknown setting (known: stages, {', '.join(sorted(fields))})")
         out[key] = _parse_value(key, text, fields[key])
@@ -413,7 +431,9 @@ def solve(
         stage_s.update(sub.stage_s)
         control = sub.control
     ts = time.perf_counter()
+    progress.set_stage(stage.name)
     for i in rails:
+        interrupt.check()
         tp = time.perf_counter()
         r = run_rail(
             scenes[i],
@@ -487,6 +507,7 @@ def _solve_fixed(
     ctl = Controller(batch, field, first.variants[0].control)
     if on_start is not None:
         on_start(ctl, watch)
+    progress.set_stage(first.name)
     if one_stage:
         for frame in ctl.run(watch=watch, keep=keep):
             if on_frame is not None:
@@ -511,6 +532,7 @@ def _solve_fixed(
         if not todo:
             continue
         ts = time.perf_counter()
+        progress.set_stage(stage.name)
         if stage.plan is not None:  # every scene's route fields of one round in one batch
             planned = plan_scenes(
                 [results[i].scene for i in todo], [starts[i] for i in todo],
@@ -525,6 +547,7 @@ def _solve_fixed(
         elif stage.shape is not None:  # one scene at a time
             one = _shape
             for i in todo:
+                interrupt.check()
                 tp = time.perf_counter()
                 r = one(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
                 if r is not None:
@@ -536,10 +559,15 @@ def _solve_fixed(
                 batch.device.alias, {k for k, i in enumerate(todo) if i in track}, beaten=True,
             )  # fmt: skip
             for k, i in enumerate(todo):
-                results[i] = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
+                picked = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
+                # no variant's field gave a start: the scene keeps the run it had
+                results[i] = picked if picked.status != "no start" else results[i]
             wall = time.perf_counter() - ts
             for i in todo:
                 share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
+        for i in todo:  # a scene no stage has reached names the last stage that ran on it
+            if not results[i].reached:
+                results[i] = dataclasses.replace(results[i], stage=stage.name)
         stage_s[stage.name] = stage_s.get(stage.name, 0.0) + time.perf_counter() - ts
     t3 = time.perf_counter()
     out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s)
@@ -575,8 +603,8 @@ def _pick(runs: Sequence[RunResult], stage: Stage) -> RunResult:
     ]
     if good:
         v = min(good, key=lambda v: runs[v].increments)
-    else:
-        v = min(range(len(runs)), key=lambda v: runs[v].tip_error)
+    else:  # a run that had a start before one that had none (its tip error nan)
+        v = min(range(len(runs)), key=lambda v: (runs[v].status == "no start", runs[v].tip_error))
     label = stage.variants[v].label if len(stage.variants) > 1 else ""
     return dataclasses.replace(runs[v], stage=stage.name, planned=label)
 
@@ -670,6 +698,7 @@ def plan_scenes(
     found, variants = [0] * n, [0] * n
     plans: list[Plan | None] = [None] * n
     for _ in range(settings.configurations):
+        interrupt.check()
         items, batch_scenes, shapes, widths, names = [], [], [], [], []
         for i in range(n):
             if plans[i] is not None:

@@ -196,7 +196,12 @@ def test_interrupted_batch_keeps_complete_rows(tmp_path):
         (["batch", "--random", "3", "--out", "{tmp}/r.txt"], "must end in .csv"),
         (["batch", "--random", "3", "--chunk", "0", "--out", "{tmp}/r.csv"], "--chunk"),
         (["batch", "--random", "x", "--out", "{tmp}/r.csv"], "--random"),
-        (["batch", "--random", "0", "--out", "{tmp}/r.csv"], "--random 0: nothing to run"),
+        (["batch", "--random", "0", "--out", "{tmp}/r.csv"], "argument --random: must be >= 1, got 0"),
+        (["batch", "--random", "-3", "--out", "{tmp}/r.csv"], "argument --random: must be >= 1, got -3"),
+        (
+            ["batch", "--random", "3", "--chunk", "-1", "--out", "{tmp}/r.csv"],
+            "--chunk: must be >= 1, got -1",
+        ),
         (["batch", "--random", "2", "--grid", "5000", "--out", "{tmp}/r.csv"], "--grid 5000: must satisfy"),
         (["batch", "example9", "--out", "{tmp}/r.csv"], "example9: no such file"),
         (
@@ -260,7 +265,8 @@ def test_summary_counts_each_outcome_apart():
     assert summary.n == 8 and summary.reached == 2 and summary.collided == 2
     assert summary.line() == (
         "8 scenes: reached without collision 2 (25.0 %), collided 2; not reached: stalled 1, frozen 1, "
-        "budget 1, unreachable 1, infeasible 0, no direction 0; median increments (reached) 10, 4 runs/s"
+        "budget 1, unreachable 1, infeasible 0, no direction 0, no start 0; median increments (reached) 10, "
+        "4 runs/s"
     )
 
 
@@ -301,3 +307,120 @@ def test_memory_guard_refuses_the_largest_grid_before_allocating(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "GiB" in err and "--chunk" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+TIGHT = """name = "tight"
+[envelope]
+size = [100.0, 100.0]
+[arm]
+base = [50.0, 50.0]
+links = [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0]
+[goal]
+position = [20.0, 20.0]
+"""
+"""eight links of 60 from the middle of a 100 x 100 envelope: no fold of them fits, so no
+collision-free default start can be laid"""
+
+
+def test_a_scene_with_no_start_is_a_row_and_the_batch_goes_on(tmp_path, capsys):
+    from manip.scene import load_scene
+    from manip.start import no_start
+
+    tight = tmp_path / "tight.toml"
+    tight.write_text(TIGHT)
+    out = tmp_path / "r.csv"
+    assert main(["batch", str(tight), "example1", "--out", str(out), "--quiet"]) == 0
+    summary = capsys.readouterr().out
+    assert "reached without collision 1 (50.0 %)" in summary and "no start 1;" in summary
+    first, second = _read(out)
+    assert first["scene"] == "tight" and first["status"] == "no start"
+    assert (first["reached"], first["collided"], first["increments"]) == ("0", "0", "0")
+    assert first["tip_error"] == first["min_clearance"] == first["collided_at"] == ""
+    assert first["self_collided"] == "0" and first["stage"] == "fast"
+    assert second["scene"] == "example1" and second["reached"] == "1"
+    assert main(["report", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "status: no start 1, reached 1" in report and "no start: 1 scenes" in report
+    # one scene on its own is bad input: exit 2, the start's message, nothing written
+    rrd = tmp_path / "t.rrd"
+    assert main(["run", str(tight), "--rerun", str(rrd)]) == 2
+    assert capsys.readouterr().err.strip() == f"manip: error: {no_start(load_scene(tight))}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.csv", "tight.toml"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("what", ["generation", "stages"])
+def test_sigterm_ends_a_large_chunk_within_seconds(tmp_path, what):
+    """One chunk of 10,000 random fields (SIGTERM while they are made), or of 200 copies of
+    Example 3 read from files (while the stages run): the batch ends soon after, exit 130, with
+    the rows it finished (here none) and nothing left half-written. The bound is generous: a
+    behaviour check, not a benchmark (a chunk ran on for minutes before)."""
+    out = tmp_path / "gen.csv"
+    if what == "generation":
+        scenes = ["--random", "10000", "--chunk", "10000"]
+    else:
+        text = packaged_scene_path("example3").read_text()
+        folder = tmp_path / "scenes"
+        folder.mkdir()
+        for k in range(200):
+            (folder / f"e{k:03d}.toml").write_text(text)
+        scenes = [str(folder), "--chunk", "200"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip", "batch", *scenes, "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+        time.sleep(0.1)  # the table's temporary file: the batch has started
+    time.sleep(4.0)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    sent = time.time()
+    try:
+        stdout, stderr = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        stdout, stderr = proc.communicate()
+        raise AssertionError(f"running 20 s after SIGTERM; stderr {stderr!r}") from None
+    assert proc.returncode == 130, stderr
+    assert "INTERRUPTED" in stdout and "Traceback" not in stderr, stderr
+    assert time.time() - sent < 20
+    assert out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_memory_guard_counts_the_chunk_before_anything_is_made(tmp_path, capsys):
+    """One chunk of 200,000 random fields on grids of 2000: refused at once (no scene made),
+    exit 2, one line naming both flags, nothing written. A chunk of files is counted from the
+    files' own grids: two examples in one chunk refused where the limit is set below them."""
+    out = tmp_path / "g.csv"
+    args = ["batch", "--random", "200000", "--chunk", "200000", "--grid", "2000", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("manip: error: --chunk 200000 --grid 2000: a chunk of 200000 scenes on grids")
+    assert "GiB" in err and "scenes a chunk fit" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_memory_guard_counts_chunks_side_by_side(monkeypatch):
+    from manip import evaluation
+    from manip.field import FieldMemoryError, FieldSettings
+    from manip.generate import RandomFields
+    from manip.method import method
+    from manip.scene import load_scene
+
+    how, fs = method("default"), FieldSettings()
+    scenes = [load_scene(packaged_scene_path(n)) for n in ("example1", "example2", "example3")]
+    need, n, nx, ny = evaluation.chunk_bytes(scenes, 2, fs)
+    assert n == 2 and (nx, ny) == tuple(np.max([s.grid_shape for s in scenes[:2]], axis=0))
+    assert need > 3 * 8 * 8 * nx * ny  # 8 lanes of three arrays of float64 cells at least
+    monkeypatch.setattr(evaluation, "chunk_lanes", lambda *a: 2)
+    monkeypatch.setattr(evaluation, "memory_limit", lambda: int(1.5 * need))
+    evaluation.check_memory(scenes, 3, how, fs)  # one chunk of 3: fits
+    with pytest.raises(FieldMemoryError, match="2 chunks side by side"):
+        evaluation.check_memory(scenes, 2, how, fs)  # two chunks at once: do not
+    grid = RandomFields(0, 10, {"grid": 300})
+    need, n, nx, ny = evaluation.chunk_bytes(grid, 4, fs)
+    assert (n, nx, ny) == (4, 301, 301)

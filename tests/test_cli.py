@@ -80,6 +80,15 @@ def test_field_overrides_and_float32(tmp_path):
         (["run", "--control-points", "0"], "--control-points 0: must satisfy 1 <= control_points"),
         (["run", "--grid", "5000"], "--grid 5000: must satisfy 2 <= grid <= 4096"),
         (["run", "--step", "0.9"], "--step 0.9: must lie in (0, 0.5] rad"),
+        (["run", "--grid", "-1"], "--grid -1: must satisfy 2 <= grid <= 4096"),  # one bound, one message
+        (["run", "--budget", "-2"], "--budget: must be >= 1, got -2"),
+        (["run", "--set", "step=abc"], "--set step: a scene setting, not a controller one; use --step abc"),
+        (["run", "--set", "grid=200"], "use --grid 200"),
+        (["run", "--set", "iterations=9"], "use --iterations 9"),
+        (["run", "--set", "control_points=3"], "use --control-points 3"),
+        (["run", "--set", "margin=1"], "give it in the scene file (control.margin)"),
+        (["run", "exampel2"], "exampel2: no such file; did you mean example2?"),
+        (["run", "example9.toml"], "did you mean example1, example2 or example3?"),
     ],
 )
 def test_bad_command_line(tmp_path, capsys, args, needle):
@@ -333,3 +342,23 @@ def test_first_run_on_an_empty_kernel_cache_says_it_compiles(tmp_path):
     assert len(lines) == 1 and "compiling the Warp kernels" in lines[0], proc.stderr
     assert str(tmp_path / "cache") in lines[0]
     assert proc.stdout.startswith("example2: settle: ")
+
+
+def test_run_shows_progress_on_a_terminal_only(capsys, monkeypatch):
+    """On a terminal `manip run` keeps one progress line on stderr (stage, increments, tip),
+    written over in place and cleared before the summary; elsewhere it writes none. The delay
+    before it shows (3 s) is set to 0 here."""
+    from manip import progress
+
+    args = ["run", "example2", "--set", "stages=fast", "--budget", "300"]
+    assert main(args) == 1
+    quiet = capsys.readouterr()
+    assert quiet.err == ""
+    monkeypatch.setattr(progress, "SHOW_AFTER", 0.0)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(args) == 1
+    shown = capsys.readouterr()
+    assert shown.out.split(", field ")[0] == quiet.out.split(", field ")[0]  # the same line, bar the times
+    assert shown.err.startswith("\rmanip: fast stage, ") and shown.err.endswith("\r\x1b[K")
+    first = shown.err.split("\r")[1]
+    assert " increments, tip " in first and " from goal, " in first and "\n" not in shown.err
