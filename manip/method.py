@@ -36,7 +36,11 @@
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
 
-`method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
+Every stage answers the same two calls: `takes(result)`, whether it takes a scene whose run so
+far is `result`, and `run(open)`, the new run of each scene it takes (or None: the scene keeps
+its run); `ControlStage` (fast, persist, variants), `ShapeStage`, `PlanStage` and `RailStage`
+implement them, and `solve` is the one loop over a method's stages. `method(name, overrides)`
+builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
 `solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` (one scene) is
 `run_scenes`' planner for a mode that plans (slide-route).
@@ -95,8 +99,24 @@ class Variant:
         return ", ".join(parts) or "scene's field"
 
 
+@dataclasses.dataclass
+class Open:
+    """The scenes a stage is given, slot for slot: each scene, its start, its run so far (the
+    earlier stages' result) and whether its history is kept."""
+
+    scenes: list[Scene]
+    starts: list[np.ndarray]
+    results: list[RunResult]
+    keep: list[bool]
+    field_settings: FieldSettings
+    device: str | None
+
+
 @dataclasses.dataclass(frozen=True)
 class Stage:
+    """One stage of a method: which scenes it takes (`takes`) and how it runs them (`run`), the
+    same two calls for every kind (ControlStage, ShapeStage, PlanStage, RailStage)."""
+
     name: str
     variants: tuple[Variant, ...] = ()
     plan: PlanSettings | None = None
@@ -107,6 +127,95 @@ class Stage:
     rail: RailSettings | None = None
     """the rail planner's settings (the rail stage, scenes with `arm.rail` only); its finishing
     controller is `variants[0].control`"""
+
+    def takes(self, result: RunResult) -> bool:
+        """Whether this stage takes a scene whose run so far is `result`: a fixed-base stage
+        takes the runs that ended without reaching (stalled, frozen, out of budget)."""
+        return not result.reached and result.status in ("stalled", "frozen", "budget")
+
+    def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
+        """Each open scene's new run (None: it keeps the run it had) and its share of the
+        stage's wall time [s]."""
+        raise NotImplementedError
+
+
+def _shared(runs: list, ts: float) -> tuple[list, list[float]]:
+    """A batched stage's runs, each scene with an equal share of the wall time since ts."""
+    wall = time.perf_counter() - ts
+    return runs, [wall / len(runs)] * len(runs)
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlStage(Stage):
+    """A controller in one or more kinds of field (`variants`), all in one batch; a scene's run
+    is `_pick`'s choice of its variants' runs (fast, persist, variants)."""
+
+    def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
+        ts = time.perf_counter()
+        runs = run_variants(
+            open.scenes, self.variants, open.field_settings, open.device,
+            {k for k, keep in enumerate(open.keep) if keep}, beaten=True,
+        )  # fmt: skip
+        picked = [
+            _pick([runs[v][k] for v in range(len(self.variants))], self) for k in range(len(open.scenes))
+        ]
+        # no variant's field gave a start: the scene keeps the run it had
+        return _shared([r if r.status != "no start" else None for r in picked], ts)
+
+
+@dataclasses.dataclass(frozen=True)
+class ShapeStage(Stage):
+    """The shape planner, one scene at a time (`_shape`)."""
+
+    def takes(self, result: RunResult) -> bool:
+        # keeps links apart: also the scenes reached only by crossing them
+        return super().takes(result) or (result.reached and result.self_collided)
+
+    def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
+        runs, seconds = [], []
+        for result, start, keep in zip(open.results, open.starts, open.keep, strict=True):
+            interrupt.check()
+            tp = time.perf_counter()
+            runs.append(_shape(result, start, self, open.field_settings, open.device, keep))
+            seconds.append(time.perf_counter() - tp)
+        return runs, seconds
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanStage(Stage):
+    """The planner (`plan_scenes`): every scene's route fields of one round in one batch."""
+
+    def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
+        ts = time.perf_counter()
+        planned = plan_scenes(
+            [r.scene for r in open.results], open.starts, self.variants[0].control,
+            open.field_settings, self.plan, open.device,
+        )  # fmt: skip
+        runs = [
+            _planned(r, plan, self, keep)
+            for r, plan, keep in zip(open.results, planned, open.keep, strict=True)
+        ]
+        return _shared(runs, ts)
+
+
+@dataclasses.dataclass(frozen=True)
+class RailStage(Stage):
+    """Follow-the-leader insertion (manip/rail.py), one scene at a time: the scenes whose base
+    slides on a rail, and only those (`solve`)."""
+
+    def takes(self, result: RunResult) -> bool:
+        return result.scene.rail is not None
+
+    def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
+        runs, seconds = [], []
+        for scene, keep in zip(open.scenes, open.keep, strict=True):
+            interrupt.check()
+            tp = time.perf_counter()
+            runs.append(
+                run_rail(scene, self.variants[0].control, open.field_settings, self.rail, open.device, keep)
+            )
+            seconds.append(time.perf_counter() - tp)
+        return runs, seconds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,12 +289,12 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
     fast = dataclasses.replace(FAST, **overrides)
     persist = dataclasses.replace(PERSIST, **overrides)
     return {
-        "fast": Stage("fast", (Variant(fast),)),
-        "persist": Stage("persist", (Variant(persist),)),
-        "variants": Stage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
-        "plan": Stage("plan", (Variant(persist),), PlanSettings()),
-        "shape": Stage("shape", (Variant(persist),), shape=ShapeSettings()),
-        "rail": Stage("rail", (Variant(persist),), rail=RailSettings()),
+        "fast": ControlStage("fast", (Variant(fast),)),
+        "persist": ControlStage("persist", (Variant(persist),)),
+        "variants": ControlStage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
+        "plan": PlanStage("plan", (Variant(persist),), PlanSettings()),
+        "shape": ShapeStage("shape", (Variant(persist),), shape=ShapeSettings()),
+        "rail": RailStage("rail", (Variant(persist),), rail=RailSettings()),
     }
 
 
@@ -293,7 +402,7 @@ def _build_method(name: str, overrides: dict | None) -> Method:
         if stages is not None:
             raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
         control = dataclasses.replace(MODES[name], **overrides)
-        return Method(name, (Stage(name, (Variant(control),)),), overrides)
+        return Method(name, (ControlStage(name, (Variant(control),)),), overrides)
     fixed = [s for s in stages or () if s != "rail"]
     if fixed and fixed[0] == "shape":
         raise ValueError("--set stages: shape takes the scenes an earlier stage leaves; it cannot be first")
@@ -390,7 +499,7 @@ def solve(
     rails = [i for i, sc in enumerate(scenes) if sc.rail is not None]
     if not rails:
         return _solve_fixed(scenes, how, field_settings, device, keep, watch, on_frame, on_start)
-    stage = next((st for st in how.stages if st.rail is not None), None)
+    stage = next((st for st in how.stages if isinstance(st, RailStage)), None)
     if stage is None:
         raise SceneError(
             scenes[rails[0]].source,
@@ -411,7 +520,9 @@ def solve(
     stage_s: dict = {}
     control = stage.variants[0].control
     if fixed:
-        rest = dataclasses.replace(how, stages=tuple(st for st in how.stages if st.rail is None))
+        rest = dataclasses.replace(
+            how, stages=tuple(st for st in how.stages if not isinstance(st, RailStage))
+        )
         if not rest.stages:
             raise SceneError(
                 scenes[fixed[0]].source, "--set stages", "a fixed base needs a stage other than rail"
@@ -432,23 +543,18 @@ def solve(
         control = sub.control
     ts = time.perf_counter()
     progress.set_stage(stage.name)
-    for i in rails:
-        interrupt.check()
-        tp = time.perf_counter()
-        r = run_rail(
-            scenes[i],
-            stage.variants[0].control,
-            field_settings,
-            stage.rail,
-            batch.device.alias,
-            i in keep_ids or i in watch,
-        )
+    open_ = Open(
+        [scenes[i] for i in rails], [None] * len(rails), [None] * len(rails),
+        [i in keep_ids or i in watch for i in rails], field_settings, batch.device.alias,
+    )  # fmt: skip
+    runs, seconds = stage.run(open_)
+    for i, r, sec in zip(rails, runs, seconds, strict=True):
         results[i] = dataclasses.replace(
             r,
-            stage_s={"rail": time.perf_counter() - tp},
+            stage_s={"rail": sec},
             field_iterations=int(field.iterations[i]),
             field_s=(t1 - t0) / n,
-            run_s=time.perf_counter() - tp,
+            run_s=sec,
         )
     stage_s["rail"] = time.perf_counter() - ts
     out = MethodRun([], field, t1 - t0, time.perf_counter() - t1, field_settings, control, {}, how, stage_s)
@@ -493,13 +599,13 @@ def _solve_fixed(
     n = len(scenes)
     keep_ids = set(range(n)) if keep is True else set(keep or ())
     track = keep_ids | set(watch)
-    stages = [st for st in how.stages if st.rail is None]  # the rail stage takes no fixed base
+    stages = [st for st in how.stages if not isinstance(st, RailStage)]  # it takes no fixed base
     if not stages:
         raise SceneError(
             scenes[0].source if scenes else "", "--set stages", "a fixed base needs a stage other than rail"
         )
     first = stages[0]
-    one_stage = len(stages) == 1 and len(first.variants) == 1 and first.plan is None
+    one_stage = len(stages) == 1 and isinstance(first, ControlStage) and len(first.variants) == 1
     batch = SceneBatch(list(scenes), device)
     t0 = time.perf_counter()
     field = solve_field(batch, field_settings)
@@ -522,51 +628,23 @@ def _solve_fixed(
     share = {i: {first.name: stage_s[first.name] / max(n, 1)} for i in range(n)}
     # A first stage with a planner or field variants is run whole after its controller's run
     # in the scene's own field, on the scenes that run leaves.
-    whole = first.plan is not None or len(first.variants) > 1
+    whole = not isinstance(first, ControlStage) or len(first.variants) > 1
     for stage in stages if whole else stages[1:]:
-        todo = [
-            i for i, r in enumerate(results) if not r.reached and r.status in ("stalled", "frozen", "budget")
-        ]
-        if stage.shape is not None:  # keeps links apart: also the scenes reached only by crossing them
-            todo = [i for i, r in enumerate(results) if i in todo or (r.reached and r.self_collided)]
+        todo = [i for i, r in enumerate(results) if stage.takes(r)]
         if not todo:
             continue
         ts = time.perf_counter()
         progress.set_stage(stage.name)
-        if stage.plan is not None:  # every scene's route fields of one round in one batch
-            planned = plan_scenes(
-                [results[i].scene for i in todo], [starts[i] for i in todo],
-                stage.variants[0].control, field_settings, stage.plan, batch.device.alias,
-            )  # fmt: skip
-            wall = time.perf_counter() - ts
-            for i, plan in zip(todo, planned, strict=True):
-                r = _planned(results[i], plan, stage, i in track)
-                if r is not None:
-                    results[i] = r
-                share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
-        elif stage.shape is not None:  # one scene at a time
-            one = _shape
-            for i in todo:
-                interrupt.check()
-                tp = time.perf_counter()
-                r = one(results[i], starts[i], stage, field_settings, batch.device.alias, i in track)
-                if r is not None:
-                    results[i] = r
-                share[i][stage.name] = time.perf_counter() - tp
-        else:
-            runs = run_variants(
-                [scenes[i] for i in todo], stage.variants, field_settings,
-                batch.device.alias, {k for k, i in enumerate(todo) if i in track}, beaten=True,
-            )  # fmt: skip
-            for k, i in enumerate(todo):
-                picked = _pick([runs[v][k] for v in range(len(stage.variants))], stage)
-                # no variant's field gave a start: the scene keeps the run it had
-                results[i] = picked if picked.status != "no start" else results[i]
-            wall = time.perf_counter() - ts
-            for i in todo:
-                share[i][stage.name] = share[i].get(stage.name, 0.0) + wall / len(todo)
-        for i in todo:  # a scene no stage has reached names the last stage that ran on it
-            if not results[i].reached:
+        open_ = Open(
+            [scenes[i] for i in todo], [starts[i] for i in todo], [results[i] for i in todo],
+            [i in track for i in todo], field_settings, batch.device.alias,
+        )  # fmt: skip
+        runs, seconds = stage.run(open_)
+        for i, r, sec in zip(todo, runs, seconds, strict=True):
+            if r is not None:
+                results[i] = r
+            share[i][stage.name] = share[i].get(stage.name, 0.0) + sec
+            if not results[i].reached:  # a scene no stage has reached names the last stage that ran on it
                 results[i] = dataclasses.replace(results[i], stage=stage.name)
         stage_s[stage.name] = stage_s.get(stage.name, 0.0) + time.perf_counter() - ts
     t3 = time.perf_counter()
