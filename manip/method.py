@@ -39,7 +39,8 @@
 Every stage answers the same two calls: `takes(result)`, whether it takes a scene whose run so
 far is `result`, and `run(open)`, the new run of each scene it takes (or None: the scene keeps
 its run); `ControlStage` (fast, persist, variants), `ShapeStage`, `PlanStage` and `RailStage`
-implement them, and `solve` is the one loop over a method's stages. `method(name, overrides)`
+implement them; `_solve_fixed` is one loop over the fixed-base stages, and `solve` gives the
+rail scenes to the rail stage through the same call. `method(name, overrides)`
 builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
 `solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` (one scene) is
