@@ -3,8 +3,8 @@
 `Controller(batch, field, settings)` holds the state of every scene on the batch's device and
 advances all of them in chunks of increments (kernels/control.py), checks every chunk's motion
 with the exact verifier (kernels/verify.py), and yields `Frame`s for the scenes being watched.
-It knows nothing of files or viewers. `run_scenes` is the one-call form: scenes in, results
-(and optionally histories) out.
+It knows nothing of files or viewers. Every run goes through `manip.method.solve`, which builds
+the controllers a method's stages need.
 
 Modes (ControlSettings.mode; docs/method.md, The controller):
 - "settle": Graham's settling alone (paper Fig. 9d): no geometric layer, no safety net;
@@ -26,7 +26,7 @@ import warp as wp
 
 from manip import fmath, geometry, interrupt, progress
 from manip.batch import SceneBatch
-from manip.field import Field, FieldSettings, solve_field
+from manip.field import Field, FieldSettings
 from manip.field import launch_pool as _executor
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
@@ -47,7 +47,6 @@ from manip.kernels.types import (
     Scratch,
     State,
 )
-from manip.plan import PlanSettings
 from manip.scene import Scene
 from manip.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.StartError)
 
@@ -162,9 +161,6 @@ class ControlSettings:
     """increments per kernel launch"""
     threads: int | None = None
     """CPU threads launching kernels; None: one per core"""
-    plan: PlanSettings | None = None
-    """where the field's run does not reach, plan a route and run again from the same start
-    (manip/plan.py; mode slide-route); None: off"""
 
     def __post_init__(self):
         problems = []
@@ -201,16 +197,12 @@ class ControlSettings:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 problems.append(f"{name} must be a finite number >= 0, got {v!r}")
-        if self.plan is not None and not isinstance(self.plan, PlanSettings):
-            problems.append(f"plan must be PlanSettings or None, got {self.plan!r}")
         if (self.renorm or self.stride != 1.0) and self.mode != "slide":
             problems.append(f"renorm and stride need mode 'slide', got {self.mode!r}")
         if not isinstance(self.self_collision, bool):
             problems.append(f"self_collision must be true or false, got {self.self_collision!r}")
         elif self.self_collision and not (self.mode == "slide" and self.net):
             problems.append("self_collision needs mode 'slide' with the net")
-        if self.plan is not None and self.mode != "slide":
-            problems.append(f"plan needs mode 'slide', got {self.mode!r}")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -283,59 +275,6 @@ def _struct(cls, **fields):
     for name, value in fields.items():
         setattr(out, name, value)
     return out
-
-
-_SLIDE_EQ6 = ControlSettings(mode="slide", margin_shape="offset", approach=5.0)
-_SLIDE = dataclasses.replace(_SLIDE_EQ6, proposal="descent", tip_weight=6.0)
-_FOLLOW = dataclasses.replace(_SLIDE, proposal="follow", follow_weight=10.0)
-_PERSIST = dataclasses.replace(
-    _SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000
-)
-_PERSIST_STRIDE = dataclasses.replace(_PERSIST, renorm=True, stride=4.0)
-MODES = {
-    "settle": ControlSettings(mode="settle", net=False),
-    "paper": ControlSettings(mode="paper"),
-    "slide-eq6": _SLIDE_EQ6,
-    "slide": _SLIDE,
-    "slide-shake": dataclasses.replace(_SLIDE, shake=(300, 150)),
-    "slide-persist": _PERSIST,
-    "slide-explore": dataclasses.replace(_FOLLOW, shake=(200, 400)),
-    "slide-route": dataclasses.replace(_PERSIST_STRIDE, plan=PlanSettings()),
-    "slide-follow": _FOLLOW,
-    "slide-fast": dataclasses.replace(_SLIDE, renorm=True, stride=4.0, freeze=200, net_room=1.0),
-    "slide-persist-stride": _PERSIST_STRIDE,
-}
-"""Named presets (docs/method.md, "Methods"; docs/results.md):
-- settle: Graham's settling alone, eq 6 (paper Fig. 9d);
-- paper: the method as read: settling, ELLIPSE, BACK, dynamic margins, plus the exact net;
-- slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
-  margins, final approach;
-- slide: the same with the descent proposal (route distance, tip weighted): the default
-  improvement;
-- slide-shake: slide, and after 300 increments without progress 150 increments pushed along a
-  random joint-space direction (alternating with descent) to leave a local minimum;
-- slide-persist: slide-shake that keeps trying: the net's floor capped by half the start's
-  clearance (a start nearer than m_min / 2 to something can move), the shake also within the
-  final approach, shake windows 300 long growing 1.3 times per window, and a stall window of
-  6000 (chosen on random seeds 0-999, checked on seeds 10000-10999);
-- slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
-- slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
-  seeds 0-999, checked on seeds 10000-10999);
-- slide-route: slide-persist-stride, and where it does not reach, a planned route (manip/plan.py:
-  goal configurations from the reachable sets, a field restricted to a tube round each, the
-  same controller from the same start in each); slow (a minute or more a planned scene);
-- slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
-  projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
-  from anything (stride; the verifier checks such steps as densely as the others). Set from
-  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (docs/results.md). An arm that
-  has come to rest (200 increments without progress, no angle more than d_theta from where it
-  was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
-  the same reach there and on 10000-10999, a fifth fewer increments); the safety net lets a
-  link use all its room to the floor in one advancement step, not half (net_room 1: the
-  guarantee, no clearance below the floor all along the motion, is the same);
-- slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
-  (97.7 % of seeds 0-999 against 97.0; held out 97.1 against 96.5), in a third fewer
-  increments, about 1.07x the runs/s."""
 
 
 @dataclasses.dataclass
@@ -825,7 +764,7 @@ def no_start_result(scene: Scene, initial: np.ndarray, history: bool = False) ->
 
 @dataclasses.dataclass
 class BatchRun:
-    """Results of `run_scenes`, with timings."""
+    """Results of a batch's run (manip.method.solve's `MethodRun`), with timings."""
 
     results: list[RunResult]
     field: Field
@@ -833,8 +772,6 @@ class BatchRun:
     run_s: float
     field_settings: FieldSettings
     control: ControlSettings
-    plans: dict = dataclasses.field(default_factory=dict)
-    """slide-route: scene id -> manip.method.Plan, for every scene the planner was asked about"""
 
     def settings_json(self) -> str:
         return json.dumps(
@@ -868,64 +805,3 @@ def without_history(r: RunResult) -> RunResult:
     return dataclasses.replace(
         r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
     )
-
-
-def run_scenes(
-    scenes: Sequence[Scene],
-    control: ControlSettings | None = None,
-    field_settings: FieldSettings | None = None,
-    device: str | None = None,
-    keep: bool | Sequence[int] = False,
-    watch: Sequence[int] = (),
-    on_frame=None,
-    on_start=None,
-    planner=None,
-) -> BatchRun:
-    """Solve the fields and run every scene to its end, in one batch. With `control.plan`
-    (slide-route), every scene the run does not reach is planned for by `planner`
-    (manip.method.plan_scene, called the same way) and, where a planned run reaches, that run
-    is its result; watched scenes' frames then come after the batch, replayed from the run each
-    scene ended with. ValueError where `control.plan` is set and no planner is given."""
-    control = control or MODES["paper"]
-    if control.plan is not None and planner is None:
-        raise ValueError("control.plan needs a planner: run_scenes(..., planner=manip.method.plan_scene)")
-    field_settings = field_settings or FieldSettings()
-    batch = SceneBatch(scenes, device)
-    t0 = time.perf_counter()
-    field = solve_field(batch, field_settings)
-    wp.synchronize_device(batch.device)
-    t1 = time.perf_counter()
-    ctl = Controller(batch, field, control)
-    if on_start is not None:
-        on_start(ctl, watch)
-    planning = control.plan is not None
-    if planning:
-        keep_ids = set(range(batch.nscene)) if keep is True else set(keep or ())
-        for _ in ctl.run(keep=keep_ids | set(watch)):
-            pass
-    else:
-        for frame in ctl.run(watch=watch, keep=keep):
-            if on_frame is not None:
-                on_frame(frame)
-    results = ctl.results()
-    plans = {}
-    if planning:
-        inner = dataclasses.replace(control, plan=None)
-        for sceneid, r in enumerate(results):
-            if r.reached or r.status == "unreachable":
-                continue
-            plan = plans[sceneid] = planner(
-                r.scene, r.initial, inner, field_settings, control.plan, batch.device.alias
-            )
-            if plan.reached:
-                results[sceneid] = dataclasses.replace(plan.result, initial=r.initial, planned=plan.route)
-        for sceneid in watch:
-            if on_frame is not None:
-                for frame in frames_of(results[sceneid], sceneid):
-                    on_frame(frame)
-        results = [
-            r if (keep is True or sceneid in keep_ids) else without_history(r)
-            for sceneid, r in enumerate(results)
-        ]
-    t2 = time.perf_counter()
-    return BatchRun(results, field, t1 - t0, t2 - t1, field_settings, control, plans)

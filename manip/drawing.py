@@ -59,10 +59,6 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     for n, i in enumerate(idx):
         shade = matplotlib.colormaps["Reds"](0.3 + 0.7 * n / max(1, len(idx) - 1))
         ax.plot(joints[i, :, 0], joints[i, :, 1], "-o", color=shade, lw=1.5, ms=2)
-    plan = run.plans.get(sceneid)
-    if plan is not None and plan.reached:  # slide-route: the goal configuration its tube was round
-        route = geometry.chain_joints(scene.base, scene.link_length, plan.configuration)
-        ax.plot(route[:, 0], route[:, 1], "--", color="green", lw=1.2, label="planned shape")
     state = f"{res.status}, {'COLLIDED' if res.collided else 'no collision'}, {res.increments} increments"
     if getattr(res, "self_collided", False):
         state += f"\nlinks cross each other from increment {res.self_collided_at}"

@@ -43,8 +43,10 @@ implement them; `_solve_fixed` is one loop over the fixed-base stages, and `solv
 rail scenes to the rail stage through the same call. `method(name, overrides)`
 builds a `Method`; `overrides` sets any `ControlSettings` field in
 every stage (`--set KEY=VALUE`), and `stages` picks which of the default's stages run.
-`solve(scenes, method)` runs it and returns a `MethodRun`. `plan_scene` (one scene) is
-`run_scenes`' planner for a mode that plans (slide-route).
+`solve(scenes, how)` is how every run happens (the command line, the API, tools and tests):
+`how` a Method, a method's name, or one controller's `ControlSettings` (a method of that one
+stage); it returns a `MethodRun`. The named presets are `--set` lines (`PRESETS`; `preset`,
+`preset_control`).
 """
 
 from __future__ import annotations
@@ -61,7 +63,6 @@ import numpy as np
 from manip import METHOD_NAMES, geometry, interrupt, progress
 from manip.batch import SceneBatch
 from manip.control import (
-    MODES,
     BatchRun,
     Controller,
     ControlSettings,
@@ -263,13 +264,22 @@ def _jsonable(v):
     return list(v) if isinstance(v, tuple) else v
 
 
+PAPER = ControlSettings(mode="paper")
+"""the paper's method as read (the `paper` method's one stage)"""
+SETTLE = ControlSettings(mode="settle", net=False)
+"""Graham's settling alone (the `settle` method's one stage)"""
+SLIDE = ControlSettings(mode="slide", margin_shape="offset", approach=5.0, proposal="descent", tip_weight=6.0)
+"""the slide controller at one d_theta a step, the base of the default's stages and the presets"""
 SELF_CONTACT = {"self_collision": True, "start": "route"}
 """what the default method's controllers add to the presets they start from: links keep off
 each other (`ControlSettings.self_collision`), from a start that does not cross itself"""
-FAST = dataclasses.replace(MODES["slide-fast"], **SELF_CONTACT)
-"""the fast pass's controller (ControlSettings, see manip/control.py)"""
-PERSIST = dataclasses.replace(MODES["slide-persist-stride"], **SELF_CONTACT)
-"""the persistent pass's controller"""
+FAST = dataclasses.replace(SLIDE, renorm=True, stride=4.0, freeze=200, net_room=1.0, **SELF_CONTACT)
+"""the fast pass's controller: slide at full speed (renorm, stride, freeze, full-room net)"""
+PERSIST = dataclasses.replace(
+    SLIDE, shake=(300, 300), shake_grow=1.3, shake_near=True, floor="start", stall=6000, renorm=True,
+    stride=4.0, **SELF_CONTACT,
+)  # fmt: skip
+"""the persistent pass's controller: random pushes out of local minima, a longer stall window"""
 VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 """(grow, grid, converge) of the variants stage: chosen on random seeds 0-999 as the smallest set
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
@@ -303,7 +313,7 @@ def control_fields() -> dict[str, type]:
     """ControlSettings fields that `--set` may change, with their types."""
     hints = typing.get_type_hints(ControlSettings)
     return {
-        f.name: hints[f.name] for f in dataclasses.fields(ControlSettings) if f.name not in ("mode", "plan")
+        f.name: hints[f.name] for f in dataclasses.fields(ControlSettings) if f.name != "mode"
     }
 
 
@@ -402,7 +412,7 @@ def _build_method(name: str, overrides: dict | None) -> Method:
     if name in ("paper", "settle"):
         if stages is not None:
             raise ValueError(f"--set stages: only the default method has stages, not {name!r}")
-        control = dataclasses.replace(MODES[name], **overrides)
+        control = dataclasses.replace({"paper": PAPER, "settle": SETTLE}[name], **overrides)
         return Method(name, (ControlStage(name, (Variant(control),)),), overrides)
     fixed = [s for s in stages or () if s != "rail"]
     if fixed and fixed[0] == "shape":
@@ -481,9 +491,19 @@ def run_variants(
     return [[results[(v_id, i)] for i in range(len(scenes))] for v_id in range(len(variants))]
 
 
+def _as_method(how: Method | str | ControlSettings) -> Method:
+    """A Method from a method's name, a Method, or one controller (a method of that one stage,
+    named `control`)."""
+    if isinstance(how, str):
+        return method(how)
+    if isinstance(how, ControlSettings):
+        return Method("control", (ControlStage("control", (Variant(how),)),))
+    return how
+
+
 def solve(
     scenes: Sequence[Scene],
-    how: Method | str = "default",
+    how: Method | str | ControlSettings = "default",
     field_settings: FieldSettings | None = None,
     device: str | None = None,
     keep: bool | Sequence[int] = False,
@@ -496,7 +516,7 @@ def solve(
     without that stage refuses it (SceneError naming the scene and arm.rail). With rail scenes in
     the batch the field is solved for every scene (the run's `field`, as the CSV's measures
     need), and again for the fixed scenes in their own batch."""
-    how = method(how) if isinstance(how, str) else how
+    how = _as_method(how)
     rails = [i for i, sc in enumerate(scenes) if sc.rail is not None]
     if not rails:
         return _solve_fixed(scenes, how, field_settings, device, keep, watch, on_frame, on_start)
@@ -558,7 +578,7 @@ def solve(
             run_s=sec,
         )
     stage_s["rail"] = time.perf_counter() - ts
-    out = MethodRun([], field, t1 - t0, time.perf_counter() - t1, field_settings, control, {}, how, stage_s)
+    out = MethodRun([], field, t1 - t0, time.perf_counter() - t1, field_settings, control, how, stage_s)
     settings = out.settings_json()
     results = [dataclasses.replace(r, settings_json=settings) for r in results]
     for sceneid in watch:
@@ -595,7 +615,7 @@ def _solve_fixed(
     """Run `how` on every scene (one batch a stage) and return the results. Watched scenes'
     frames come as the first stage runs for a one-stage method, else after the last stage,
     replayed from the run each scene ended with."""
-    how = method(how) if isinstance(how, str) else how
+    how = _as_method(how)
     field_settings = field_settings or FieldSettings()
     n = len(scenes)
     keep_ids = set(range(n)) if keep is True else set(keep or ())
@@ -649,7 +669,7 @@ def _solve_fixed(
                 results[i] = dataclasses.replace(results[i], stage=stage.name)
         stage_s[stage.name] = stage_s.get(stage.name, 0.0) + time.perf_counter() - ts
     t3 = time.perf_counter()
-    out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, {}, how, stage_s)
+    out = MethodRun([], field, t1 - t0, t3 - t1, field_settings, first.variants[0].control, how, stage_s)
     settings = out.settings_json()
     results = [
         dataclasses.replace(
@@ -744,8 +764,7 @@ def plan_scene(
     device=None,
 ) -> Plan:
     """Plan for one scene (manip/plan.py's docstring): goal configurations, route fields, the
-    controller from `start` in each, until one reaches (`plan_scenes` of the one scene).
-    `run_scenes`' planner."""
+    controller from `start` in each, until one reaches (`plan_scenes` of the one scene)."""
     return plan_scenes([scene], [start], control, field_settings, settings, device)[0]
 
 
@@ -850,7 +869,7 @@ def configuration_clearance(scene: Scene, angles: np.ndarray) -> float:
     """A configuration's smallest link clearance as the controller computes it at a start
     (kernels/control.py: exact within its reach of a few margins, a lower bound beyond) [units]."""
     batch = SceneBatch([dataclasses.replace(scene, initial=np.asarray(angles, float))])
-    return float(Controller(batch, solve_field(batch, FieldSettings()), MODES["slide"]).start_clearance()[0])
+    return float(Controller(batch, solve_field(batch, FieldSettings()), SLIDE).start_clearance()[0])
 
 
 _LINES = ("self_collision=false", "start=along")
@@ -868,9 +887,40 @@ PRESETS = {
     "slide-persist": ("stages=persist", *_LINES, "renorm=false", "stride=1"),
     "slide-route": ("stages=persist,plan", *_LINES),
 }
-"""The named controller presets of manip.control.MODES as command lines: `--method NAME` or the
-default method's `--set KEY=VALUE` items (docs/presets.md; tests/test_method.py holds each to its
-preset)."""
+"""The named controller presets as command lines: `--method NAME` or the default method's
+`--set KEY=VALUE` items (docs/presets.md; tests/test_method.py holds that table to this one).
+
+What each is (docs/method.md, "Methods"; docs/results.md):
+- settle: Graham's settling alone, eq 6 (paper Fig. 9d);
+- paper: the method as read: settling, ELLIPSE, BACK, dynamic margins, plus the exact net;
+- slide-eq6: eq 6's proposal, projected onto the soft contacts (moving pivot), true-gap
+  margins, final approach;
+- slide: the same with the descent proposal (route distance, tip weighted): the default
+  improvement;
+- slide-shake: slide, and after 300 increments without progress 150 increments pushed along a
+  random joint-space direction (alternating with descent) to leave a local minimum;
+- slide-persist: slide-shake that keeps trying: the net's floor capped by half the start's
+  clearance (a start nearer than m_min / 2 to something can move), the shake also within the
+  final approach, shake windows 300 long growing 1.3 times per window, and a stall window of
+  6000 (chosen on random seeds 0-999, checked on seeds 10000-10999);
+- slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
+- slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
+  seeds 0-999, checked on seeds 10000-10999);
+- slide-route: slide-persist-stride, and where it does not reach, a planned route (manip/plan.py:
+  goal configurations from the reachable sets, a field restricted to a tube round each, the
+  same controller from the same start in each); slow (a minute or more a planned scene);
+- slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and
+  projected again (renorm), and up to 4 d_theta where the arm is 4 times its step's motion
+  from anything (stride; the verifier checks such steps as densely as the others). Set from
+  first principles, not tuned: measured on seeds 0-999 and 10000-10999 (docs/results.md). An arm that
+  has come to rest (200 increments without progress, no angle more than d_theta from where it
+  was) stops as frozen rather than wait out the stall window (freeze; chosen on seeds 0-999,
+  the same reach there and on 10000-10999, a fifth fewer increments); the safety net lets a
+  link use all its room to the floor in one advancement step, not half (net_room 1: the
+  guarantee, no clearance below the floor all along the motion, is the same);
+- slide-persist-stride: slide-persist with slide-fast's renorm and stride: it reaches more
+  (97.7 % of seeds 0-999 against 97.0; held out 97.1 against 96.5), in a third fewer
+  increments, about 1.07x the runs/s."""
 
 
 def preset(name: str) -> Method:
@@ -879,3 +929,9 @@ def preset(name: str) -> Method:
     if lines[0].startswith("--method "):
         return method(lines[0].split()[1])
     return method("default", parse_set(lines))
+
+
+def preset_control(name: str) -> ControlSettings:
+    """The controller of preset `name`'s first stage (what a tool varies with
+    dataclasses.replace and runs with `solve`)."""
+    return preset(name).stages[0].variants[0].control

@@ -47,7 +47,7 @@ from manip.scene import Scene
 
 @dataclasses.dataclass(frozen=True)
 class PlanSettings:
-    """How `slide-route` plans. Every default is stated here and recorded with a run."""
+    """How the plan stage plans. Every default is stated here and recorded with a run."""
 
     gaps: tuple[float, ...] = (2.0, 1.5, 1.2, 1.0)
     """gaps kept by the goal configurations, in multiples of the scene's largest margin, tried

@@ -14,9 +14,9 @@ import pytest
 import rerun.chunk as rc
 
 from manip.cli import main
-from manip.control import MODES, run_scenes
 from manip.evaluation import COLUMNS
 from manip.generate import random_scene
+from manip.method import preset_control, solve
 from manip.record import load_record
 from manip.scene import packaged_scene_path
 
@@ -101,10 +101,10 @@ def test_chunks_side_by_side_give_the_rows_of_one_chunk_at_a_time(tmp_path):
 
 def test_batch_order_and_threads_change_no_bit():
     scenes = [random_scene(s) for s in (0, 1, 2, 10, 31, 33, 60, 66)]  # 10, 31, ...: long stalls
-    control = dataclasses.replace(MODES["slide-shake"], budget=900)  # the random push included
-    ref = run_scenes(scenes, control, keep=True).results
+    control = dataclasses.replace(preset_control("slide-shake"), budget=900)  # the random push included
+    ref = solve(scenes, control, keep=True).results
     perm = np.random.default_rng(1).permutation(len(scenes))
-    shuffled = run_scenes(
+    shuffled = solve(
         [scenes[i] for i in perm], dataclasses.replace(control, threads=1), keep=True
     ).results
     for j, i in enumerate(perm):
@@ -119,7 +119,7 @@ def test_random_fields_never_collide(mode):
     from manip import geometry
 
     scenes = [random_scene(s, start="across") for s in [687, *range(100, 139)]]
-    results = run_scenes(scenes, dataclasses.replace(MODES[mode], budget=1500), keep=True).results
+    results = solve(scenes, dataclasses.replace(preset_control(mode), budget=1500), keep=True).results
     assert sum(r.collided for r in results) == 0
     for r in results[:10]:
         for t in range(1, len(r.angles), 7):

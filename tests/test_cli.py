@@ -296,10 +296,11 @@ from manip.warmup import load_kernels
 load_kernels("float64", "cpu")
 print("LOADED", flush=True)
 wp.config.log_level = wp.LOG_INFO
-from manip.control import ControlSettings, run_scenes
+from manip.control import ControlSettings
 from manip.evaluation import route_measures
 from manip.generate import random_scene
-run = run_scenes([random_scene(s) for s in range(3)], ControlSettings(budget=30))
+from manip.method import solve
+run = solve([random_scene(s) for s in range(3)], ControlSettings(budget=30))
 route_measures(run)
 print("DONE", flush=True)
 """

@@ -23,9 +23,10 @@ from manip.kernels.types import DisableBit
 
 from manip import geometry
 from manip.batch import SceneBatch
-from manip.control import MODES, Controller, ControlSettings, default_start, run_scenes
+from manip.control import Controller, ControlSettings, default_start
 from manip.field import FieldSettings, solve_field
 from manip.generate import hairpin, random_scene
+from manip.method import preset_control, solve
 from manip.scene import Scene, load_scene, packaged_scene_path, parse_scene
 
 EXAMPLES = ["example1", "example2", "example3"]
@@ -320,7 +321,7 @@ def _numpy_substep_collision(scene, angles, nsub=8):
 def example_runs():
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] + [hairpin(50, 35)]
     return {
-        mode: run_scenes(scenes, dataclasses.replace(MODES[mode], budget=3000), keep=True)
+        mode: solve(scenes, dataclasses.replace(preset_control(mode), budget=3000), keep=True)
         for mode in ("settle", "paper", "slide", "slide-fast", "slide-persist-stride")
     }
 
@@ -351,10 +352,10 @@ def test_settling_alone_collides_and_the_verifier_sees_it(example_runs):
 def test_batch_equals_each_alone(device):
     """On every device Warp sees (CUDA too where a GPU is present)."""
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES]
-    control = dataclasses.replace(MODES["slide"], budget=600)
-    together = run_scenes(scenes, control, keep=True, device=device).results
+    control = dataclasses.replace(preset_control("slide"), budget=600)
+    together = solve(scenes, control, keep=True, device=device).results
     for sceneid, sc in enumerate(scenes):
-        alone = run_scenes([sc], control, keep=True, device=device).results[0]
+        alone = solve([sc], control, keep=True, device=device).results[0]
         np.testing.assert_array_equal(together[sceneid].angles, alone.angles)
         assert together[sceneid].status == alone.status
 
@@ -362,7 +363,7 @@ def test_batch_equals_each_alone(device):
 def test_thread_count_changes_nothing():
     scenes = [load_scene(packaged_scene_path(n)) for n in EXAMPLES] * 3
     runs = [
-        run_scenes(scenes, dataclasses.replace(MODES["paper"], budget=400, threads=t), keep=True).results
+        solve(scenes, dataclasses.replace(preset_control("paper"), budget=400, threads=t), keep=True).results
         for t in (1, 2)
     ]
     _assert_same_runs(*runs)
@@ -394,13 +395,13 @@ def test_shared_counter_and_scene_major_field_change_nothing():
     from manip.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
-    control = dataclasses.replace(MODES["slide"], chunk=64)
+    control = dataclasses.replace(preset_control("slide"), chunk=64)
 
     def lane_view(ctl, watch):
         ctl.phi, ctl.phi_nlane = ctl.field.phi_lane, ctl.field.nlane
 
-    one = run_scenes(scenes, dataclasses.replace(control, threads=1), keep=True, on_start=lane_view).results
-    two = run_scenes(scenes, dataclasses.replace(control, threads=2), keep=True).results
+    one = solve(scenes, dataclasses.replace(control, threads=1), keep=True, on_start=lane_view).results
+    two = solve(scenes, dataclasses.replace(control, threads=2), keep=True).results
     assert len({r.increments for r in two}) > 6
     _assert_same_runs(one, two)
 
@@ -464,8 +465,8 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
     state comes nearer anything than the floor, m_min / 2, and the runs are scaled less often
     and take fewer increments than with half the room; bad values are refused."""
     scenes = [random_scene(s, start="across") for s in (5, 26, 30, 39)]
-    full = run_scenes(scenes, MODES["slide-fast"], keep=True).results
-    half = run_scenes(scenes, dataclasses.replace(MODES["slide-fast"], net_room=0.5)).results
+    full = solve(scenes, preset_control("slide-fast"), keep=True).results
+    half = solve(scenes, dataclasses.replace(preset_control("slide-fast"), net_room=0.5)).results
     for r in full:
         assert not r.collided
         assert r.min_clearance >= 0.5 * r.scene.margin[0] * (1 - 1e-12), r.scene.name
@@ -483,8 +484,8 @@ def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     each whole kept history as one chunk, finds the same first touching increment, both with
     two threads taking scenes from the shared counter and with one thread's launch."""
     scenes = [random_scene(s) for s in range(24)]
-    control = dataclasses.replace(MODES["settle"], chunk=4)
-    runs = [run_scenes(scenes, dataclasses.replace(control, threads=t), keep=True).results for t in (1, 2)]
+    control = dataclasses.replace(preset_control("settle"), chunk=4)
+    runs = [solve(scenes, dataclasses.replace(control, threads=t), keep=True).results for t in (1, 2)]
     assert sum(r.collided for r in runs[1]) >= 12
     _assert_same_runs(*runs)
     for r in runs[1]:
@@ -509,10 +510,10 @@ def test_shortcuts_take_the_steps_of_the_long_way():
     def long_way(ctl, watch):
         ctl.option = dataclasses.replace(ctl.option, disable=ctl.option.disable | DisableBit.LAZY)
 
-    controls = [dataclasses.replace(MODES["slide-fast"], net_room=room) for room in (0.5, 1.0)]
-    controls.append(MODES["slide"])
+    controls = [dataclasses.replace(preset_control("slide-fast"), net_room=room) for room in (0.5, 1.0)]
+    controls.append(preset_control("slide"))
     for control in controls:
-        runs = [run_scenes(scenes, control, keep=True, on_start=hook).results for hook in (long_way, None)]
+        runs = [solve(scenes, control, keep=True, on_start=hook).results for hook in (long_way, None)]
         assert sum(r.net_scaled for r in runs[0]) > 100
         _assert_same_runs(*runs)
 
@@ -539,7 +540,7 @@ def test_back_keeps_the_tip_near_where_settling_put_it():
         obstacle_radii=np.zeros((0, 2)),
         obstacle_angle=np.zeros(0),
     )
-    settled, tip_settle, _ = _one_increment(free, MODES["settle"])
+    settled, tip_settle, _ = _one_increment(free, preset_control("settle"))
     # An obstacle beside link 0's far half, on the side settling turns it toward.
     joints = geometry.chain_joints(sc.base, sc.link_length, start)
     u = (joints[1] - joints[0]) / sc.link_length[0]
@@ -552,7 +553,7 @@ def test_back_keeps_the_tip_near_where_settling_put_it():
         obstacle_angle=np.zeros(1),
     )
     assert geometry.chain_collision(near, start) is None
-    paper = dataclasses.replace(MODES["paper"], net=False)
+    paper = dataclasses.replace(preset_control("paper"), net=False)
     _, tip_back, corrections = _one_increment(near, paper)
     _, tip_no_back, _ = _one_increment(near, dataclasses.replace(paper, back=False))
     assert corrections >= 1
@@ -571,7 +572,7 @@ def test_settings_are_validated():
 def test_unreachable_goal_ends_at_once():
     sc = load_scene(packaged_scene_path("example2"))
     short = dataclasses.replace(sc, link_length=np.full(6, 100.0), initial=None)
-    res = run_scenes([short], MODES["paper"]).results[0]
+    res = solve([short], preset_control("paper")).results[0]
     assert res.status == "unreachable" and res.increments == 0
 
 
@@ -596,7 +597,7 @@ def test_fast_mode_reaches_the_same_examples_sooner(example_runs):
         assert fast[name].reached and not fast[name].collided, name
         assert fast[name].increments < slide[name].increments, name
     scenes = [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")]
-    renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True, budget=3000)).results
+    renorm = solve(scenes, dataclasses.replace(preset_control("slide"), renorm=True, budget=3000)).results
     for r in renorm:
         assert r.reached and not r.collided and r.increments < slide[r.scene.name].increments
 
@@ -605,9 +606,8 @@ def test_watched_frames_count_every_increment_once():
     """Frames of a watched scene carry increments 0, 1, ..., T in order, across chunks."""
     sc = load_scene(packaged_scene_path("example1"))
     frames = []
-    run = run_scenes(
-        [sc], dataclasses.replace(MODES["slide"], chunk=64), keep=True, watch=[0], on_frame=frames.append
-    )
+    control = dataclasses.replace(preset_control("slide"), chunk=64)
+    run = solve([sc], control, keep=True, watch=[0], on_frame=frames.append)
     res = run.results[0]
     assert [f.increment for f in frames] == list(range(res.increments + 1))
     np.testing.assert_array_equal(np.array([f.angle for f in frames]), res.angles)
@@ -618,13 +618,13 @@ def test_start_floor_lets_a_tight_start_move():
     the margin floor the arm never moves; with floor="start" it moves, touches nothing, and
     keeps above half its start clearance."""
     sc = random_scene(687, start="across")
-    frozen = run_scenes([sc], dataclasses.replace(MODES["slide"], budget=300), keep=True).results[0]
+    frozen = solve([sc], dataclasses.replace(preset_control("slide"), budget=300), keep=True).results[0]
     assert np.all(frozen.angles == frozen.angles[0])
-    control = dataclasses.replace(MODES["slide"], budget=300, floor="start")
+    control = dataclasses.replace(preset_control("slide"), budget=300, floor="start")
     batch = SceneBatch([sc])
     start = Controller(batch, solve_field(batch, FieldSettings()), control).start_clearance()[0]
     assert start < 0.5 * sc.margin[0]
-    moved = run_scenes([sc], control, keep=True).results[0]
+    moved = solve([sc], control, keep=True).results[0]
     assert np.abs(moved.angles[-1] - moved.angles[0]).max() > 0.1
     assert not moved.collided
     assert moved.min_clearance > 0.5 * start
@@ -637,9 +637,9 @@ def test_fast_mode_strides_only_in_the_clear_and_keeps_full_speed():
     nothing (verifier, and NumPy at 8 states an increment) and take fewer increments than
     slide; renorm alone leaves runs without contacts as they were; bad values are refused."""
     scenes = [random_scene(s, start="across") for s in (0, 1, 2, 3, 5)]
-    fast = run_scenes(scenes, MODES["slide-fast"], keep=True).results
-    slide = run_scenes(scenes, MODES["slide"]).results
-    renorm = run_scenes(scenes, dataclasses.replace(MODES["slide"], renorm=True)).results
+    fast = solve(scenes, preset_control("slide-fast"), keep=True).results
+    slide = solve(scenes, preset_control("slide")).results
+    renorm = solve(scenes, dataclasses.replace(preset_control("slide"), renorm=True)).results
     strided = 0
     for r in fast:
         sc = r.scene
@@ -667,11 +667,11 @@ def test_freeze_stops_an_arm_at_rest_and_only_one():
     frozen before, and their last 200 states lie within d_theta of the one 200 before the end.
     Field 188, reached after a long stretch without progress in which the arm keeps moving,
     still reaches, in the same increments. Bad values are refused."""
-    fast = MODES["slide-fast"]
+    fast = preset_control("slide-fast")
     assert fast.freeze == 200
     scenes = [random_scene(s, start="across") for s in (58, 60, 188)]
-    on = run_scenes(scenes, fast, keep=True).results
-    off = run_scenes(scenes, dataclasses.replace(fast, freeze=0)).results
+    on = solve(scenes, fast, keep=True).results
+    off = solve(scenes, dataclasses.replace(fast, freeze=0)).results
     for r, r0 in zip(on[:2], off[:2], strict=True):
         assert r0.status == "stalled" and not r0.reached
         assert r.status == "frozen" and not r.reached and not r.collided
@@ -703,14 +703,14 @@ def test_persist_settings():
     descent windows, 300 + 2 x 300 increments without progress, and differ later; slide-persist
     touches nothing (verifier) on scenes it shakes in; bad values are refused."""
     scenes = [random_scene(s, start="across") for s in (223, 278)]  # long stretches without progress
-    constant = dataclasses.replace(MODES["slide-shake"], shake=(300, 300), budget=2500)
-    a = run_scenes(scenes, constant, keep=True).results
-    b = run_scenes(scenes, dataclasses.replace(constant, shake_grow=1.3), keep=True).results
+    constant = dataclasses.replace(preset_control("slide-shake"), shake=(300, 300), budget=2500)
+    a = solve(scenes, constant, keep=True).results
+    b = solve(scenes, dataclasses.replace(constant, shake_grow=1.3), keep=True).results
     for x, y in zip(a, b, strict=True):
         m = min(len(x.angles), len(y.angles))
         differ = np.flatnonzero((x.angles[:m] != y.angles[:m]).any(axis=1))
         assert len(differ) > 0 and differ[0] > 300 + 2 * 300
-    persist = run_scenes(scenes, dataclasses.replace(MODES["slide-persist"], budget=3000)).results
+    persist = solve(scenes, dataclasses.replace(preset_control("slide-persist"), budget=3000)).results
     assert not any(r.collided for r in persist)
     with pytest.raises(ValueError, match="floor must be one of"):
         ControlSettings(floor="zero")

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from manip import METHOD_NAMES
-from manip.control import MODES, STATUS, run_scenes
+from manip.control import STATUS
+from manip.method import preset_control, solve
 from manip.scene import parse_scene
 
 
@@ -60,7 +61,7 @@ CASES = {
 @pytest.mark.parametrize("name", list(CASES))
 def test_edge_case_ends_with_a_reason(name, mode):
     scene = CASES[name]
-    res = run_scenes([scene], dataclasses.replace(MODES[mode], budget=4000)).results[0]
+    res = solve([scene], dataclasses.replace(preset_control(mode), budget=4000)).results[0]
     assert res.status in STATUS.values() and res.status != "running"
     assert not res.collided
     assert math.isfinite(res.tip_error) and math.isfinite(res.min_clearance) and res.min_clearance > 0
@@ -74,7 +75,7 @@ def test_goal_walled_off_ends_at_once():
         "links = [40.0, 40.0, 40.0, 40.0, 40.0]",
         extra="[[wall]]\npoints = [[120.0, 0.0], [120.0, 200.0]]",
     )
-    res = run_scenes([walled], MODES["slide"]).results[0]
+    res = solve([walled], preset_control("slide")).results[0]
     assert res.status == "no direction" and res.increments == 1
 
 
@@ -85,8 +86,8 @@ def test_every_method_name_builds_its_method():
 
 
 def test_no_nan_reaches_a_record():
-    res = run_scenes(
-        [CASES["200 links"]], dataclasses.replace(MODES["slide"], budget=300), keep=True
+    res = solve(
+        [CASES["200 links"]], dataclasses.replace(preset_control("slide"), budget=300), keep=True
     ).results[0]
     assert np.isfinite(res.angles).all() and np.isfinite(res.clearance).all()
 

@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from manip import geometry
-from manip.control import MODES, run_scenes
 from manip.field import FieldSettings
 from manip.generate import mirror, random_scene
-from manip.method import METHOD_NAMES, PERSIST, method, parse_set, solve
+from manip.method import METHOD_NAMES, PERSIST, PRESETS, method, parse_set, preset, preset_control, solve
 from manip.scene import load_scene, packaged_scene_path, parse_scene
 
 
@@ -80,7 +79,7 @@ def test_fast_stage_is_the_fast_controller_bit_for_bit():
     from manip.method import FAST
 
     scenes = [random_scene(s) for s in range(16)]
-    ref = run_scenes(scenes, FAST, keep=True).results
+    ref = solve(scenes, FAST, keep=True).results
     got = solve(scenes, method("default", {"stages": ("fast", "persist")}), keep=True).results
     fast = [i for i, r in enumerate(ref) if r.reached]
     assert len(fast) >= 12
@@ -133,7 +132,7 @@ def test_later_stages_take_only_the_scenes_not_yet_reached():
     assert r0.stage == "fast" and set(r0.stage_s) == {"fast"}
     assert r137.stage == "variants" and r137.reached and not r137.collided
     assert set(r137.stage_s) == {"fast", "shape", "persist", "variants"} and r137.planned
-    persist = run_scenes([scenes[1]], PERSIST).results[0]
+    persist = solve([scenes[1]], PERSIST).results[0]
     assert not persist.reached  # the persistent pass alone misses it
     assert set(run.stage_s) == {"fast", "shape", "persist", "variants"}
 
@@ -141,8 +140,8 @@ def test_later_stages_take_only_the_scenes_not_yet_reached():
 @pytest.mark.parametrize("name", ["paper", "settle"])
 def test_paper_and_settle_are_the_methods_as_read(name):
     scenes = [random_scene(s) for s in range(6)] + [load_scene(packaged_scene_path("example2"))]
-    control = dataclasses.replace(MODES[name], budget=1500)
-    ref = run_scenes(scenes, control, keep=True).results
+    control = dataclasses.replace(preset_control(name), budget=1500)
+    ref = solve(scenes, control, keep=True).results
     got = solve(scenes, method(name, {"budget": 1500}), keep=True).results
     for a, b in zip(got, ref, strict=True):
         _same(a, b)
@@ -228,27 +227,46 @@ def test_set_values_reach_every_stage_and_are_checked():
     assert METHOD_NAMES == ("default", "paper", "settle")
 
 
-@pytest.mark.parametrize("name", sorted(MODES))
+def _presets() -> dict:
+    """What each preset's command line means, from the method's named controllers."""
+    from manip.method import FAST, PAPER, SETTLE, SLIDE
+
+    apart = {"self_collision": False, "start": "along"}
+    persist = dataclasses.replace(PERSIST, **apart)
+    follow = {"proposal": "follow", "follow_weight": 10.0}
+    return {
+        "paper": PAPER,
+        "settle": SETTLE,
+        "slide-fast": dataclasses.replace(FAST, **apart),
+        "slide": SLIDE,
+        "slide-eq6": dataclasses.replace(SLIDE, proposal="settle", tip_weight=1.0),
+        "slide-follow": dataclasses.replace(SLIDE, **follow),
+        "slide-shake": dataclasses.replace(SLIDE, shake=(300, 150)),
+        "slide-explore": dataclasses.replace(SLIDE, **follow, shake=(200, 400)),
+        "slide-persist-stride": persist,
+        "slide-persist": dataclasses.replace(persist, renorm=False, stride=1.0),
+        "slide-route": persist,
+    }
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_is_a_command_line(name):
-    from manip.method import PRESETS, preset
     from manip.plan import PlanSettings
 
-    assert set(PRESETS) == set(MODES)
+    assert set(PRESETS) == set(_presets())
     how = preset(name)
-    want = MODES[name]
     first = how.stages[0]
+    assert preset_control(name) == first.variants[0].control == _presets()[name]
     if name == "slide-route":
-        assert first.variants[0].control == dataclasses.replace(want, plan=None)
         assert [st.name for st in how.stages] == ["persist", "plan"] and how.stages[1].plan == PlanSettings()
     else:
-        assert len(how.stages) == 1 and first.variants[0].control == want
+        assert len(how.stages) == 1
 
 
 def test_presets_page_lists_the_presets():
     """docs/presets.md's table rows are PRESETS, item for item."""
     from pathlib import Path
 
-    from manip.method import PRESETS
 
     page = Path(__file__).parent.parent / "docs" / "presets.md"
     rows = {}

@@ -1,6 +1,6 @@
-"""manip/plan.py and mode slide-route: the tube of a route field, the route field itself, the
-planner's settings, that run_scenes asks for a planner where the mode plans, and that slide-route
-is slide-persist-stride wherever the field's run reaches."""
+"""manip/plan.py and the slide-route preset: the tube of a route field, the route field itself,
+the planner's settings, and that slide-route is slide-persist-stride wherever the field's run
+reaches."""
 
 import dataclasses
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from manip import geometry
-from manip.control import MODES, frames_of, run_scenes
+from manip.control import frames_of
 from manip.field import FieldSettings
-from manip.method import plan_scene
+from manip.method import plan_scene, preset, preset_control, solve
 from manip.plan import PlanSettings, grown, route_field, tube
 from manip.scene import load_scene, packaged_scene_path
 
@@ -73,32 +73,20 @@ def test_plan_settings_refuse_impossible_values(changes):
         PlanSettings(**changes)
 
 
-def test_plan_needs_slide_mode():
-    with pytest.raises(ValueError, match="plan needs mode"):
-        dataclasses.replace(MODES["paper"], plan=PlanSettings())
-
-
 def test_slide_route_is_slide_persist_stride_where_the_field_reaches():
     scene = load_scene(packaged_scene_path("example1"))
-    a = run_scenes([scene], MODES["slide-persist-stride"], keep=True).results[0]
-    run = run_scenes([scene], MODES["slide-route"], keep=True, planner=plan_scene)
+    a = solve([scene], preset_control("slide-persist-stride"), keep=True).results[0]
+    run = solve([scene], preset("slide-route"), keep=True)
     b = run.results[0]
     assert a.reached and b.reached and not b.collided
-    assert run.plans == {}
-    assert b.planned == ""
+    assert b.planned == "" and b.stage == "persist"
     assert a.increments == b.increments
     np.testing.assert_array_equal(a.angles, b.angles)
 
 
-def test_a_planning_mode_without_a_planner_is_refused_before_it_runs():
-    scene = load_scene(packaged_scene_path("example1"))
-    with pytest.raises(ValueError, match="needs a planner"):
-        run_scenes([scene], MODES["slide-route"])
-
-
 def test_frames_replayed_from_a_kept_history():
     scene = load_scene(packaged_scene_path("example1"))
-    r = run_scenes([scene], dataclasses.replace(MODES["slide"], budget=40), keep=True).results[0]
+    r = solve([scene], dataclasses.replace(preset_control("slide"), budget=40), keep=True).results[0]
     frames = list(frames_of(r, 3))
     assert len(frames) == r.increments + 1 == len(r.angles)
     assert all(f.sceneid == 3 for f in frames)
@@ -118,14 +106,16 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not()
     from manip.record import record_arrays
 
     scene = random_scene(155, start="across")
-    first = run_scenes([scene], MODES["slide-persist-stride"]).results[0]
+    first = solve([scene], preset_control("slide-persist-stride")).results[0]
     assert not first.reached and not first.collided
-    control = dataclasses.replace(MODES["slide-route"], plan=PlanSettings(seeds=1, configurations=1))
-    run = run_scenes([scene], control, keep=True, planner=plan_scene)
+    one = PlanSettings(seeds=1, configurations=1)
+    how = preset("slide-route")
+    how = dataclasses.replace(how, stages=(how.stages[0], dataclasses.replace(how.stages[1], plan=one)))
+    run = solve([scene], how, keep=True)
     r = run.results[0]
-    assert r.reached and not r.collided
+    assert r.reached and not r.collided and r.stage == "plan"
     assert r.planned.startswith(f"gap {2 * scene.margin[1]:g}, seed 0, ")
-    plan = run.plans[0]
+    plan = plan_scene(scene, first.initial, preset_control("slide-route"), FieldSettings(), one)
     assert plan.reached and plan.configurations == 1 and plan.variants == 6
     np.testing.assert_array_equal(r.angles[0], first.initial)  # the field's run's start
     assert r.scene is scene

@@ -21,8 +21,9 @@ from manip.kernels import verify as vk
 
 from manip import geometry
 from manip.batch import SceneBatch
-from manip.control import MODES, ControlSettings, default_start, run_scenes
+from manip.control import ControlSettings, default_start
 from manip.generate import hairpin, random_scene
+from manip.method import preset_control, solve
 from manip.scene import load_scene, packaged_scene_path, parse_scene
 
 DIST_TOL = 1e-12  # absolute, kernel against NumPy (the same formulas; only rounding differs)
@@ -120,7 +121,7 @@ def test_the_default_start_crosses_itself():
     """The controller's default start (the accordion) crosses itself on Example 2 and the
     hairpin: the start test says so, the NumPy reference too."""
     for sc in [load_scene(packaged_scene_path("example2")), hairpin(50, 35)]:
-        run = run_scenes([sc], dataclasses.replace(MODES["slide-fast"], budget=1))
+        run = solve([sc], dataclasses.replace(preset_control("slide-fast"), budget=1))
         r = run.results[0]
         assert geometry.chain_self_contact(sc.base, sc.link_length, r.initial) is not None
         assert r.self_collided and r.self_collided_at == 0
@@ -261,7 +262,7 @@ def test_a_fold_between_states_is_seen():
 
 
 def _clear_start(ctl, watch):
-    """run_scenes on_start hook: forget each start's verdict, so self_collided_at names the first
+    """solve's on_start hook: forget each start's verdict, so self_collided_at names the first
     increment whose motion touches (0 otherwise where the start crosses itself)."""
     ctl.check.self_collided_at.fill_(-1)
 
@@ -282,14 +283,14 @@ def test_a_runs_self_contact_matches_numpy_on_its_history(mode):
     touching on the kept history at the verifier's states (0: the start). With the start's
     verdict forgotten, the first touching increment in motion, again as NumPy finds it. The runs,
     obstacle verdicts included, are the same either way."""
-    control = dataclasses.replace(MODES[mode], chunk=16, budget=500)
+    control = dataclasses.replace(preset_control(mode), chunk=16, budget=500)
     scenes = []
     for seed in range(30):
         sc = random_scene(seed)
         scenes.append(dataclasses.replace(sc, initial=default_start(sc, sc.goal - sc.base, "across")))
     scenes += [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")] + [hairpin(50, 35)]
-    plain = run_scenes(scenes, control, keep=True).results
-    cleared = run_scenes(scenes, control, keep=True, on_start=_clear_start).results
+    plain = solve(scenes, control, keep=True).results
+    cleared = solve(scenes, control, keep=True, on_start=_clear_start).results
     unit = 0.0
     at = {"start": 0, "first increment": 0, "later": 0, "never": 0}
     for a, b in zip(plain, cleared, strict=True):
@@ -335,7 +336,7 @@ def test_self_collision_keeps_links_apart_all_along_the_motion(stage):
     if stage == "persist":
         scenes.append(hairpin(50, 35))  # 22 links: the longest check
     control = FAST if stage == "fast" else dataclasses.replace(PERSIST, budget=3000)
-    results = run_scenes(scenes, control, keep=True).results
+    results = solve(scenes, control, keep=True).results
     for r in results:
         sc = r.scene
         assert not r.self_collided and not r.collided, sc.name
@@ -344,7 +345,7 @@ def test_self_collision_keeps_links_apart_all_along_the_motion(stage):
         assert dist >= floor * (1 - 1e-9) and dist > 0, (sc.name, dist)
         assert turn <= np.pi - ck.FOLD_LIMIT + 1e-9, (sc.name, turn)
     assert sum(r.reached for r in results) >= len(scenes) - 4
-    off = run_scenes(scenes, dataclasses.replace(control, self_collision=False)).results
+    off = solve(scenes, dataclasses.replace(control, self_collision=False)).results
     assert sum(r.self_collided for r in off) > 0
 
 

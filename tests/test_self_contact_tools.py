@@ -5,8 +5,8 @@ import importlib.util
 from pathlib import Path
 
 from manip import geometry
-from manip.control import MODES, run_scenes
 from manip.generate import random_scene
+from manip.method import preset_control, solve
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +48,7 @@ def test_self_contact_counts_are_the_runs_own():
         scenes.append(dataclasses.replace(sc, initial=default_start(sc, sc.goal - sc.base, "along")))
     scenes += [random_scene(s) for s in (21, 26, 28, 35)]
     got = tool.count(scenes, "slide-fast", chunk=8)
-    res = run_scenes(scenes, MODES["slide-fast"], keep=True).results
+    res = solve(scenes, preset_control("slide-fast"), keep=True).results
     start = [
         geometry.chain_self_contact(r.scene.base, r.scene.link_length, r.angles[0]) is not None for r in res
     ]

@@ -41,10 +41,10 @@ def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
 
 def test_unwatched_run_imports_no_rerun():
     code = (
-        "import sys; from manip.control import MODES, run_scenes; from manip.scene import load_scene, "
+        "import sys; from manip.method import preset_control, solve; from manip.scene import load_scene, "
         "packaged_scene_path; import dataclasses; "
-        "run_scenes([load_scene(packaged_scene_path('example2'))], "
-        "dataclasses.replace(MODES['paper'], budget=5)); "
+        "solve([load_scene(packaged_scene_path('example2'))], "
+        "dataclasses.replace(preset_control('paper'), budget=5)); "
         "print('rerun' in sys.modules)"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -12,7 +12,7 @@ up to 10 units, seeded), every scene held running for a fixed number of incremen
 budget out of the way), the verifier included. Throughput = increments done / wall time of the
 increment loop (fields excluded; they are bench_field.py's). Ratios are against batch 1 in the
 same process. The target: 1,000,000 scene-increments/s at batch 1000.
-Example 2 as a single run: wall time of `run_scenes` (field + run) with a warm kernel cache.
+Example 2 as a single run: wall time of `solve` (field + run) with a warm kernel cache.
 --self-all: the verifier's self-contact test keeps testing after a run's first contact (the
 default start crosses itself, so a run's test otherwise ends at its start): the cost a run that
 never touches itself pays; results the same (a tree without the test ignores it).
@@ -33,8 +33,7 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.control import MODES, run_scenes
-from manip.method import plan_scene
+from manip.method import PRESETS, preset, preset_control, solve
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -51,10 +50,10 @@ def perturbed(n: int, seed: int = 0):
 
 
 def throughput(mode: str, n: int, increments: int) -> float:
-    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, plan=None)  # the step alone
+    control = dataclasses.replace(preset_control(mode), budget=increments, stall=10**9)  # the step alone
     scenes = perturbed(n)
-    run_scenes(scenes[:1], dataclasses.replace(control, budget=10))  # compile / warm
-    run = run_scenes(scenes, control)
+    solve(scenes[:1], dataclasses.replace(control, budget=10))  # compile / warm
+    run = solve(scenes, control)
     done = sum(r.increments for r in run.results)
     return done / run.run_s
 
@@ -64,7 +63,7 @@ def ablate(n: int, mode: str = "slide") -> None:
 
     scenes = [random_scene(seed) for seed in range(n)]
     few_points = [sc.replace(control_points=4) for sc in scenes]
-    base = dataclasses.replace(MODES[mode], budget=512, stall=10**9, freeze=0)
+    base = dataclasses.replace(preset_control(mode), budget=512, stall=10**9, freeze=0)
     cuts = [
         ("whole increment", {}, scenes),
         ("verifier sub-steps 4 -> 1", {"substeps": 1}, scenes),
@@ -72,19 +71,19 @@ def ablate(n: int, mode: str = "slide") -> None:
         ("projection sweeps 8 -> 1", {"sweeps": 1}, scenes),
         ("control points 14 -> 4", {}, few_points),
     ]
-    run_scenes(scenes[:2], base)  # compile / warm
+    solve(scenes[:2], base)  # compile / warm
     print(f"\n| {mode}, {n} random fields, 512 increments | scene-increments/s | time vs whole |")
     print("|---|---|---|")
     whole = None
     for name, changes, batch in cuts:
-        run = run_scenes(batch, dataclasses.replace(base, **changes))
+        run = solve(batch, dataclasses.replace(base, **changes))
         rate = sum(r.increments for r in run.results) / run.run_s
         whole = whole or rate
         print(f"| {name} | {rate:,.0f} | {whole / rate:.2f} |", flush=True)
 
 
 def self_all(ctl, watch) -> None:
-    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    """solve's on_start hook: the self-contact test keeps testing after a run's first contact
     (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
     if hasattr(ctl.check, "self_all"):
         ctl.check.self_all = 1
@@ -105,11 +104,11 @@ def single(
     else:
         scenes = [hairpin_scene(50.0, hairpin)] * 8
         what = f"8 hairpins of {scenes[0].nlink} links"
-    control = dataclasses.replace(MODES[mode], budget=increments, stall=10**9, freeze=0, threads=1, plan=None)
-    run_scenes(scenes[:2], control, on_start=hook)  # compile / warm
+    control = dataclasses.replace(preset_control(mode), budget=increments, stall=10**9, freeze=0, threads=1)
+    solve(scenes[:2], control, on_start=hook)  # compile / warm
     best = 0.0
     for _ in range(rounds):
-        run = run_scenes(scenes, control, on_start=hook)
+        run = solve(scenes, control, on_start=hook)
         best = max(best, sum(r.increments for r in run.results) / run.run_s)
     print(
         f"| {mode} | {what} x {increments} increments | one thread, best of {rounds} "
@@ -120,7 +119,7 @@ def single(
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--increments", type=int, default=1024)
-    ap.add_argument("--mode", action="append", choices=sorted(MODES))
+    ap.add_argument("--mode", action="append", choices=sorted(PRESETS))
     ap.add_argument("--ablate", type=int, nargs="?", const=1000, metavar="N", help="the ablation table only")
     ap.add_argument("--single", action="store_true", help="the one-thread best-of-6 figure only")
     ap.add_argument("--self-all", action="store_true", help="with --single: self-contact tested all along")
@@ -151,9 +150,9 @@ def main(argv=None) -> int:
     print("\n| Example 2 alone | result | increments | field ms | run ms | total ms |")
     print("|---|---|---|---|---|---|")
     for mode in modes:
-        run_scenes([scene], MODES[mode], planner=plan_scene)  # warm
+        solve([scene], preset(mode))  # warm
         t0 = time.perf_counter()
-        run = run_scenes([scene], MODES[mode], planner=plan_scene)
+        run = solve([scene], preset(mode))
         total = time.perf_counter() - t0
         r = run.results[0]
         print(

@@ -324,8 +324,7 @@ def _peer_worker(args) -> list[dict]:
 def ours(items, modes) -> list[dict]:
     """Our rows: each mode of `modes` (a controller preset, or `default`: the default method)
     on each scene alone, after a short warm-up run."""
-    from manip.control import MODES, run_scenes
-    from manip.method import method, plan_scene, solve
+    from manip.method import method, preset, preset_control, solve
     from manip.scene import parse_scene
 
     rows = []
@@ -337,9 +336,9 @@ def ours(items, modes) -> list[dict]:
                 t0 = time.perf_counter()
                 r = solve([scene], "default", keep=True).results[0]
             else:
-                run_scenes([scene], dataclasses.replace(MODES[mode], budget=50), planner=plan_scene)  # warm
+                solve([scene], dataclasses.replace(preset_control(mode), budget=50))  # warm
                 t0 = time.perf_counter()
-                r = run_scenes([scene], MODES[mode], keep=True, planner=plan_scene).results[0]
+                r = solve([scene], preset(mode), keep=True).results[0]
             wall = time.perf_counter() - t0
             solved = r.reached and not r.collided and (mode != "default" or not r.self_collided)
             rows.append(

@@ -38,10 +38,9 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
-from manip.control import MODES, run_scenes  # noqa: E402
 from manip.drawing import draw_run, save  # noqa: E402
 from manip.generate import HAIRPIN_STARTS, hairpin  # noqa: E402
-from manip.method import METHOD_NAMES, plan_scene, solve  # noqa: E402
+from manip.method import METHOD_NAMES, PRESETS, preset, solve  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -116,7 +115,7 @@ def sweep(
     run = (
         solve(scenes, method, keep=keep)
         if method
-        else run_scenes(scenes, MODES[mode], keep=keep, planner=plan_scene)
+        else solve(scenes, preset(mode), keep=keep)
     )
     return lengths, run, [r.reached and not r.collided for r in run.results]
 
@@ -124,7 +123,7 @@ def sweep(
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, action="append")
-    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="a preset")
+    ap.add_argument("--mode", action="append", choices=sorted(PRESETS), help="a preset")
     ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a method (default: manip.run's)")
     ap.add_argument("--step", type=float, default=5.0, help="link length step")
     ap.add_argument("--lengths", help="comma-separated link lengths instead of the steps")
@@ -165,12 +164,9 @@ def main(argv=None) -> int:
                 f"| {', '.join(f'{x:g}' for x in missing) or '-'} |",
                 flush=True,
             )
-            for i, plan in sorted(getattr(run, "plans", {}).items()):  # slide-route: what the planner did
-                print(
-                    f"  planned for link length {lengths[i]:g}: {plan.configurations} goal configuration(s), "
-                    f"{plan.variants} route-field runs, {plan.seconds:.0f} s, "
-                    + (f"reached ({plan.route})" if plan.reached else "none reached")
-                )
+            for length, r in zip(lengths, run.results, strict=True):  # what the planner's run followed
+                if r.stage == "plan" and r.planned:
+                    print(f"  planned for link length {length:g}: reached ({r.planned})")
             tag = f"hairpin_w{width:g}_{how}"
             if longest and not args.lengths and args.start == "default":  # the benchmark's sweep only
                 i = lengths.index(longest)

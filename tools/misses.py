@@ -18,10 +18,9 @@ import time
 
 import warp as wp
 
-from manip.control import MODES
 from manip.field import FieldSettings
 from manip.generate import RANDOM_STARTS, random_scene
-from manip.method import PERSIST, Variant, run_variants
+from manip.method import PERSIST, Variant, preset_control, run_variants
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -30,7 +29,7 @@ MISSED = (144, 190, 401, 402, 433, 505, 520, 645, 743, 790, 873, 889, 912, 931)
 
 def candidates(shake_seeds: int) -> dict:
     out = {
-        "slide-explore": MODES["slide-explore"],
+        "slide-explore": preset_control("slide-explore"),
         "persist, follow-the-leader": dataclasses.replace(PERSIST, proposal="follow", follow_weight=10.0),
         "persist, eq 6's proposal": dataclasses.replace(PERSIST, proposal="settle", tip_weight=1.0),
         "persist, tip weight 1": dataclasses.replace(PERSIST, tip_weight=1.0),

@@ -30,9 +30,8 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.control import MODES, run_scenes
 from manip.generate import RANDOM_STARTS, hairpin, hairpin_lengths, random_scene
-from manip.method import plan_scene
+from manip.method import PRESETS, preset, preset_control, solve
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -48,8 +47,8 @@ def examples(mode: str, iterations: int | None = None) -> list[dict]:
         scene = load_scene(packaged_scene_path(name))
         if iterations is not None:
             scene = scene.replace(iterations=iterations)
-        run_scenes([scene], dataclasses.replace(MODES[mode], budget=200, plan=None))  # warm the kernels
-        run = run_scenes([scene], MODES[mode], planner=plan_scene)
+        solve([scene], dataclasses.replace(preset_control(mode), budget=200))  # warm the kernels
+        run = solve([scene], preset(mode))
         r = run.results[0]
         rows.append(
             dict(
@@ -74,7 +73,7 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
     for w in widths:
         t0 = time.perf_counter()
         lengths = hairpin_lengths(float(w))
-        run = run_scenes([hairpin(float(w), length) for length in lengths], MODES[mode], planner=plan_scene)
+        run = solve([hairpin(float(w), length) for length in lengths], preset(mode))
         ok = [r.reached and not r.collided for r in run.results]
         longest = max((length for length, good in zip(lengths, ok, strict=True) if good), default=0)
         first_fail = next((length for length, good in zip(lengths, ok, strict=True) if not good), None)
@@ -94,7 +93,7 @@ def hairpins(mode: str, widths=WIDTHS) -> list[dict]:
 
 def randoms(mode: str, n: int, start: str = "route") -> dict:
     scenes = [random_scene(seed, start=start) for seed in range(n)]
-    run = run_scenes(scenes, MODES[mode], planner=plan_scene)
+    run = solve(scenes, preset(mode))
     res = run.results
     reached = [r for r in res if r.reached]
     return dict(
@@ -115,7 +114,7 @@ def randoms(mode: str, n: int, start: str = "route") -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mode", action="append", choices=sorted(MODES))
+    ap.add_argument("--mode", action="append", choices=sorted(PRESETS))
     ap.add_argument("--random", type=int, default=1000, help="random fields (0: skip)")
     ap.add_argument("--no-hairpin", action="store_true")
     ap.add_argument("--widths", default=",".join(map(str, WIDTHS)), help="hairpin widths, e.g. 50")

@@ -22,9 +22,8 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
-from manip.control import MODES, run_scenes  # noqa: E402
 from manip.drawing import draw_run, draw_scene, save  # noqa: E402
-from manip.method import configuration_clearance, plan_scene  # noqa: E402
+from manip.method import PRESETS, configuration_clearance, preset, solve  # noqa: E402
 from manip.plan import grown, guided, reach_sets  # noqa: E402
 from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
@@ -34,7 +33,7 @@ wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scene", help=f"a scene file or packaged name {packaged_names()}")
-    ap.add_argument("--mode", default="slide", choices=sorted(MODES))
+    ap.add_argument("--mode", default="slide", choices=sorted(PRESETS))
     ap.add_argument("--gap", type=float, default=2.5)
     ap.add_argument("--cell", type=float, default=2.0)
     ap.add_argument("--angles", type=int, default=400)
@@ -42,7 +41,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     name = args.scene
     scene = load_scene(packaged_scene_path(name) if name in packaged_names() else name)
-    run = run_scenes([scene], MODES[args.mode], keep=True, planner=plan_scene)
+    run = solve([scene], preset(args.mode), keep=True)
     target = grown(scene, args.gap) if args.gap > 0 else scene
     fwd, bwd = reach_sets(target, args.cell, args.angles)
     a, _ = guided(target, args.cell, args.angles, sets=(fwd, bwd))

@@ -10,7 +10,7 @@ Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random
 `horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.generate.hairpin; with
 `rail`, its base on a rail). Rows
 are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
-stages=fast,persist,variants`) or presets (`--mode`, manip.control.MODES).
+stages=fast,persist,variants`) or presets (`--mode`, manip.method.PRESETS).
 
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
 their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
@@ -30,11 +30,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import warp as wp  # noqa: E402
 
-from manip.control import MODES, run_scenes  # noqa: E402
 from manip.drawing import draw_run, save  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import hairpin, horn, mirror, random_scene  # noqa: E402
-from manip.method import METHOD_NAMES, method, parse_set, plan_scene, solve  # noqa: E402
+from manip.method import METHOD_NAMES, PRESETS, method, parse_set, preset, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -60,7 +59,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="+", help=f"scene files, {packaged_names()}, mirror:NAME or random:SEED")
     ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a row per method")
-    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="a row per preset")
+    ap.add_argument("--mode", action="append", choices=sorted(PRESETS), help="a row per preset")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="method settings")
     ap.add_argument("--converge", action="store_true")
     ap.add_argument("--out", default="tools/figures/runs.png")
@@ -76,7 +75,7 @@ def main(argv=None) -> int:
         if kind == "method":
             run = solve(scenes, method(name, parse_set(args.set)), field, keep=True)
         else:
-            run = run_scenes(scenes, MODES[name], field, keep=True, planner=plan_scene)
+            run = solve(scenes, preset(name), field, keep=True)
         for col in range(len(scenes)):
             draw_run(axes[row, col], run, col, title=f"{scenes[col].name} ({name})")
     save(fig, args.out)

@@ -5,8 +5,8 @@ compared by another.
     python tools/same_runs.py --against /tmp/main.json                             # this tree
 
 Runs random fields (manip.generate.random_scene, seeds --seeds, default 0-299) and, with
---examples, the packaged scenes, with each --mode (a preset of manip.control.MODES, through
-`run_scenes`; default slide-fast and paper) and each --method (manip.method.solve: `default`,
+--examples, the packaged scenes, with each --mode (a preset of manip.method.PRESETS, through
+`solve`; default slide-fast and paper) and each --method (manip.method.solve: `default`,
 `paper`, `settle`), random fields in batches of --chunk scenes, every history kept. Each run's
 digest: status, increments, collided, collided_at (the first touch), min_clearance and
 tip_error (as float reprs, which read back exactly), corrections, net_scaled, the stage and
@@ -23,16 +23,14 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import inspect
 import json
 import sys
 
 import numpy as np
 import warp as wp
 
-from manip.control import MODES, run_scenes
 from manip.generate import random_scene
-from manip.method import METHOD_NAMES, method, solve
+from manip.method import METHOD_NAMES, PRESETS, method, preset, solve
 from manip.scene import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -53,7 +51,7 @@ def seed_range(text: str) -> list[int]:
 
 
 def self_all(ctl, watch) -> None:
-    """run_scenes on_start hook: the self-contact test keeps testing after a run's first contact
+    """solve's on_start hook: the self-contact test keeps testing after a run's first contact
     (kernels/verify.py Check.self_all); a tree without the test is left as it is."""
     if hasattr(ctl.check, "self_all"):
         ctl.check.self_all = 1
@@ -69,21 +67,16 @@ def _row(r) -> dict:
 
 
 def _runner(mode: str, hook):
-    """scenes -> results for `mode`: a MODES preset, or 'method:NAME'."""
+    """scenes -> results for `mode`: a PRESETS preset, or 'method:NAME'."""
     if mode.startswith("method:"):
         how = method(mode.split(":", 1)[1])
         return lambda scenes: solve(scenes, how, keep=True, on_start=hook).results
-    control = MODES[mode]
-    extra = {}
-    if control.plan is not None and "planner" in inspect.signature(run_scenes).parameters:
-        from manip.method import plan_scene
-
-        extra["planner"] = plan_scene
-    return lambda scenes: run_scenes(scenes, control, keep=True, on_start=hook, **extra).results
+    how = preset(mode)
+    return lambda scenes: solve(scenes, how, keep=True, on_start=hook).results
 
 
 def digest(mode: str, seeds: list[int], chunk: int, hook=None, examples: bool = False) -> dict:
-    """{scene name: {field: value}} for every seed's run in `mode` (a MODES preset, or
+    """{scene name: {field: value}} for every seed's run in `mode` (a PRESETS preset, or
     'method:NAME') and, with `examples`, every packaged scene's (hook: on_start)."""
     run = _runner(mode, hook)
     out = {}
@@ -117,7 +110,7 @@ def compare(mine: dict, theirs: dict) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mode", action="append", choices=sorted(MODES), help="default: slide-fast and paper")
+    ap.add_argument("--mode", action="append", choices=sorted(PRESETS), help="default: slide-fast and paper")
     ap.add_argument("--method", action="append", choices=METHOD_NAMES, help="a method, through solve")
     ap.add_argument("--examples", action="store_true", help="the packaged scenes too")
     ap.add_argument("--seeds", default="0-299", help="random fields, e.g. 0-299 or 1,4,9-12")

@@ -29,7 +29,7 @@ import pathlib
 
 import warp as wp
 
-from manip.control import StartError, run_scenes
+from manip.control import StartError
 from manip.generate import hairpin, hairpin_lengths, mirror, random_scene
 from manip.method import FAST, method, solve
 from manip.scene import load_scene, packaged_scene_path
@@ -99,11 +99,11 @@ def cost(n: int = 150, increments: int = 400, rounds: int = 6) -> dict:
     base = dataclasses.replace(FAST, budget=increments, stall=10**9, freeze=0, threads=1)
     runs = {on: dataclasses.replace(base, self_collision=on) for on in (False, True)}
     for control in runs.values():
-        run_scenes(scenes[:2], control)  # compile / warm
+        solve(scenes[:2], control)  # compile / warm
     best = {False: 0.0, True: 0.0}
     for _ in range(rounds):
         for on, control in runs.items():
-            run = run_scenes(scenes, control)
+            run = solve(scenes, control)
             best[on] = max(best[on], sum(r.increments for r in run.results) / run.run_s)
     return {
         "us an increment (off)": 1e6 / best[False],

@@ -5,7 +5,7 @@
 
 For each set (random fields manip.generate.random_scene(seed) over --seeds, the held-out seeds
 --held-out, Examples 1-3, and the hairpin at width 50 with links of 5, 10, ..., 100), every scene
-is run with the mode (`run_scenes`, in batches of --chunk) from its own start (random fields:
+is run with the mode (`solve`, in batches of --chunk) from its own start (random fields:
 the one in their file; the rest: the controller's default start). Self-contact comes from the
 exact verifier (kernels/verify.py, RunResult.self_collided_at). Each run is counted where its
 start crosses itself ("start"); where its motion does (some increment's states, or a fold
@@ -29,9 +29,8 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
-from manip.control import MODES, run_scenes
 from manip.generate import hairpin, random_scene
-from manip.method import plan_scene
+from manip.method import PRESETS, preset, solve
 from manip.scene import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
@@ -58,7 +57,7 @@ def count(scenes, mode: str, chunk: int) -> dict:
         batch = scenes[first : first + chunk]
         held = {}
         hook = _put_start_aside(held)
-        results = run_scenes(batch, MODES[mode], keep=True, on_start=hook, planner=plan_scene).results
+        results = solve(batch, preset(mode), keep=True, on_start=hook).results
         ctl = held["ctl"]
         final = ctl.angle.numpy()
         clear_at = [first_clear(r) for r in results]
@@ -81,7 +80,7 @@ def count(scenes, mode: str, chunk: int) -> dict:
 
 
 def _put_start_aside(held: dict):
-    """A run_scenes on_start hook that keeps the controller and its start verdicts (0 where the
+    """A solve on_start hook that keeps the controller and its start verdicts (0 where the
     start crosses itself) in `held`, then clears them: the verifier then names each run's first
     touching increment in motion."""
 
@@ -142,7 +141,7 @@ def touched_after(ctl, results, clear_at, window: int = 512) -> np.ndarray:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mode", default="slide-fast", choices=sorted(MODES))
+    ap.add_argument("--mode", default="slide-fast", choices=sorted(PRESETS))
     ap.add_argument("--seeds", default="0-999", help="random fields, e.g. 0-999 ('' for none)")
     ap.add_argument("--held-out", default="10000-10999", help="held-out random fields ('' for none)")
     ap.add_argument("--no-examples", action="store_true", help="leave out Examples 1-3 and the hairpins")
