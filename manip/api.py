@@ -18,13 +18,13 @@ from manip.quiet import init_warp
 init_warp()  # before the first kernel loads: as quiet as the command line without --verbose
 
 from manip.control import RunResult  # noqa: E402
-from manip.evaluation import COLUMNS  # noqa: E402
 from manip.evaluation import evaluate as _evaluate  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import random_scenes_made  # noqa: E402
 from manip.method import Method, parse_set, solve  # noqa: E402
 from manip.method import method as _method  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
+from manip.rows import COLUMNS  # noqa: E402
 from manip.scene import Scene, scene_path  # noqa: E402
 from manip.scene import load_scene as _load_scene  # noqa: E402
 from manip.start import no_start  # noqa: E402

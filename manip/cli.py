@@ -424,9 +424,10 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    from manip.evaluation import evaluate, expand_paths, scene_key
+    from manip.evaluation import evaluate, expand_paths
     from manip.field import FieldMemoryError, FieldSettings
     from manip.generate import RandomFields
+    from manip.rows import scene_key
     from manip.start import StartError
 
     out = _check_out(args.out, SUFFIXES)
@@ -581,7 +582,7 @@ def _watch_filter(spec: str):
         raise BadInput("--watch: give indices, names or 'failures'")
     if items == ["failures"]:
         return lambda index, r: (not r.reached) or r.collided
-    from manip.evaluation import scene_key
+    from manip.rows import scene_key
 
     indices = {int(x) for x in items if x.isdigit()}
     names = {x for x in items if not x.isdigit()}

@@ -3,7 +3,7 @@
 Each chunk of a batch is one task. A task carries the chunk's scenes as they are named, not
 made: random fields as a `RandomFields` slice (a first seed, a count, the scene changes and the start),
 made on the worker; scene files as their parsed Scenes (a few KB each). The worker runs the
-chunk through `manip.evaluation.run_chunk`, the function a local batch runs, and sends back
+chunk through `manip.rows.run_chunk`, the function a local batch runs, and sends back
 its rows. The client takes the rows in chunk order and keeps at most `window` chunks
 submitted ahead of the first it has not yet handed on, so memory stays bounded however many
 scenes there are.
@@ -29,6 +29,8 @@ import sys
 import time
 import uuid
 from collections.abc import Iterator, Sequence
+
+from manip.rows import run_chunk
 
 QUIET = logging.CRITICAL
 """Dask's log level here and on LocalCluster workers: a lost worker is handled, not news, and a
@@ -172,8 +174,6 @@ def _task(scenes, how, field_settings, device, host_threads=None):
 
     init_warp()  # once a worker: no banner, kernel-cache lines or CUDA driver warning
 
-    from manip.evaluation import run_chunk
-
     _, rows = run_chunk(scenes, _worker_method(how, host_threads), field_settings, device)
     columns = tuple(rows[0]) if rows else ()
     return columns, [tuple(r[c] for c in columns) for r in rows]
@@ -200,6 +200,11 @@ def process_peak_rss_mib() -> float:
 def _rows(result) -> list[dict]:
     columns, values = result
     return [dict(zip(columns, v, strict=True)) for v in values]
+
+
+class BatchStopped(Exception):
+    """The cluster can run no more of the batch (a chunk killed its workers, the scheduler is
+    gone): the rows finished so far are written, as after an interrupt; str(): what happened."""
 
 
 class DaskChunks:
@@ -299,8 +304,6 @@ class DaskChunks:
         cluster's failing it (KilledWorker: it was on `allowed-failures` workers that died; a
         lost scheduler) is BatchStopped."""
         from distributed import KilledWorker
-
-        from manip.evaluation import BatchStopped
 
         try:
             return future.result()

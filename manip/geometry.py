@@ -229,3 +229,74 @@ def chain_self_contact(base, link_length, link_angle) -> tuple[int, int] | None:
         return None
     i, j = np.argwhere(pairs)[0]
     return int(i), int(j)
+
+
+# --- a base on a rail (docs/rail.md) ----------------------------------------------------------
+
+RAIL_TOL = 1e-9
+"""a point within this share of the rail's length of the rail lies on it (docs/rail.md)"""
+
+
+def rail_tolerance(scene) -> float:
+    """How near the rail a point on or outside the envelope must lie [units]."""
+    a, b = scene.rail
+    return RAIL_TOL * (float(np.hypot(*(b - a))) + float(scene.link_length.sum()))
+
+
+def envelope_leaves(scene, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Where links pq (..., 2) have a point on or outside the envelope off the rail: their ends
+    not strictly inside, and where one is not, the points where they meet the envelope's edge
+    (the closed box clipped)."""
+    w, h = scene.envelope_size
+    size = np.array([w, h])
+
+    def inside(x):
+        return (x > 0).all(axis=-1) & (x < size).all(axis=-1)
+
+    if scene.rail is None:
+        return ~(inside(p) & inside(q))
+    a, b = scene.rail
+    tol = rail_tolerance(scene)
+
+    def off(x):
+        return point_segment_distance(x, a, b) > tol
+
+    pin, qin = inside(p), inside(q)
+    bad = (~pin & off(p)) | (~qin & off(q))
+    d = q - p
+    t0 = np.zeros(p.shape[:-1])
+    t1 = np.ones(p.shape[:-1])
+    empty = np.zeros(p.shape[:-1], bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(2):
+            for den, num in ((d[..., axis], p[..., axis]), (-d[..., axis], size[axis] - p[..., axis])):
+                t = -num / den
+                empty |= (den == 0) & (num < 0)
+                t0 = np.where(den > 0, np.maximum(t0, t), t0)
+                t1 = np.where(den < 0, np.minimum(t1, t), t1)
+    meets = ~(pin & qin) & ~empty & (t0 <= t1)
+    bad |= meets & (t0 > 0) & off(p + t0[..., None] * d)
+    bad |= meets & (t1 < 1) & off(p + t1[..., None] * d)
+    return bad
+
+
+def rail_state_problem(scene, base, angles) -> str | None:
+    """Why one state (the base (2,), absolute link angles (nlink,)) touches something, or None:
+    every link against every ellipse and wall, no point of the arm on or outside the envelope
+    but on the rail. Self-contact apart (`states_clear`, manip.chain_self_contact)."""
+    joints = chain_joints(np.asarray(base, float), scene.link_length, np.asarray(angles, float))
+    p, q = joints[:-1], joints[1:]
+    out = envelope_leaves(scene, p, q)
+    if out.any():
+        return f"link {int(np.argmax(out))} leaves the envelope off the rail"
+    for o in range(scene.nobstacle):
+        hit = segment_hits_ellipse(
+            p, q, scene.obstacle_center[o], scene.obstacle_radii[o], scene.obstacle_angle[o]
+        )
+        if hit.any():
+            return f"link {int(np.argmax(hit))} touches obstacle {o}"
+    for w in range(scene.nwall):
+        hit = segment_hits_segment(p, q, scene.wall_start[w], scene.wall_end[w])
+        if hit.any():
+            return f"link {int(np.argmax(hit))} touches wall segment {w}"
+    return None

@@ -28,7 +28,7 @@ goal with the whole arm inside the envelope, the controller from its last state 
 fixed where it stopped (a copy of the scene with that base and no rail), as manip/shape.py's
 `finish` does. Where no path is clear, the run is the path that went furthest before its first
 touch, up to its last clear state (and the controller from there where the arm is inside).
-`state_problem` and `states_clear` are the same tests in NumPy (manip.geometry), apart from
+`manip.geometry.rail_state_problem` and `states_clear` are the same tests in NumPy, apart from
 the kernel: the loader's check of a start, and the tests' independent check.
 """
 
@@ -45,7 +45,8 @@ import numpy as np
 from manip import fmath, geometry
 from manip.control import RunResult
 from manip.control import without_history as _without_controller_history
-from manip.scene import RAIL_TOL, Scene
+from manip.geometry import rail_tolerance
+from manip.scene import Scene
 from manip.shape import path_problems
 
 
@@ -101,77 +102,12 @@ class RailResult(RunResult):
 # --- the tests in NumPy -------------------------------------------------------------------
 
 
-def rail_tolerance(scene: Scene) -> float:
-    """How near the rail a point on or outside the envelope must lie [units]."""
-    a, b = scene.rail
-    return RAIL_TOL * (float(np.hypot(*(b - a))) + float(scene.link_length.sum()))
-
-
-def _leaves(scene: Scene, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Where links pq (..., 2) have a point on or outside the envelope off the rail: their ends
-    not strictly inside, and where one is not, the points where they meet the envelope's edge
-    (the closed box clipped)."""
-    w, h = scene.envelope_size
-    size = np.array([w, h])
-
-    def inside(x):
-        return (x > 0).all(axis=-1) & (x < size).all(axis=-1)
-
-    if scene.rail is None:
-        return ~(inside(p) & inside(q))
-    a, b = scene.rail
-    tol = rail_tolerance(scene)
-
-    def off(x):
-        return geometry.point_segment_distance(x, a, b) > tol
-
-    pin, qin = inside(p), inside(q)
-    bad = (~pin & off(p)) | (~qin & off(q))
-    d = q - p
-    t0 = np.zeros(p.shape[:-1])
-    t1 = np.ones(p.shape[:-1])
-    empty = np.zeros(p.shape[:-1], bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for axis in range(2):
-            for den, num in ((d[..., axis], p[..., axis]), (-d[..., axis], size[axis] - p[..., axis])):
-                t = -num / den
-                empty |= (den == 0) & (num < 0)
-                t0 = np.where(den > 0, np.maximum(t0, t), t0)
-                t1 = np.where(den < 0, np.minimum(t1, t), t1)
-    meets = ~(pin & qin) & ~empty & (t0 <= t1)
-    bad |= meets & (t0 > 0) & off(p + t0[..., None] * d)
-    bad |= meets & (t1 < 1) & off(p + t1[..., None] * d)
-    return bad
-
-
-def state_problem(scene: Scene, base, angles) -> str | None:
-    """Why one state (the base (2,), absolute link angles (nlink,)) touches something, or None:
-    every link against every ellipse and wall, no point of the arm on or outside the envelope
-    but on the rail. Self-contact apart (`states_clear`, manip.geometry.chain_self_contact)."""
-    joints = geometry.chain_joints(np.asarray(base, float), scene.link_length, np.asarray(angles, float))
-    p, q = joints[:-1], joints[1:]
-    out = _leaves(scene, p, q)
-    if out.any():
-        return f"link {int(np.argmax(out))} leaves the envelope off the rail"
-    for o in range(scene.nobstacle):
-        hit = geometry.segment_hits_ellipse(
-            p, q, scene.obstacle_center[o], scene.obstacle_radii[o], scene.obstacle_angle[o]
-        )
-        if hit.any():
-            return f"link {int(np.argmax(hit))} touches obstacle {o}"
-    for w in range(scene.nwall):
-        hit = geometry.segment_hits_segment(p, q, scene.wall_start[w], scene.wall_end[w])
-        if hit.any():
-            return f"link {int(np.argmax(hit))} touches wall segment {w}"
-    return None
-
-
 def states_clear(scene: Scene, bases: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For many states (bases (m, 2), angles (m, nlink)): (clear of obstacles, walls and the
     envelope but for the rail (m,), free of self-contact (m,)), exactly, in NumPy."""
     joints = geometry.chain_joints(bases, scene.link_length, angles)
     p, q = joints[:, :-1], joints[:, 1:]
-    bad = _leaves(scene, p, q).any(axis=-1)
+    bad = geometry.envelope_leaves(scene, p, q).any(axis=-1)
     for o in range(scene.nobstacle):
         bad |= geometry.segment_hits_ellipse(
             p, q, scene.obstacle_center[o], scene.obstacle_radii[o], scene.obstacle_angle[o]

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from manip import geometry
+from manip.geometry import RAIL_TOL
 
 GOAL_VALUE = -(2.0**126)
 """Dirichlet value held at the goal cell (paper §1.3)."""
@@ -341,7 +342,7 @@ def check_placement(scene: Scene) -> None:
     Raises SceneError naming the key. `parse_scene` runs them on every scene it builds. With a
     rail (docs/rail.md) the base may lie on the rail's part behind the envelope, the rail is
     checked free of every obstacle and wall, and the start's links on that part are the
-    rail's (manip.rail.state_problem)."""
+    rail's (manip.geometry.rail_state_problem)."""
     if scene.rail is None:
         _check_point_free(scene, "arm.base", scene.base)
     else:
@@ -349,9 +350,7 @@ def check_placement(scene: Scene) -> None:
     _check_point_free(scene, "goal.position", scene.goal)
     if scene.initial is not None:
         if scene.rail is not None:
-            from manip.rail import state_problem
-
-            why = state_problem(scene, scene.base, scene.initial)
+            why = geometry.rail_state_problem(scene, scene.base, scene.initial)
         else:
             why = geometry.chain_collision(scene, scene.initial)
         if why is not None:
@@ -392,10 +391,6 @@ def _check_point_free(scene: Scene, key: str, point: np.ndarray) -> None:
             raise SceneError(
                 scene.source, key, f"{point.tolist()} lies on wall segment {int(np.argmax(dist == 0))}"
             )
-
-
-RAIL_TOL = 1e-9
-"""a point within this share of the rail's length of the rail lies on it (docs/rail.md)"""
 
 
 def _rail(source: str, value, base: np.ndarray, size: np.ndarray) -> np.ndarray:

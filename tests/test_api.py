@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import manip
-from manip.evaluation import COLUMNS
 from manip.record import load_record
+from manip.rows import COLUMNS
 
 
 def test_readme_example_runs(tmp_path):

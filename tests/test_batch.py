@@ -14,10 +14,10 @@ import pytest
 import rerun.chunk as rc
 
 from manip.cli import main
-from manip.evaluation import COLUMNS
 from manip.generate import random_scene
 from manip.method import preset_control, solve
 from manip.record import load_record
+from manip.rows import COLUMNS
 from manip.scene import packaged_scene_path
 
 CONTRACT_COLUMNS = [

@@ -297,7 +297,7 @@ load_kernels("float64", "cpu")
 print("LOADED", flush=True)
 wp.config.log_level = wp.LOG_INFO
 from manip.control import ControlSettings
-from manip.evaluation import route_measures
+from manip.rows import route_measures
 from manip.generate import random_scene
 from manip.method import solve
 run = solve([random_scene(s) for s in range(3)], ControlSettings(budget=30))

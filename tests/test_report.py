@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from manip.cli import main
-from manip.evaluation import COLUMNS
+from manip.rows import COLUMNS
 from manip.table import TYPES, read_table, table_writer
 
 pa = pytest.importorskip("pyarrow")
