@@ -47,14 +47,19 @@ def _to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.v
 
 
 @wp.func
-def _point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+def point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+    """p lies in the closed ellipse (rotation = (cos, sin) of its angle); the rasterizer's test,
+    shared with kernels/grid.py (manip.geometry.point_in_ellipse in NumPy)."""
     q = _to_unit_disk(p, center, radii, rotation)
     return wp.dot(q, q) <= wp.float64(1.0)
 
 
 @wp.func
-def _segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
-    """Segment pe meets the closed ellipse (rotation = (cos, sin) of its angle)."""
+def segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
+    """Segment pe meets the closed ellipse (rotation = (cos, sin) of its angle): exact at every
+    orientation (the segment against the unit disk in the ellipse's own frame). The
+    rasterizer's test, shared with the verifier and the start and reach kernels
+    (manip.geometry.segment_hits_ellipse in NumPy)."""
     a = _to_unit_disk(p, center, radii, rotation)
     d = _to_unit_disk(e, center, radii, rotation) - a
     dd = wp.dot(d, d)
@@ -81,7 +86,10 @@ def _in_box(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
 
 
 @wp.func
-def _segment_hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+def segment_hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
+    """The closed segments pq and ab share a point (orientation tests; touching counts). The
+    rasterizer's test, shared with the verifier and the start kernels
+    (manip.geometry.segment_hits_segment in NumPy)."""
     zero = wp.float64(0.0)
     d1 = _orient(a, b, p)
     d2 = _orient(a, b, q)
@@ -154,15 +162,15 @@ def _node_held(
             continue
         for k in range(4):
             e = p + _grid_edge(k, h)
-            if not _point_in_ellipse(e, c, r, rot):
-                if _segment_hits_ellipse(p, e, c, r, rot):
+            if not point_in_ellipse(e, c, r, rot):
+                if segment_hits_ellipse(p, e, c, r, rot):
                     return True
     # A zero-thickness wall blocks the stencil by holding both ends of every grid edge it cuts.
     for wallid in range(nwall):
         a = wall_start[sceneid, wallid]
         b = wall_end[sceneid, wallid]
         for k in range(4):
-            if _segment_hits_segment(p, p + _grid_edge(k, h), a, b):
+            if segment_hits_segment(p, p + _grid_edge(k, h), a, b):
                 return True
     return False
 
@@ -172,7 +180,7 @@ def _lane_vector(scalar, nlane):
 
 
 @functools.cache
-def _relax_kernels(dtype: str):
+def relax_kernels(dtype: str):
     """Relaxation and sampling kernels for one field dtype (Warp instantiates per closure)."""
     scalar = SCALAR[dtype]
     nlane = NLANE[dtype]
@@ -496,7 +504,7 @@ def _relax_kernels(dtype: str):
 
 def lane_vector(dtype: str):
     """The per-cell vector type of a field of this dtype."""
-    return _relax_kernels(dtype).vec
+    return relax_kernels(dtype).vec
 
 
 def split(count: int, nthread: int):
@@ -557,7 +565,7 @@ def rasterize(dtype, batch, phi_lane, free_lane, goal_value: float, executor, de
     ngroup, nx_max, _, nlane = phi_lane.shape
     rotation = obstacle_rotations(batch)
     launch_split(
-        _relax_kernels(dtype).rasterize,
+        relax_kernels(dtype).rasterize,
         ngroup,
         lambda start: [
             batch.nscene,
@@ -590,7 +598,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
     ngroup, nx_max, ny_max, nlane = phi_lane.shape
     out = wp.empty((nscene, nx_max, ny_max, 1), dtype=phi_lane.dtype, device=device)
     launch_split(
-        _relax_kernels(dtype).to_scene_major,
+        relax_kernels(dtype).to_scene_major,
         ngroup,
         lambda start: [phi_lane, start, out],
         executor,
@@ -602,7 +610,7 @@ def scene_major(dtype, phi_lane, nscene: int, executor, device) -> wp.array:
 
 def relax_fixed(dtype, phi, free, group_shape, lane_sweeps, executor, device) -> None:
     """lane_sweeps[groupid, lane] alternating-direction Gauss-Seidel sweeps, in place."""
-    k = _relax_kernels(dtype)
+    k = relax_kernels(dtype)
     launch_split(
         k.relax_fixed,
         phi.shape[0],
@@ -629,7 +637,7 @@ def relax_converge(
     device,
 ) -> None:
     """Relax every lane until its own convergence (or `nmax` iterations); counts per lane."""
-    k = _relax_kernels(dtype)
+    k = relax_kernels(dtype)
     launch_split(
         k.relax_converge,
         phi.shape[0],
@@ -654,7 +662,7 @@ def relax_converge(
 
 def sample(dtype, phi_lane, nlane, grid_spacing, grid_shape, point, value_out, gradient_out, device):
     """Bilinear value and gradient at point[sceneid, pointid] (clamped to each scene's grid)."""
-    k = _relax_kernels(dtype)
+    k = relax_kernels(dtype)
     wp.launch(
         k.sample,
         dim=point.shape,

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import _point_in_ellipse
+from manip.kernels.field import point_in_ellipse
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -43,7 +43,7 @@ def _free_nodes(
     p = wp.vec2d(wp.float64(i) * hs, wp.float64(j) * hs)
     ok = p[0] > wp.float64(0.0) and p[0] < box[0] and p[1] > wp.float64(0.0) and p[1] < box[1]
     for o in range(nobstacle[s]):
-        if _point_in_ellipse(p, obstacle_center[s, o], obstacle_radii[s, o], obstacle_rotation[s, o]):
+        if point_in_ellipse(p, obstacle_center[s, o], obstacle_radii[s, o], obstacle_rotation[s, o]):
             ok = False
     for w in range(nwall[s]):
         a = wall_start[s, w]
@@ -150,13 +150,6 @@ def free_nodes_batch(batch) -> list[np.ndarray]:
     )
     free = out.numpy().astype(bool)
     return [free[s, :a, :b] for s, (a, b) in enumerate(shapes)]
-
-
-def free_nodes(scene) -> np.ndarray:
-    """The scene's free grid nodes (nx, ny) as `_free_nodes` defines them."""
-    from manip.batch import SceneBatch
-
-    return free_nodes_batch(SceneBatch([scene], "cpu"))[0]
 
 
 def _run_bfs(free: Sequence[np.ndarray], start, end) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -18,7 +18,7 @@ other here). Nothing here knows files, viewers or the controller.
 
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import _segment_hits_ellipse
+from manip.kernels.field import segment_hits_ellipse
 from manip.kernels.geometry import segment_segment_clearance, wrap_turn
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -70,7 +70,7 @@ def lay_link(
             continue
         hit = int(0)
         for o in range(obstacle_center.shape[0]):
-            if _segment_hits_ellipse(p, q, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
+            if segment_hits_ellipse(p, q, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
                 hit = 1
                 break
         if hit == 0:

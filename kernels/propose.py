@@ -203,9 +203,7 @@ def field_funcs(scalar_name: str):
     eq 6's torque."""
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
 
-    bilinear = field_kernels._relax_kernels(scalar_name).bilinear
-
-    bilinear = field_kernels._relax_kernels(scalar_name).bilinear
+    bilinear = field_kernels.relax_kernels(scalar_name).bilinear
 
     @wp.func
     def descent(

@@ -27,7 +27,7 @@ import math
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import _segment_hits_ellipse
+from manip.kernels.field import segment_hits_ellipse
 from manip.kernels.grid import scene_geometry
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -148,7 +148,7 @@ def _advance(
                     b = wp.min(rad[0], rad[1])
                     if delta < b:
                         shrunk = rad * (wp.float64(1.0) - delta / b)
-                        if _segment_hits_ellipse(p, q, obstacle_center[o], shrunk, obstacle_rotation[o]):
+                        if segment_hits_ellipse(p, q, obstacle_center[o], shrunk, obstacle_rotation[o]):
                             pruned = 1
                             break
                 for wid in range(wall_start.shape[0]):

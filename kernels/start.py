@@ -25,7 +25,7 @@ import math
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
+from manip.kernels.field import segment_hits_ellipse, segment_hits_segment
 from manip.kernels.grid import batch_geometry
 
 wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
@@ -98,12 +98,12 @@ def _clear(
         for o in range(nobstacle):
             r = obstacle_radii[sid, o]
             rot = obstacle_rotation[sid, o]
-            if _segment_hits_ellipse(p, q, obstacle_center[sid, o], wp.vec2d(r[0] + gap, r[1] + gap), rot):
+            if segment_hits_ellipse(p, q, obstacle_center[sid, o], wp.vec2d(r[0] + gap, r[1] + gap), rot):
                 return False
         for m in range(nwall):
             a = wall_start[sid, m]
             b = wall_end[sid, m]
-            if _segment_hits_segment(p, q, a, b):
+            if segment_hits_segment(p, q, a, b):
                 return False
             if gap > wp.float64(0.0) and _ends_distance(p, q, a, b) < gap:
                 return False
@@ -173,7 +173,7 @@ def first_fold(
                     a = joints[sid, j]
                     b = joints[sid, j + 1]
                     d = zero
-                    if not _segment_hits_segment(p, q, a, b):
+                    if not segment_hits_segment(p, q, a, b):
                         d = _ends_distance(p, q, a, b)
                     least = wp.min(least, d)
             folds_ok = turn_room[sid, c] > fold_room
@@ -277,14 +277,14 @@ def lay_route(
                     r = obstacle_radii[sid, o]
                     rot = obstacle_rotation[sid, o]
                     grown = wp.vec2d(r[0] + gap, r[1] + gap)
-                    if _segment_hits_ellipse(p, q, obstacle_center[sid, o], grown, rot):
+                    if segment_hits_ellipse(p, q, obstacle_center[sid, o], grown, rot):
                         clear = False
                     o += 1
                 m = int(0)
                 while clear and m < nwall[sid]:
                     a0 = wall_start[sid, m]
                     b0 = wall_end[sid, m]
-                    if _segment_hits_segment(p, q, a0, b0):
+                    if segment_hits_segment(p, q, a0, b0):
                         clear = False
                     elif gap > zero and _ends_distance(p, q, a0, b0) < gap:
                         clear = False
@@ -294,7 +294,7 @@ def lay_route(
                     a1 = joints[sid, e]
                     b1 = joints[sid, e + 1]
                     dist = zero
-                    if not _segment_hits_segment(p, q, a1, b1):
+                    if not segment_hits_segment(p, q, a1, b1):
                         dist = _ends_distance(p, q, a1, b1)
                     if not (dist > gap):
                         clear = False

@@ -26,7 +26,7 @@ increments, while their states are in cache. `Check` holds what it reads besides
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import _segment_hits_ellipse, _segment_hits_segment
+from manip.kernels.field import segment_hits_ellipse, segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -93,7 +93,7 @@ def _point_segment_distance2(c: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
 def segment_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
     """Euclidean distance between the closed segments pq and ab, 0 where they share a point
     (manip.geometry.segment_distance)."""
-    if _segment_hits_segment(p, q, a, b):
+    if segment_hits_segment(p, q, a, b):
         return wp.float64(0.0)
     d = wp.min(
         wp.min(_point_segment_distance2(p, a, b), _point_segment_distance2(q, a, b)),
@@ -379,11 +379,11 @@ def check_scene(
                             or hi[1] < c[1] - e[3]
                         ):
                             continue
-                        if _segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
+                        if segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
                             bad = int(1)
                 if (edge & 2) != 0:
                     for w in range(nwall[sceneid]):
-                        if _segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
+                        if segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                             bad = int(1)
                 p = q
             if bad != 0 and things != 0:
@@ -667,10 +667,10 @@ def _verify_moving(
         if _link_leaves(p, q, size, rail_a, rail_b, rail_tol, has_rail):
             bad = 1
         for o in range(obstacle_center.shape[0]):
-            if _segment_hits_ellipse(p, q, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
+            if segment_hits_ellipse(p, q, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
                 bad = 1
         for w in range(wall_start.shape[0]):
-            if _segment_hits_segment(p, q, wall_start[w], wall_end[w]):
+            if segment_hits_segment(p, q, wall_start[w], wall_end[w]):
                 bad = 1
     touched_out[tid] = bad
     touch = int(0)
@@ -698,25 +698,26 @@ def _verify_moving(
     self_out[tid] = touch
 
 
-def verify_moving(scene, bases, angles, nsub: int, device=None, chunk: int = 8192):
+def verify_moving(scene, bases, angles, nsub: int, device=None, per_launch: int = 8192, rail_tol=None):
     """The exact check of one scene's path whose base moves (a rail): states (T + 1, nlink)
     [rad] with the base at each (T + 1, 2), every increment checked at its end state and nsub -
     1 states between (angles and base straight from the last state), the start too. The tests
     are this module's: every link against every true ellipse and wall segment, no point of the
-    arm on or outside the envelope but on the rail (scene.rail, within manip.scene.RAIL_TOL of
-    its length and the arm's), and self-contact (non-neighbours by exact segment distance,
-    neighbours folding anywhere along the straight motion). Returns (collided_at,
+    arm on or outside the envelope but on the rail (scene.rail, within rail_tol [units] of it:
+    the caller's, manip/rail.py `rail_tolerance`; required where the scene has a rail), and
+    self-contact (non-neighbours by exact segment distance, neighbours folding anywhere along
+    the straight motion). The states are checked `per_launch` at a time. Returns (collided_at,
     self_collided_at): the first state index (0: the start, t: increment t) whose check
     touched, -1 where none did."""
-    from manip.scene import RAIL_TOL
-
+    if scene.rail is not None and rail_tol is None:
+        raise ValueError("verify_moving: a scene with a rail needs rail_tol")
     d = wp.get_device(device)
     bases = np.ascontiguousarray(bases, dtype=np.float64)
     angles = np.ascontiguousarray(angles, dtype=np.float64)
     n = angles.shape[1]
     count = (len(angles) - 1) * int(nsub) + 1  # the start and every sub-state
     rail = scene.rail if scene.rail is not None else np.zeros((2, 2))
-    tol = RAIL_TOL * (float(np.hypot(*(rail[1] - rail[0]))) + float(np.sum(scene.link_length)))
+    tol = 0.0 if rail_tol is None else float(rail_tol)
     ang = scene.obstacle_angle
     rot = np.stack([np.cos(ang), np.sin(ang)], axis=-1).reshape(-1, 2)
 
@@ -739,7 +740,7 @@ def verify_moving(scene, bases, angles, nsub: int, device=None, chunk: int = 819
         has_rail=int(scene.rail is not None),
         nsub=int(nsub),
     )
-    size = max(int(nsub), chunk - chunk % int(nsub))
+    size = max(int(nsub), per_launch - per_launch % int(nsub))
     joint = wp.zeros((size, n + 1), dtype=wp.vec2d, device=d)
     touched = wp.zeros(size, dtype=wp.int32, device=d)
     selfs = wp.zeros(size, dtype=wp.int32, device=d)

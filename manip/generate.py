@@ -18,9 +18,9 @@ import numpy as np
 
 from manip import fmath, geometry
 from manip.batch import SceneBatch
-from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances_batch, grid_steps
+from manip.kernels.grid import free_nodes_batch, grid_distances_batch, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
-from manip.start import default_starts, lay_zigzag, route_zigzags
+from manip.start import default_starts, free_nodes, lay_zigzag, route_zigzags
 
 
 def _fmt(x: float) -> str:

@@ -646,7 +646,9 @@ def plan_rail(scene: Scene, settings: RailSettings | None = None, device=None) -
             reasons.append(f"{path.label}: {made or f'over {settings.max_states} states'}")
             continue
         ang, bases, s, at_goal = made
-        hit, self_hit = verify_moving(scene, bases, ang, settings.substeps, device)
+        hit, self_hit = verify_moving(
+            scene, bases, ang, settings.substeps, device, rail_tol=rail_tolerance(scene)
+        )
         first = min([h for h in (hit, self_hit) if h >= 0], default=-1)
         if first < 0:
             return RailPlan(

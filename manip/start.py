@@ -16,7 +16,7 @@ from manip import geometry
 from manip.batch import SceneBatch
 from manip.kernels import control as control_kernels
 from manip.kernels import start as start_kernels
-from manip.kernels.grid import free_nodes, free_nodes_batch, grid_distances, grid_distances_batch
+from manip.kernels.grid import free_nodes_batch, grid_distances, grid_distances_batch
 from manip.scene import Scene
 
 FOLDS = {
@@ -37,6 +37,11 @@ ROUTE_ADVANCE = math.radians(10.0)
 
 ROUTE_ANGLES = 720
 """the directions a link of the route zigzag is chosen from (equal steps of the circle)"""
+
+
+def free_nodes(scene: Scene) -> np.ndarray:
+    """The scene's free grid nodes (nx, ny) as kernels/grid.py `_free_nodes` defines them."""
+    return free_nodes_batch(SceneBatch([scene], "cpu"))[0]
 
 
 def route_distances(scene: Scene, free: np.ndarray | None = None) -> np.ndarray:

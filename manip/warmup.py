@@ -31,7 +31,7 @@ COMPILE_NOTICE = (
 def kernel_modules(dtype: str = "float64", parts: tuple[str, ...] = ("field", "run")) -> list:
     """The Warp modules behind `parts`: "field" (rasterize, relax, sample), "run" (the increment,
     the exact clearance, the verifier, the environment measure, the planner's reachable sets)."""
-    relax = field._relax_kernels(dtype)
+    relax = field.relax_kernels(dtype)
     kernels = []
     modules = []
     if "field" in parts:

@@ -4,12 +4,12 @@ search, the free-node mask, the vectorised chain test, and the default start."""
 import numpy as np
 import pytest
 from manip.kernels.control import FOLD_LIMIT
-from manip.kernels.grid import free_nodes, grid_distances, grid_steps
+from manip.kernels.grid import grid_distances, grid_steps
 
 from manip import geometry
 from manip.control import default_start
 from manip.generate import grid_route_length, hairpin, random_scene
-from manip.start import ROUTE_ADVANCE, ROUTE_GAPS, route_distances, route_zigzag
+from manip.start import ROUTE_ADVANCE, ROUTE_GAPS, free_nodes, route_distances, route_zigzag
 
 
 def _wavefront(free, start, end):

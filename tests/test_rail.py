@@ -90,22 +90,25 @@ def _dense_numpy(sc, bases, angles, nsub):
 def test_moving_base_verifier_matches_numpy():
     from manip.kernels.verify import verify_moving
 
+    from manip.rail import rail_tolerance
+
     sc = scene()
+    tol = rail_tolerance(sc)
     t = np.linspace(0, 1, 41)
     # the base slides up the rail, the arm straight along it: clear while the tip stays inside
     bases = np.stack([np.full_like(t, 20.0), -30.0 + 40.0 * t], -1)
     angles = np.full((len(t), 2), math.pi / 2)
-    assert verify_moving(sc, bases, angles, 4) == (-1, -1) == _dense_numpy(sc, bases, angles, 4)
+    assert verify_moving(sc, bases, angles, 4, rail_tol=tol) == (-1, -1) == _dense_numpy(sc, bases, angles, 4)
     # then the second link turns right while the first still crosses the edge: clear (the first
     # link lies along the rail), until the second link reaches the wall at x = 60 further on
     bent = angles.copy()
     bent[:, 1] = np.linspace(math.pi / 2, 0.0, len(t))
-    got = verify_moving(sc, bases, bent, 4)
+    got = verify_moving(sc, bases, bent, 4, rail_tol=tol)
     assert got == _dense_numpy(sc, bases, bent, 4)
     # the first link turned off the rail behind the envelope: touches
     off = angles.copy()
     off[:, 0] = np.linspace(math.pi / 2, 1.2, len(t))
-    got = verify_moving(sc, bases, off, 4)
+    got = verify_moving(sc, bases, off, 4, rail_tol=tol)
     assert got[0] > 0 and got == _dense_numpy(sc, bases, off, 4)
 
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from manip.kernels.grid import free_nodes, grid_distances
+from manip.kernels.grid import grid_distances
 
 from manip.generate import _route_from, grid_route_length, hairpin, mirror, random_scene
 from manip.scene import load_scene, packaged_scene_path
@@ -13,6 +13,7 @@ from manip.start import (
     default_start,
     fold_candidates,
     fold_search,
+    free_nodes,
     lay_zigzag,
     route_along,
     route_zigzag,
