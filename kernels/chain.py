@@ -21,7 +21,7 @@ from manip.kernels.geometry import (
     segment_segment_clearance,
     wrap_turn,
 )
-from manip.kernels.types import Model, Scratch, State
+from manip.kernels.types import CONTACT_FOLD, Model, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -163,7 +163,7 @@ def pair_contacts(
     band1 max(l_a, l_b) (on link b: place along b, normal from a to b, distance; the other:
     (a, place along a)); and one for each neighbour pair whose turn is within fold_band of
     pi - FOLD_LIMIT (on link j, the pair j - 1, j: (sign of the turn, 0, 0, room in radians),
-    other (-2, 0)). A pair already touching (distance 0) is the verifier's to report: it
+    other (CONTACT_FOLD, 0)). A pair already touching (distance 0) is the verifier's to report: it
     makes no contact and takes no room. Returns (contacts so far, smallest pair distance)."""
     link_length = model.link_length
     joint = scratch.joint
@@ -213,7 +213,7 @@ def pair_contacts(
                 sgn = wp.float64(-1.0)
             contact_link_out[sceneid, nc] = j
             contact_geom_out[sceneid, nc] = wp.vec4d(sgn, zero, zero, room)
-            contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(-2.0), zero)
+            contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(CONTACT_FOLD), zero)
             nc += 1
     return wp.vec2d(wp.float64(nc), worst)
 

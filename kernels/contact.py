@@ -28,7 +28,20 @@ from manip.kernels.geometry import (
     segment_ellipse_clearance_cs,
     segment_segment_clearance,
 )
-from manip.kernels.types import Contact, DisableBit, EnableBit, Model, OptionData, Scratch, State, bit
+from manip.kernels.types import (
+    CONTACT_FOLD,
+    CONTACT_SCENE,
+    Contact,
+    DisableBit,
+    EnableBit,
+    MarginShape,
+    Model,
+    OptionData,
+    Scratch,
+    State,
+    bit,
+    link_bit,
+)
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -106,7 +119,7 @@ def margin_hit(
         ang = obstacle_angle[sceneid, o]
         cs = obstacle_rotation[sceneid, o][0]
         sn = obstacle_rotation[sceneid, o][1]
-        if margin_shape == 0:
+        if margin_shape == wp.static(int(MarginShape.GROWN)):
             # margin ellipse (u + m, v + m), the paper's; the chord rule decides the side
             rm = wp.vec2d(r[0] + m, r[1] + m)
             ua = rot(p - c, cs, sn)
@@ -158,13 +171,13 @@ def any_gain(
     place: wp.float64,
 ):
     """d(contact's clearance) / d(theta_i), i <= j, for every kind of contact on link j:
-    kind -1, an obstacle, wall or the envelope (`_contact_gain`); kind a >= 0, link a's point at
-    `place` along it, so links before a move both points alike and only links a .. j count
-    (link a with the arm l_a - place); kind -2, the fold between links j - 1 and j, cg[0] the
-    sign of their turn (a clearance in radians)."""
-    if kind == -1:
+    CONTACT_SCENE, an obstacle, wall or the envelope (`_contact_gain`); kind a >= 0, link a's
+    point at `place` along it, so links before a move both points alike and only links a .. j
+    count (link a with the arm l_a - place); CONTACT_FOLD, the fold between links j - 1 and j,
+    cg[0] the sign of their turn (a clearance in radians)."""
+    if kind == CONTACT_SCENE:
         return _contact_gain(model, scratch, sceneid, i, j, cg)
-    if kind == -2:
+    if kind == CONTACT_FOLD:
         if i == j:
             return -cg[0]
         if i == j - 1:
@@ -231,7 +244,7 @@ def find_contacts(
     if self_contact == 1:
         # (dprop bounds how far any point moves relative to any other, too)
         for ci in range(ncontact):
-            contact_other[sceneid, ci] = wp.vec2d(wp.float64(-1.0), zero)
+            contact_other[sceneid, ci] = wp.vec2d(wp.float64(CONTACT_SCENE), zero)
         pc = pair_contacts(
             model, scratch, angle, sceneid, n, rch, cband0, cband1, wp.float64(2.0) * cband1, ncontact
         )
@@ -295,13 +308,13 @@ def project(
                 j = contact_link[sceneid, ci]
                 cg = contact_geom[sceneid, ci]
                 bound = -(cg[3] - m_min)
-                kind = int(-1)
+                kind = int(CONTACT_SCENE)
                 place = zero
                 if self_contact == 1:
                     other = contact_other[sceneid, ci]
                     kind = int(other[0])
                     place = other[1]
-                    if kind == -2:
+                    if kind == CONTACT_FOLD:
                         bound = -cg[3]  # a fold's room may all be used
                 dot = zero
                 gg = zero
@@ -314,7 +327,7 @@ def project(
                     corrections += 1
                     changed = 1
                     last = ci
-                    moved_links = moved_links | (1 << wp.min(j, 30))
+                    moved_links = moved_links | link_bit(j)
                     for i in range(j + 1):
                         gi = any_gain(model, scratch, sceneid, i, j, cg, kind, place)
                         delta[sceneid, i] = delta[sceneid, i] + f * gi
@@ -411,7 +424,7 @@ def settle_links_func(scalar_name: str, contact: Contact):
                 if hit == 1:
                     repulse = side * dk
                     corrections += 1
-                    moved_links = moved_links | (1 << wp.min(k, 30))
+                    moved_links = moved_links | link_bit(k)
                     # BACK (eq 14 as docs/method.md reads it): the tip moved by the
                     # correction (repulse - turn) about the link's own length.
                     lever = lk
@@ -448,7 +461,7 @@ def settle_links_func(scalar_name: str, contact: Contact):
                             if jhit == 1:
                                 count += 1
                                 corrections += 1
-                                moved_links = moved_links | (1 << wp.min(j, 30))
+                                moved_links = moved_links | link_bit(j)
                                 dj = wp.min(dk * lever / lj, capr)
                                 turn_link(model, scratch, angle, sceneid, n, j, jside * dj)
                     continue

@@ -35,7 +35,18 @@ from manip.kernels.claim import take
 from manip.kernels.geometry import BIG
 from manip.kernels.propose import NPATH
 from manip.kernels.stop import BUDGET, FROZEN, NO_DIRECTION, REACHED, RUNNING, STALLED, UNREACHABLE
-from manip.kernels.types import Contact, DisableBit, EnableBit, Model, OptionData, Out, Scratch, State, bit
+from manip.kernels.types import (
+    Contact,
+    DisableBit,
+    EnableBit,
+    Model,
+    OptionData,
+    Out,
+    Proposal,
+    Scratch,
+    State,
+    bit,
+)
 from manip.kernels.verify import Check, check_scene
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -124,7 +135,7 @@ def increment_kernel(scalar_name: str, layer: Contact):
                     propose.approach_step(model, scratch, sceneid, n, tip)
                 elif shaking == 1:
                     pulled = propose.shake_step(model, opt, state, scratch, sceneid, n, window)
-                elif opt.proposal >= 1:
+                elif opt.proposal >= wp.static(int(Proposal.DESCENT)):
                     pulled = proposals.descent_step(model, opt, state, scratch, sceneid, n, phi, nlane)
                 else:
                     pulled = proposals.settle_step(model, opt, state, scratch, sceneid, n, phi, nlane)

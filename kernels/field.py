@@ -27,7 +27,7 @@ import functools
 from types import SimpleNamespace
 
 import warp as wp
-from manip.kernels import MASK_BITS, MODULE_OPTIONS
+from manip.kernels import MASK_ALL, MASK_BITS, MODULE_OPTIONS
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -135,13 +135,13 @@ def _node_held(
     wall_end: wp.array2d(dtype=wp.vec2d),
     nwall: int,
     sceneid: int,
-    row: int,  # the obstacles whose x test below passes for this node's column x (bit o; -1: all)
+    row: int,  # the obstacles whose x test below passes for this node's column x (bit o; MASK_ALL: all)
 ):
     zero = wp.float64(0.0)
     if p[0] <= zero or p[0] >= size[0] or p[1] <= zero or p[1] >= size[1]:
         return True
     for obstacleid in range(nobstacle):
-        if row != -1 and (row & (1 << obstacleid)) == 0:
+        if row != MASK_ALL and (row & (1 << obstacleid)) == 0:
             continue
         c = obstacle_center[sceneid, obstacleid]
         r = obstacle_radii[sceneid, obstacleid]
@@ -225,7 +225,7 @@ def relax_kernels(dtype: str):
         gj = wp.clamp(int(wp.floor(g[1] / h + wp.float64(0.5))), 1, shape[1] - 2)
         # The obstacles near this x (the node test's own first check, which depends on x alone)
         nobs = nobstacle[sceneid]
-        row = int(-1)
+        row = int(MASK_ALL)
         if nobs <= MASK_BITS:
             row = int(0)
             x = wp.float64(i) * h

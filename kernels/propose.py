@@ -21,7 +21,7 @@ import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
 from manip.kernels.geometry import BIG
-from manip.kernels.types import Model, OptionData, Scratch, State
+from manip.kernels.types import Model, OptionData, Proposal, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -329,11 +329,11 @@ def proposal_funcs(scalar_name: str):
         # route distance in nats) plus tip_weight U(tip), over every absolute angle,
         # scaled so the largest turn is d_theta.
         # dE/dtheta_j = l_j u_j^perp . (sum of forces on links after j) + torque on j
-        # Follow (proposal 2) adds follow_weight sum_j |p_j - q_j|^2 / (2 l_j^2): each
+        # Follow (Proposal.FOLLOW) adds follow_weight sum_j |p_j - q_j|^2 / (2 l_j^2): each
         # joint pulled toward the tip's own past path, at chord l_j behind the next
         # joint's place on it (follow-the-leader, as snake-arm controllers do).
         ntarget = int(0)
-        if proposal == 2:
+        if proposal == wp.static(int(Proposal.FOLLOW)):
             ntarget = follow_targets(model, state, scratch, sceneid, n)
         fsum = wp.vec2d(zero, zero)
         ffol = wp.vec2d(zero, zero)

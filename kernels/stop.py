@@ -13,7 +13,7 @@ import functools
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels.propose import NPATH, field_funcs
-from manip.kernels.types import Model, OptionData, Scratch, State
+from manip.kernels.types import Model, OptionData, Proposal, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -77,7 +77,7 @@ def stop_func(scalar_name: str):
             direction[sceneid, k] = uk
             tip = tip + link_length[sceneid, k] * uk
         dist = wp.length(tip - g)
-        if proposal == 2:
+        if proposal == wp.static(int(Proposal.FOLLOW)):
             # the tip's path, one point every half cell (a ring of NPATH points)
             cnt = tip_count[sceneid]
             if cnt == 0 or wp.length(tip - tip_path[sceneid, (cnt - 1) % NPATH]) >= half * h:

@@ -15,7 +15,7 @@ import dataclasses
 import enum
 
 import warp as wp
-from manip.kernels import MODULE_OPTIONS
+from manip.kernels import MASK_BITS, MODULE_OPTIONS
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -226,6 +226,14 @@ class State:
     collided_at: wp.array(dtype=wp.int32)  # the first touching increment, -1
 
 
+CONTACT_SCENE = wp.constant(-1)
+"""A soft contact's kind (Scratch.contact_other[0]) where its other side is the scene: an
+obstacle, a wall or the envelope (a kind k >= 0: link k of the arm)."""
+CONTACT_FOLD = wp.constant(-2)
+"""A soft contact's kind where it is a fold: link j and its neighbour j - 1 near folded onto
+each other."""
+
+
 @wp.struct
 class Scratch:
     """An increment's working arrays (nscene, ...)."""
@@ -237,7 +245,7 @@ class Scratch:
     clearance_t: wp.array2d(dtype=wp.float64)  # the net: the t each link_clearance is exact at
     contact_link: wp.array2d(dtype=wp.int32)
     contact_geom: wp.array2d(dtype=wp.vec4d)  # (place along the link, normal, clearance)
-    contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (other link or -2 fold, place)
+    contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (kind: other link, CONTACT_*; place)
     pair_dist: wp.array2d(dtype=wp.float64)  # self-contact: pair (a, b) at [a n + b]
     pair_t: wp.array2d(dtype=wp.float64)  # self-contact: the t each pair_dist is exact at
     pair_cand: wp.array2d(dtype=wp.vec2d)  # self-contact: (pair, its rel) that may limit a step
@@ -263,3 +271,10 @@ def bit(flags: int, mask: int):
     if (flags & mask) != 0:
         return int(1)
     return int(0)
+
+
+@wp.func
+def link_bit(k: int):
+    """Link k's bit in a mask of links (Out.moved): bit k, and bit MASK_BITS for every link from
+    MASK_BITS on."""
+    return 1 << wp.min(k, MASK_BITS)

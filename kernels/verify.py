@@ -25,7 +25,7 @@ increments, while their states are in cache. `Check` holds what it reads besides
 
 import numpy as np
 import warp as wp
-from manip.kernels import MODULE_OPTIONS
+from manip.kernels import MASK_ALL, MASK_BITS, MODULE_OPTIONS
 from manip.kernels.field import segment_hits_ellipse, segment_hits_segment
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -36,6 +36,10 @@ neighbours within this many radians of folded onto each other"""
 PI = wp.constant(wp.float64(np.pi))
 BLOCK = wp.constant(8)
 """links a block in self-contact's broad phase"""
+NEAR_ENVELOPE = wp.constant(1)
+"""Check.near_edge: the link's motion may bring its far joint to the envelope"""
+NEAR_WALL = wp.constant(2)
+"""Check.near_edge: the link's motion may reach a wall"""
 
 
 @wp.struct
@@ -57,8 +61,9 @@ class Check:
     nsub: int  # states an increment (per turn unit, where one is given)
     turn_unit: wp.array(dtype=wp.float64)  # per scene; > 0: nsub states per turn_unit of turn
     # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
-    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o, -1:
-    # every one), whether it may reach a wall (bit 1) or a joint the envelope (bit 0)
+    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o,
+    # MASK_ALL: every one), whether it may reach a wall (NEAR_WALL) or its far joint the
+    # envelope (NEAR_ENVELOPE)
     direction: wp.array2d(dtype=wp.vec2d)
     turn: wp.array2d(dtype=wp.vec2d)
     near_obstacle: wp.array2d(dtype=wp.int32)
@@ -251,7 +256,7 @@ def check_scene(
             mask = int(0)
             if things != 0:
                 if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
-                    edge = 1
+                    edge = NEAR_ENVELOPE
                 for w in range(nwall[sceneid]):
                     ws = wall_start[sceneid, w]
                     we = wall_end[sceneid, w]
@@ -261,9 +266,9 @@ def check_scene(
                         or wp.min(ws[1], we[1]) > hi[1]
                         or wp.max(ws[1], we[1]) < lo[1]
                     ):
-                        edge = edge | 2
-                if nobs > 30:
-                    mask = -1
+                        edge = edge | NEAR_WALL
+                if nobs > MASK_BITS:
+                    mask = MASK_ALL
                 else:
                     for o in range(nobs):
                         c = obstacle_center[sceneid, o]
@@ -360,14 +365,14 @@ def check_scene(
                 joint[sceneid, k + 1] = q
                 edge = near_edge[sceneid, k]
                 mask = near_obstacle[sceneid, k]
-                if (edge & 1) != 0:
+                if (edge & NEAR_ENVELOPE) != 0:
                     if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                         bad = int(1)
                 if mask != 0:
                     lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
                     hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
                     for o in range(nobs):
-                        if mask != -1 and (mask & (1 << o)) == 0:
+                        if mask != MASK_ALL and (mask & (1 << o)) == 0:
                             continue
                         c = obstacle_center[sceneid, o]
                         e = obstacle_frame[sceneid, o]
@@ -381,7 +386,7 @@ def check_scene(
                             continue
                         if segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
                             bad = int(1)
-                if (edge & 2) != 0:
+                if (edge & NEAR_WALL) != 0:
                     for w in range(nwall[sceneid]):
                         if segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                             bad = int(1)
@@ -497,7 +502,7 @@ def check_state(batch, nsub: int, frame=None, turn_unit=None) -> Check:
     chk.self_all = 0
     chk.box = wp.zeros(shape, dtype=wp.vec4d, device=d)
     chk.pair_last = wp.zeros(shape, dtype=wp.int32, device=d)
-    nblock = max(1, -(-batch.nlink_max // 8))
+    nblock = max(1, -(-batch.nlink_max // BLOCK))
     chk.block_box = wp.zeros((batch.nscene, nblock), dtype=wp.vec4d, device=d)
     chk.joint = wp.zeros((batch.nscene, batch.nlink_max + 1), dtype=wp.vec2d, device=d)
     return chk
