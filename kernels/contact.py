@@ -344,11 +344,77 @@ def project(
     return corrections, moved_links
 
 
+@wp.func
+def back_off(
+    model: Model,
+    opt: OptionData,
+    scratch: Scratch,
+    angle: wp.array2d(dtype=wp.float64),
+    sceneid: int,
+    n: int,
+    k: int,
+    u: wp.vec2d,
+    corr: wp.float64,
+    dk: wp.float64,
+    m: wp.float64,
+):
+    """BACK (eq 14 as docs/method.md reads it), after ELLIPSE turned link k (direction u before
+    it) by the correction corr: the tip moved by corr about the link's own length. The most
+    distal link turns back so the tip moves back by that displacement (at most cap d_theta),
+    then the distal links, from the most distal start on, each within margin m of something
+    turned away from it by dk l_k / l_j (at most cap d_theta), back_limit turns at most.
+    Returns (corrections, links moved as a bit mask)."""
+    size = model.envelope_size[sceneid]
+    capr = opt.cap * model.step[sceneid]
+    nobs = int(model.nobstacle[sceneid])
+    nw = int(model.nwall[sceneid])
+    margin_shape = opt.margin_shape
+    back_limit = opt.back_limit
+    link_length = model.link_length
+    joint = scratch.joint
+    delta = scratch.delta
+    corrections = int(0)
+    moved_links = int(0)
+    lever = link_length[sceneid, k]
+    if k + 1 < n:
+        # The most distal link turns back so the tip moves back by the displacement the
+        # correction gave it: eq 14's dtheta_k l_t / l_n where link n is parallel to that
+        # displacement's normal, and in general its projection (least tip error with link n
+        # alone).
+        ln = link_length[sceneid, n - 1]
+        lever_dir = u
+        shift = (corr * lever) * wp.vec2d(-lever_dir[1], lever_dir[0])
+        an = angle[sceneid, n - 1] + delta[sceneid, n - 1]
+        dn = -wp.dot(shift, wp.vec2d(-wp.sin(an), wp.cos(an))) / ln
+        dn = wp.clamp(dn, -capr, capr)
+        delta[sceneid, n - 1] = delta[sceneid, n - 1] + dn
+    count = int(0)
+    for start in range(n - 1, k, -1):
+        for j in range(start, n):
+            if count >= back_limit:
+                continue
+            pj = joint[sceneid, j]
+            aj = angle[sceneid, j] + delta[sceneid, j]
+            lj = link_length[sceneid, j]
+            uj = wp.vec2d(wp.cos(aj), wp.sin(aj))
+            qj = pj + lj * uj
+            jfound = margin_hit(model, sceneid, pj, qj, uj, m, margin_shape, nobs, nw, size)
+            jhit = int(jfound[0])
+            jside = jfound[1]
+            if jhit == 1:
+                count += 1
+                corrections += 1
+                moved_links = moved_links | link_bit(j)
+                dj = wp.min(dk * lever / lj, capr)
+                turn_link(model, scratch, angle, sceneid, n, j, jside * dj)
+    return corrections, moved_links
+
+
 @functools.cache
 def settle_links_func(scalar_name: str, contact: Contact):
     """`settle_links` for one field dtype and contact layer (NONE or PAPER)."""
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
-    torque = propose.field_funcs(scalar_name).torque
+    settle_turn = propose.field_funcs(scalar_name).settle_turn
 
     @wp.func
     def settle_links(
@@ -361,13 +427,11 @@ def settle_links_func(scalar_name: str, contact: Contact):
         phi: wp.array4d(dtype=scalar),
         nlane: int,
     ):
-        """Settling link by link, proximal first (eq 6), each link d_theta in the sense of tau; with
-        the paper's layer (Contact.PAPER) the margin m_k of eq 13, detection on the settled
-        position, ELLIPSE's turn the other way on a hit and BACK over the distal links (eq 14
-        as docs/method.md reads it, bounded by back_limit). Returns (pulled, corrections, links
-        moved as a bit mask, the largest margin used)."""
-        zero = wp.float64(0.0)
-        one = wp.float64(1.0)
+        """Settling link by link, proximal first (eq 6, `settle_turn`), each link d_theta in the
+        sense of tau; with the paper's layer (Contact.PAPER) the margin m_k of eq 13, detection
+        on the settled position, ELLIPSE's turn the other way on a hit and BACK over the distal
+        links (`back_off`). Returns (pulled, corrections, links moved as a bit mask, the largest
+        margin used)."""
         groupid = sceneid // nlane
         lane = sceneid % nlane
         h = model.grid_spacing[sceneid]
@@ -377,7 +441,6 @@ def settle_links_func(scalar_name: str, contact: Contact):
         m_min = model.margin[sceneid][0]
         m_max = model.margin[sceneid][1]
         ncontrol = int(model.control_points[sceneid])
-        capr = opt.cap * model.step[sceneid]
         nobs = int(model.nobstacle[sceneid])
         nw = int(model.nwall[sceneid])
         link_length = model.link_length
@@ -385,7 +448,6 @@ def settle_links_func(scalar_name: str, contact: Contact):
         joint = scratch.joint
         delta = scratch.delta
         margin_shape = opt.margin_shape
-        back_limit = opt.back_limit
         back = 1 - bit(opt.disable, wp.static(int(DisableBit.BACK)))
         pulled = int(0)
         corrections = int(0)
@@ -396,7 +458,6 @@ def settle_links_func(scalar_name: str, contact: Contact):
             a = angle[sceneid, k] + delta[sceneid, k]
             lk = link_length[sceneid, k]
             u = wp.vec2d(wp.cos(a), wp.sin(a))
-            tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
             lt = wp.length(joint[sceneid, n] - pk)
             dk = dtheta
             m = m_min
@@ -406,14 +467,9 @@ def settle_links_func(scalar_name: str, contact: Contact):
                     dk = m_max / lt
                 m = wp.clamp(lt * dtheta, m_min, m_max)
                 margin_used = wp.max(margin_used, m)
-            sgn = zero
-            if tau > wp.float64(1e-12):
-                sgn = one
+            turn, turned = settle_turn(phi, groupid, lane, h, shape, pk, u, lk, ncontrol, dk)
+            if turned == 1:
                 pulled = 1
-            elif tau < wp.float64(-1e-12):
-                sgn = -one
-                pulled = 1
-            turn = sgn * dk
             if wp.static(contact == Contact.PAPER):
                 # Detect on the settled position; ELLIPSE turns the link the other way.
                 a2 = a + turn
@@ -425,45 +481,15 @@ def settle_links_func(scalar_name: str, contact: Contact):
                     repulse = side * dk
                     corrections += 1
                     moved_links = moved_links | link_bit(k)
-                    # BACK (eq 14 as docs/method.md reads it): the tip moved by the
-                    # correction (repulse - turn) about the link's own length.
-                    lever = lk
                     corr = repulse - turn
                     turn = repulse
                     turn_link(model, scratch, angle, sceneid, n, k, turn)
-                    if back != 0 and k + 1 < n:
-                        # The most distal link turns back so the tip moves back by the
-                        # displacement the correction gave it: eq 14's dtheta_k l_t / l_n
-                        # where link n is parallel to that displacement's normal, and in
-                        # general its projection (least tip error with link n alone).
-                        ln = link_length[sceneid, n - 1]
-                        lever_dir = u
-                        shift = (corr * lever) * wp.vec2d(-lever_dir[1], lever_dir[0])
-                        an = angle[sceneid, n - 1] + delta[sceneid, n - 1]
-                        dn = -wp.dot(shift, wp.vec2d(-wp.sin(an), wp.cos(an))) / ln
-                        dn = wp.clamp(dn, -capr, capr)
-                        delta[sceneid, n - 1] = delta[sceneid, n - 1] + dn
-                    count = int(0)
-                    if back == 0:
-                        count = back_limit
-                    for start in range(n - 1, k, -1):
-                        for j in range(start, n):
-                            if count >= back_limit:
-                                continue
-                            pj = joint[sceneid, j]
-                            aj = angle[sceneid, j] + delta[sceneid, j]
-                            lj = link_length[sceneid, j]
-                            uj = wp.vec2d(wp.cos(aj), wp.sin(aj))
-                            qj = pj + lj * uj
-                            jfound = margin_hit(model, sceneid, pj, qj, uj, m, margin_shape, nobs, nw, size)
-                            jhit = int(jfound[0])
-                            jside = jfound[1]
-                            if jhit == 1:
-                                count += 1
-                                corrections += 1
-                                moved_links = moved_links | link_bit(j)
-                                dj = wp.min(dk * lever / lj, capr)
-                                turn_link(model, scratch, angle, sceneid, n, j, jside * dj)
+                    if back != 0:
+                        nback, back_moved = back_off(
+                            model, opt, scratch, angle, sceneid, n, k, u, corr, dk, m
+                        )
+                        corrections += nback
+                        moved_links = moved_links | back_moved
                     continue
             turn_link(model, scratch, angle, sceneid, n, k, turn)
         return pulled, corrections, moved_links, margin_used

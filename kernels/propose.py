@@ -282,7 +282,35 @@ def field_funcs(scalar_name: str):
             tau += (u[0] * g[1] - u[1] * g[0]) * f
         return tau
 
-    return SimpleNamespace(descent=descent, log_gradient=log_gradient, route_depth=route_depth, torque=torque)
+    @wp.func
+    def settle_turn(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+        u: wp.vec2d,
+        length: wp.float64,
+        ncontrol: int,
+        dk: wp.float64,
+    ):
+        """Settling one link (eq 6): its turn dk in the sense of tau (`torque` of the link from p
+        along u), 0 where |tau| <= 1e-12. Returns (the turn, 1 where it turns else 0)."""
+        tau = torque(phi, groupid, lane, h, shape, p, u, length, ncontrol)
+        if tau > wp.float64(1e-12):
+            return dk, int(1)
+        if tau < wp.float64(-1e-12):
+            return -dk, int(1)
+        return wp.float64(0.0), int(0)
+
+    return SimpleNamespace(
+        descent=descent,
+        log_gradient=log_gradient,
+        route_depth=route_depth,
+        torque=torque,
+        settle_turn=settle_turn,
+    )
 
 
 @functools.cache
@@ -291,7 +319,7 @@ def proposal_funcs(scalar_name: str):
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
     f = field_funcs(scalar_name)
     log_gradient = f.log_gradient
-    torque = f.torque
+    settle_turn = f.settle_turn
 
     @wp.func
     def descent_step(
@@ -380,8 +408,8 @@ def proposal_funcs(scalar_name: str):
         nlane: int,
     ):
         """Settling as a slide proposal (Proposal.SETTLE, eq 6): each link d_theta in the sense of
-        tau, proximal first, each from where the ones before put it. Returns 1 where any turns."""
-        zero = wp.float64(0.0)
+        tau (`settle_turn`), proximal first, each from where the ones before put it. Returns 1
+        where any turns."""
         groupid = sceneid // nlane
         lane = sceneid % nlane
         h = model.grid_spacing[sceneid]
@@ -400,13 +428,8 @@ def proposal_funcs(scalar_name: str):
             a = angle[sceneid, k]
             lk = link_length[sceneid, k]
             u = direction[sceneid, k]
-            tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
-            dk = zero
-            if tau > wp.float64(1e-12):
-                dk = dtheta
-                pulled = 1
-            elif tau < wp.float64(-1e-12):
-                dk = -dtheta
+            dk, turned = settle_turn(phi, groupid, lane, h, shape, pk, u, lk, ncontrol, dtheta)
+            if turned == 1:
                 pulled = 1
             delta[sceneid, k] = dk
             a2 = a + dk
