@@ -39,6 +39,24 @@ FOLD_TURN = wp.constant(wp.float64(3.141592653589793 - FOLD_LIMIT))
 
 
 @wp.func
+def keep_contact(
+    scratch: Scratch,
+    sceneid: int,
+    ncontact: int,
+    k: int,
+    place: wp.float64,
+    normal_x: wp.float64,
+    normal_y: wp.float64,
+    clearance: wp.float64,
+):
+    """A soft contact on link k, kept as contact `ncontact`: its place along the link, normal
+    and clearance. Returns the contacts now."""
+    scratch.contact_link[sceneid, ncontact] = k
+    scratch.contact_geom[sceneid, ncontact] = wp.vec4d(place, normal_x, normal_y, clearance)
+    return ncontact + 1
+
+
+@wp.func
 def chain_clearance(
     model: Model,
     scratch: Scratch,
@@ -74,8 +92,6 @@ def chain_clearance(
     direction = scratch.direction
     joint_out = scratch.joint
     link_clearance_out = scratch.link_clearance
-    contact_link_out = scratch.contact_link
-    contact_geom_out = scratch.contact_geom
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
@@ -113,16 +129,12 @@ def chain_clearance(
             cl = segment_ellipse_clearance_cs(pk, qk, c, r, cs, sn)
             best = wp.min(best, cl[0])
             if cl[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
         for wid in range(nw):
             cl = segment_segment_clearance(pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid])
             best = wp.min(best, cl[0])
             if cl[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
         for e in range(2):
             if k == 0 and e == 0:
                 # The base never moves, and the envelope is a convex set: link 0 stays inside
@@ -136,9 +148,7 @@ def chain_clearance(
             ce = envelope_clearance(pe, size)
             best = wp.min(best, ce[0])
             if e == 1 and ce[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, se, ce[1], ce[2], ce[0])
         link_clearance_out[sceneid, k] = best
     return ncontact
 

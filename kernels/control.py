@@ -35,18 +35,7 @@ from manip.kernels.claim import take
 from manip.kernels.geometry import BIG
 from manip.kernels.propose import NPATH
 from manip.kernels.stop import BUDGET, FROZEN, NO_DIRECTION, REACHED, RUNNING, STALLED, UNREACHABLE
-from manip.kernels.types import (
-    Contact,
-    DisableBit,
-    EnableBit,
-    Model,
-    OptionData,
-    Out,
-    Proposal,
-    Scratch,
-    State,
-    bit,
-)
+from manip.kernels.types import Contact, DisableBit, EnableBit, Model, OptionData, Out, Scratch, State, bit
 from manip.kernels.verify import Check, check_scene
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -105,7 +94,6 @@ def increment_kernel(scalar_name: str, layer: Contact):
         if slot < 0:
             return
         sceneid = int(order[slot])
-        zero = wp.float64(0.0)
         one = wp.float64(1.0)
         n = int(model.nlink[sceneid])
         g = model.goal[sceneid]
@@ -131,14 +119,9 @@ def increment_kernel(scalar_name: str, layer: Contact):
 
             # 2-3. The proposal; settling link by link with the paper's margins, ELLIPSE, BACK.
             if wp.static(slide):
-                if approach:
-                    propose.approach_step(model, scratch, sceneid, n, tip)
-                elif shaking == 1:
-                    pulled = propose.shake_step(model, opt, state, scratch, sceneid, n, window)
-                elif opt.proposal >= wp.static(int(Proposal.DESCENT)):
-                    pulled = proposals.descent_step(model, opt, state, scratch, sceneid, n, phi, nlane)
-                else:
-                    pulled = proposals.settle_step(model, opt, state, scratch, sceneid, n, phi, nlane)
+                pulled = proposals.slide_step(
+                    model, opt, state, scratch, sceneid, n, phi, nlane, tip, approach, shaking, window
+                )
             else:
                 pulled, corrections, moved_links, margin_used = settle_links(
                     model, opt, state, scratch, sceneid, n, phi, nlane
@@ -163,21 +146,9 @@ def increment_kernel(scalar_name: str, layer: Contact):
                     scale = net.advance(model, opt, state, scratch, sceneid, n, rch)
 
             # 5. The state, the chunk's history, the stop conditions.
-            for k in range(n):
-                dk = scale * scratch.delta[sceneid, k]
-                if not wp.isfinite(dk):  # guard: a non-finite turn never reaches the state
-                    dk = zero
-                state.angle[sceneid, k] = state.angle[sceneid, k] + dk
-                out.angle[sceneid, it, k] = state.angle[sceneid, k]
-            out.clearance[sceneid, it] = worst
-            out.corrections[sceneid, it] = corrections
-            out.moved[sceneid, it] = moved_links
-            out.margin[sceneid, it] = margin_used
-            out.scale[sceneid, it] = scale
-            state.least_clearance[sceneid] = wp.min(state.least_clearance[sceneid], worst)
-            state.total_corrections[sceneid] = state.total_corrections[sceneid] + wp.int64(corrections)
-            if scale < one:
-                state.total_scaled[sceneid] = state.total_scaled[sceneid] + 1
+            stop.record(
+                state, scratch, out, sceneid, n, it, scale, worst, corrections, moved_links, margin_used
+            )
             stop_here(model, opt, state, scratch, sceneid, n, phi, nlane, pulled, approach)
             done += 1
         out.done[sceneid] = done

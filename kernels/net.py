@@ -24,6 +24,136 @@ wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func
+def pair_candidates(
+    model: Model,
+    opt: OptionData,
+    scratch: Scratch,
+    sceneid: int,
+    n: int,
+    rch: wp.float64,
+    floor: wp.float64,
+):
+    """Self-contact: the pairs that may limit a step, into scratch.pair_cand as (pair, rel).
+    Links ia and ib (ib >= ia + 2) move apart or together by at most rel = sum_{i=ia..ib} l_i
+    |dtheta_i| per unit t (the links before ia move both alike), so at any t <= 1 a pair's
+    step may use at least net_room (d - rel - floor) / rel of its distance d less the floor;
+    where that is 1 or more it never limits. Returns how many."""
+    zero = wp.float64(0.0)
+    link_length = model.link_length
+    delta = scratch.delta
+    pair_dist = scratch.pair_dist
+    pair_cand = scratch.pair_cand
+    net_room = opt.net_room
+    npc = int(0)
+    for ib in range(2, n):
+        rel = link_length[sceneid, ib] * wp.abs(delta[sceneid, ib])
+        rel += link_length[sceneid, ib - 1] * wp.abs(delta[sceneid, ib - 1])
+        for aa in range(ib - 1):
+            ia = ib - 2 - aa
+            rel += link_length[sceneid, ia] * wp.abs(delta[sceneid, ia])
+            pd = pair_dist[sceneid, ia * n + ib]
+            if pd > zero and rel > zero:
+                if net_room * (wp.min(pd, rch) - rel - floor) < rel:
+                    pair_cand[sceneid, npc] = wp.vec2d(wp.float64(ia * n + ib), rel)
+                    npc += 1
+    return npc
+
+
+@wp.func
+def pair_distance_at(
+    model: Model,
+    state: State,
+    scratch: Scratch,
+    sceneid: int,
+    n: int,
+    t: wp.float64,
+    pair: int,
+    joints_at_t: int,
+):
+    """The distance of pair (ia, ib) = (pair // n, pair % n), exact at t, into scratch.pair_dist
+    and pair_t; the joints up to ib + 1 at t computed where not yet (joints 0 .. joints_at_t
+    are). Returns the joints computed at t now."""
+    base = model.base
+    link_length = model.link_length
+    angle = state.angle
+    joint = scratch.joint
+    delta = scratch.delta
+    ia = pair // n
+    ib = pair % n
+    if joints_at_t == 0:
+        joint[sceneid, 0] = base[sceneid]
+    for k in range(joints_at_t, ib + 1):
+        ak = angle[sceneid, k] + t * delta[sceneid, k]
+        joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(wp.cos(ak), wp.sin(ak))
+    pcl = segment_segment_clearance(
+        joint[sceneid, ib],
+        joint[sceneid, ib + 1],
+        joint[sceneid, ia],
+        joint[sceneid, ia + 1],
+    )
+    scratch.pair_dist[sceneid, pair] = pcl[0]
+    scratch.pair_t[sceneid, pair] = t
+    return wp.max(joints_at_t, ib + 1)
+
+
+@wp.func
+def fold_scale(state: State, scratch: Scratch, sceneid: int, n: int, scale: wp.float64):
+    """Self-contact: neighbours' turns are linear in t: the scale, cut where one reaches
+    pi - FOLD_LIMIT."""
+    zero = wp.float64(0.0)
+    angle = state.angle
+    delta = scratch.delta
+    fold_lim = FOLD_TURN
+    for j in range(1, n):
+        turn_j = wrap_turn(angle[sceneid, j] - angle[sceneid, j - 1])
+        dturn_j = delta[sceneid, j] - delta[sceneid, j - 1]
+        if (turn_j >= zero and dturn_j > zero) or (turn_j < zero and dturn_j < zero):
+            scale = wp.min(scale, wp.max((fold_lim - wp.abs(turn_j)) / wp.abs(dturn_j), zero))
+    return scale
+
+
+@wp.func
+def link_step(
+    model: Model,
+    opt: OptionData,
+    scratch: Scratch,
+    sceneid: int,
+    n: int,
+    t: wp.float64,
+    rch: wp.float64,
+    floor: wp.float64,
+):
+    """The longest step from t (at most to 1) that the links' room allows: link k's points move
+    at most D_k = sum_{i<k} l_i |dtheta_i| + l_k |dtheta_k| per unit t, and may use net_room of
+    its clearance at t (exact where computed at t, else the bound from where it was) less
+    the floor. Returns (the step, the link that limits it, -1: none)."""
+    zero = wp.float64(0.0)
+    link_length = model.link_length
+    delta = scratch.delta
+    link_clearance = scratch.link_clearance
+    clearance_t = scratch.clearance_t
+    net_room = opt.net_room
+    step_t = wp.float64(1.0) - t
+    limit = int(-1)
+    reachd = zero
+    for k in range(n):
+        lk = link_length[sceneid, k]
+        dj = reachd + lk * wp.abs(delta[sceneid, k])
+        reachd += lk * wp.abs(delta[sceneid, k])
+        if dj > zero:
+            ck = link_clearance[sceneid, k]
+            tk = clearance_t[sceneid, k]
+            if tk != t:
+                ck = wp.min(ck, rch) - (t - tk) * dj
+            room = wp.max(ck - floor, zero)
+            sk = net_room * room / dj
+            if sk < step_t:
+                step_t = sk
+                limit = k
+    return step_t, limit
+
+
+@wp.func
 def advance(
     model: Model,
     opt: OptionData,
@@ -37,13 +167,8 @@ def advance(
     Returns the scale."""
     zero = wp.float64(0.0)
     one = wp.float64(1.0)
-    base = model.base
-    link_length = model.link_length
     net_floor = model.net_floor
     angle = state.angle
-    joint = scratch.joint
-    delta = scratch.delta
-    link_clearance = scratch.link_clearance
     clearance_t = scratch.clearance_t
     pair_dist = scratch.pair_dist
     pair_t = scratch.pair_t
@@ -66,42 +191,12 @@ def advance(
     npc = int(0)
     if self_contact == 1:
         nprobe += (n - 1) * (n - 2) // 2
-        # The pairs that may limit a step: links ia and ib (ib >= ia + 2) move apart or together
-        # by at most rel = sum_{i=ia..ib} l_i |dtheta_i| per unit t (the links before ia move
-        # both alike), so at any t <= 1 a pair's step may use at least net_room (d - rel -
-        # floor) / rel of its distance d less the floor; where that is 1 or more it never limits.
-        for ib in range(2, n):
-            rel = link_length[sceneid, ib] * wp.abs(delta[sceneid, ib])
-            rel += link_length[sceneid, ib - 1] * wp.abs(delta[sceneid, ib - 1])
-            for aa in range(ib - 1):
-                ia = ib - 2 - aa
-                rel += link_length[sceneid, ia] * wp.abs(delta[sceneid, ia])
-                pd = pair_dist[sceneid, ia * n + ib]
-                if pd > zero and rel > zero:
-                    if net_room * (wp.min(pd, rch) - rel - floor) < rel:
-                        pair_cand[sceneid, npc] = wp.vec2d(wp.float64(ia * n + ib), rel)
-                        npc += 1
+        npc = pair_candidates(model, opt, scratch, sceneid, n, rch, floor)
     for _adv in range(nadvance):
         step_t = one - t
         joints_at_t = int(0)  # joints 0 .. joints_at_t at this t are computed
         for _probe in range(nprobe):
-            step_t = one - t
-            limit = int(-1)
-            reachd = zero
-            for k in range(n):
-                lk = link_length[sceneid, k]
-                dj = reachd + lk * wp.abs(delta[sceneid, k])
-                reachd += lk * wp.abs(delta[sceneid, k])
-                if dj > zero:
-                    ck = link_clearance[sceneid, k]
-                    tk = clearance_t[sceneid, k]
-                    if tk != t:
-                        ck = wp.min(ck, rch) - (t - tk) * dj
-                    room = wp.max(ck - floor, zero)
-                    sk = net_room * room / dj
-                    if sk < step_t:
-                        step_t = sk
-                        limit = k
+            step_t, limit = link_step(model, opt, scratch, sceneid, n, t, rch, floor)
             limit_pair = int(-1)
             for pci in range(npc):  # each candidate pair's room: its distance less the floor
                 cand = pair_cand[sceneid, pci]
@@ -120,24 +215,7 @@ def advance(
                 if pair_t[sceneid, limit_pair] == t:
                     break
                 # the limiting pair's distance, exact at t
-                ia = limit_pair // n
-                ib = limit_pair % n
-                if joints_at_t == 0:
-                    joint[sceneid, 0] = base[sceneid]
-                for k in range(joints_at_t, ib + 1):
-                    ak = angle[sceneid, k] + t * delta[sceneid, k]
-                    joint[sceneid, k + 1] = joint[sceneid, k] + link_length[sceneid, k] * wp.vec2d(
-                        wp.cos(ak), wp.sin(ak)
-                    )
-                joints_at_t = wp.max(joints_at_t, ib + 1)
-                pcl = segment_segment_clearance(
-                    joint[sceneid, ib],
-                    joint[sceneid, ib + 1],
-                    joint[sceneid, ia],
-                    joint[sceneid, ia + 1],
-                )
-                pair_dist[sceneid, limit_pair] = pcl[0]
-                pair_t[sceneid, limit_pair] = t
+                joints_at_t = pair_distance_at(model, state, scratch, sceneid, n, t, limit_pair, joints_at_t)
                 continue
             if limit < 0 or clearance_t[sceneid, limit] == t:
                 break
@@ -158,11 +236,5 @@ def advance(
             break
     scale = t
     if self_contact == 1:
-        # Neighbours' turns are linear in t: stop where one reaches pi - FOLD_LIMIT.
-        fold_lim = FOLD_TURN
-        for j in range(1, n):
-            turn_j = wrap_turn(angle[sceneid, j] - angle[sceneid, j - 1])
-            dturn_j = delta[sceneid, j] - delta[sceneid, j - 1]
-            if (turn_j >= zero and dturn_j > zero) or (turn_j < zero and dturn_j < zero):
-                scale = wp.min(scale, wp.max((fold_lim - wp.abs(turn_j)) / wp.abs(dturn_j), zero))
+        scale = fold_scale(state, scratch, sceneid, n, scale)
     return scale

@@ -436,4 +436,33 @@ def proposal_funcs(scalar_name: str):
             pk = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
         return pulled
 
-    return SimpleNamespace(descent_step=descent_step, settle_step=settle_step)
+    @wp.func
+    def slide_step(
+        model: Model,
+        opt: OptionData,
+        state: State,
+        scratch: Scratch,
+        sceneid: int,
+        n: int,
+        phi: wp.array4d(dtype=scalar),
+        nlane: int,
+        tip: wp.vec2d,
+        approach: bool,
+        shaking: int,
+        window: int,
+    ):
+        """A slide increment's proposal: the final approach within its radius, the shake while
+        shaking, else descent (Proposal.DESCENT, FOLLOW) or settling (Proposal.SETTLE). Returns
+        1 where the arm is pulled (the final approach: 0)."""
+        pulled = int(0)
+        if approach:
+            approach_step(model, scratch, sceneid, n, tip)
+        elif shaking == 1:
+            pulled = shake_step(model, opt, state, scratch, sceneid, n, window)
+        elif opt.proposal >= wp.static(int(Proposal.DESCENT)):
+            pulled = descent_step(model, opt, state, scratch, sceneid, n, phi, nlane)
+        else:
+            pulled = settle_step(model, opt, state, scratch, sceneid, n, phi, nlane)
+        return pulled
+
+    return SimpleNamespace(descent_step=descent_step, settle_step=settle_step, slide_step=slide_step)

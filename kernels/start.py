@@ -188,6 +188,69 @@ def first_fold(
             clear_out[sid] = c
 
 
+@wp.func
+def _route_link_clear(
+    p: wp.vec2d,
+    q: wp.vec2d,
+    gap: wp.float64,
+    size: wp.vec2d,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_radii: wp.array2d(dtype=wp.vec2d),
+    obstacle_rotation: wp.array2d(dtype=wp.vec2d),
+    nobstacle: wp.array(dtype=wp.int32),
+    wall_start: wp.array2d(dtype=wp.vec2d),
+    wall_end: wp.array2d(dtype=wp.vec2d),
+    nwall: wp.array(dtype=wp.int32),
+    joints: wp.array2d(dtype=wp.vec2d),
+    sid: int,
+    k: int,
+):
+    """Whether link k laid as pq keeps more than `gap` from the envelope, from every ellipse
+    grown by `gap`, from every wall and from every earlier link but its neighbour (joints
+    0 .. k); each test only while the ones before pass."""
+    zero = wp.float64(0.0)
+    w = size[0]
+    ht = size[1]
+    clear = (
+        p[0] > gap
+        and p[0] < w - gap
+        and p[1] > gap
+        and p[1] < ht - gap
+        and q[0] > gap
+        and q[0] < w - gap
+        and q[1] > gap
+        and q[1] < ht - gap
+    )
+    o = int(0)
+    while clear and o < nobstacle[sid]:
+        r = obstacle_radii[sid, o]
+        rot = obstacle_rotation[sid, o]
+        grown = wp.vec2d(r[0] + gap, r[1] + gap)
+        if segment_hits_ellipse(p, q, obstacle_center[sid, o], grown, rot):
+            clear = False
+        o += 1
+    m = int(0)
+    while clear and m < nwall[sid]:
+        a0 = wall_start[sid, m]
+        b0 = wall_end[sid, m]
+        if segment_hits_segment(p, q, a0, b0):
+            clear = False
+        elif gap > zero and _ends_distance(p, q, a0, b0) < gap:
+            clear = False
+        m += 1
+    e = int(0)
+    while clear and e + 1 < k:  # every earlier link but the neighbour
+        a1 = joints[sid, e]
+        b1 = joints[sid, e + 1]
+        dist = zero
+        if not segment_hits_segment(p, q, a1, b1):
+            dist = _ends_distance(p, q, a1, b1)
+        if not (dist > gap):
+            clear = False
+        e += 1
+    return clear
+
+
 @wp.kernel
 def lay_route(
     base: wp.array(dtype=wp.vec2d),  # (nscene,)
@@ -218,11 +281,8 @@ def lay_route(
     sid = wp.tid()
     n = nlink[sid]
     hh = h[sid]
-    w = size[sid][0]
-    ht = size[sid][1]
     shape = grid_shape[sid]
     nangle = heading.shape[0]
-    zero = wp.float64(0.0)
     laid_out[sid] = 0
     for g in range(gaps.shape[1]):
         gap = gaps[sid, g]
@@ -262,44 +322,10 @@ def lay_route(
                 last_far = pick_far
                 last_a = pick
                 q = p + heading[pick] * length
-                clear = (
-                    p[0] > gap
-                    and p[0] < w - gap
-                    and p[1] > gap
-                    and p[1] < ht - gap
-                    and q[0] > gap
-                    and q[0] < w - gap
-                    and q[1] > gap
-                    and q[1] < ht - gap
-                )
-                o = int(0)
-                while clear and o < nobstacle[sid]:
-                    r = obstacle_radii[sid, o]
-                    rot = obstacle_rotation[sid, o]
-                    grown = wp.vec2d(r[0] + gap, r[1] + gap)
-                    if segment_hits_ellipse(p, q, obstacle_center[sid, o], grown, rot):
-                        clear = False
-                    o += 1
-                m = int(0)
-                while clear and m < nwall[sid]:
-                    a0 = wall_start[sid, m]
-                    b0 = wall_end[sid, m]
-                    if segment_hits_segment(p, q, a0, b0):
-                        clear = False
-                    elif gap > zero and _ends_distance(p, q, a0, b0) < gap:
-                        clear = False
-                    m += 1
-                e = int(0)
-                while clear and e + 1 < k:  # every earlier link but the neighbour
-                    a1 = joints[sid, e]
-                    b1 = joints[sid, e + 1]
-                    dist = zero
-                    if not segment_hits_segment(p, q, a1, b1):
-                        dist = _ends_distance(p, q, a1, b1)
-                    if not (dist > gap):
-                        clear = False
-                    e += 1
-                if clear:
+                if _route_link_clear(
+                    p, q, gap, size[sid], obstacle_center, obstacle_radii, obstacle_rotation, nobstacle,
+                    wall_start, wall_end, nwall, joints, sid, k,
+                ):  # fmt: skip
                     best = pick
             if best < 0:
                 break

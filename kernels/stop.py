@@ -1,4 +1,5 @@
-"""After an increment: progress, and why a run stops (docs/method.md, The controller).
+"""After an increment: the state and the chunk's history (`record`), progress, and why a run
+stops (docs/method.md, The controller).
 
 Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper in the field
 (a route distance: in a hairpin the tip must first move away). A run stops as reached (the tip
@@ -13,12 +14,48 @@ import functools
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels.propose import NPATH, field_funcs
-from manip.kernels.types import Model, OptionData, Proposal, Scratch, State
+from manip.kernels.types import Model, OptionData, Out, Proposal, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
 RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 3, 4, 5, 6
 """Scene status codes (manip/control.py names them)."""
+
+
+@wp.func
+def record(
+    state: State,
+    scratch: Scratch,
+    out: Out,
+    sceneid: int,
+    n: int,
+    it: int,
+    scale: wp.float64,
+    worst: wp.float64,
+    corrections: int,
+    moved_links: int,
+    margin_used: wp.float64,
+):
+    """Increment `it` of the chunk into the state and the chunk's history: every link turned by
+    scale times its turn (a non-finite turn never reaches the state), the increment's
+    clearance, corrections, links moved, margin and scale, and the run's totals."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    for k in range(n):
+        dk = scale * scratch.delta[sceneid, k]
+        if not wp.isfinite(dk):  # guard: a non-finite turn never reaches the state
+            dk = zero
+        state.angle[sceneid, k] = state.angle[sceneid, k] + dk
+        out.angle[sceneid, it, k] = state.angle[sceneid, k]
+    out.clearance[sceneid, it] = worst
+    out.corrections[sceneid, it] = corrections
+    out.moved[sceneid, it] = moved_links
+    out.margin[sceneid, it] = margin_used
+    out.scale[sceneid, it] = scale
+    state.least_clearance[sceneid] = wp.min(state.least_clearance[sceneid], worst)
+    state.total_corrections[sceneid] = state.total_corrections[sceneid] + wp.int64(corrections)
+    if scale < one:
+        state.total_scaled[sceneid] = state.total_scaled[sceneid] + 1
 
 
 @functools.cache

@@ -154,6 +154,293 @@ def _pairs_touch(sceneid: int, chk: Check, nself: int):
 
 
 @wp.func
+def _angle_from(
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    sceneid: int,
+    t: int,
+    k: int,
+):
+    """Link k's angle where increment t of the chunk starts: the state before the chunk, or
+    increment t - 1's."""
+    a0 = angle_before[sceneid, k]
+    if t > 0:
+        a0 = angle_chunk[sceneid, t - 1, k]
+    return a0
+
+
+@wp.func
+def _state_count(
+    sceneid: int,
+    chk: Check,
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    t: int,
+    n: int,
+):
+    """States that increment t is checked at: nsub, or, with a turn unit, nsub for every unit
+    (or part of one) of the increment's largest turn, so a longer step is checked as densely."""
+    zero = wp.float64(0.0)
+    nstate = chk.nsub
+    unit = chk.turn_unit[sceneid]
+    if unit > zero:
+        most = zero
+        for k in range(n):
+            a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+            most = wp.max(most, wp.abs(angle_chunk[sceneid, t, k] - a0))
+        units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
+        if units > wp.float64(1.0):
+            nstate = chk.nsub * int(units)
+    return nstate
+
+
+@wp.func
+def _start_motion(
+    sceneid: int,
+    chk: Check,
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    t: int,
+    n: int,
+    nstate: int,
+):
+    """Each link's direction at increment t's start (the last one's end state) and its turn per
+    state (chk.direction, chk.turn): the states between are reached by rotating by it (no sine
+    or cosine), the end state from its own angle."""
+    for k in range(n):
+        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+        if t == 0:
+            chk.direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
+        da = (angle_chunk[sceneid, t, k] - a0) / wp.float64(nstate)
+        chk.turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
+
+
+@wp.func
+def _near_edge(sceneid: int, chk: Check, lo: wp.vec2d, hi: wp.vec2d, size: wp.vec2d):
+    """What of the envelope and the walls the box lo .. hi may reach: NEAR_ENVELOPE where it
+    is not strictly inside the envelope, NEAR_WALL where a wall's box meets it."""
+    zero = wp.float64(0.0)
+    wall_start = chk.wall_start
+    wall_end = chk.wall_end
+    edge = int(0)
+    if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
+        edge = NEAR_ENVELOPE
+    for w in range(chk.nwall[sceneid]):
+        ws = wall_start[sceneid, w]
+        we = wall_end[sceneid, w]
+        if not (
+            wp.min(ws[0], we[0]) > hi[0]
+            or wp.max(ws[0], we[0]) < lo[0]
+            or wp.min(ws[1], we[1]) > hi[1]
+            or wp.max(ws[1], we[1]) < lo[1]
+        ):
+            edge = edge | NEAR_WALL
+    return edge
+
+
+@wp.func
+def _near_obstacles(sceneid: int, chk: Check, lo: wp.vec2d, hi: wp.vec2d):
+    """The obstacles whose bounding boxes meet the box lo .. hi, bit o for obstacle o
+    (MASK_ALL in a scene of more than MASK_BITS obstacles)."""
+    obstacle_center = chk.obstacle_center
+    obstacle_frame = chk.frame
+    nobs = chk.nobstacle[sceneid]
+    mask = int(0)
+    if nobs > MASK_BITS:
+        mask = MASK_ALL
+    else:
+        for o in range(nobs):
+            c = obstacle_center[sceneid, o]
+            e = obstacle_frame[sceneid, o]
+            if not (lo[0] > c[0] + e[2] or hi[0] < c[0] - e[2] or lo[1] > c[1] + e[3] or hi[1] < c[1] - e[3]):
+                mask = mask | (1 << o)
+    return mask
+
+
+@wp.func
+def _motion_reach(
+    sceneid: int,
+    chk: Check,
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    t: int,
+    n: int,
+    things: int,
+):
+    """What each link's motion over increment t may reach (chk.near_obstacle, chk.near_edge:
+    with `things`, else nothing) and its grown box (chk.box): over the increment, joint k + 1
+    moves at most R = sum_{i <= k} l_i |turn_i| from its start, so link k stays in its start's
+    bounding box grown by R (and a slack far above the rounding of the states). An obstacle
+    whose box misses that, a wall whose box misses it, an envelope it lies inside, a link
+    whose grown box misses it: no state of the increment can touch them, and their tests are
+    skipped (the verdicts are the tests' own). Returns the links up to the last one whose
+    motion may reach something."""
+    zero = wp.float64(0.0)
+    link_length = chk.link_length
+    size = chk.envelope_size[sceneid]
+    slack = wp.float64(1e-9) * (size[0] + size[1])
+    p = chk.base[sceneid]
+    sweep = zero
+    nnear = int(0)
+    for k in range(n):
+        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+        lk = link_length[sceneid, k]
+        sweep += lk * wp.abs(angle_chunk[sceneid, t, k] - a0)
+        slack += wp.float64(1e-9) * lk  # also >= the self-contact tolerance's share, 1e-9 l_k
+        q = p + lk * chk.direction[sceneid, k]
+        grow = sweep + slack
+        lo = wp.vec2d(wp.min(p[0], q[0]) - grow, wp.min(p[1], q[1]) - grow)
+        hi = wp.vec2d(wp.max(p[0], q[0]) + grow, wp.max(p[1], q[1]) + grow)
+        edge = int(0)
+        mask = int(0)
+        if things != 0:
+            edge = _near_edge(sceneid, chk, lo, hi, size)
+            mask = _near_obstacles(sceneid, chk, lo, hi)
+        chk.near_obstacle[sceneid, k] = mask
+        chk.near_edge[sceneid, k] = edge
+        if mask != 0 or edge != 0:
+            nnear = k + 1
+        chk.box[sceneid, k] = wp.vec4d(lo[0], lo[1], hi[0], hi[1])
+        p = q
+    return nnear
+
+
+@wp.func
+def _folds_along(
+    sceneid: int,
+    angle_before: wp.array2d(dtype=wp.float64),
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    t: int,
+    n: int,
+):
+    """Whether two neighbours fold over each other somewhere along increment t's straight
+    motion (`turn_folds`)."""
+    folded = int(0)
+    for k in range(n - 1):
+        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+        b0 = _angle_from(angle_before, angle_chunk, sceneid, t, k + 1)
+        if turn_folds(b0 - a0, angle_chunk[sceneid, t, k + 1] - angle_chunk[sceneid, t, k]):
+            folded = 1
+    return folded
+
+
+@wp.func
+def _box_union(a: wp.vec4d, b: wp.vec4d):
+    """The bounding box of two boxes (lo x, lo y, hi x, hi y)."""
+    return wp.vec4d(wp.min(a[0], b[0]), wp.min(a[1], b[1]), wp.max(a[2], b[2]), wp.max(a[3], b[3]))
+
+
+@wp.func
+def _boxes_miss(a: wp.vec4d, b: wp.vec4d):
+    """Whether two boxes (lo x, lo y, hi x, hi y) share no point."""
+    return a[0] > b[2] or b[0] > a[2] or a[1] > b[3] or b[1] > a[3]
+
+
+@wp.func
+def _pair_broad_phase(sceneid: int, chk: Check, n: int):
+    """Self-contact's broad phase over the grown boxes (chk.box): links in blocks of BLOCK along
+    the arm, each block's box the union of its links'; only the links of two blocks whose
+    boxes meet are paired (a long arm has few such blocks once it is not folded up), into
+    chk.pair_last (the last link j >= i + 2 whose box meets link i's, -1: none). Returns the
+    links up to the last one in such a pair."""
+    box = chk.box
+    block_box = chk.block_box
+    pair_last = chk.pair_last
+    nself = int(0)
+    nblock = (n + BLOCK - 1) // BLOCK
+    for blockid in range(nblock):
+        ubox = box[sceneid, blockid * BLOCK]
+        for k in range(blockid * BLOCK + 1, wp.min(blockid * BLOCK + BLOCK, n)):
+            ubox = _box_union(ubox, box[sceneid, k])
+        block_box[sceneid, blockid] = ubox
+    for i in range(n):
+        pair_last[sceneid, i] = -1
+    for blockid in range(nblock):
+        ub = block_box[sceneid, blockid]
+        for otherid in range(blockid, nblock):
+            if _boxes_miss(ub, block_box[sceneid, otherid]):
+                continue
+            for i in range(blockid * BLOCK, wp.min(blockid * BLOCK + BLOCK, n)):
+                bi = box[sceneid, i]
+                last = pair_last[sceneid, i]
+                for j in range(wp.max(i + 2, otherid * BLOCK), wp.min(otherid * BLOCK + BLOCK, n)):
+                    if not _boxes_miss(bi, box[sceneid, j]):
+                        last = j
+                pair_last[sceneid, i] = last
+                if last >= nself:
+                    nself = last + 1
+    return nself
+
+
+@wp.func
+def _link_hits_obstacle(sceneid: int, chk: Check, p: wp.vec2d, q: wp.vec2d, mask: int):
+    """Whether link pq meets a true ellipse among the obstacles of `mask` (`_near_obstacles`)."""
+    obstacle_center = chk.obstacle_center
+    obstacle_frame = chk.frame
+    lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
+    hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
+    bad = int(0)
+    for o in range(chk.nobstacle[sceneid]):
+        if mask != MASK_ALL and (mask & (1 << o)) == 0:
+            continue
+        c = obstacle_center[sceneid, o]
+        e = obstacle_frame[sceneid, o]
+        # A link whose bounding box misses the ellipse's misses the ellipse.
+        if lo[0] > c[0] + e[2] or hi[0] < c[0] - e[2] or lo[1] > c[1] + e[3] or hi[1] < c[1] - e[3]:
+            continue
+        if segment_hits_ellipse(p, q, c, chk.obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
+            bad = int(1)
+    return bad
+
+
+@wp.func
+def _state_touches(
+    sceneid: int,
+    chk: Check,
+    angle_chunk: wp.array3d(dtype=wp.float64),
+    t: int,
+    sub: int,
+    nstate: int,
+    nmove: int,
+):
+    """State `sub` (1 .. nstate) of increment t for links 0 .. nmove - 1: each link's direction
+    turned on by one state (the end state's from its own angle) into chk.direction, its joints
+    into chk.joint, and each link tested against what its motion may reach (the envelope,
+    obstacles, walls). Returns 1 where one touches."""
+    zero = wp.float64(0.0)
+    link_length = chk.link_length
+    direction = chk.direction
+    size = chk.envelope_size[sceneid]
+    p = chk.base[sceneid]
+    bad = int(0)
+    for k in range(nmove):
+        u = direction[sceneid, k]
+        if sub == nstate:
+            a = angle_chunk[sceneid, t, k]
+            u = wp.vec2d(wp.cos(a), wp.sin(a))
+        else:
+            r = chk.turn[sceneid, k]
+            u = wp.vec2d(u[0] * r[0] - u[1] * r[1], u[0] * r[1] + u[1] * r[0])
+        direction[sceneid, k] = u
+        q = p + link_length[sceneid, k] * u
+        chk.joint[sceneid, k + 1] = q
+        edge = chk.near_edge[sceneid, k]
+        mask = chk.near_obstacle[sceneid, k]
+        if (edge & NEAR_ENVELOPE) != 0:
+            if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
+                bad = int(1)
+        if mask != 0:
+            if _link_hits_obstacle(sceneid, chk, p, q, mask) != 0:
+                bad = int(1)
+        if (edge & NEAR_WALL) != 0:
+            for w in range(chk.nwall[sceneid]):
+                if segment_hits_segment(p, q, chk.wall_start[sceneid, w], chk.wall_end[sceneid, w]):
+                    bad = int(1)
+        p = q
+    return bad
+
+
+@wp.func
 def check_scene(
     sceneid: int,
     chk: Check,
@@ -168,29 +455,12 @@ def check_scene(
 ):
     """One scene's chunk of `count` increments (the kernel below, or the increment kernel
     right after the scene's increments, its states still in cache): obstacles, walls and the
-    envelope into collided_at_out, self-contact into chk.self_collided_at, each until found."""
-    base = chk.base
-    link_length = chk.link_length
-    nlink = chk.nlink
-    envelope_size = chk.envelope_size
-    obstacle_center = chk.obstacle_center
-    obstacle_radii = chk.obstacle_radii
-    obstacle_frame = chk.frame
-    nobstacle = chk.nobstacle
-    wall_start = chk.wall_start
-    wall_end = chk.wall_end
-    nwall = chk.nwall
-    nsub = chk.nsub
-    turn_unit = chk.turn_unit
-    direction = chk.direction
-    turn = chk.turn
-    near_obstacle = chk.near_obstacle
-    near_edge = chk.near_edge
+    envelope into collided_at_out, self-contact into chk.self_collided_at, each until found.
+    Each increment: its states (`_state_count`, `_start_motion`), what its motion may reach
+    (`_motion_reach`), self-contact's folds and broad phase (`_folds_along`,
+    `_pair_broad_phase`), then every state between and the end state (`_state_touches`,
+    `_pairs_touch`)."""
     self_collided_at = chk.self_collided_at
-    box = chk.box
-    pair_last = chk.pair_last
-    block_box = chk.block_box
-    joint = chk.joint
     # what is still looked for: obstacle contact (things), self-contact (links)
     things = int(0)
     if collided_at_out[sceneid] < 0:
@@ -200,197 +470,34 @@ def check_scene(
         links = 1
     if things == 0 and links == 0:
         return
-    n = int(nlink[sceneid])
-    size = envelope_size[sceneid]
-    zero = wp.float64(0.0)
-    unit = turn_unit[sceneid]
-    joint[sceneid, 0] = base[sceneid]
+    n = int(chk.nlink[sceneid])
+    chk.joint[sceneid, 0] = chk.base[sceneid]
     for t in range(count):
-        # States per increment: nsub, or, with a turn unit, nsub for every unit (or part of one)
-        # of the increment's largest turn, so a longer step is checked as densely.
-        nstate = nsub
-        if unit > zero:
-            most = zero
-            for k in range(n):
-                a0 = angle_before[sceneid, k]
-                if t > 0:
-                    a0 = angle_chunk[sceneid, t - 1, k]
-                most = wp.max(most, wp.abs(angle_chunk[sceneid, t, k] - a0))
-            units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
-            if units > wp.float64(1.0):
-                nstate = nsub * int(units)
-        # Each link's direction at the increment's start (the last one's end state) and its turn
-        # per state: the states between are reached by rotating by it (no sine or cosine), the
-        # end state from its own angle.
-        for k in range(n):
-            a0 = angle_before[sceneid, k]
-            if t > 0:
-                a0 = angle_chunk[sceneid, t - 1, k]
-            if t == 0:
-                direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
-            da = (angle_chunk[sceneid, t, k] - a0) / wp.float64(nstate)
-            turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
-        # What each link's motion may reach: over the increment, joint k + 1 moves at most
-        # R = sum_{i <= k} l_i |turn_i| from its start, so link k stays in its start's bounding
-        # box grown by R (and a slack far above the rounding of the states below). An obstacle
-        # whose box misses that, a wall whose box misses it, an envelope it lies inside, a link
-        # whose grown box misses it: no state of the increment can touch them, and their tests
-        # are skipped (the verdicts are the tests' own).
-        slack = wp.float64(1e-9) * (size[0] + size[1])
-        p = base[sceneid]
-        sweep = zero
-        nnear = int(0)  # links up to the last one whose motion may reach something
-        nobs = nobstacle[sceneid]
-        for k in range(n):
-            a0 = angle_before[sceneid, k]
-            if t > 0:
-                a0 = angle_chunk[sceneid, t - 1, k]
-            lk = link_length[sceneid, k]
-            sweep += lk * wp.abs(angle_chunk[sceneid, t, k] - a0)
-            slack += wp.float64(1e-9) * lk  # also >= the self-contact tolerance's share, 1e-9 l_k
-            q = p + lk * direction[sceneid, k]
-            grow = sweep + slack
-            lo = wp.vec2d(wp.min(p[0], q[0]) - grow, wp.min(p[1], q[1]) - grow)
-            hi = wp.vec2d(wp.max(p[0], q[0]) + grow, wp.max(p[1], q[1]) + grow)
-            edge = int(0)
-            mask = int(0)
-            if things != 0:
-                if lo[0] <= zero or hi[0] >= size[0] or lo[1] <= zero or hi[1] >= size[1]:
-                    edge = NEAR_ENVELOPE
-                for w in range(nwall[sceneid]):
-                    ws = wall_start[sceneid, w]
-                    we = wall_end[sceneid, w]
-                    if not (
-                        wp.min(ws[0], we[0]) > hi[0]
-                        or wp.max(ws[0], we[0]) < lo[0]
-                        or wp.min(ws[1], we[1]) > hi[1]
-                        or wp.max(ws[1], we[1]) < lo[1]
-                    ):
-                        edge = edge | NEAR_WALL
-                if nobs > MASK_BITS:
-                    mask = MASK_ALL
-                else:
-                    for o in range(nobs):
-                        c = obstacle_center[sceneid, o]
-                        e = obstacle_frame[sceneid, o]
-                        if not (
-                            lo[0] > c[0] + e[2]
-                            or hi[0] < c[0] - e[2]
-                            or lo[1] > c[1] + e[3]
-                            or hi[1] < c[1] - e[3]
-                        ):
-                            mask = mask | (1 << o)
-            near_obstacle[sceneid, k] = mask
-            near_edge[sceneid, k] = edge
-            if mask != 0 or edge != 0:
-                nnear = k + 1
-            box[sceneid, k] = wp.vec4d(lo[0], lo[1], hi[0], hi[1])
-            p = q
+        nstate = _state_count(sceneid, chk, angle_before, angle_chunk, t, n)
+        _start_motion(sceneid, chk, angle_before, angle_chunk, t, n, nstate)
+        nnear = _motion_reach(sceneid, chk, angle_before, angle_chunk, t, n, things)
         # Self-contact's broad phase: neighbours fold over each other somewhere along the
         # straight motion (decided here, for the whole increment), or the pairs of
         # non-neighbours whose grown boxes meet, tested at the states below.
         nself = int(0)  # links up to the last one in such a pair
         if links != 0:
-            folded = int(0)
-            for k in range(n - 1):
-                a0 = angle_before[sceneid, k]
-                b0 = angle_before[sceneid, k + 1]
-                if t > 0:
-                    a0 = angle_chunk[sceneid, t - 1, k]
-                    b0 = angle_chunk[sceneid, t - 1, k + 1]
-                if turn_folds(b0 - a0, angle_chunk[sceneid, t, k + 1] - angle_chunk[sceneid, t, k]):
-                    folded = 1
-            if folded != 0:
+            if _folds_along(sceneid, angle_before, angle_chunk, t, n) != 0:
                 if self_collided_at[sceneid] < 0:
                     self_collided_at[sceneid] = first_increment[sceneid] + t + 1
                 if chk.self_all == 0:
                     links = 0
             if links != 0:
-                # Links in blocks of BLOCK along the arm, each block's box the union of its
-                # links': only the links of two blocks whose boxes meet are paired (a long arm
-                # has few such blocks once it is not folded up).
-                nblock = (n + BLOCK - 1) // BLOCK
-                for blockid in range(nblock):
-                    ubox = box[sceneid, blockid * BLOCK]
-                    for k in range(blockid * BLOCK + 1, wp.min(blockid * BLOCK + BLOCK, n)):
-                        v = box[sceneid, k]
-                        ubox = wp.vec4d(
-                            wp.min(ubox[0], v[0]),
-                            wp.min(ubox[1], v[1]),
-                            wp.max(ubox[2], v[2]),
-                            wp.max(ubox[3], v[3]),
-                        )
-                    block_box[sceneid, blockid] = ubox
-                for i in range(n):
-                    pair_last[sceneid, i] = -1
-                for blockid in range(nblock):
-                    ub = block_box[sceneid, blockid]
-                    for otherid in range(blockid, nblock):
-                        uc = block_box[sceneid, otherid]
-                        if ub[0] > uc[2] or uc[0] > ub[2] or ub[1] > uc[3] or uc[1] > ub[3]:
-                            continue
-                        for i in range(blockid * BLOCK, wp.min(blockid * BLOCK + BLOCK, n)):
-                            bi = box[sceneid, i]
-                            last = pair_last[sceneid, i]
-                            for j in range(
-                                wp.max(i + 2, otherid * BLOCK), wp.min(otherid * BLOCK + BLOCK, n)
-                            ):
-                                bj = box[sceneid, j]
-                                if not (bi[0] > bj[2] or bj[0] > bi[2] or bi[1] > bj[3] or bj[1] > bi[3]):
-                                    last = j
-                            pair_last[sceneid, i] = last
-                            if last >= nself:
-                                nself = last + 1
+                nself = _pair_broad_phase(sceneid, chk, n)
         nmove = wp.max(nnear, nself)  # links whose states between are stepped
         # The links beyond the last that may reach something need no state between: the next
         # increment starts from their end state (every link's where nothing is within reach).
         for k in range(nmove, n):
             a = angle_chunk[sceneid, t, k]
-            direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
+            chk.direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
         for sub in range(1, nstate + 1):
             if nmove == 0:
                 break
-            p = base[sceneid]
-            bad = int(0)
-            for k in range(nmove):
-                u = direction[sceneid, k]
-                if sub == nstate:
-                    a = angle_chunk[sceneid, t, k]
-                    u = wp.vec2d(wp.cos(a), wp.sin(a))
-                else:
-                    r = turn[sceneid, k]
-                    u = wp.vec2d(u[0] * r[0] - u[1] * r[1], u[0] * r[1] + u[1] * r[0])
-                direction[sceneid, k] = u
-                q = p + link_length[sceneid, k] * u
-                joint[sceneid, k + 1] = q
-                edge = near_edge[sceneid, k]
-                mask = near_obstacle[sceneid, k]
-                if (edge & NEAR_ENVELOPE) != 0:
-                    if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
-                        bad = int(1)
-                if mask != 0:
-                    lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
-                    hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
-                    for o in range(nobs):
-                        if mask != MASK_ALL and (mask & (1 << o)) == 0:
-                            continue
-                        c = obstacle_center[sceneid, o]
-                        e = obstacle_frame[sceneid, o]
-                        # A link whose bounding box misses the ellipse's misses the ellipse.
-                        if (
-                            lo[0] > c[0] + e[2]
-                            or hi[0] < c[0] - e[2]
-                            or lo[1] > c[1] + e[3]
-                            or hi[1] < c[1] - e[3]
-                        ):
-                            continue
-                        if segment_hits_ellipse(p, q, c, obstacle_radii[sceneid, o], wp.vec2d(e[0], e[1])):
-                            bad = int(1)
-                if (edge & NEAR_WALL) != 0:
-                    for w in range(nwall[sceneid]):
-                        if segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
-                            bad = int(1)
-                p = q
+            bad = _state_touches(sceneid, chk, angle_chunk, t, sub, nstate, nmove)
             if bad != 0 and things != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
                 things = 0
