@@ -252,7 +252,7 @@ def turn_link(
 @wp.func
 def start_joints(model: Model, state: State, scratch: Scratch, sceneid: int, n: int, it: int):
     """The joints of the state at an increment's start, and no turn yet. scratch.direction[k] =
-    (cos, sin) of angle[k], computed on a chunk's first increment (it 0) and kept from the
+    (cos, sin) of angle[k], computed on a launch's first increment (it 0) and kept from the
     previous increment's end after it, is read wherever the angles are."""
     zero = wp.float64(0.0)
     angle = state.angle

@@ -1,5 +1,5 @@
 """Dynamic scheduling on the CPU: the threads of concurrent launches take work items from one
-shared counter, so two launch threads finish a chunk together however the items' costs vary.
+shared counter, so two launch threads finish their work together however the items' costs vary.
 
 Warp's own `wp.atomic_add` is a plain add on the CPU (a CPU launch runs its threads one after
 another on one core), which two launches running at once on two cores would race on; this is

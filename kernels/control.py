@@ -1,8 +1,9 @@
 """One increment of the paper's Fig. 8 loop, batched over scenes (paper §1.4, §2;
 docs/method.md, The controller).
 
-One Warp thread advances one scene by `nstep` increments; a host loop (manip/control.py)
-launches chunks of increments and turns the history into frames. This file is the increment's
+One Warp thread advances one scene by up to `nstep` increments a launch (the settings'
+`chunk`, Runtime.chunk); a host loop (manip/control.py) launches again until every run
+stops, and turns the history into frames. This file is the increment's
 top level; each step is a pass in a file of its own:
 
 1. the joints at the increment's start (kernels/chain.py);
@@ -15,8 +16,8 @@ top level; each step is a pass in a file of its own:
      slides along it (the moving pivot, §4.2);
 4. the safety net (kernels/net.py): conservative advancement on exact clearances, so no
    motion between two states can reach a true obstacle;
-5. the state, the chunk's history and the stop conditions (kernels/stop.py);
-6. the exact check of the scene's chunk (kernels/verify.py), right after its increments.
+5. the state, the launch's history and the stop conditions (kernels/stop.py);
+6. the exact check of the scene's increments (kernels/verify.py), right after them.
 
 The contact layer is compiled in (`wp.static`): a slide kernel holds none of the paper's
 code and a paper kernel none of the projection. Everything else an `Option` says is read at
@@ -85,9 +86,9 @@ def increment_kernel(scalar_name: str, layer: Contact):
         # State in / out, and scratch:
         state: State,
         scratch: Scratch,
-        # The exact check of the scene's chunk, right after it (kernels/verify.py check_scene):
+        # The exact check of the scene's increments, right after them (kernels/verify.py check_scene):
         check_state: Check,
-        # Out, per increment of this chunk:
+        # Out, per increment of this launch:
         out: Out,
     ):
         slot = take(wp.tid() + scene_offset, claims, nclaim)
@@ -101,9 +102,9 @@ def increment_kernel(scalar_name: str, layer: Contact):
         done = int(0)
         for it in range(nstep):
             if state.status[sceneid] != RUNNING:
-                break  # the host reads only the first out.done increments of a chunk
+                break  # the host reads only the first out.done increments of a launch
 
-            # 1. Joints at the start; each link's (cos, sin) computed once a chunk, then kept.
+            # 1. Joints at the start; each link's (cos, sin) computed once a launch, then kept.
             chain.start_joints(model, state, scratch, sceneid, n, it)
             corrections = int(0)
             pulled = int(0)
@@ -145,7 +146,7 @@ def increment_kernel(scalar_name: str, layer: Contact):
                 if bit(opt.disable, wp.static(int(DisableBit.NET))) == 0:
                     scale = net.advance(model, opt, state, scratch, sceneid, n, rch)
 
-            # 5. The state, the chunk's history, the stop conditions.
+            # 5. The state, the launch's history, the stop conditions.
             stop.record(
                 state, scratch, out, sceneid, n, it, scale, worst, corrections, moved_links, margin_used
             )
@@ -153,7 +154,7 @@ def increment_kernel(scalar_name: str, layer: Contact):
             done += 1
         out.done[sceneid] = done
 
-        # 6. The exact check of this scene's chunk.
+        # 6. The exact check of this scene's increments of this launch.
         check_scene(
             sceneid,
             check_state,

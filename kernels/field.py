@@ -508,7 +508,7 @@ def lane_vector(dtype: str):
 
 
 def split(count: int, nthread: int):
-    """Contiguous (start, count) chunks, one per thread."""
+    """Contiguous (start, count) ranges of count items, one per thread."""
     nthread = max(1, min(nthread, count))
     base, extra = divmod(count, nthread)
     start = 0

@@ -1,4 +1,4 @@
-"""After an increment: the state and the chunk's history (`record`), progress, and why a run
+"""After an increment: the state and the launch's history (`record`), progress, and why a run
 stops (docs/method.md, The controller).
 
 Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper in the field
@@ -36,7 +36,7 @@ def record(
     moved_links: int,
     margin_used: wp.float64,
 ):
-    """Increment `it` of the chunk into the state and the chunk's history: every link turned by
+    """Increment `it` of the launch into the state and the launch's history: every link turned by
     scale times its turn (a non-finite turn never reaches the state), the increment's
     clearance, corrections, links moved, margin and scale, and the run's totals."""
     zero = wp.float64(0.0)

@@ -144,7 +144,7 @@ class Runtime:
     """How a run is computed; no result depends on it."""
 
     chunk: int = 256
-    """increments per launch"""
+    """increments per launch of the increment kernel (its `nstep`; the settings' `chunk`)"""
     threads: int | None = None
     """CPU launch threads (None: one a core)"""
     substeps: int = 4
@@ -206,7 +206,7 @@ class Model:
 
 @wp.struct
 class State:
-    """Each scene's run so far (nscene, ...), kept from chunk to chunk."""
+    """Each scene's run so far (nscene, ...), kept from launch to launch."""
 
     angle: wp.array2d(dtype=wp.float64)  # absolute link angles [rad]
     status: wp.array(dtype=wp.int32)
@@ -221,8 +221,8 @@ class State:
     total_scaled: wp.array(dtype=wp.int32)  # the run's increments the net scaled down so far
     tip_path: wp.array2d(dtype=wp.vec2d)  # follow: the tip's past path, a ring of NPATH
     tip_count: wp.array(dtype=wp.int32)
-    angle_before: wp.array2d(dtype=wp.float64)  # the angles at the chunk's start
-    increments_before: wp.array(dtype=wp.int32)  # the increments at the chunk's start
+    angle_before: wp.array2d(dtype=wp.float64)  # the angles at the launch's start
+    increments_before: wp.array(dtype=wp.int32)  # the increments at the launch's start
     collided_at: wp.array(dtype=wp.int32)  # the first touching increment, -1
 
 
@@ -254,7 +254,7 @@ class Scratch:
 
 @wp.struct
 class Out:
-    """Per increment of a chunk, each scene's contiguous (nscene, nstep, ...)."""
+    """Per increment of a launch, each scene's contiguous (nscene, nstep, ...)."""
 
     angle: wp.array3d(dtype=wp.float64)
     clearance: wp.array2d(dtype=wp.float64)
@@ -262,7 +262,7 @@ class Out:
     scale: wp.array2d(dtype=wp.float64)
     moved: wp.array2d(dtype=wp.int32)
     margin: wp.array2d(dtype=wp.float64)
-    done: wp.array(dtype=wp.int32)  # increments done in the chunk (nscene,)
+    done: wp.array(dtype=wp.int32)  # increments done in the launch (nscene,)
 
 
 @wp.func

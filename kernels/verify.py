@@ -1,9 +1,10 @@
 """The exact collision verifier, batched over scenes: a code path apart from the controller.
 
 A run's `collided` flag comes from here, never from the field or the margin logic. For every
-increment of a chunk it tests the state and `nsub - 1` states in between (absolute angles
-interpolated linearly, the motion model of a run record: each link's direction turned by equal
-steps from the last state, the end state from its own angle) for: any link meeting a true
+increment of a launch (the increments one launch of the controller ran, `nstep` at most) it
+tests the state and `nsub - 1` states in between (absolute angles interpolated linearly, the
+motion model of a run record: each link's direction turned by equal steps from the last
+state, the end state from its own angle) for: any link meeting a true
 ellipse (segment against the unit disk in the ellipse's own frame: exact at every
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
@@ -13,11 +14,11 @@ states, for every pair of non-neighbours whose boxes grown by their motion bound
 neighbours whose turn passes an odd multiple of pi (folded onto each other: a collinear overlap)
 anywhere along the increment's straight motion, not only at its states. It is reported
 (`self_collided_at`), never acted on, and changes no obstacle verdict; `check_start` tests a
-run's start, which the chunks' check never sees.
+run's start, which the launches' checks never see.
 It shares no geometry with the controller (kernels/geometry.py) on purpose; its two exact tests are the field
 rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
-`check_scene` is the whole check of one scene's chunk: the `_verify` kernel runs it for a
-batch, and the increment kernel calls it (this code, unchanged) right after each scene's
+`check_scene` is the whole check of one scene's increments of a launch: the `_verify` kernel
+runs it for a batch, and the increment kernel calls it (this code, unchanged) right after each scene's
 increments, while their states are in cache. `Check` holds what it reads besides the motion.
 """
 
@@ -156,16 +157,16 @@ def _pairs_touch(sceneid: int, chk: Check, nself: int):
 @wp.func
 def _angle_from(
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     sceneid: int,
     t: int,
     k: int,
 ):
-    """Link k's angle where increment t of the chunk starts: the state before the chunk, or
+    """Link k's angle where increment t of the launch starts: the state before the launch, or
     increment t - 1's."""
     a0 = angle_before[sceneid, k]
     if t > 0:
-        a0 = angle_chunk[sceneid, t - 1, k]
+        a0 = angle_steps[sceneid, t - 1, k]
     return a0
 
 
@@ -174,7 +175,7 @@ def _state_count(
     sceneid: int,
     chk: Check,
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     t: int,
     n: int,
 ):
@@ -186,8 +187,8 @@ def _state_count(
     if unit > zero:
         most = zero
         for k in range(n):
-            a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
-            most = wp.max(most, wp.abs(angle_chunk[sceneid, t, k] - a0))
+            a0 = _angle_from(angle_before, angle_steps, sceneid, t, k)
+            most = wp.max(most, wp.abs(angle_steps[sceneid, t, k] - a0))
         units = wp.min(wp.ceil(most / unit), wp.float64(1024.0))  # bounded
         if units > wp.float64(1.0):
             nstate = chk.nsub * int(units)
@@ -199,7 +200,7 @@ def _start_motion(
     sceneid: int,
     chk: Check,
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     t: int,
     n: int,
     nstate: int,
@@ -208,10 +209,10 @@ def _start_motion(
     state (chk.direction, chk.turn): the states between are reached by rotating by it (no sine
     or cosine), the end state from its own angle."""
     for k in range(n):
-        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+        a0 = _angle_from(angle_before, angle_steps, sceneid, t, k)
         if t == 0:
             chk.direction[sceneid, k] = wp.vec2d(wp.cos(a0), wp.sin(a0))
-        da = (angle_chunk[sceneid, t, k] - a0) / wp.float64(nstate)
+        da = (angle_steps[sceneid, t, k] - a0) / wp.float64(nstate)
         chk.turn[sceneid, k] = wp.vec2d(wp.cos(da), wp.sin(da))
 
 
@@ -262,7 +263,7 @@ def _motion_reach(
     sceneid: int,
     chk: Check,
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     t: int,
     n: int,
     things: int,
@@ -283,9 +284,9 @@ def _motion_reach(
     sweep = zero
     nnear = int(0)
     for k in range(n):
-        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
+        a0 = _angle_from(angle_before, angle_steps, sceneid, t, k)
         lk = link_length[sceneid, k]
-        sweep += lk * wp.abs(angle_chunk[sceneid, t, k] - a0)
+        sweep += lk * wp.abs(angle_steps[sceneid, t, k] - a0)
         slack += wp.float64(1e-9) * lk  # also >= the self-contact tolerance's share, 1e-9 l_k
         q = p + lk * chk.direction[sceneid, k]
         grow = sweep + slack
@@ -309,7 +310,7 @@ def _motion_reach(
 def _folds_along(
     sceneid: int,
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     t: int,
     n: int,
 ):
@@ -317,9 +318,9 @@ def _folds_along(
     motion (`turn_folds`)."""
     folded = int(0)
     for k in range(n - 1):
-        a0 = _angle_from(angle_before, angle_chunk, sceneid, t, k)
-        b0 = _angle_from(angle_before, angle_chunk, sceneid, t, k + 1)
-        if turn_folds(b0 - a0, angle_chunk[sceneid, t, k + 1] - angle_chunk[sceneid, t, k]):
+        a0 = _angle_from(angle_before, angle_steps, sceneid, t, k)
+        b0 = _angle_from(angle_before, angle_steps, sceneid, t, k + 1)
+        if turn_folds(b0 - a0, angle_steps[sceneid, t, k + 1] - angle_steps[sceneid, t, k]):
             folded = 1
     return folded
 
@@ -397,7 +398,7 @@ def _link_hits_obstacle(sceneid: int, chk: Check, p: wp.vec2d, q: wp.vec2d, mask
 def _state_touches(
     sceneid: int,
     chk: Check,
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     t: int,
     sub: int,
     nstate: int,
@@ -416,7 +417,7 @@ def _state_touches(
     for k in range(nmove):
         u = direction[sceneid, k]
         if sub == nstate:
-            a = angle_chunk[sceneid, t, k]
+            a = angle_steps[sceneid, t, k]
             u = wp.vec2d(wp.cos(a), wp.sin(a))
         else:
             r = chk.turn[sceneid, k]
@@ -444,16 +445,16 @@ def _state_touches(
 def check_scene(
     sceneid: int,
     chk: Check,
-    # Motion in: the state before the chunk, the chunk's states (nscene, nstep, nlink_max), how
-    # many are real:
+    # Motion in: the state before the launch, the states after each of its increments (nscene,
+    # nstep, nlink_max), how many are real:
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     count: int,
     first_increment: wp.array(dtype=wp.int32),
     # Out (nscene,): the first increment whose motion touched, -1 while none
     collided_at_out: wp.array(dtype=wp.int32),
 ):
-    """One scene's chunk of `count` increments (the kernel below, or the increment kernel
+    """One scene's `count` increments of a launch (the kernel below, or the increment kernel
     right after the scene's increments, its states still in cache): obstacles, walls and the
     envelope into collided_at_out, self-contact into chk.self_collided_at, each until found.
     Each increment: its states (`_state_count`, `_start_motion`), what its motion may reach
@@ -473,15 +474,15 @@ def check_scene(
     n = int(chk.nlink[sceneid])
     chk.joint[sceneid, 0] = chk.base[sceneid]
     for t in range(count):
-        nstate = _state_count(sceneid, chk, angle_before, angle_chunk, t, n)
-        _start_motion(sceneid, chk, angle_before, angle_chunk, t, n, nstate)
-        nnear = _motion_reach(sceneid, chk, angle_before, angle_chunk, t, n, things)
+        nstate = _state_count(sceneid, chk, angle_before, angle_steps, t, n)
+        _start_motion(sceneid, chk, angle_before, angle_steps, t, n, nstate)
+        nnear = _motion_reach(sceneid, chk, angle_before, angle_steps, t, n, things)
         # Self-contact's broad phase: neighbours fold over each other somewhere along the
         # straight motion (decided here, for the whole increment), or the pairs of
         # non-neighbours whose grown boxes meet, tested at the states below.
         nself = int(0)  # links up to the last one in such a pair
         if links != 0:
-            if _folds_along(sceneid, angle_before, angle_chunk, t, n) != 0:
+            if _folds_along(sceneid, angle_before, angle_steps, t, n) != 0:
                 if self_collided_at[sceneid] < 0:
                     self_collided_at[sceneid] = first_increment[sceneid] + t + 1
                 if chk.self_all == 0:
@@ -492,12 +493,12 @@ def check_scene(
         # The links beyond the last that may reach something need no state between: the next
         # increment starts from their end state (every link's where nothing is within reach).
         for k in range(nmove, n):
-            a = angle_chunk[sceneid, t, k]
+            a = angle_steps[sceneid, t, k]
             chk.direction[sceneid, k] = wp.vec2d(wp.cos(a), wp.sin(a))
         for sub in range(1, nstate + 1):
             if nmove == 0:
                 break
-            bad = _state_touches(sceneid, chk, angle_chunk, t, sub, nstate, nmove)
+            bad = _state_touches(sceneid, chk, angle_steps, t, sub, nstate, nmove)
             if bad != 0 and things != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
                 things = 0
@@ -517,7 +518,7 @@ def check_scene(
 def _verify(
     chk: Check,
     angle_before: wp.array2d(dtype=wp.float64),
-    angle_chunk: wp.array3d(dtype=wp.float64),
+    angle_steps: wp.array3d(dtype=wp.float64),
     count: wp.array(dtype=wp.int32),
     first_increment: wp.array(dtype=wp.int32),
     scene_offset: int,
@@ -525,7 +526,7 @@ def _verify(
     collided_at_out: wp.array(dtype=wp.int32),
 ):
     sceneid = int(order[wp.tid() + scene_offset])
-    check_scene(sceneid, chk, angle_before, angle_chunk, count[sceneid], first_increment, collided_at_out)
+    check_scene(sceneid, chk, angle_before, angle_steps, count[sceneid], first_increment, collided_at_out)
 
 
 @wp.kernel
@@ -583,7 +584,7 @@ def obstacle_frames(batch) -> wp.array:
 
 def check_state(batch, nsub: int, frame=None, turn_unit=None) -> Check:
     """The check's inputs and scratch for a batch (`Check`), made once by a caller that checks
-    chunk after chunk. frame: `obstacle_frames(batch)` (None: computed here). turn_unit (nscene,)
+    launch after launch. frame: `obstacle_frames(batch)` (None: computed here). turn_unit (nscene,)
     [rad] or None: where given, an increment whose largest turn is u units is checked at
     nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
     d = batch.device
@@ -617,15 +618,15 @@ def check_state(batch, nsub: int, frame=None, turn_unit=None) -> Check:
 
 def check_start(chk: Check, angle: wp.array) -> None:
     """Self-contact of each scene's state `angle` (nscene, nlink_max) [rad], a run's start:
-    chk.self_collided_at is set to 0 where two of its links touch (the chunks' check tests the
-    states after a chunk's first)."""
+    chk.self_collided_at is set to 0 where two of its links touch (the launches' checks test the
+    states after a launch's first)."""
     wp.launch(_check_start, dim=angle.shape[0], inputs=[chk, angle], device=chk.base.device)
 
 
 def verify(
     chk: Check,
     angle_before,
-    angle_chunk,
+    angle_steps,
     count,
     first_increment,
     collided_at_out,
@@ -635,7 +636,7 @@ def verify(
 ):
     """Check the scenes order[start : start + nscene] (order None: scenes start .. start +
     nscene - 1) of the batch `chk` was made for (`check_state`); updates collided_at_out in
-    place, and chk.self_collided_at. angle_chunk: (nscene, nstep, nlink_max), each scene's
+    place, and chk.self_collided_at. angle_steps: (nscene, nstep, nlink_max), each scene's
     states contiguous, as the increment writes them."""
     device = chk.base.device
     if order is None:
@@ -646,7 +647,7 @@ def verify(
         inputs=[
             chk,
             angle_before,
-            angle_chunk,
+            angle_steps,
             count,
             first_increment,
             start,
@@ -738,7 +739,7 @@ def _verify_moving(
     rail_tol: wp.float64,
     has_rail: int,
     nsub: int,
-    first: int,  # thread 0 checks state index first * nsub (a chunk's offset)
+    first: int,  # thread 0 checks state index first * nsub (a launch's offset)
     joint: wp.array2d(dtype=wp.vec2d),  # scratch (threads, nlink + 1)
     touched_out: wp.array(dtype=wp.int32),  # (threads,) 1: obstacle, wall or envelope
     self_out: wp.array(dtype=wp.int32),  # (threads,) 1: two links touch
