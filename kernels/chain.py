@@ -21,7 +21,7 @@ from manip.kernels.geometry import (
     segment_segment_clearance,
     wrap_turn,
 )
-from manip.kernels.types import Model, Scratch, State
+from manip.kernels.types import CONTACT_FOLD, Model, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -36,6 +36,24 @@ FOLD_LIMIT = 0.05
 
 FOLD_TURN = wp.constant(wp.float64(3.141592653589793 - FOLD_LIMIT))
 """the largest turn between neighbours under self-contact, pi - FOLD_LIMIT [rad]"""
+
+
+@wp.func
+def keep_contact(
+    scratch: Scratch,
+    sceneid: int,
+    ncontact: int,
+    k: int,
+    place: wp.float64,
+    normal_x: wp.float64,
+    normal_y: wp.float64,
+    clearance: wp.float64,
+):
+    """A soft contact on link k, kept as contact `ncontact`: its place along the link, normal
+    and clearance. Returns the contacts now."""
+    scratch.contact_link[sceneid, ncontact] = k
+    scratch.contact_geom[sceneid, ncontact] = wp.vec4d(place, normal_x, normal_y, clearance)
+    return ncontact + 1
 
 
 @wp.func
@@ -74,8 +92,6 @@ def chain_clearance(
     direction = scratch.direction
     joint_out = scratch.joint
     link_clearance_out = scratch.link_clearance
-    contact_link_out = scratch.contact_link
-    contact_geom_out = scratch.contact_geom
     zero = wp.float64(0.0)
     size = envelope_size[sceneid]
     nobs = int(nobstacle[sceneid])
@@ -113,16 +129,12 @@ def chain_clearance(
             cl = segment_ellipse_clearance_cs(pk, qk, c, r, cs, sn)
             best = wp.min(best, cl[0])
             if cl[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
         for wid in range(nw):
             cl = segment_segment_clearance(pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid])
             best = wp.min(best, cl[0])
             if cl[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(cl[1] * lk, cl[2], cl[3], cl[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
         for e in range(2):
             if k == 0 and e == 0:
                 # The base never moves, and the envelope is a convex set: link 0 stays inside
@@ -136,9 +148,7 @@ def chain_clearance(
             ce = envelope_clearance(pe, size)
             best = wp.min(best, ce[0])
             if e == 1 and ce[0] < band and ncontact < NCONTACT_MAX:
-                contact_link_out[sceneid, ncontact] = k
-                contact_geom_out[sceneid, ncontact] = wp.vec4d(se, ce[1], ce[2], ce[0])
-                ncontact += 1
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, se, ce[1], ce[2], ce[0])
         link_clearance_out[sceneid, k] = best
     return ncontact
 
@@ -163,7 +173,7 @@ def pair_contacts(
     band1 max(l_a, l_b) (on link b: place along b, normal from a to b, distance; the other:
     (a, place along a)); and one for each neighbour pair whose turn is within fold_band of
     pi - FOLD_LIMIT (on link j, the pair j - 1, j: (sign of the turn, 0, 0, room in radians),
-    other (-2, 0)). A pair already touching (distance 0) is the verifier's to report: it
+    other (CONTACT_FOLD, 0)). A pair already touching (distance 0) is the verifier's to report: it
     makes no contact and takes no room. Returns (contacts so far, smallest pair distance)."""
     link_length = model.link_length
     joint = scratch.joint
@@ -213,7 +223,7 @@ def pair_contacts(
                 sgn = wp.float64(-1.0)
             contact_link_out[sceneid, nc] = j
             contact_geom_out[sceneid, nc] = wp.vec4d(sgn, zero, zero, room)
-            contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(-2.0), zero)
+            contact_other_out[sceneid, nc] = wp.vec2d(wp.float64(CONTACT_FOLD), zero)
             nc += 1
     return wp.vec2d(wp.float64(nc), worst)
 
@@ -242,7 +252,7 @@ def turn_link(
 @wp.func
 def start_joints(model: Model, state: State, scratch: Scratch, sceneid: int, n: int, it: int):
     """The joints of the state at an increment's start, and no turn yet. scratch.direction[k] =
-    (cos, sin) of angle[k], computed on a chunk's first increment (it 0) and kept from the
+    (cos, sin) of angle[k], computed on a launch's first increment (it 0) and kept from the
     previous increment's end after it, is read wherever the angles are."""
     zero = wp.float64(0.0)
     angle = state.angle

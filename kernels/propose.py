@@ -21,7 +21,7 @@ import warp as wp
 from manip.kernels import MODULE_OPTIONS
 from manip.kernels import field as field_kernels
 from manip.kernels.geometry import BIG
-from manip.kernels.types import Model, OptionData, Scratch, State
+from manip.kernels.types import Model, OptionData, Proposal, Scratch, State
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -203,9 +203,7 @@ def field_funcs(scalar_name: str):
     eq 6's torque."""
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
 
-    bilinear = field_kernels._relax_kernels(scalar_name).bilinear
-
-    bilinear = field_kernels._relax_kernels(scalar_name).bilinear
+    bilinear = field_kernels.relax_kernels(scalar_name).bilinear
 
     @wp.func
     def descent(
@@ -284,7 +282,35 @@ def field_funcs(scalar_name: str):
             tau += (u[0] * g[1] - u[1] * g[0]) * f
         return tau
 
-    return SimpleNamespace(descent=descent, log_gradient=log_gradient, route_depth=route_depth, torque=torque)
+    @wp.func
+    def settle_turn(
+        phi: wp.array4d(dtype=scalar),
+        groupid: int,
+        lane: int,
+        h: wp.float64,
+        shape: wp.vec2i,
+        p: wp.vec2d,
+        u: wp.vec2d,
+        length: wp.float64,
+        ncontrol: int,
+        dk: wp.float64,
+    ):
+        """Settling one link (eq 6): its turn dk in the sense of tau (`torque` of the link from p
+        along u), 0 where |tau| <= 1e-12. Returns (the turn, 1 where it turns else 0)."""
+        tau = torque(phi, groupid, lane, h, shape, p, u, length, ncontrol)
+        if tau > wp.float64(1e-12):
+            return dk, int(1)
+        if tau < wp.float64(-1e-12):
+            return -dk, int(1)
+        return wp.float64(0.0), int(0)
+
+    return SimpleNamespace(
+        descent=descent,
+        log_gradient=log_gradient,
+        route_depth=route_depth,
+        torque=torque,
+        settle_turn=settle_turn,
+    )
 
 
 @functools.cache
@@ -293,7 +319,7 @@ def proposal_funcs(scalar_name: str):
     scalar = {"float64": wp.float64, "float32": wp.float32}[scalar_name]
     f = field_funcs(scalar_name)
     log_gradient = f.log_gradient
-    torque = f.torque
+    settle_turn = f.settle_turn
 
     @wp.func
     def descent_step(
@@ -331,11 +357,11 @@ def proposal_funcs(scalar_name: str):
         # route distance in nats) plus tip_weight U(tip), over every absolute angle,
         # scaled so the largest turn is d_theta.
         # dE/dtheta_j = l_j u_j^perp . (sum of forces on links after j) + torque on j
-        # Follow (proposal 2) adds follow_weight sum_j |p_j - q_j|^2 / (2 l_j^2): each
+        # Follow (Proposal.FOLLOW) adds follow_weight sum_j |p_j - q_j|^2 / (2 l_j^2): each
         # joint pulled toward the tip's own past path, at chord l_j behind the next
         # joint's place on it (follow-the-leader, as snake-arm controllers do).
         ntarget = int(0)
-        if proposal == 2:
+        if proposal == wp.static(int(Proposal.FOLLOW)):
             ntarget = follow_targets(model, state, scratch, sceneid, n)
         fsum = wp.vec2d(zero, zero)
         ffol = wp.vec2d(zero, zero)
@@ -382,8 +408,8 @@ def proposal_funcs(scalar_name: str):
         nlane: int,
     ):
         """Settling as a slide proposal (Proposal.SETTLE, eq 6): each link d_theta in the sense of
-        tau, proximal first, each from where the ones before put it. Returns 1 where any turns."""
-        zero = wp.float64(0.0)
+        tau (`settle_turn`), proximal first, each from where the ones before put it. Returns 1
+        where any turns."""
         groupid = sceneid // nlane
         lane = sceneid % nlane
         h = model.grid_spacing[sceneid]
@@ -402,17 +428,41 @@ def proposal_funcs(scalar_name: str):
             a = angle[sceneid, k]
             lk = link_length[sceneid, k]
             u = direction[sceneid, k]
-            tau = torque(phi, groupid, lane, h, shape, pk, u, lk, ncontrol)
-            dk = zero
-            if tau > wp.float64(1e-12):
-                dk = dtheta
-                pulled = 1
-            elif tau < wp.float64(-1e-12):
-                dk = -dtheta
+            dk, turned = settle_turn(phi, groupid, lane, h, shape, pk, u, lk, ncontrol, dtheta)
+            if turned == 1:
                 pulled = 1
             delta[sceneid, k] = dk
             a2 = a + dk
             pk = pk + lk * wp.vec2d(wp.cos(a2), wp.sin(a2))
         return pulled
 
-    return SimpleNamespace(descent_step=descent_step, settle_step=settle_step)
+    @wp.func
+    def slide_step(
+        model: Model,
+        opt: OptionData,
+        state: State,
+        scratch: Scratch,
+        sceneid: int,
+        n: int,
+        phi: wp.array4d(dtype=scalar),
+        nlane: int,
+        tip: wp.vec2d,
+        approach: bool,
+        shaking: int,
+        window: int,
+    ):
+        """A slide increment's proposal: the final approach within its radius, the shake while
+        shaking, else descent (Proposal.DESCENT, FOLLOW) or settling (Proposal.SETTLE). Returns
+        1 where the arm is pulled (the final approach: 0)."""
+        pulled = int(0)
+        if approach:
+            approach_step(model, scratch, sceneid, n, tip)
+        elif shaking == 1:
+            pulled = shake_step(model, opt, state, scratch, sceneid, n, window)
+        elif opt.proposal >= wp.static(int(Proposal.DESCENT)):
+            pulled = descent_step(model, opt, state, scratch, sceneid, n, phi, nlane)
+        else:
+            pulled = settle_step(model, opt, state, scratch, sceneid, n, phi, nlane)
+        return pulled
+
+    return SimpleNamespace(descent_step=descent_step, settle_step=settle_step, slide_step=slide_step)

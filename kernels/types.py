@@ -15,7 +15,7 @@ import dataclasses
 import enum
 
 import warp as wp
-from manip.kernels import MODULE_OPTIONS
+from manip.kernels import MASK_BITS, MODULE_OPTIONS
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -144,7 +144,7 @@ class Runtime:
     """How a run is computed; no result depends on it."""
 
     chunk: int = 256
-    """increments per launch"""
+    """increments per launch of the increment kernel (its `nstep`; the settings' `chunk`)"""
     threads: int | None = None
     """CPU launch threads (None: one a core)"""
     substeps: int = 4
@@ -206,7 +206,7 @@ class Model:
 
 @wp.struct
 class State:
-    """Each scene's run so far (nscene, ...), kept from chunk to chunk."""
+    """Each scene's run so far (nscene, ...), kept from launch to launch."""
 
     angle: wp.array2d(dtype=wp.float64)  # absolute link angles [rad]
     status: wp.array(dtype=wp.int32)
@@ -221,9 +221,17 @@ class State:
     total_scaled: wp.array(dtype=wp.int32)  # the run's increments the net scaled down so far
     tip_path: wp.array2d(dtype=wp.vec2d)  # follow: the tip's past path, a ring of NPATH
     tip_count: wp.array(dtype=wp.int32)
-    angle_before: wp.array2d(dtype=wp.float64)  # the angles at the chunk's start
-    increments_before: wp.array(dtype=wp.int32)  # the increments at the chunk's start
+    angle_before: wp.array2d(dtype=wp.float64)  # the angles at the launch's start
+    increments_before: wp.array(dtype=wp.int32)  # the increments at the launch's start
     collided_at: wp.array(dtype=wp.int32)  # the first touching increment, -1
+
+
+CONTACT_SCENE = wp.constant(-1)
+"""A soft contact's kind (Scratch.contact_other[0]) where its other side is the scene: an
+obstacle, a wall or the envelope (a kind k >= 0: link k of the arm)."""
+CONTACT_FOLD = wp.constant(-2)
+"""A soft contact's kind where it is a fold: link j and its neighbour j - 1 near folded onto
+each other."""
 
 
 @wp.struct
@@ -237,7 +245,7 @@ class Scratch:
     clearance_t: wp.array2d(dtype=wp.float64)  # the net: the t each link_clearance is exact at
     contact_link: wp.array2d(dtype=wp.int32)
     contact_geom: wp.array2d(dtype=wp.vec4d)  # (place along the link, normal, clearance)
-    contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (other link or -2 fold, place)
+    contact_other: wp.array2d(dtype=wp.vec2d)  # self-contact: (kind: other link, CONTACT_*; place)
     pair_dist: wp.array2d(dtype=wp.float64)  # self-contact: pair (a, b) at [a n + b]
     pair_t: wp.array2d(dtype=wp.float64)  # self-contact: the t each pair_dist is exact at
     pair_cand: wp.array2d(dtype=wp.vec2d)  # self-contact: (pair, its rel) that may limit a step
@@ -246,7 +254,7 @@ class Scratch:
 
 @wp.struct
 class Out:
-    """Per increment of a chunk, each scene's contiguous (nscene, nstep, ...)."""
+    """Per increment of a launch, each scene's contiguous (nscene, nstep, ...)."""
 
     angle: wp.array3d(dtype=wp.float64)
     clearance: wp.array2d(dtype=wp.float64)
@@ -254,7 +262,7 @@ class Out:
     scale: wp.array2d(dtype=wp.float64)
     moved: wp.array2d(dtype=wp.int32)
     margin: wp.array2d(dtype=wp.float64)
-    done: wp.array(dtype=wp.int32)  # increments done in the chunk (nscene,)
+    done: wp.array(dtype=wp.int32)  # increments done in the launch (nscene,)
 
 
 @wp.func
@@ -263,3 +271,10 @@ def bit(flags: int, mask: int):
     if (flags & mask) != 0:
         return int(1)
     return int(0)
+
+
+@wp.func
+def link_bit(k: int):
+    """Link k's bit in a mask of links (Out.moved): bit k, and bit MASK_BITS for every link from
+    MASK_BITS on."""
+    return 1 << wp.min(k, MASK_BITS)
