@@ -85,3 +85,12 @@ def test_no_reference_to_a_file_outside_the_repository():
         if pattern.search(line) and f.name != Path(__file__).name
     ]  # fmt: skip
     assert not hits, hits
+
+
+def test_kernels_import_nothing_from_the_host_side():
+    """kernels/ is Warp only: it imports manip.kernels.* and never manip's host modules."""
+    modules = _modules()
+    graph = _imports(modules)
+    host = {name for name in modules if not name.startswith("manip.kernels")}
+    bad = {k: sorted(v & host) for k, v in graph.items() if k.startswith("manip.kernels") and v & host}
+    assert not bad, bad
