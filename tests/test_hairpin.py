@@ -107,6 +107,7 @@ def test_default_method_reaches_from_the_left_zigzag():
     assert result.reached and not result.collided
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("link_length", [52.5, 65.0])
 def test_default_method_turns_backward_links_round_from_a_retracted_start(link_length):
     """Links of 52.5 and 65 at width 50 (above the left zigzag's 50, below the turn-round bound

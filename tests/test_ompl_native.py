@@ -20,6 +20,8 @@ _spec.loader.exec_module(compare)
 if compare.missing():
     pytest.skip(f"native OMPL comparison: {compare.missing()}", allow_module_level=True)
 
+pytestmark = pytest.mark.slow  # a C++ build and a few thousand states a scene
+
 
 @pytest.fixture(scope="module")
 def binary():
