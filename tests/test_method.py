@@ -104,7 +104,8 @@ def test_ending_beaten_variant_runs_changes_no_pick():
     """The variants stage ends a run once another run of its scene has reached cleanly (in its
     batch, or before it in fewer increments): each scene's pick is the same as with every run
     going on to its own end."""
-    from manip.method import VARIANT_FIELDS, _pick, run_variants
+    from manip.method import VARIANT_FIELDS
+    from manip.stages import _pick, run_variants
 
     scenes = [load_scene(packaged_scene_path("example2"))] + [
         random_scene(s, start="across") for s in (137, 155)

@@ -10,9 +10,10 @@ import pytest
 from manip import geometry
 from manip.control import frames_of
 from manip.field import FieldSettings
-from manip.method import plan_scene, preset, preset_control, solve
+from manip.method import preset, preset_control, solve
 from manip.plan import PlanSettings, grown, route_field, tube
 from manip.scene import load_scene, packaged_scene_path
+from manip.stages import plan_scene
 
 
 def test_tube_holds_exactly_the_nodes_farther_than_the_width():
@@ -172,7 +173,8 @@ def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     run goes on to its own end."""
     import manip.method as method
     from manip.generate import random_scene
-    from manip.method import PERSIST, plan_scenes
+    from manip.method import PERSIST
+    from manip.stages import plan_scenes
 
     scenes = [random_scene(s, start="across") for s in (423, 592, 440)]
     settings = PlanSettings()

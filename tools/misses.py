@@ -5,7 +5,7 @@
 
 Each candidate runs on every given seed, in the scene's own field and in the variants stage's
 roomiest field (obstacles grown by 2 m_max, twice the grid, converged), through
-`manip.method.run_variants` (the exact verifier and the safety net as in every run). Prints,
+`manip.stages.run_variants` (the exact verifier and the safety net as in every run). Prints,
 per candidate and field, the seeds reached with no collision. The default list of seeds is the
 one `python tools/default_method.py --only random` reports for seeds 0-999.
 """
@@ -20,7 +20,8 @@ import warp as wp
 
 from manip.field import FieldSettings
 from manip.generate import RANDOM_STARTS, random_scene
-from manip.method import PERSIST, Variant, preset_control, run_variants
+from manip.method import PERSIST, preset_control
+from manip.stages import Variant, run_variants
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
