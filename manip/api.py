@@ -21,6 +21,8 @@ from manip.control import RunResult  # noqa: E402
 from manip.evaluation import evaluate as _evaluate  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import random_scenes_made  # noqa: E402
+from manip.geometry import rail_tolerance  # noqa: E402
+from manip.kernels.verify import verify_moving  # noqa: E402
 from manip.method import Method, parse_set, solve  # noqa: E402
 from manip.method import method as _method  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
@@ -72,6 +74,22 @@ def run(
     if run_.results[0].status == "no start":
         raise no_start(scene)
     return run_.results[0]
+
+
+def check_path(scene: Scene, angles, bases=None, substeps: int = 4) -> tuple[int, int]:
+    """The exact verifier on any path: absolute link angles (T + 1, nlink) [rad], and for a
+    base on a rail its place at each state (T + 1, 2) (default: the scene's base throughout).
+    Every motion between two states is checked at its end and `substeps` - 1 states between
+    (angles and base straight between them), the start too: every link against every ellipse
+    and wall, the envelope, and two links touching. Returns (collided_at, self_collided_at),
+    the first state that touched (0: the start, t: the motion into state t) or -1. Dense
+    enough substeps are the caller's to choose for a path whose states lie far apart."""
+    import numpy as np
+
+    angles = np.asarray(angles, float)
+    bases = np.broadcast_to(scene.base, (len(angles), 2)) if bases is None else np.asarray(bases, float)
+    tol = rail_tolerance(scene) if scene.rail is not None else None
+    return verify_moving(scene, bases, angles, substeps, rail_tol=tol)
 
 
 def save_record(result: RunResult, path: str | Path) -> None:

@@ -81,3 +81,28 @@ def test_api_prints_nothing_of_its_own(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == "reached True 2\n"
     assert proc.stderr == ""
+
+
+def test_check_path_finds_what_the_run_verifier_finds():
+    """manip.check_path on a run's own history finds nothing; the same path pushed through an
+    obstacle collides, at the state the push begins; a folded pair of links touches at the
+    start."""
+    import dataclasses
+
+    import manip
+    import numpy as np
+
+    scene = manip.load_scene("example1")
+    r = manip.run(scene)
+    assert r.reached and not r.collided
+    assert manip.check_path(scene, r.angles) == (-1, -1)
+    ob = 0
+    centre = scene.obstacle_center[ob]
+    through = np.arctan2(centre[1] - scene.base[1], centre[0] - scene.base[0])
+    bad = np.array([r.angles[0], np.full(scene.nlink, through)])
+    hit, _ = manip.check_path(scene, bad)
+    assert hit == 1
+    folded = dataclasses.replace(scene, initial=None)
+    start = np.zeros(scene.nlink)
+    start[1] = np.pi  # link 1 folded back onto link 0
+    assert manip.check_path(folded, start[None])[1] == 0

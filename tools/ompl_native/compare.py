@@ -20,7 +20,7 @@ configuration (all links at pi - 0.001) goes in first, as in tools/compare_ompl.
 
 One process per planner, seed and scene, `--jobs` at a time; each stops at `--time` seconds of
 its own CPU time (pool included). Every returned path is re-checked by manip's exact verifier
-(manip.kernels.verify.verify_moving with the base fixed: obstacles, walls, the envelope and
+(`manip.check_path`, the verifier's `verify_moving` with the base fixed: obstacles, walls, the envelope and
 self-contact, neighbours folding anywhere along each straight motion) after each motion is cut
 into steps that move no point more than d / 4, 2 states a step; a solution counts only if it
 starts at the start, ends with the tip within tolerance and passes (self-contact included
@@ -151,7 +151,7 @@ def check_states(binary, scene, angles, skin: float = 0.0, self_contact: bool = 
 def recheck(scene, path, d: float, self_contact: bool = True) -> tuple[bool, str]:
     """manip's exact check of a returned path (absolute angles, unwrapped): each motion cut
     into steps that move no point more than d / 4, the verifier's check at 2 states a step."""
-    from manip.kernels.verify import verify_moving
+    import manip
 
     path = np.asarray(path, float)
     dense = [path[:1]]
@@ -160,8 +160,7 @@ def recheck(scene, path, d: float, self_contact: bool = True) -> tuple[bool, str
         f = np.arange(1, m + 1)[:, None] / m
         dense.append(a + f * (b - a))
     dense = np.concatenate(dense)
-    bases = np.broadcast_to(scene.base, (len(dense), 2))
-    hit, self_hit = verify_moving(scene, bases, dense, 2)
+    hit, self_hit = manip.check_path(scene, dense, substeps=2)
     if hit >= 0:
         return False, f"collides at state {hit} of {len(dense)}"
     if self_contact and self_hit >= 0:
