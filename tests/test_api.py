@@ -89,8 +89,9 @@ def test_check_path_finds_what_the_run_verifier_finds():
     start."""
     import dataclasses
 
-    import manip
     import numpy as np
+
+    import manip
 
     scene = manip.load_scene("example1")
     r = manip.run(scene)
