@@ -1,4 +1,5 @@
-"""Scene generators: the hairpin benchmark (paper §4.2, Fig. 13; docs/hairpin.md).
+"""Scene generators: random obstacle fields, mirror images, OMPL's horn (the hairpin benchmark:
+manip/hairpin.py).
 
 Generators write TOML text and return the Scene that reading it back gives, so a generated
 scene's record carries a file that reproduces it. The hairpin is read back through the scene
@@ -20,189 +21,17 @@ from manip import fmath, geometry, interrupt
 from manip.batch import SceneBatch
 from manip.kernels.grid import free_nodes_batch, grid_distances_batch, grid_steps
 from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
-from manip.start import default_starts, free_nodes, lay_zigzag, route_zigzags
+from manip.start import default_starts, free_nodes, route_zigzags
 
 
-def _fmt(x: float) -> str:
+def toml_number(x: float) -> str:
+    """A number as TOML text that reads back to the same float (its repr)."""
     return repr(float(x))
 
 
-def _pair(p) -> str:
-    return f"[{_fmt(p[0])}, {_fmt(p[1])}]"
-
-
-HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left", "retracted")
-"""the hairpin's starts: "default" writes none (the default method lays the route zigzag);
-"zigzag" writes `hairpin_zigzag`'s (reach "route"), "zigzag-bay" and "zigzag-left" the same kept
-out of the right corridor or left of the divider (reach "bay", "left"); "retracted" writes
-`hairpin_retracted`'s (out of the right corridor, with backward links)"""
-
-RETRACT_TIP = (0.5, 5.6)
-"""where `hairpin_retracted` pulls the tip back to, in corridor widths: the left corridor's
-middle, 0.4 w below the divider's top"""
-
-
-def hairpin_toml(
-    width: float = 50.0, link_length: float = 35.0, start: str = "default", rail: bool = False
-) -> str:
-    """The hairpin at corridor `width`, its arm ceil(750 s / L) links of `link_length` L.
-
-    At width 50: envelope 100 x 350, a zero-thickness divider from (50, 0) to (50, 300),
-    so two corridors of width 50 joined by a 100 x 50 bay at the top; base (25, 10) at the
-    bottom of the left corridor, goal (75, 25) at the bottom of the right one. Every length
-    scales by s = width / 50. Field and control settings are Example 1's (paper §3).
-    `start` (`HAIRPIN_STARTS`): the zigzags write `hairpin_zigzag`'s start as `arm.initial`,
-    "retracted" `hairpin_retracted`'s (ValueError where it cannot be built). `rail`: the base
-    on a rail behind its place (docs/rail.md): the rail runs straight down from (25 s, 10 s) for
-    the arm's length, the base starts at its far end with the whole arm on it (behind the
-    envelope), and slides up to (25 s, 10 s) at most (start "default" only).
-    """
-    if start not in HAIRPIN_STARTS:
-        raise ValueError(f"hairpin start must be one of {', '.join(HAIRPIN_STARTS)}, got {start!r}")
-    if not (width > 0 and math.isfinite(width)):
-        raise ValueError(f"hairpin width must be positive and finite, got {width}")
-    if not (link_length > 0 and math.isfinite(link_length)):
-        raise ValueError(f"hairpin link length must be positive and finite, got {link_length}")
-    s = width / 50.0
-    nlink = math.ceil(750.0 * s / link_length - 1e-9)
-    links = ", ".join([_fmt(link_length)] * nlink)
-    initial = ""
-    if start == "retracted":
-        angles = hairpin_retracted(width, link_length)
-        if angles is None:
-            raise ValueError(f"no retracted start: hairpin of width {width:g}, links of {link_length:g}")
-        initial = f"initial = [{', '.join(_fmt(a) for a in angles)}]\n"
-    elif start != "default":
-        angles = hairpin_zigzag(width, link_length, reach={"zigzag": "route"}.get(start, start[7:]))
-        if angles is None:
-            raise ValueError(f"no zigzag start for the hairpin of width {width:g}, links of {link_length:g}")
-        initial = f"initial = [{', '.join(_fmt(a) for a in angles)}]\n"
-    tag = "" if start == "default" else f"_{start}"
-    base = _pair((25 * s, 10 * s))
-    if rail:
-        if start != "default":
-            raise ValueError("a hairpin with a rail starts straight along it: start must be 'default'")
-        behind = _pair((25 * s, 10 * s - nlink * link_length))
-        base = f"{behind}\nrail = [{behind}, {_pair((25 * s, 10 * s))}]"
-        tag += "_rail"
-    return f"""name = "hairpin_w{width:g}_l{link_length:g}{tag}"
-note = "Hairpin benchmark (paper §4.2, Fig. 13): width {width:g}, {nlink} links of {link_length:g}"
-
-[envelope]
-size = {_pair((100 * s, 350 * s))}
-
-[arm]
-base = {base}
-links = [{links}]
-{initial}
-[goal]
-position = {_pair((75 * s, 25 * s))}
-
-[[wall]]
-points = [{_pair((50 * s, 0.0))}, {_pair((50 * s, 300 * s))}]
-
-[field]
-grid = 100
-iterations = 7
-
-[control]
-step = 0.005
-margin = [1.5, 2.5]
-control_points = 14
-"""
-
-
-def hairpin(
-    width: float = 50.0, link_length: float = 35.0, start: str = "default", rail: bool = False
-) -> Scene:
-    """The hairpin as a validated Scene (see `hairpin_toml`)."""
-    text = hairpin_toml(width, link_length, start, rail)
-    tag = ("" if start == "default" else f" start={start}") + (" rail" if rail else "")
-    return parse_scene(text, f"<hairpin width={width:g} link={link_length:g}{tag}>", "hairpin")
-
-
-def hairpin_progress(width: float, points):
-    """How far along the hairpin's route points (..., 2) lie: the height y in the left corridor
-    (below the divider's top, x < w); 6w + (pi - phi) w / 2 above the top, phi the angle of the
-    point about the divider's top (pi on its left, 0 on its right); 6w + pi w / 2 + (6w - y) in
-    the right corridor. Continuous everywhere off the divider."""
-    import numpy as np
-
-    p = np.asarray(points, float)
-    x, y = p[..., 0], p[..., 1]
-    top = 6.0 * width
-    phi = fmath.arctan2(np.maximum(y - top, 0.0), x - width)
-    bend = top + (np.pi - phi) * width / 2.0
-    return np.where(y >= top, bend, np.where(x < width, y, top + np.pi * width / 2.0 + (top - y)))
-
-
-def hairpin_zigzag(
-    width: float, link_length: float, gaps: Sequence[float] = (2.0, 1.0, 0.6), reach: str = "route"
-):
-    """A start for the hairpin (`hairpin`) that stores the arm's length without a backward
-    link: absolute link angles (nlink,), or None where none is found.
-
-    `manip.start.lay_zigzag` along the hairpin's route (`hairpin_progress`): link by link from
-    the base, the direction whose far joint goes least far along while going at least L sin 10
-    degrees further, keeping a gap g from the envelope, the divider and every earlier link but
-    its neighbour. Up the left corridor that is a zigzag, each link tilted across the corridor
-    as far as the gap allows (joints alternately g from either wall); links that do not fit
-    below the bay's top go on round the bend the same way and down the right corridor (`reach`
-    "route"). With `reach` "bay" every joint right of the divider's line stays g above the
-    divider's top (the left corridor and the bay), with "left" g left of that line (the left
-    corridor and the bay's left square); there the start exists only where the whole arm fits.
-    g is `gaps` times the largest margin, the roomiest that lays every link; no two links touch
-    (the loader checks `arm.initial`)."""
-    if reach not in ("route", "bay", "left"):
-        raise ValueError(f"reach must be route, bay or left, got {reach!r}")
-
-    def keep(q, gap):
-        if reach == "left":
-            return q[:, 0] <= width - gap
-        if reach == "bay":
-            return (q[:, 0] <= width - gap) | (q[:, 1] >= 6.0 * width + gap)
-        return True
-
-    return lay_zigzag(hairpin(width, link_length), lambda pts: hairpin_progress(width, pts), keep, gaps)
-
-
-def hairpin_retracted(width: float, link_length: float):
-    """A start for the hairpin kept out of the right corridor that holds some of the arm's length
-    in backward links: absolute link angles (nlink,), or None.
-
-    The arm is laid in a goal configuration (the planner's first, at its roomiest gap:
-    `manip.plan.goal_configurations`) and the default method, with the goal moved to
-    `RETRACT_TIP` (the left corridor's middle, 0.4 w below the divider's top), pulls the tip back;
-    its last state is the start where every joint right of the divider's line lies more than
-    m_min above the divider's top (the left corridor and the bay), else None. Every state of that
-    run is checked by the exact verifier, links kept apart, as in every run; whether the goal
-    moved to is reached does not matter, only where the arm ends. The run from this start to the
-    true goal is a separate run of whatever method is asked (it is not the retraction reversed)."""
-    import numpy as np
-
-    from manip import geometry
-    from manip.method import solve
-    from manip.plan import PlanSettings, goal_configurations
-
-    scene = hairpin(width, link_length)
-    laid = next(goal_configurations(scene, PlanSettings()), None)
-    if laid is None:
-        return None
-    tip = np.array(RETRACT_TIP) * width
-    back = scene.replace(goal=tip, initial=np.asarray(laid[0], float))
-    result = solve([back], "default", keep=True).results[0]
-    if result.collided or result.self_collided:
-        return None
-    angles = np.asarray(result.angles[-1], float)
-    joints = geometry.chain_joints(scene.base, scene.link_length, angles)
-    kept = (joints[:, 0] < width) | (joints[:, 1] > 6.0 * width + scene.margin[0])
-    return angles if kept.all() else None
-
-
-def hairpin_lengths(width: float, step: float = 5.0) -> list[float]:
-    """The hairpin sweep's link lengths at this width: step, 2 step, ..., up to 2 width (the
-    geometric limit of one horizontal link in the bay, docs/hairpin.md)."""
-    return [step * k for k in range(1, int(2 * width / step) + 1)]
+def toml_point(p) -> str:
+    """A point [x, y] as TOML text (`toml_number` each)."""
+    return f"[{toml_number(p[0])}, {toml_number(p[1])}]"
 
 
 def grid_route_length(scene: Scene, free: np.ndarray | None = None) -> float | None:
@@ -385,7 +214,7 @@ interrupt is seen within that however many scenes a chunk holds"""
 
 def _obstacles_text(center, radii, angle) -> str:
     return "".join(
-        f"\n[[obstacle]]\ncenter = {_pair(c)}\nradii = {_pair(r)}\nangle = {_fmt(a)}\n"
+        f"\n[[obstacle]]\ncenter = {toml_point(c)}\nradii = {toml_point(r)}\nangle = {toml_number(a)}\n"
         for c, r, a in zip(center, radii, angle, strict=True)
     )
 
@@ -426,19 +255,19 @@ def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obst
 
 
 def _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial) -> str:
-    start = "" if initial is None else f"initial = [{', '.join(_fmt(a) for a in initial)}]\n"
+    start = "" if initial is None else f"initial = [{', '.join(toml_number(a) for a in initial)}]\n"
     return f"""name = "random_{seed:05d}"
 note = "random obstacle field, seed {seed} (manip.generate.random_scene_toml)"
 
 [envelope]
-size = {_pair((w, h))}
+size = {toml_point((w, h))}
 
 [arm]
-base = {_pair(base)}
-links = [{", ".join([_fmt(link)] * nlink)}]
+base = {toml_point(base)}
+links = [{", ".join([toml_number(link)] * nlink)}]
 {start}
 [goal]
-position = {_pair(goal)}
+position = {toml_point(goal)}
 {obstacles}
 [field]
 grid = {grid}
@@ -461,9 +290,11 @@ def random_scene(
 def scene_toml(scene: Scene, name: str | None = None, note: str | None = None) -> str:
     """A scene file that reads back as `scene` (every number a float's repr; each wall segment
     written as a two-point wall)."""
-    start = "" if scene.initial is None else f"initial = [{', '.join(_fmt(a) for a in scene.initial)}]\n"
+    start = (
+        "" if scene.initial is None else f"initial = [{', '.join(toml_number(a) for a in scene.initial)}]\n"
+    )
     walls = "".join(
-        f"\n[[wall]]\npoints = [{_pair(a)}, {_pair(b)}]\n"
+        f"\n[[wall]]\npoints = [{toml_point(a)}, {toml_point(b)}]\n"
         for a, b in zip(scene.wall_start, scene.wall_end, strict=True)
     )
     lo, hi = scene.margin
@@ -471,23 +302,23 @@ def scene_toml(scene: Scene, name: str | None = None, note: str | None = None) -
 note = "{note if note is not None else scene.note}"
 
 [envelope]
-size = {_pair(scene.envelope_size)}
+size = {toml_point(scene.envelope_size)}
 
 [arm]
-base = {_pair(scene.base)}
-links = [{", ".join(_fmt(x) for x in scene.link_length)}]
+base = {toml_point(scene.base)}
+links = [{", ".join(toml_number(x) for x in scene.link_length)}]
 {start}
 [goal]
-position = {_pair(scene.goal)}
-tolerance = {_fmt(scene.goal_tolerance)}
+position = {toml_point(scene.goal)}
+tolerance = {toml_number(scene.goal_tolerance)}
 {_obstacles_text(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle)}{walls}
 [field]
 grid = {scene.grid}
 iterations = {scene.iterations}
 
 [control]
-step = {_fmt(scene.step)}
-margin = [{_fmt(lo)}, {_fmt(hi)}]
+step = {toml_number(scene.step)}
+margin = [{toml_number(lo)}, {toml_number(hi)}]
 control_points = {scene.control_points}
 """
 
@@ -546,7 +377,7 @@ def horn_toml(n: int) -> str:
     goal = (shift + math.cos(goal_angle), shift + math.sin(goal_angle))
     grid = max(100, math.ceil(2.2 / (e / 3.0)))
     wall_text = "".join(
-        f"\n[[wall]]\npoints = [{', '.join(_pair((px + shift, py + shift)) for px, py in pts)}]\n"
+        f"\n[[wall]]\npoints = [{', '.join(toml_point((px + shift, py + shift)) for px, py in pts)}]\n"
         for pts in walls
     )
     return f"""name = "horn_{n}"
@@ -556,20 +387,20 @@ note = "OMPL's horn (KinematicChainBenchmark) for {n} links of 1/{n}, shifted by
 size = [2.2, 2.2]
 
 [arm]
-base = {_pair((shift, shift))}
-links = [{", ".join([_fmt(w)] * n)}]
-initial = [{", ".join(_fmt(a) for a in initial)}]
+base = {toml_point((shift, shift))}
+links = [{", ".join([toml_number(w)] * n)}]
+initial = [{", ".join(toml_number(a) for a in initial)}]
 
 [goal]
-position = {_pair(goal)}
-tolerance = {_fmt(0.2 * e)}
+position = {toml_point(goal)}
+tolerance = {toml_number(0.2 * e)}
 {wall_text}
 [field]
 grid = {grid}
 iterations = 7
 
 [control]
-margin = [{_fmt(e / 20)}, {_fmt(e / 8)}]
+margin = [{toml_number(e / 20)}, {toml_number(e / 8)}]
 """
 
 

@@ -45,7 +45,8 @@ def _sha(data: bytes) -> str:
 def golden_scenes() -> list:
     """The golden set's scenes, in order."""
     import manip
-    from manip.generate import hairpin, horn, mirror
+    from manip.generate import horn, mirror
+    from manip.hairpin import hairpin
 
     examples = [manip.load_scene(f"example{k}") for k in (1, 2, 3)]
     hairpins = [hairpin(50.0, length, start) for start, length in HAIRPIN]

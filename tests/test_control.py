@@ -25,7 +25,8 @@ from manip import geometry
 from manip.batch import SceneBatch
 from manip.control import Controller, ControlSettings, default_start
 from manip.field import FieldSettings, solve_field
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.method import preset_control, solve
 from manip.scene import Scene, load_scene, packaged_scene_path, parse_scene
 

@@ -13,7 +13,8 @@ from manip.field import (
     relax_field,
     solve_field,
 )
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.scene import GOAL_VALUE, load_scene, packaged_names, packaged_scene_path, parse_scene
 
 PACKAGED = [load_scene(packaged_scene_path(n)) for n in packaged_names()]

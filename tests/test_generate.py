@@ -8,7 +8,8 @@ from manip.kernels.grid import grid_distances, grid_steps
 
 from manip import geometry
 from manip.control import default_start
-from manip.generate import grid_route_length, hairpin, random_scene
+from manip.generate import grid_route_length, random_scene
+from manip.hairpin import hairpin
 from manip.start import ROUTE_ADVANCE, ROUTE_GAPS, free_nodes, route_distances, route_zigzag
 
 

@@ -1,5 +1,5 @@
 """The hairpin's turn-round bound (tools/hairpin_bound.py) and its zigzag starts
-(manip.generate.hairpin_zigzag)."""
+(manip.hairpin.hairpin_zigzag)."""
 
 import importlib.util
 import math
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from manip import geometry
-from manip.generate import HAIRPIN_STARTS, hairpin, hairpin_progress, hairpin_zigzag
+from manip.hairpin import HAIRPIN_STARTS, hairpin, hairpin_progress, hairpin_zigzag
 
 ROOT = Path(__file__).resolve().parent.parent
 

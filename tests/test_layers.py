@@ -79,7 +79,12 @@ def test_no_reference_to_a_file_outside_the_repository():
     """The reading of the paper, the formats and the house style live in docs/."""
     pattern = re.compile(r"\b(SPEC|CONTRACT\.md|STYLE\.md|PEERS\.md)\b")
     files = [f for f in ROOT.rglob("*") if f.suffix in (".py", ".md", ".toml", ".cpp")]
-    files = [f for f in files if not ({".git", "build"} & set(f.relative_to(ROOT).parts))]
+    # the repository's own files: no hidden folder (.git, a .venv), no build output
+    files = [
+        f for f in files
+        if not any(part.startswith(".") or part in ("build", "dist") for part in f.relative_to(ROOT).parts)
+        and "site-packages" not in f.parts
+    ]  # fmt: skip
     hits = [
         f"{f.relative_to(ROOT)}:{i}" for f in files for i, line in enumerate(f.read_text().splitlines(), 1)
         if pattern.search(line) and f.name != Path(__file__).name

@@ -171,7 +171,7 @@ def test_laid_configurations_are_none_where_the_arm_is_too_short():
 def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     """And ending a scene's route-field runs once one has reached changes no plan: alone, every
     run goes on to its own end."""
-    import manip.method as method
+    import manip.stages as stages
     from manip.generate import random_scene
     from manip.method import PERSIST
     from manip.stages import plan_scenes
@@ -179,7 +179,7 @@ def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     scenes = [random_scene(s, start="across") for s in (423, 592, 440)]
     settings = PlanSettings()
     together = plan_scenes(scenes, [s.initial for s in scenes], PERSIST, FieldSettings(), settings, chunk=2)
-    monkeypatch.setattr(method, "_beaten", lambda owner: None)
+    monkeypatch.setattr(stages, "_beaten", lambda owner: None)
     for scene, plan in zip(scenes, together, strict=True):
         alone = plan_scene(scene, scene.initial, PERSIST, FieldSettings(), settings)
         assert (plan.reached, plan.route, plan.configurations) == (

@@ -148,10 +148,10 @@ def test_only_the_rail_stage_moves_a_base_on_a_rail():
 @pytest.mark.slow
 def test_hairpin_w50_links_of_90_reached_on_a_rail_and_every_state_rechecked():
     import manip
-    from manip import generate
+    from manip import hairpin as generate_hairpin
     from manip.record import record_arrays
 
-    sc = generate.hairpin(50.0, 90.0, rail=True)
+    sc = generate_hairpin.hairpin(50.0, 90.0, rail=True)
     r = manip.run(sc, method="default")
     assert r.stage == "rail" and r.reached and not r.collided and not r.self_collided
     arrays = record_arrays(r, r.settings_json, r.field_iterations, r.field_s, r.run_s)
@@ -171,11 +171,11 @@ def test_a_rail_run_through_the_command_line_writes_a_valid_recording_and_csv(tm
     import subprocess
     import sys
 
-    from manip import generate
+    from manip import hairpin as generate_hairpin
     from manip.cli import main
 
     path = tmp_path / "rail.toml"
-    path.write_text(generate.hairpin_toml(50.0, 90.0, "default", True))
+    path.write_text(generate_hairpin.hairpin_toml(50.0, 90.0, "default", True))
     rrd = tmp_path / "r.rrd"
     assert main(["run", str(path), "--rerun", str(rrd)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]

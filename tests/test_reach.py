@@ -7,7 +7,8 @@ from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 
 from manip import geometry
 from manip.control import default_start
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.plan import guided
 from manip.scene import load_scene, packaged_scene_path
 

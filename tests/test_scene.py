@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from manip.generate import hairpin, hairpin_toml
+from manip.hairpin import hairpin, hairpin_toml
 from manip.scene import SceneError, load_scene, packaged_names, packaged_scene_path, parse_scene
 
 VALID = """

@@ -22,7 +22,8 @@ from manip.kernels import verify as vk
 from manip import geometry
 from manip.batch import SceneBatch
 from manip.control import ControlSettings, default_start
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.method import preset_control, solve
 from manip.scene import load_scene, packaged_scene_path, parse_scene
 

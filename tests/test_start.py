@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from manip.kernels.grid import grid_distances
 
-from manip.generate import _route_from, grid_route_length, hairpin, mirror, random_scene
+from manip.generate import _route_from, grid_route_length, mirror, random_scene
+from manip.hairpin import hairpin
 from manip.scene import load_scene, packaged_scene_path
 from manip.start import (
     FOLDS,

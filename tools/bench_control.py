@@ -95,8 +95,8 @@ def single(
     """One thread, random fields 0..n-1 (or 8 hairpins with links of `hairpin`) held running for
     `increments`, best of `rounds`: the steadiest figure this machine gives, for comparing a
     kernel before and after a change."""
-    from manip.generate import hairpin as hairpin_scene
     from manip.generate import random_scene
+    from manip.hairpin import hairpin as hairpin_scene
 
     if hairpin is None:
         scenes = [random_scene(seed) for seed in range(n)]

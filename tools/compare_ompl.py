@@ -104,7 +104,8 @@ margin = [0.004, 0.008]
 
 def problems(families: list[str], nrandom: int) -> list[tuple[str, str, str]]:
     """(family, name, scene TOML) for every problem."""
-    from manip.generate import hairpin_toml, random_scene_toml
+    from manip.generate import random_scene_toml
+    from manip.hairpin import hairpin_toml
     from manip.scene import packaged_scene_path
 
     out = []

@@ -14,7 +14,8 @@ import warp as wp
 
 from manip.batch import SceneBatch
 from manip.field import FieldSettings, solve_field
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.scene import load_scene, packaged_names, packaged_scene_path, parse_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines

@@ -38,7 +38,8 @@ import warp as wp
 
 from manip.cli import main as manip_main
 from manip.control import StartError
-from manip.generate import RANDOM_STARTS, hairpin, hairpin_lengths, horn, mirror, random_scene
+from manip.generate import RANDOM_STARTS, horn, mirror, random_scene
+from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 from manip.start import start_shape

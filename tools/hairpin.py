@@ -12,7 +12,7 @@ the longest that reached its goal with no collision is reported beside the paper
 50), the turn-round bound sqrt((w - 2c)^2 + (w - c)^2) at c = m_min (tools/hairpin_bound.py)
 and the geometric limit 2w, with the lengths that failed and those whose run had two links
 of the arm touch (`self_collided`). The starts (`--start`): the controller's (`default`), the
-zigzags of manip.generate.hairpin_zigzag written into the scene (`zigzag-left`: left of the
+zigzags of manip.hairpin.hairpin_zigzag written into the scene (`zigzag-left`: left of the
 divider; `zigzag-bay`: out of the right corridor; `zigzag`: along the route as far as the arm
 needs, into the right corridor for long links), or `bay` (an experiment). A zigzag start
 exists only for some lengths; the others are left out and listed. With the default start and
@@ -39,7 +39,7 @@ import warp as wp  # noqa: E402
 
 from manip import geometry  # noqa: E402
 from manip.drawing import draw_run, save  # noqa: E402
-from manip.generate import HAIRPIN_STARTS, hairpin  # noqa: E402
+from manip.hairpin import HAIRPIN_STARTS, hairpin  # noqa: E402
 from manip.method import METHOD_NAMES, PRESETS, preset, solve  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 

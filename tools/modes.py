@@ -30,7 +30,8 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.generate import RANDOM_STARTS, hairpin, hairpin_lengths, random_scene
+from manip.generate import RANDOM_STARTS, random_scene
+from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import PRESETS, preset, preset_control, solve
 from manip.scene import load_scene, packaged_scene_path
 

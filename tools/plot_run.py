@@ -7,7 +7,7 @@
 
 Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED[:START]`
 (manip.generate.random_scene, START `route` or `across`),
-`horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.generate.hairpin; with
+`horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.hairpin.hairpin; with
 `rail`, its base on a rail). Rows
 are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
 stages=fast,persist,variants`) or presets (`--mode`, manip.method.PRESETS).
@@ -32,7 +32,8 @@ import warp as wp  # noqa: E402
 
 from manip.drawing import draw_run, save  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
-from manip.generate import hairpin, horn, mirror, random_scene  # noqa: E402
+from manip.generate import horn, mirror, random_scene  # noqa: E402
+from manip.hairpin import hairpin  # noqa: E402
 from manip.method import METHOD_NAMES, PRESETS, method, parse_set, preset, solve  # noqa: E402
 from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
 
@@ -41,7 +42,7 @@ wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 def scene_of(spec: str):
     """A file, a packaged name, `mirror:NAME`, `random:SEED[:START]`, `horn:N` (OMPL's horn) or
-    `hairpin:W:L[:rail]` (manip.generate.hairpin)."""
+    `hairpin:W:L[:rail]` (manip.hairpin.hairpin)."""
     if spec.startswith("mirror:"):
         return mirror(scene_of(spec.split(":", 1)[1]))
     if spec.startswith("random:"):

@@ -4,7 +4,7 @@ link length, as a markdown table.
     python tools/rail.py                                   # width 50, L = 50, 60, ..., 100
     python tools/rail.py --widths 40 60 80 --lengths 0.9   # lengths as shares of 2w
 
-Each scene is `manip.generate.hairpin(w, L, rail=True)`: the rail runs straight down from the
+Each scene is `manip.hairpin.hairpin(w, L, rail=True)`: the rail runs straight down from the
 base's place (25 s, 10 s) for the arm's length, the whole arm starts on it behind the envelope.
 `manip.run(scene, method="default")` runs it; collisions and self-contact are the exact
 verifier's (RunResult.collided, self_collided), and every recorded state is checked again in
@@ -20,13 +20,13 @@ import time
 import warp as wp
 
 import manip
-from manip import generate
+from manip import hairpin as hairpins
 from manip.rail import states_clear
 from manip.record import record_arrays
 
 
 def measure(width: float, length: float) -> dict:
-    sc = generate.hairpin(width, length, rail=True)
+    sc = hairpins.hairpin(width, length, rail=True)
     t0 = time.perf_counter()
     r = manip.run(sc, method="default")
     wall = time.perf_counter() - t0
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     wp.config.quiet = True  # the table alone on stdout
-    manip.run(generate.hairpin(50.0, 90.0, rail=True), method="default")  # compile the kernels first
+    manip.run(hairpins.hairpin(50.0, 90.0, rail=True), method="default")  # compile the kernels first
     head = "width | L | links | reached | collisions | self-contact | NumPy re-check | tip path | increments"
     print(f"| {head} | min clearance | insertion | time [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")

@@ -30,7 +30,8 @@ import pathlib
 import warp as wp
 
 from manip.control import StartError
-from manip.generate import hairpin, hairpin_lengths, mirror, random_scene
+from manip.generate import mirror, random_scene
+from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import FAST, method, solve
 from manip.scene import load_scene, packaged_scene_path
 

@@ -29,7 +29,8 @@ import numpy as np
 import warp as wp
 
 from manip import geometry
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
+from manip.hairpin import hairpin
 from manip.method import PRESETS, preset, solve
 from manip.scene import load_scene, packaged_scene_path
 

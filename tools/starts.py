@@ -21,8 +21,9 @@ import dataclasses
 import warp as wp
 
 from manip.control import StartError
-from manip.generate import hairpin, random_scene
+from manip.generate import random_scene
 from manip.geometry import chain_self_contact
+from manip.hairpin import hairpin
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
 
