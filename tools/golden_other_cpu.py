@@ -1,6 +1,6 @@
 """The golden set (tests/golden.py) as another x86-64 CPU would run it, on this one.
 
-    python tools/golden_other_cpu.py                 # AMD Zen 3 code, AVX2 paths (first run: compiles, minutes)
+    python tools/golden_other_cpu.py               # AMD Zen 3 code, AVX2 paths (compiles the first time)
     python tools/golden_other_cpu.py --cpu haswell
 
 A child process runs `tests/golden.py` with every Warp CPU kernel compiled for `--cpu`
