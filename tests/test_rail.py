@@ -116,7 +116,8 @@ def test_follow_puts_every_joint_on_the_path_a_link_from_the_next():
     # an oracle for follow-the-leader: on a path that turns a right angle, every joint lies on
     # the path (not only near a vertex of it) and exactly a link from the next joint
     from manip.geometry import point_segment_distance
-    from manip.rail import TipPath, _follow, resample
+    from manip.insertion import _follow
+    from manip.tip_path import TipPath, resample
 
     pts = resample(np.array([[0.0, 0.0], [0.0, 100.0], [80.0, 100.0]]), 0.37)
     path = TipPath(pts, 0.37, 0.0, 0.0, "corner")
