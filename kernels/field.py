@@ -19,6 +19,9 @@ Stages, each a public host function:
   floor that SOR leaves deep in corridors, each lane until the --converge criterion holds
   (docs/method.md, The field).
 - `sample`: bilinear value and the gradient of the same interpolant at arbitrary points.
+
+The rasterizer's hit tests are kernels/hits.py's; the launches split across CPU threads are
+kernels/launch.py's.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -28,6 +31,8 @@ from types import SimpleNamespace
 
 import warp as wp
 from manip.kernels import MASK_ALL, MASK_BITS, MODULE_OPTIONS
+from manip.kernels.hits import point_in_ellipse, segment_hits_ellipse, segment_hits_segment, to_unit_disk
+from manip.kernels.launch import launch_split
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -35,79 +40,6 @@ NLANE = {"float64": 8, "float32": 16}
 """Scenes per group (SIMD lanes) for each field dtype."""
 
 SCALAR = {"float64": wp.float64, "float32": wp.float32}
-
-
-@wp.func
-def _to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
-    """p in the ellipse's own frame, scaled to the unit disk; rotation = (cos, sin) of its angle."""
-    d = p - center
-    c = rotation[0]
-    s = rotation[1]
-    return wp.vec2d((c * d[0] + s * d[1]) / radii[0], (-s * d[0] + c * d[1]) / radii[1])
-
-
-@wp.func
-def point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
-    """p lies in the closed ellipse (rotation = (cos, sin) of its angle); the rasterizer's test,
-    shared with kernels/grid.py (manip.geometry.point_in_ellipse in NumPy)."""
-    q = _to_unit_disk(p, center, radii, rotation)
-    return wp.dot(q, q) <= wp.float64(1.0)
-
-
-@wp.func
-def segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
-    """Segment pe meets the closed ellipse (rotation = (cos, sin) of its angle): exact at every
-    orientation (the segment against the unit disk in the ellipse's own frame). The
-    rasterizer's test, shared with the verifier and the start and reach kernels
-    (manip.geometry.segment_hits_ellipse in NumPy)."""
-    a = _to_unit_disk(p, center, radii, rotation)
-    d = _to_unit_disk(e, center, radii, rotation) - a
-    dd = wp.dot(d, d)
-    t = wp.float64(0.0)
-    if dd > wp.float64(0.0):
-        t = wp.clamp(-wp.dot(a, d) / dd, wp.float64(0.0), wp.float64(1.0))
-    c = a + t * d
-    return wp.dot(c, c) <= wp.float64(1.0)
-
-
-@wp.func
-def _orient(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-
-
-@wp.func
-def _in_box(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
-    return (
-        wp.min(a[0], b[0]) <= c[0]
-        and c[0] <= wp.max(a[0], b[0])
-        and wp.min(a[1], b[1]) <= c[1]
-        and c[1] <= wp.max(a[1], b[1])
-    )
-
-
-@wp.func
-def segment_hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    """The closed segments pq and ab share a point (orientation tests; touching counts). The
-    rasterizer's test, shared with the verifier and the start kernels
-    (manip.geometry.segment_hits_segment in NumPy)."""
-    zero = wp.float64(0.0)
-    d1 = _orient(a, b, p)
-    d2 = _orient(a, b, q)
-    d3 = _orient(p, q, a)
-    d4 = _orient(p, q, b)
-    if ((d1 > zero and d2 < zero) or (d1 < zero and d2 > zero)) and (
-        (d3 > zero and d4 < zero) or (d3 < zero and d4 > zero)
-    ):
-        return True
-    if d1 == zero and _in_box(a, b, p):
-        return True
-    if d2 == zero and _in_box(a, b, q):
-        return True
-    if d3 == zero and _in_box(p, q, a):
-        return True
-    if d4 == zero and _in_box(p, q, b):
-        return True
-    return False
 
 
 @wp.func
@@ -149,7 +81,7 @@ def _node_held(
         if wp.abs(p[0] - c[0]) > reach or wp.abs(p[1] - c[1]) > reach:
             continue
         rot = obstacle_rotation[sceneid, obstacleid]
-        q = _to_unit_disk(p, c, r, rot)
+        q = to_unit_disk(p, c, r, rot)
         qq = wp.dot(q, q)
         if qq <= wp.float64(1.0):
             return True
@@ -505,36 +437,6 @@ def relax_kernels(dtype: str):
 def lane_vector(dtype: str):
     """The per-cell vector type of a field of this dtype."""
     return relax_kernels(dtype).vec
-
-
-def split(count: int, nthread: int):
-    """Contiguous (start, count) ranges of count items, one per thread."""
-    nthread = max(1, min(nthread, count))
-    base, extra = divmod(count, nthread)
-    start = 0
-    for k in range(nthread):
-        n = base + (1 if k < extra else 0)
-        yield start, n
-        start += n
-
-
-def launch_split(kernel, count: int, inputs_for, executor, device, dim_tail=()):
-    """Launch `kernel` over `count` groups, split across the executor's threads on CPU.
-
-    Warp runs one CPU launch on one core and releases the GIL, so two Python threads that
-    launch half the groups each use both cores. On CUDA it is one launch.
-    """
-    if count == 0:
-        return
-    if executor is None or not wp.get_device(device).is_cpu:
-        wp.launch(kernel, dim=(count, *dim_tail), inputs=inputs_for(0), device=device)
-        return
-    futures = [
-        executor.submit(wp.launch, kernel, dim=(n, *dim_tail), inputs=inputs_for(start), device=device)
-        for start, n in split(count, executor.nthread)
-    ]
-    for f in futures:
-        f.result()
 
 
 @wp.kernel

@@ -3,7 +3,7 @@
 Segment to ellipse through the support point and Eberly's robust point-ellipse distance,
 segment to segment, a joint to the envelope's edges; the unit-disk and box hit tests the
 margins and the clearances' cheap bounds use. One copy of each, for every pass of the
-increment. The verifier (kernels/verify.py) and the field's rasterizer (kernels/field.py) keep
+increment. The verifier (kernels/verify.py) and the field's rasterizer (kernels/hits.py) keep
 their own tests on purpose: the check of a run shares no geometry with the run.
 """
 

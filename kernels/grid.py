@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import point_in_ellipse
+from manip.kernels.hits import point_in_ellipse
 
 wp.set_module_options(MODULE_OPTIONS)
 

@@ -18,8 +18,8 @@ other here). Nothing here knows files, viewers or the controller.
 
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import segment_hits_ellipse
 from manip.kernels.geometry import segment_segment_clearance, wrap_turn
+from manip.kernels.hits import segment_hits_ellipse
 
 wp.set_module_options(MODULE_OPTIONS)
 

@@ -27,8 +27,8 @@ import math
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import segment_hits_ellipse
 from manip.kernels.grid import scene_geometry
+from manip.kernels.hits import segment_hits_ellipse
 
 wp.set_module_options(MODULE_OPTIONS)
 

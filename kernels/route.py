@@ -14,8 +14,8 @@ import functools
 
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels import field as field_kernels
 from manip.kernels import geometry as geometry_kernels
+from manip.kernels.launch import launch_split
 from manip.kernels.propose import field_funcs
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -154,8 +154,8 @@ def route_kernel(dtype: str):
 
 def route_measure(dtype, batch, phi_lane, nlane, measure_out, executor=None) -> None:
     """The environment measure of every scene into measure_out (nscene, 5), the scenes split
-    across the executor's CPU threads (kernels/field.py `launch_split`)."""
-    field_kernels.launch_split(
+    across the executor's CPU threads (kernels/launch.py)."""
+    launch_split(
         route_kernel(dtype),
         batch.nscene,
         lambda start: [

@@ -11,8 +11,8 @@ first heading. The gaps are tried roomiest first until one lays every link.
 order, the first that keeps a gap from everything (and, where asked, whose links keep it from
 each other and whose turns keep room from folded), else the first that touches nothing.
 
-Every test here is `manip.geometry`'s, operation for operation (the segment tests are the
-rasterizer's, kernels/field.py, compiled here), in float64 with no fused multiply-adds
+Every test here is `manip.geometry`'s, operation for operation (the segment tests are
+kernels/hits.py's, the rasterizer's, compiled here), in float64 with no fused multiply-adds
 (`fuse_fp` off), on the host's own cos/sin tables: the angles laid are those of
 `manip.start.lay_zigzag` bit for bit (tests/test_start.py compares them). Nothing here knows
 files, viewers or the controller.
@@ -25,8 +25,8 @@ import math
 import numpy as np
 import warp as wp
 from manip.kernels import MODULE_OPTIONS
-from manip.kernels.field import segment_hits_ellipse, segment_hits_segment
 from manip.kernels.grid import batch_geometry
+from manip.kernels.hits import segment_hits_ellipse, segment_hits_segment
 
 wp.set_module_options({**MODULE_OPTIONS, "fuse_fp": False})
 

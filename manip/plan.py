@@ -40,7 +40,7 @@ import warp as wp
 from manip import fmath, geometry
 from manip.batch import SceneBatch
 from manip.field import Field, launch_pool, rasterize_field, relax_field
-from manip.kernels.field import launch_split
+from manip.kernels.launch import launch_split
 from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 from manip.scene import Scene
 
