@@ -29,6 +29,8 @@ from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 from manip.rows import COLUMNS  # noqa: E402
 from manip.scene import Scene, scene_path  # noqa: E402
 from manip.scene import load_scene as _load_scene  # noqa: E402
+from manip.settings import ControlSettings  # noqa: E402
+from manip.stages import Variant, run_variants  # noqa: E402
 from manip.start import no_start  # noqa: E402
 
 
@@ -90,6 +92,24 @@ def check_path(scene: Scene, angles, bases=None, substeps: int = 4) -> tuple[int
     bases = np.broadcast_to(scene.base, (len(angles), 2)) if bases is None else np.asarray(bases, float)
     tol = rail_tolerance(scene) if scene.rail is not None else None
     return verify_moving(scene, bases, angles, substeps, rail_tol=tol)
+
+
+def run_variant(
+    scenes: Sequence[Scene],
+    control: ControlSettings,
+    grow: float = 0.0,
+    grid: int = 1,
+    converge: bool = False,
+    field: FieldSettings | None = None,
+    device: str | None = None,
+) -> list[RunResult]:
+    """One controller (manip.method.preset_control, varied with dataclasses.replace) on every
+    scene in one kind of field, as the default method's variants stage runs it: the field's
+    ellipses grown by `grow` times the scene's largest margin, the grid `grid` times the
+    scene's, the field solved to convergence with `converge`. The exact verifier and the safety
+    net as in every run; no history kept. One result per scene."""
+    variant = Variant(control, grow, grid, converge)
+    return run_variants(scenes, [variant], field or FieldSettings(), device, set())[0]
 
 
 def save_record(result: RunResult, path: str | Path) -> None:

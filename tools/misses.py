@@ -5,7 +5,7 @@
 
 Each candidate runs on every given seed, in the scene's own field and in the variants stage's
 roomiest field (obstacles grown by 2 m_max, twice the grid, converged), through
-`manip.stages.run_variants` (the exact verifier and the safety net as in every run). Prints,
+`manip.run_variant` (the exact verifier and the safety net as in every run). Prints,
 per candidate and field, the seeds reached with no collision. The default list of seeds is the
 one `python tools/default_method.py --only random` reports for seeds 0-999.
 """
@@ -18,10 +18,9 @@ import time
 
 import warp as wp
 
-from manip.field import FieldSettings
+import manip
 from manip.generate import RANDOM_STARTS, random_scene
 from manip.method import PERSIST, preset_control
-from manip.stages import Variant, run_variants
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -55,12 +54,12 @@ def main() -> None:
     scenes = [random_scene(s, start=args.start) for s in seeds]
     print("| candidate | field | reached | seeds | s |\n|---|---|---|---|---|")
     for name, control in candidates(args.shake_seeds).items():
-        for label, variant in (
-            ("own", Variant(control)),
-            ("grown 2 m_max, grid x2, converged", Variant(control, 2.0, 2, True)),
+        for label, field in (
+            ("own", {}),
+            ("grown 2 m_max, grid x2, converged", {"grow": 2.0, "grid": 2, "converge": True}),
         ):
             t0 = time.perf_counter()
-            runs = run_variants(scenes, [variant], FieldSettings(), None, set())[0]
+            runs = manip.run_variant(scenes, control, **field)
             ok = [s for s, r in zip(seeds, runs, strict=True) if r.reached and not r.collided]
             print(
                 f"| {name} | {label} | {len(ok)} | {ok or '-'} | {time.perf_counter() - t0:.1f} |", flush=True
