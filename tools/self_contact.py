@@ -15,8 +15,8 @@ the NumPy reference manip.geometry.chain_self_contact); where it reached its goa
 self-contact anywhere ("reached, touched"). And, for runs whose start crosses itself, how many
 ever come clear of themselves ("came clear": a kept state with no two links touching, by the
 NumPy reference) and how many of those touch again after the first clear state ("touched
-again": the verifier's kernel, verify(), on the kept history from that state, at the run's own
-states per increment). Self-contact is reported, not acted on: the runs are the mode's.
+again": the exact verifier, manip.check_path, on the kept history from that state, at the
+run's own states per increment). Self-contact is reported, not acted on: the runs are the mode's.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import sys
 import numpy as np
 import warp as wp
 
+import manip
 from manip import geometry
 from manip.generate import random_scene
 from manip.hairpin import hairpin
@@ -105,39 +106,38 @@ def first_clear(r) -> int:
     return -1
 
 
-def touched_after(ctl, results, clear_at, window: int = 512) -> np.ndarray:
-    """(nscene,) bool: the run's motion after its first clear state touches itself, by the
-    verifier's kernel on the kept history, `window` increments a launch (the controller's own
-    check inputs: the same states per increment as in the run). Runs never clear, or clear only
-    at their end: False."""
-    from manip.kernels import verify as verify_kernels
+def touched_after(ctl, results, clear_at) -> np.ndarray:
+    """(nscene,) bool: the run's motion after its first clear state touches itself, by the exact
+    verifier (manip.check_path) on the kept history from that state, each increment at the
+    run's own states (`states_per_increment`). Runs never clear, or clear only at their end:
+    False."""
+    nsub = int(ctl.check.nsub)
+    unit = ctl.check.turn_unit.numpy()
+    out = np.zeros(len(results), bool)
+    for sceneid, (r, u) in enumerate(zip(results, clear_at, strict=True)):
+        if u < 0 or u >= len(r.angles) - 1:
+            continue
+        angles = r.angles[u:]
+        counts = states_per_increment(angles, nsub, unit[sceneid])
+        cuts = [0, *(np.flatnonzero(np.diff(counts)) + 1), len(counts)]
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):  # increments lo + 1 .. hi, one count
+            _, self_at = manip.check_path(r.scene, angles[lo : hi + 1], substeps=int(counts[lo]))
+            if self_at > 0:  # state lo is clear, or was checked as the end of the last piece
+                out[sceneid] = True
+                break
+    return out
 
-    n, nl, d = len(results), ctl.batch.nlink_max, ctl.batch.device
-    chk = ctl.check
-    chk.self_collided_at.fill_(-1)
-    collided = wp.full(n, -1, dtype=wp.int32, device=d)
-    start = np.array([u if u >= 0 else len(r.angles) - 1 for r, u in zip(results, clear_at, strict=True)])
-    last = np.array([len(r.angles) - 1 for r in results])
-    while (start < last).any():
-        steps = np.minimum(last - start, window)
-        before = np.zeros((n, nl))
-        chunk = np.zeros((n, window, nl))
-        for sceneid, r in enumerate(results):
-            u, m, k = start[sceneid], steps[sceneid], r.scene.nlink
-            before[sceneid, :k] = r.angles[u]
-            chunk[sceneid, :m, :k] = r.angles[u + 1 : u + 1 + m]
-        verify_kernels.verify(
-            chk,
-            wp.array(before, dtype=wp.float64, device=d),
-            wp.array(chunk, dtype=wp.float64, device=d),
-            wp.array(steps.astype(np.int32), dtype=wp.int32, device=d),
-            wp.array(start.astype(np.int32), dtype=wp.int32, device=d),
-            collided,
-            0,
-            n,
-        )
-        start = start + steps
-    return chk.self_collided_at.numpy() > 0
+
+def states_per_increment(angles: np.ndarray, nsub: int, unit: float) -> np.ndarray:
+    """The states the controller's verifier checks each increment of `angles` (T + 1, nlink) at
+    (kernels/verify.py): nsub, or, with a turn unit (> 0), nsub for every unit (or part of one,
+    at most 1024) of the increment's largest turn."""
+    counts = np.full(len(angles) - 1, nsub)
+    if unit > 0:
+        most = np.abs(np.diff(angles, axis=0)).max(axis=1)
+        units = np.minimum(np.ceil(most / unit), 1024.0)
+        counts = np.where(units > 1.0, nsub * units.astype(int), nsub)
+    return counts
 
 
 def main(argv=None) -> int:
