@@ -128,7 +128,7 @@ def problems(families: list[str], nrandom: int) -> list[tuple[str, str, str]]:
 
 
 def _start_angles(scene) -> np.ndarray:
-    from manip.control import default_start
+    from manip.start import default_start
 
     if scene.initial is not None:
         return np.asarray(scene.initial, float)

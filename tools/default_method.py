@@ -37,7 +37,7 @@ import numpy as np
 import warp as wp
 
 from manip.cli import main as manip_main
-from manip.control import StartError
+from manip.start import StartError
 from manip.generate import RANDOM_STARTS, horn, mirror, random_scene
 from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import method, solve

@@ -29,7 +29,7 @@ import pathlib
 
 import warp as wp
 
-from manip.control import StartError
+from manip.start import StartError
 from manip.generate import mirror, random_scene
 from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import FAST, method, solve

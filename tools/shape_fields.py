@@ -19,7 +19,7 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.control import default_start
+from manip.start import default_start
 from manip.generate import horn, random_scene
 from manip.shape import plan_shape
 

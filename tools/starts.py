@@ -20,7 +20,7 @@ import dataclasses
 
 import warp as wp
 
-from manip.control import StartError
+from manip.start import StartError
 from manip.generate import random_scene
 from manip.geometry import chain_self_contact
 from manip.hairpin import hairpin
