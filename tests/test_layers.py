@@ -112,3 +112,105 @@ def test_no_module_over_the_line_limit():
     assert not over, f"over {LINE_LIMIT} lines: {over}"
     assert OVER_THE_LIMIT <= lines.keys()
 
+
+def _api_page() -> dict[str, tuple[str, ...]]:
+    """docs/api.md's modules (`## `module``) and names (a table row's first cell, `name`)."""
+    out: dict[str, list[str]] = {}
+    module = None
+    for line in (ROOT / "docs" / "api.md").read_text().splitlines():
+        if m := re.fullmatch(r"## `([\w.]+)`", line):
+            module = m.group(1)
+            out[module] = []
+        elif module and (m := re.match(r"\| `(\w+)` \|", line)):
+            out[module].append(m.group(1))
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def test_the_api_page_lists_the_public_names():
+    from manip.public import PUBLIC
+
+    page = _api_page()
+    assert list(page) == list(PUBLIC)
+    assert {k: sorted(v) for k, v in page.items()} == {k: sorted(v) for k, v in PUBLIC.items()}
+
+
+def test_every_public_name_exists():
+    import importlib
+
+    from manip.public import PUBLIC
+
+    missing = [
+        f"{module}.{name}"
+        for module, names in PUBLIC.items()
+        for name in names
+        if not hasattr(importlib.import_module(module), name)
+    ]
+    assert not missing, missing
+
+
+def _private_uses(tree: ast.AST, public: dict[str, tuple[str, ...]]) -> list[str]:
+    """The manip imports of a parsed file that are not public: a module not in `public`, a
+    name not listed for its module, and an attribute of a public module bound by an import
+    (`geometry.x` after `from manip import geometry`) that is not listed for it."""
+    bad: list[str] = []
+    bound: dict[str, str] = {}  # local name -> the public module it names
+
+    def check(module: str, name: str) -> None:
+        if f"{module}.{name}" in public:
+            return
+        if module not in public or name not in public[module]:
+            bad.append(f"{module}.{name}")
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "manip":
+            if node.level or node.module not in public:
+                bad.append(node.module)
+                continue
+            for a in node.names:
+                check(node.module, a.name)
+                if f"{node.module}.{a.name}" in public:
+                    bound[a.asname or a.name] = f"{node.module}.{a.name}"
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] != "manip":
+                    continue
+                if a.name not in public:
+                    bad.append(a.name)
+                elif a.asname:
+                    bound[a.asname] = a.name
+                else:  # `import manip.x` binds manip
+                    bound["manip"] = "manip"
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in bound:
+            check(bound[node.value.id], node.attr)
+    return bad
+
+
+def test_tools_use_the_public_api_only():
+    from manip.public import PUBLIC
+
+    bad = {}
+    for file in sorted((ROOT / "tools").rglob("*.py")):
+        found = _private_uses(ast.parse(file.read_text()), PUBLIC)
+        if found:
+            bad[str(file.relative_to(ROOT))] = sorted(set(found))
+    assert not bad, bad
+
+
+def test_the_public_api_check_finds_private_uses():
+    public = {"manip": ("run",), "manip.geometry": ("chain_joints",)}
+    source = """
+import manip
+import manip.kernels.verify
+from manip import geometry, stages
+from manip.geometry import _inside, chain_joints
+from manip.kernels import verify
+geometry.chain_joints(0)
+geometry._private(0)
+manip.run(0)
+manip.internal(0)
+"""
+    assert sorted(_private_uses(ast.parse(source), public)) == [
+        "manip.geometry._inside", "manip.geometry._private", "manip.internal", "manip.kernels",
+        "manip.kernels.verify", "manip.stages",
+    ]  # fmt: skip
