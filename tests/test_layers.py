@@ -1,6 +1,7 @@
 """The layers: no import cycle among the package's modules, counting imports inside functions
-(a function-level import does not hide one), and no reference to a file outside the
-repository."""
+(a function-level import does not hide one), no reference to a file outside the repository, no
+module over LINE_LIMIT lines, and the public API (manip/public.py, docs/api.md) the one that
+tools/ imports from."""
 
 import ast
 import re
