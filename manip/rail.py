@@ -41,10 +41,13 @@ import time
 import numpy as np
 
 from manip import fmath, geometry
-from manip.control import RunResult
+from manip.batch import SceneBatch
+from manip.control import Controller, RunResult, frames_of
 from manip.control import without_history as _without_controller_history
+from manip.field import solve_field
 from manip.geometry import rail_tolerance
 from manip.insertion import insertion
+from manip.kernels.verify import verify_moving
 from manip.scene import Scene
 from manip.shape import path_problems
 from manip.tip_path import TipPath, tip_paths
@@ -188,8 +191,6 @@ class RailPlan:
 def plan_rail(scene: Scene, settings: RailSettings | None = None, device=None) -> RailPlan:
     """Try the tip paths (`tip_paths`) in order; the first whose insertion is clear, or the one
     that went furthest up to its last clear state, with the reasons."""
-    from manip.kernels.verify import verify_moving
-
     settings = settings or RailSettings()
     t0 = time.perf_counter()
     step = settings.step or float(scene.step)
@@ -235,10 +236,6 @@ def run_rail(
     scene: Scene, control, field_settings, settings: RailSettings | None = None, device=None, history=True
 ):
     """The run of a rail scene (the module docstring): a RailResult from the scene's start."""
-    from manip.batch import SceneBatch
-    from manip.control import Controller
-    from manip.field import solve_field
-
     settings = settings or RailSettings()
     plan = plan_rail(scene, settings, device)
     if plan.angles is None:  # nothing to move along: the start, stalled
@@ -327,8 +324,6 @@ def without_history(r: RailResult) -> RailResult:
 
 def frames(result: RailResult, sceneid: int):
     """The Frames of a rail run (manip.control.frames_of with the base of each state)."""
-    from manip.control import frames_of
-
     for t, frame in enumerate(frames_of(result, sceneid)):
         base = result.base[t]
         yield dataclasses.replace(
