@@ -37,12 +37,11 @@ import numpy as np
 import warp as wp
 
 from manip.cli import main as manip_main
-from manip.start import StartError
 from manip.generate import RANDOM_STARTS, horn, mirror, random_scene
 from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
-from manip.start import start_shape
+from manip.start import StartError, start_shape
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

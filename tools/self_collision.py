@@ -29,11 +29,11 @@ import pathlib
 
 import warp as wp
 
-from manip.start import StartError
 from manip.generate import mirror, random_scene
 from manip.hairpin import hairpin, hairpin_lengths
 from manip.method import FAST, method, solve
 from manip.scene import load_scene, packaged_scene_path
+from manip.start import StartError
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

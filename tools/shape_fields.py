@@ -19,9 +19,9 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.start import default_start
 from manip.generate import horn, random_scene
 from manip.shape import plan_shape
+from manip.start import default_start
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -20,12 +20,12 @@ import dataclasses
 
 import warp as wp
 
-from manip.start import StartError
 from manip.generate import random_scene
 from manip.geometry import chain_self_contact
 from manip.hairpin import hairpin
 from manip.method import method, solve
 from manip.scene import load_scene, packaged_scene_path
+from manip.start import StartError
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
