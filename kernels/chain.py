@@ -73,6 +73,8 @@ def chain_clearance(
 ):
     """Exact clearance of links first .. last - 1 at angles + t * delta; where band0 > 0, also
     the soft contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
+    A moving obstacle's or wall's clearance is less its pad (kernels/world.py): what the link
+    keeps from it holds wherever it moves within the increment.
     Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
     box grown by rch holds every point within rch of it. cached = 1: the state is `angle`
     itself (t is not read) and scratch.direction holds (cos, sin) of its angles, so no sine or
@@ -88,6 +90,8 @@ def chain_clearance(
     wall_start = model.wall_start
     wall_end = model.wall_end
     nwall = model.nwall
+    obstacle_pad = model.world.obstacle_pad
+    wall_pad = model.world.wall_pad
     delta = scratch.delta
     direction = scratch.direction
     joint_out = scratch.joint
@@ -120,21 +124,24 @@ def chain_clearance(
             c = obstacle_center[sceneid, o]
             cs = obstacle_rotation[sceneid, o][0]
             sn = obstacle_rotation[sceneid, o][1]
+            pad = obstacle_pad[sceneid, o]  # a moving obstacle: its reach this increment
             ua = rot(pk - c, cs, sn)
             ub = rot(qk - c, cs, sn)
             # Cheap bound: the box of half-sides (u + rch, v + rch) holds every point within rch.
-            if not hits_box(ua, ub, r[0] + rch, r[1] + rch):
+            if not hits_box(ua, ub, r[0] + rch + pad, r[1] + rch + pad):
                 best = wp.min(best, rch)
                 continue
             cl = segment_ellipse_clearance_cs(pk, qk, c, r, cs, sn)
-            best = wp.min(best, cl[0])
-            if cl[0] < band and ncontact < NCONTACT_MAX:
-                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
+            cl0 = cl[0] - pad
+            best = wp.min(best, cl0)
+            if cl0 < band and ncontact < NCONTACT_MAX:
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl0)
         for wid in range(nw):
             cl = segment_segment_clearance(pk, qk, wall_start[sceneid, wid], wall_end[sceneid, wid])
-            best = wp.min(best, cl[0])
-            if cl[0] < band and ncontact < NCONTACT_MAX:
-                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl[0])
+            cl0 = cl[0] - wall_pad[sceneid, wid]
+            best = wp.min(best, cl0)
+            if cl0 < band and ncontact < NCONTACT_MAX:
+                ncontact = keep_contact(scratch, sceneid, ncontact, k, cl[1] * lk, cl[2], cl[3], cl0)
         for e in range(2):
             if k == 0 and e == 0:
                 # The base never moves, and the envelope is a convex set: link 0 stays inside

@@ -6,6 +6,7 @@ One Warp thread advances one scene by up to `nstep` increments a launch (the set
 stops, and turns the history into frames. This file is the increment's
 top level; each step is a pass in a file of its own:
 
+0. in a moving scene, its obstacles and walls where they are now (kernels/world.py);
 1. the joints at the increment's start (kernels/chain.py);
 2. the proposal (kernels/propose.py): settling (eq 6), descent, follow-the-leader, the final
    approach, the shake;
@@ -30,12 +31,22 @@ run time, so the methods' stages share one kernel per contact layer and field dt
 import functools
 
 import warp as wp
-from manip.kernels import MODULE_OPTIONS, chain, contact, net, propose, stop
+from manip.kernels import MODULE_OPTIONS, chain, contact, net, propose, stop, world
 from manip.kernels.chain import FOLD_LIMIT, NCONTACT_MAX, chain_clearance
 from manip.kernels.claim import take
 from manip.kernels.geometry import BIG
 from manip.kernels.propose import NPATH
-from manip.kernels.stop import BUDGET, FROZEN, NO_DIRECTION, REACHED, RUNNING, STALLED, UNREACHABLE
+from manip.kernels.stop import (
+    BUDGET,
+    FROZEN,
+    NO_DIRECTION,
+    REACHED,
+    RESET_DEPTH,
+    RUNNING,
+    STALLED,
+    STRUCK,
+    UNREACHABLE,
+)
 from manip.kernels.types import Contact, DisableBit, EnableBit, Model, OptionData, Out, Scratch, State, bit
 from manip.kernels.verify import Check, check_scene
 
@@ -49,8 +60,10 @@ __all__ = [
     "NO_DIRECTION",
     "NPATH",
     "REACHED",
+    "RESET_DEPTH",
     "RUNNING",
     "STALLED",
+    "STRUCK",
     "UNREACHABLE",
     "clearance_kernel",
     "increment_kernel",
@@ -99,10 +112,20 @@ def increment_kernel(scalar_name: str, layer: Contact):
         n = int(model.nlink[sceneid])
         g = model.goal[sceneid]
         m_min = model.margin[sceneid][0]
+        moving = model.world.moving[sceneid]
         done = int(0)
         for it in range(nstep):
             if state.status[sceneid] != RUNNING:
                 break  # the host reads only the first out.done increments of a launch
+
+            # 0. A moving scene's obstacles and walls where they are at the increment's start.
+            if moving != 0:
+                t_now = wp.float64(state.increments[sceneid]) * model.world.time_step[sceneid]
+                world.place(
+                    model.world, sceneid, model.nobstacle[sceneid], model.nwall[sceneid], t_now,
+                    model.obstacle_center, model.obstacle_angle, model.obstacle_rotation,
+                    model.wall_start, model.wall_end,
+                )  # fmt: skip
 
             # 1. Joints at the start; each link's (cos, sin) computed once a launch, then kept.
             chain.start_joints(model, state, scratch, sceneid, n, it)
@@ -132,6 +155,13 @@ def increment_kernel(scalar_name: str, layer: Contact):
             rch, dprop, ncontact, worst, roomiest = contact.find_contacts(
                 model, opt, state, scratch, sceneid, n, wp.static(1 if slide else 0)
             )
+            if wp.static(slide or paper):
+                # with the net: something moving may reach a link within this increment
+                # wherever it goes (settling alone has no net and runs on into it)
+                netted = bit(opt.disable, wp.static(int(DisableBit.NET))) == 0
+                if moving != 0 and worst <= wp.float64(0.0) and netted:
+                    state.status[sceneid] = STRUCK
+                    break
             grow = one
             if wp.static(slide):
                 if opt.stride > one and pulled == 1 and not approach and shaking == 0:
@@ -144,7 +174,7 @@ def increment_kernel(scalar_name: str, layer: Contact):
             scale = one
             if wp.static(slide or paper):
                 if bit(opt.disable, wp.static(int(DisableBit.NET))) == 0:
-                    scale = net.advance(model, opt, state, scratch, sceneid, n, rch)
+                    scale = net.advance(model, opt, state, scratch, sceneid, n, rch, worst)
 
             # 5. The state, the launch's history, the stop conditions.
             stop.record(

@@ -135,6 +135,10 @@ def relax_kernels(dtype: str):
         wall_end: wp.array2d(dtype=wp.vec2d),
         nwall: wp.array(dtype=wp.int32),
         goal_value: wp.float64,
+        # Which scenes (nscene,): 0 leaves a scene's cells as they are; keep = 1: a free cell
+        # that was free keeps its value (a warm start), else every free cell starts at 0
+        active: wp.array(dtype=wp.int32),
+        keep: int,
         groupid_start: int,
         # Field out, lane view (ngroup, nx_max, ny_max, nlane):
         phi_out: wp.array4d(dtype=scalar),
@@ -149,6 +153,8 @@ def relax_kernels(dtype: str):
             for j in range(ny_max):
                 phi_out[groupid, i, j, lane] = scalar(0.0)
                 free_out[groupid, i, j, lane] = scalar(0.0)
+            return
+        if active[sceneid] == 0:
             return
         h = grid_spacing[sceneid]
         shape = grid_shape[sceneid]
@@ -192,6 +198,8 @@ def relax_kernels(dtype: str):
             if i == gi and j == gj:
                 value = goal_value
                 free = wp.float64(0.0)
+            if keep != 0 and free != wp.float64(0.0) and free_out[groupid, i, j, lane] != scalar(0.0):
+                value = wp.float64(phi_out[groupid, i, j, lane])
             phi_out[groupid, i, j, lane] = scalar(value)
             free_out[groupid, i, j, lane] = scalar(free)
 
@@ -458,14 +466,19 @@ def obstacle_rotations(batch) -> wp.array:
     return out
 
 
-def rasterize(dtype, batch, phi_lane, free_lane, goal_value: float, executor, device) -> None:
-    """Write Dirichlet data and free-cell flags for every scene of the batch; the goal cell is
-    held at goal_value.
+def rasterize(
+    dtype, batch, phi_lane, free_lane, goal_value: float, executor, device, active=None, keep: bool = False
+) -> None:
+    """Write Dirichlet data and free-cell flags for every scene of the batch (or those where
+    `active` (nscene,) int32 is 1); the goal cell is held at goal_value. keep: a cell free
+    before and now keeps its value (a warm start), else free cells start at 0.
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
     ngroup, nx_max, _, nlane = phi_lane.shape
     rotation = obstacle_rotations(batch)
+    if active is None:
+        active = wp.ones(batch.nscene, dtype=wp.int32, device=device)
     launch_split(
         relax_kernels(dtype).rasterize,
         ngroup,
@@ -484,6 +497,8 @@ def rasterize(dtype, batch, phi_lane, free_lane, goal_value: float, executor, de
             batch.wall_end,
             batch.nwall,
             wp.float64(goal_value),
+            active,
+            int(keep),
             start,
             phi_lane,
             free_lane,

@@ -22,6 +22,11 @@ from manip.kernels.types import DisableBit, EnableBit, Model, OptionData, Scratc
 
 wp.set_module_options(MODULE_OPTIONS)
 
+MOVING_ADVANCE = wp.constant(16)
+"""Advancement steps an increment at least in a moving scene: a link an obstacle came near
+starts with little room, and each step away from it doubles the room about (the step from t is
+bounded by the clearance at t), so a retreat needs more steps than an approach allows."""
+
 
 @wp.func
 def pair_candidates(
@@ -162,9 +167,12 @@ def advance(
     sceneid: int,
     n: int,
     rch: wp.float64,
+    worst: wp.float64,
 ):
     """The safety net: how far along the increment's straight path (0 .. 1) the arm may go.
-    Returns the scale."""
+    `worst`: the least link clearance at the increment's start; in a moving scene (clearances
+    less the pads, kernels/chain.py) the floor is at most half of it, so a link an obstacle
+    came near may still move (away, as the contacts push it). Returns the scale."""
     zero = wp.float64(0.0)
     one = wp.float64(1.0)
     net_floor = model.net_floor
@@ -184,6 +192,9 @@ def advance(
     # exact: the step of computing every link at t, for one or two links' work.
     t = wp.float64(0.0)
     floor = net_floor[sceneid]
+    if model.world.moving[sceneid] != 0:
+        floor = wp.min(floor, wp.float64(0.5) * worst)
+        nadvance = wp.max(nadvance, MOVING_ADVANCE)
     for k in range(n):
         clearance_t[sceneid, k] = zero
     pair_cand = scratch.pair_cand

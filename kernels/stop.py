@@ -4,7 +4,8 @@ stops (docs/method.md, The controller).
 Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper in the field
 (a route distance: in a hairpin the tip must first move away). A run stops as reached (the tip
 within the goal's tolerance), without direction (nothing pulls), out of budget, stalled (no
-progress for the stall window) or frozen (at rest for `freeze` increments).
+progress for the stall window) or frozen (at rest for `freeze` increments); a moving scene
+never stops for want of direction (it waits), and stops as struck (kernels/control.py).
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -20,6 +21,14 @@ wp.set_module_options(MODULE_OPTIONS)
 
 RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 3, 4, 5, 6
 """Scene status codes (manip/control.py names them)."""
+STRUCK = 8
+"""A moving scene's status where an obstacle or wall could reach the arm within the next
+increment wherever it moves (its clearance less the pad is 0 or less): the run ends at the last
+state the net proved clear (kernels/control.py)."""
+RESET_DEPTH = wp.constant(wp.float64(1e299))
+"""State.best_depth after a moving scene's field is re-solved (manip/control.py): the next
+increment's depth becomes the best without counting as progress, so the stall window counts
+progress in the current field."""
 
 
 @wp.func
@@ -122,14 +131,16 @@ def stop_func(scalar_name: str):
                 tip_count[sceneid] = cnt + 1
         if dist <= goal_tolerance[sceneid]:
             status[sceneid] = REACHED
-        elif pulled == 0 and not approach:
-            status[sceneid] = NO_DIRECTION
+        elif pulled == 0 and not approach and model.world.moving[sceneid] == 0:
+            status[sceneid] = NO_DIRECTION  # (a moving scene waits: its route may open)
         elif tcount >= budget:
             status[sceneid] = BUDGET
         else:
             # Progress: the tip a quarter cell nearer the goal than ever, or 0.02 nats deeper
             # in the field (a route distance: in a hairpin the tip must first move away).
             depth = route_depth(phi, groupid, lane, h, shape, tip)
+            if best_depth[sceneid] == RESET_DEPTH:
+                best_depth[sceneid] = depth
             better = int(0)
             if dist < best_distance[sceneid] - wp.float64(0.25) * h:
                 best_distance[sceneid] = dist

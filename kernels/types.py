@@ -16,6 +16,7 @@ import enum
 
 import warp as wp
 from manip.kernels import MASK_BITS, MODULE_OPTIONS
+from manip.kernels.world import World
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -202,6 +203,7 @@ class Model:
     approach_radius: wp.array(dtype=wp.float64)  # [units]
     reach: wp.array(dtype=wp.float64)  # clearances exact within this, bounded beyond [units]
     net_floor: wp.array(dtype=wp.float64)  # the safety net's floor [units]
+    world: World  # how the obstacles and walls move; the arrays above hold them now
 
 
 @wp.struct

@@ -19,7 +19,8 @@ It shares no geometry with the controller (kernels/geometry.py) on purpose; its 
 rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
 `check_scene` is the whole check of one scene's increments of a launch: the `_verify` kernel
 runs it for a batch, and the increment kernel calls it (this code, unchanged) right after each scene's
-increments, while their states are in cache. `Check` holds what it reads besides the motion.
+increments, while their states are in cache. `Check` (kernels/check.py) holds what it reads
+besides the motion; kernels/verify_path.py checks a whole path state by state.
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -27,109 +28,17 @@ increments, while their states are in cache. `Check` holds what it reads besides
 import numpy as np
 import warp as wp
 from manip.kernels import MASK_ALL, MASK_BITS, MODULE_OPTIONS
-from manip.kernels.field import segment_hits_ellipse, segment_hits_segment
+from manip.kernels.check import BLOCK, Check
+from manip.kernels.hits import segment_hits_ellipse, segment_hits_segment
+from manip.kernels.segments import SELF_CONTACT_TOL, box_union, boxes_miss, links_touch, turn_folds
+from manip.kernels.world import obstacle_pose, wall_pose
 
 wp.set_module_options(MODULE_OPTIONS)
 
-SELF_CONTACT_TOL = wp.constant(wp.float64(1e-9))
-"""manip.geometry.SELF_CONTACT_TOL: links within this share of their summed lengths touch;
-neighbours within this many radians of folded onto each other"""
-PI = wp.constant(wp.float64(np.pi))
-BLOCK = wp.constant(8)
-"""links a block in self-contact's broad phase"""
 NEAR_ENVELOPE = wp.constant(1)
 """Check.near_edge: the link's motion may bring its far joint to the envelope"""
 NEAR_WALL = wp.constant(2)
 """Check.near_edge: the link's motion may reach a wall"""
-
-
-@wp.struct
-class Check:
-    """What the check of a batch reads besides the motion, and its scratch: made once a batch
-    (`check_state`), for the verifier's kernel and for the increment's launch alike."""
-
-    base: wp.array(dtype=wp.vec2d)
-    link_length: wp.array2d(dtype=wp.float64)
-    nlink: wp.array(dtype=wp.int32)
-    envelope_size: wp.array(dtype=wp.vec2d)
-    obstacle_center: wp.array2d(dtype=wp.vec2d)
-    obstacle_radii: wp.array2d(dtype=wp.vec2d)
-    frame: wp.array2d(dtype=wp.vec4d)  # each obstacle's (cos, sin, bounding half-widths)
-    nobstacle: wp.array(dtype=wp.int32)
-    wall_start: wp.array2d(dtype=wp.vec2d)
-    wall_end: wp.array2d(dtype=wp.vec2d)
-    nwall: wp.array(dtype=wp.int32)
-    nsub: int  # states an increment (per turn unit, where one is given)
-    turn_unit: wp.array(dtype=wp.float64)  # per scene; > 0: nsub states per turn_unit of turn
-    # Scratch (nscene, nlink_max): each link's direction at the state being checked, its turn
-    # per state as (cos, sin); the obstacles its motion may reach (bit o for obstacle o,
-    # MASK_ALL: every one), whether it may reach a wall (NEAR_WALL) or its far joint the
-    # envelope (NEAR_ENVELOPE)
-    direction: wp.array2d(dtype=wp.vec2d)
-    turn: wp.array2d(dtype=wp.vec2d)
-    near_obstacle: wp.array2d(dtype=wp.int32)
-    near_edge: wp.array2d(dtype=wp.int32)
-    # Self-contact. Out (nscene,): the first increment whose motion had two links touching (0:
-    # the start, `check_start`), -1 while none. Scratch: each link's box over the increment
-    # grown by its motion bound (lo x, lo y, hi x, hi y) (nscene, nlink_max); the last link j
-    # >= i + 2 whose box meets link i's (-1: none) (nscene, nlink_max); the union of each
-    # block of BLOCK links' boxes (nscene, ceil(nlink_max / BLOCK)); the joints of the state
-    # being checked (nscene, nlink_max + 1)
-    self_collided_at: wp.array(dtype=wp.int32)
-    self_all: int  # 1: keep testing after the first self-contact (benchmarks: a clear run's cost)
-    box: wp.array2d(dtype=wp.vec4d)
-    pair_last: wp.array2d(dtype=wp.int32)
-    block_box: wp.array2d(dtype=wp.vec4d)
-    joint: wp.array2d(dtype=wp.vec2d)
-
-
-@wp.func
-def _point_segment_distance2(c: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    zero = wp.float64(0.0)
-    d = b - a
-    dd = wp.dot(d, d)
-    t = zero
-    if dd > zero:
-        t = wp.clamp(wp.dot(c - a, d) / dd, zero, wp.float64(1.0))
-    e = c - (a + t * d)
-    return wp.dot(e, e)
-
-
-@wp.func
-def segment_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    """Euclidean distance between the closed segments pq and ab, 0 where they share a point
-    (manip.geometry.segment_distance)."""
-    if segment_hits_segment(p, q, a, b):
-        return wp.float64(0.0)
-    d = wp.min(
-        wp.min(_point_segment_distance2(p, a, b), _point_segment_distance2(q, a, b)),
-        wp.min(_point_segment_distance2(a, p, q), _point_segment_distance2(b, p, q)),
-    )
-    return wp.sqrt(d)
-
-
-@wp.func
-def turn_folds(turn_from: wp.float64, turn_to: wp.float64):
-    """The turn between neighbouring links, moving straight from turn_from to turn_to [rad],
-    comes within SELF_CONTACT_TOL of an odd multiple of pi (manip.geometry.turn_folds)."""
-    lo = wp.min(turn_from, turn_to) - SELF_CONTACT_TOL
-    hi = wp.max(turn_from, turn_to) + SELF_CONTACT_TOL
-    two_pi = wp.float64(2.0) * PI
-    return PI + two_pi * wp.ceil((lo - PI) / two_pi) <= hi
-
-
-@wp.func
-def _links_touch(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d, e: wp.float64):
-    """Whether links pq and ab come within e of each other (exact segment distance; boxes grown
-    by e that miss each other are ruled out first)."""
-    if (
-        wp.min(p[0], q[0]) > wp.max(a[0], b[0]) + e
-        or wp.min(a[0], b[0]) > wp.max(p[0], q[0]) + e
-        or wp.min(p[1], q[1]) > wp.max(a[1], b[1]) + e
-        or wp.min(a[1], b[1]) > wp.max(p[1], q[1]) + e
-    ):
-        return False
-    return segment_distance(p, q, a, b) <= e
 
 
 @wp.func
@@ -149,7 +58,7 @@ def _pairs_touch(sceneid: int, chk: Check, nself: int):
         for j in range(i + 2, last + 1):
             a = joint[sceneid, j]
             b = joint[sceneid, j + 1]
-            if _links_touch(p, q, a, b, SELF_CONTACT_TOL * (li + link_length[sceneid, j])):
+            if links_touch(p, q, a, b, SELF_CONTACT_TOL * (li + link_length[sceneid, j])):
                 return True
     return False
 
@@ -297,6 +206,10 @@ def _motion_reach(
         if things != 0:
             edge = _near_edge(sceneid, chk, lo, hi, size)
             mask = _near_obstacles(sceneid, chk, lo, hi)
+            if chk.world.moving[sceneid] != 0:  # boxes at t = 0 say nothing of later states
+                mask = MASK_ALL
+                if chk.nwall[sceneid] > 0:
+                    edge = edge | NEAR_WALL
         chk.near_obstacle[sceneid, k] = mask
         chk.near_edge[sceneid, k] = edge
         if mask != 0 or edge != 0:
@@ -326,18 +239,6 @@ def _folds_along(
 
 
 @wp.func
-def _box_union(a: wp.vec4d, b: wp.vec4d):
-    """The bounding box of two boxes (lo x, lo y, hi x, hi y)."""
-    return wp.vec4d(wp.min(a[0], b[0]), wp.min(a[1], b[1]), wp.max(a[2], b[2]), wp.max(a[3], b[3]))
-
-
-@wp.func
-def _boxes_miss(a: wp.vec4d, b: wp.vec4d):
-    """Whether two boxes (lo x, lo y, hi x, hi y) share no point."""
-    return a[0] > b[2] or b[0] > a[2] or a[1] > b[3] or b[1] > a[3]
-
-
-@wp.func
 def _pair_broad_phase(sceneid: int, chk: Check, n: int):
     """Self-contact's broad phase over the grown boxes (chk.box): links in blocks of BLOCK along
     the arm, each block's box the union of its links'; only the links of two blocks whose
@@ -352,20 +253,20 @@ def _pair_broad_phase(sceneid: int, chk: Check, n: int):
     for blockid in range(nblock):
         ubox = box[sceneid, blockid * BLOCK]
         for k in range(blockid * BLOCK + 1, wp.min(blockid * BLOCK + BLOCK, n)):
-            ubox = _box_union(ubox, box[sceneid, k])
+            ubox = box_union(ubox, box[sceneid, k])
         block_box[sceneid, blockid] = ubox
     for i in range(n):
         pair_last[sceneid, i] = -1
     for blockid in range(nblock):
         ub = block_box[sceneid, blockid]
         for otherid in range(blockid, nblock):
-            if _boxes_miss(ub, block_box[sceneid, otherid]):
+            if boxes_miss(ub, block_box[sceneid, otherid]):
                 continue
             for i in range(blockid * BLOCK, wp.min(blockid * BLOCK + BLOCK, n)):
                 bi = box[sceneid, i]
                 last = pair_last[sceneid, i]
                 for j in range(wp.max(i + 2, otherid * BLOCK), wp.min(otherid * BLOCK + BLOCK, n)):
-                    if not _boxes_miss(bi, box[sceneid, j]):
+                    if not boxes_miss(bi, box[sceneid, j]):
                         last = j
                 pair_last[sceneid, i] = last
                 if last >= nself:
@@ -374,10 +275,17 @@ def _pair_broad_phase(sceneid: int, chk: Check, n: int):
 
 
 @wp.func
-def _link_hits_obstacle(sceneid: int, chk: Check, p: wp.vec2d, q: wp.vec2d, mask: int):
-    """Whether link pq meets a true ellipse among the obstacles of `mask` (`_near_obstacles`)."""
-    obstacle_center = chk.obstacle_center
-    obstacle_frame = chk.frame
+def _link_hits_obstacle(
+    sceneid: int,
+    chk: Check,
+    p: wp.vec2d,
+    q: wp.vec2d,
+    mask: int,
+    obstacle_center: wp.array2d(dtype=wp.vec2d),
+    obstacle_frame: wp.array2d(dtype=wp.vec4d),
+):
+    """Whether link pq meets a true ellipse among the obstacles of `mask` (`_near_obstacles`),
+    the ellipses at obstacle_center with obstacle_frame (chk's, or a moving scene's now)."""
     lo = wp.vec2d(wp.min(p[0], q[0]), wp.min(p[1], q[1]))
     hi = wp.vec2d(wp.max(p[0], q[0]), wp.max(p[1], q[1]))
     bad = int(0)
@@ -395,6 +303,26 @@ def _link_hits_obstacle(sceneid: int, chk: Check, p: wp.vec2d, q: wp.vec2d, mask
 
 
 @wp.func
+def _world_at(sceneid: int, chk: Check, tau: wp.float64):
+    """A moving scene's obstacles (centre; cos, sin and bounding half-widths as in
+    `obstacle_frames`) and wall segments where they are at time tau [s], into chk.now_*."""
+    grow = wp.float64(1.000000001)
+    for o in range(chk.nobstacle[sceneid]):
+        pose = obstacle_pose(chk.world, sceneid, o, tau)
+        r = chk.obstacle_radii[sceneid, o]
+        c = wp.cos(pose[2])
+        s = wp.sin(pose[2])
+        wx = wp.sqrt(r[0] * r[0] * c * c + r[1] * r[1] * s * s) * grow
+        wy = wp.sqrt(r[0] * r[0] * s * s + r[1] * r[1] * c * c) * grow
+        chk.now_center[sceneid, o] = wp.vec2d(pose[0], pose[1])
+        chk.now_frame[sceneid, o] = wp.vec4d(c, s, wx, wy)
+    for w in range(chk.nwall[sceneid]):
+        ends = wall_pose(chk.world, sceneid, w, tau)
+        chk.now_wall_start[sceneid, w] = wp.vec2d(ends[0], ends[1])
+        chk.now_wall_end[sceneid, w] = wp.vec2d(ends[2], ends[3])
+
+
+@wp.func
 def _state_touches(
     sceneid: int,
     chk: Check,
@@ -403,11 +331,24 @@ def _state_touches(
     sub: int,
     nstate: int,
     nmove: int,
+    tau: wp.float64,
 ):
     """State `sub` (1 .. nstate) of increment t for links 0 .. nmove - 1: each link's direction
     turned on by one state (the end state's from its own angle) into chk.direction, its joints
     into chk.joint, and each link tested against what its motion may reach (the envelope,
-    obstacles, walls). Returns 1 where one touches."""
+    obstacles, walls; in a moving scene every obstacle and wall where it is at the state's time
+    tau [s]). Returns 1 where one touches."""
+    moving = chk.world.moving[sceneid]
+    obstacle_center = chk.obstacle_center
+    obstacle_frame = chk.frame
+    wall_start = chk.wall_start
+    wall_end = chk.wall_end
+    if moving != 0:
+        _world_at(sceneid, chk, tau)
+        obstacle_center = chk.now_center
+        obstacle_frame = chk.now_frame
+        wall_start = chk.now_wall_start
+        wall_end = chk.now_wall_end
     zero = wp.float64(0.0)
     link_length = chk.link_length
     direction = chk.direction
@@ -431,11 +372,11 @@ def _state_touches(
             if q[0] <= zero or q[0] >= size[0] or q[1] <= zero or q[1] >= size[1]:
                 bad = int(1)
         if mask != 0:
-            if _link_hits_obstacle(sceneid, chk, p, q, mask) != 0:
+            if _link_hits_obstacle(sceneid, chk, p, q, mask, obstacle_center, obstacle_frame) != 0:
                 bad = int(1)
         if (edge & NEAR_WALL) != 0:
             for w in range(chk.nwall[sceneid]):
-                if segment_hits_segment(p, q, chk.wall_start[sceneid, w], chk.wall_end[sceneid, w]):
+                if segment_hits_segment(p, q, wall_start[sceneid, w], wall_end[sceneid, w]):
                     bad = int(1)
         p = q
     return bad
@@ -498,7 +439,11 @@ def check_scene(
         for sub in range(1, nstate + 1):
             if nmove == 0:
                 break
-            bad = _state_touches(sceneid, chk, angle_steps, t, sub, nstate, nmove)
+            # the state's time [s]: angles and time straight between the increment's ends
+            tau = (
+                wp.float64(first_increment[sceneid] + t) + wp.float64(sub) / wp.float64(nstate)
+            ) * chk.world.time_step[sceneid]
+            bad = _state_touches(sceneid, chk, angle_steps, t, sub, nstate, nmove, tau)
             if bad != 0 and things != 0:
                 collided_at_out[sceneid] = first_increment[sceneid] + t + 1
                 things = 0
@@ -549,73 +494,6 @@ def _check_start(chk: Check, angle: wp.array2d(dtype=wp.float64)):
         chk.self_collided_at[sceneid] = 0
 
 
-@wp.kernel
-def _obstacle_frames(
-    obstacle_angle: wp.array2d(dtype=wp.float64),
-    obstacle_radii: wp.array2d(dtype=wp.vec2d),
-    obstacle_frame_out: wp.array2d(dtype=wp.vec4d),
-):
-    sceneid, obstacleid = wp.tid()
-    a = obstacle_angle[sceneid, obstacleid]
-    r = obstacle_radii[sceneid, obstacleid]
-    c = wp.cos(a)
-    s = wp.sin(a)
-    # Half-widths of the rotated ellipse's bounding box, grown by a relative 1e-9 against rounding.
-    grow = wp.float64(1.000000001)
-    wx = wp.sqrt(r[0] * r[0] * c * c + r[1] * r[1] * s * s) * grow
-    wy = wp.sqrt(r[0] * r[0] * s * s + r[1] * r[1] * c * c) * grow
-    obstacle_frame_out[sceneid, obstacleid] = wp.vec4d(c, s, wx, wy)
-
-
-def obstacle_frames(batch) -> wp.array:
-    """(cos, sin, bounding half-width x, y) of every obstacle (nscene, nobstacle_max): once per
-    batch (the verifier's; the rasterizer and the controller take kernels/field.py
-    `obstacle_rotations`, (cos, sin) alone)."""
-    out = wp.zeros(batch.obstacle_angle.shape, dtype=wp.vec4d, device=batch.device)
-    wp.launch(
-        _obstacle_frames,
-        dim=out.shape,
-        inputs=[batch.obstacle_angle, batch.obstacle_radii],
-        outputs=[out],
-        device=batch.device,
-    )
-    return out
-
-
-def check_state(batch, nsub: int, frame=None, turn_unit=None) -> Check:
-    """The check's inputs and scratch for a batch (`Check`), made once by a caller that checks
-    launch after launch. frame: `obstacle_frames(batch)` (None: computed here). turn_unit (nscene,)
-    [rad] or None: where given, an increment whose largest turn is u units is checked at
-    nsub * ceil(u) states (stride mode's longer steps as densely as the others)."""
-    d = batch.device
-    shape = (batch.nscene, batch.nlink_max)
-    chk = Check()
-    chk.base, chk.link_length, chk.nlink = batch.base, batch.link_length, batch.nlink
-    chk.envelope_size = batch.envelope_size
-    chk.obstacle_center, chk.obstacle_radii = batch.obstacle_center, batch.obstacle_radii
-    chk.frame = obstacle_frames(batch) if frame is None else frame
-    chk.nobstacle, chk.wall_start, chk.wall_end, chk.nwall = (
-        batch.nobstacle,
-        batch.wall_start,
-        batch.wall_end,
-        batch.nwall,
-    )
-    chk.nsub = int(nsub)
-    chk.turn_unit = wp.zeros(batch.nscene, dtype=wp.float64, device=d) if turn_unit is None else turn_unit
-    chk.direction = wp.zeros(shape, dtype=wp.vec2d, device=d)
-    chk.turn = wp.zeros(shape, dtype=wp.vec2d, device=d)
-    chk.near_obstacle = wp.zeros(shape, dtype=wp.int32, device=d)
-    chk.near_edge = wp.zeros(shape, dtype=wp.int32, device=d)
-    chk.self_collided_at = wp.full(batch.nscene, -1, dtype=wp.int32, device=d)
-    chk.self_all = 0
-    chk.box = wp.zeros(shape, dtype=wp.vec4d, device=d)
-    chk.pair_last = wp.zeros(shape, dtype=wp.int32, device=d)
-    nblock = max(1, -(-batch.nlink_max // BLOCK))
-    chk.block_box = wp.zeros((batch.nscene, nblock), dtype=wp.vec4d, device=d)
-    chk.joint = wp.zeros((batch.nscene, batch.nlink_max + 1), dtype=wp.vec2d, device=d)
-    return chk
-
-
 def check_start(chk: Check, angle: wp.array) -> None:
     """Self-contact of each scene's state `angle` (nscene, nlink_max) [rad], a run's start:
     chk.self_collided_at is set to 0 where two of its links touch (the launches' checks test the
@@ -656,226 +534,3 @@ def verify(
         outputs=[collided_at_out],
         device=device,
     )
-
-
-# A moving base (a rail, docs/rail.md): the same exact tests on a path whose base moves too.
-
-
-@wp.func
-def _rail_off(c: wp.vec2d, rail_a: wp.vec2d, rail_b: wp.vec2d, tol: wp.float64, has_rail: int):
-    """A point on or outside the envelope is allowed only on the rail (within tol of it)."""
-    if has_rail == 0:
-        return True
-    return wp.sqrt(_point_segment_distance2(c, rail_a, rail_b)) > tol
-
-
-@wp.func
-def _link_leaves(
-    p: wp.vec2d,
-    q: wp.vec2d,
-    size: wp.vec2d,
-    rail_a: wp.vec2d,
-    rail_b: wp.vec2d,
-    tol: wp.float64,
-    has_rail: int,
-):
-    """Whether link pq has a point on or outside the envelope that is not on the rail: its ends
-    not strictly inside, and where one is not, the points where it meets the envelope's edge
-    (the closed box clipped, Liang-Barsky). The rail is a segment and the points within tol of
-    it a convex set, so a part of the link whose ends lie on the rail lies on it."""
-    zero = wp.float64(0.0)
-    one = wp.float64(1.0)
-    p_in = p[0] > zero and p[0] < size[0] and p[1] > zero and p[1] < size[1]
-    q_in = q[0] > zero and q[0] < size[0] and q[1] > zero and q[1] < size[1]
-    if p_in and q_in:
-        return False
-    if not p_in and _rail_off(p, rail_a, rail_b, tol, has_rail):
-        return True
-    if not q_in and _rail_off(q, rail_a, rail_b, tol, has_rail):
-        return True
-    d = q - p
-    t0 = zero
-    t1 = one
-    empty = int(0)
-    for axis in range(2):
-        for side in range(2):
-            # the half-plane x >= 0 (side 0) or x <= size (side 1) along this axis
-            den = d[axis]
-            num = p[axis]
-            if side == 1:
-                den = -d[axis]
-                num = size[axis] - p[axis]
-            if den == zero:
-                if num < zero:
-                    empty = 1
-            else:
-                t = -num / den
-                if den > zero:
-                    t0 = wp.max(t0, t)
-                else:
-                    t1 = wp.min(t1, t)
-    if empty != 0 or t0 > t1:
-        return False  # wholly outside: both ends were on the rail
-    if t0 > zero and _rail_off(p + t0 * d, rail_a, rail_b, tol, has_rail):
-        return True
-    if t1 < one and _rail_off(p + t1 * d, rail_a, rail_b, tol, has_rail):
-        return True
-    return False
-
-
-@wp.kernel
-def _verify_moving(
-    base: wp.array(dtype=wp.vec2d),  # (T + 1,) the base at each state
-    angle: wp.array2d(dtype=wp.float64),  # (T + 1, nlink)
-    link_length: wp.array(dtype=wp.float64),
-    size: wp.vec2d,
-    obstacle_center: wp.array(dtype=wp.vec2d),
-    obstacle_radii: wp.array(dtype=wp.vec2d),
-    obstacle_rotation: wp.array(dtype=wp.vec2d),
-    wall_start: wp.array(dtype=wp.vec2d),
-    wall_end: wp.array(dtype=wp.vec2d),
-    rail_a: wp.vec2d,
-    rail_b: wp.vec2d,
-    rail_tol: wp.float64,
-    has_rail: int,
-    nsub: int,
-    first: int,  # thread 0 checks state index first * nsub (a launch's offset)
-    joint: wp.array2d(dtype=wp.vec2d),  # scratch (threads, nlink + 1)
-    touched_out: wp.array(dtype=wp.int32),  # (threads,) 1: obstacle, wall or envelope
-    self_out: wp.array(dtype=wp.int32),  # (threads,) 1: two links touch
-):
-    tid = wp.tid()
-    g = first * nsub + tid  # 0: the start; else increment (g - 1) // nsub + 1, sub-state
-    n = link_length.shape[0]
-    t = int(0)
-    f = wp.float64(0.0)
-    last = int(1)
-    if g > 0:
-        t = (g - 1) // nsub
-        sub = (g - 1) % nsub + 1
-        f = wp.float64(sub) / wp.float64(nsub)
-        if sub < nsub:
-            last = 0
-    # the state: angles and base straight between state t and t + 1 (the end state exactly)
-    p = base[t]
-    if g > 0:
-        if last != 0:
-            p = base[t + 1]
-        else:
-            p = base[t] + f * (base[t + 1] - base[t])
-    joint[tid, 0] = p
-    for k in range(n):
-        a = angle[t, k]
-        if g > 0:
-            if last != 0:
-                a = angle[t + 1, k]
-            else:
-                a = angle[t, k] + f * (angle[t + 1, k] - angle[t, k])
-        p = p + link_length[k] * wp.vec2d(wp.cos(a), wp.sin(a))
-        joint[tid, k + 1] = p
-    bad = int(0)
-    for k in range(n):
-        p = joint[tid, k]
-        q = joint[tid, k + 1]
-        if _link_leaves(p, q, size, rail_a, rail_b, rail_tol, has_rail):
-            bad = 1
-        for o in range(obstacle_center.shape[0]):
-            if segment_hits_ellipse(p, q, obstacle_center[o], obstacle_radii[o], obstacle_rotation[o]):
-                bad = 1
-        for w in range(wall_start.shape[0]):
-            if segment_hits_segment(p, q, wall_start[w], wall_end[w]):
-                bad = 1
-    touched_out[tid] = bad
-    touch = int(0)
-    # neighbours folded onto each other: along the increment's straight motion (its end state's
-    # thread), or at the start
-    if last != 0:
-        for k in range(n - 1):
-            r1 = angle[t, k + 1] - angle[t, k]
-            r0 = r1
-            if g > 0:
-                r1 = angle[t + 1, k + 1] - angle[t + 1, k]
-            if turn_folds(r0, r1):
-                touch = 1
-    for i in range(n):
-        if touch != 0:
-            break
-        p = joint[tid, i]
-        q = joint[tid, i + 1]
-        for j in range(i + 2, n):
-            c = joint[tid, j]
-            dd = joint[tid, j + 1]
-            if _links_touch(p, q, c, dd, SELF_CONTACT_TOL * (link_length[i] + link_length[j])):
-                touch = 1
-                break
-    self_out[tid] = touch
-
-
-def verify_moving(scene, bases, angles, nsub: int, device=None, per_launch: int = 8192, rail_tol=None):
-    """The exact check of one scene's path whose base moves (a rail): states (T + 1, nlink)
-    [rad] with the base at each (T + 1, 2), every increment checked at its end state and nsub -
-    1 states between (angles and base straight from the last state), the start too. The tests
-    are this module's: every link against every true ellipse and wall segment, no point of the
-    arm on or outside the envelope but on the rail (scene.rail, within rail_tol [units] of it:
-    the caller's, manip/rail.py `rail_tolerance`; required where the scene has a rail), and
-    self-contact (non-neighbours by exact segment distance, neighbours folding anywhere along
-    the straight motion). The states are checked `per_launch` at a time. Returns (collided_at,
-    self_collided_at): the first state index (0: the start, t: increment t) whose check
-    touched, -1 where none did."""
-    if scene.rail is not None and rail_tol is None:
-        raise ValueError("verify_moving: a scene with a rail needs rail_tol")
-    d = wp.get_device(device)
-    bases = np.ascontiguousarray(bases, dtype=np.float64)
-    angles = np.ascontiguousarray(angles, dtype=np.float64)
-    n = angles.shape[1]
-    count = (len(angles) - 1) * int(nsub) + 1  # the start and every sub-state
-    rail = scene.rail if scene.rail is not None else np.zeros((2, 2))
-    tol = 0.0 if rail_tol is None else float(rail_tol)
-    ang = scene.obstacle_angle
-    rot = np.stack([np.cos(ang), np.sin(ang)], axis=-1).reshape(-1, 2)
-
-    def arr(a, dtype=wp.vec2d):
-        return wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=dtype, device=d)
-
-    common = dict(
-        base=arr(bases),
-        angle=wp.array(angles, dtype=wp.float64, device=d),
-        link_length=arr(scene.link_length, wp.float64),
-        size=wp.vec2d(*map(float, scene.envelope_size)),
-        obstacle_center=arr(scene.obstacle_center.reshape(-1, 2)),
-        obstacle_radii=arr(scene.obstacle_radii.reshape(-1, 2)),
-        obstacle_rotation=arr(rot),
-        wall_start=arr(scene.wall_start.reshape(-1, 2)),
-        wall_end=arr(scene.wall_end.reshape(-1, 2)),
-        rail_a=wp.vec2d(*map(float, rail[0])),
-        rail_b=wp.vec2d(*map(float, rail[1])),
-        rail_tol=wp.float64(tol),
-        has_rail=int(scene.rail is not None),
-        nsub=int(nsub),
-    )
-    size = max(int(nsub), per_launch - per_launch % int(nsub))
-    joint = wp.zeros((size, n + 1), dtype=wp.vec2d, device=d)
-    touched = wp.zeros(size, dtype=wp.int32, device=d)
-    selfs = wp.zeros(size, dtype=wp.int32, device=d)
-    collided_at = self_at = -1
-    start = 0
-    while start < count and (collided_at < 0 or self_at < 0):
-        m = min(size, count - start)
-        wp.launch(
-            _verify_moving,
-            dim=m,
-            inputs=[*common.values(), start // int(nsub), joint],
-            outputs=[touched, selfs],
-            device=d,
-        )
-        for flags, which in ((touched.numpy()[:m], 0), (selfs.numpy()[:m], 1)):
-            hit = np.flatnonzero(flags)
-            if len(hit):
-                g = start + int(hit[0])
-                at = 0 if g == 0 else (g - 1) // int(nsub) + 1
-                if which == 0 and collided_at < 0:
-                    collided_at = at
-                if which == 1 and self_at < 0:
-                    self_at = at
-        start += m
-    return collided_at, self_at

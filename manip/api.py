@@ -17,16 +17,17 @@ from manip.quiet import init_warp
 
 init_warp()  # before the first kernel loads: as quiet as the command line without --verbose
 
-from manip.control import RunResult  # noqa: E402
+from manip.batch import SceneBatch  # noqa: E402
 from manip.evaluation import evaluate as _evaluate  # noqa: E402
 from manip.field import FieldSettings  # noqa: E402
 from manip.generate import random_scenes_made  # noqa: E402
 from manip.geometry import rail_tolerance  # noqa: E402
-from manip.kernels.verify import verify_moving  # noqa: E402
+from manip.kernels.verify_path import verify_moving  # noqa: E402
 from manip.method import Method, parse_set, solve  # noqa: E402
 from manip.method import method as _method  # noqa: E402
 from manip.record import record_arrays, save_npz_atomic  # noqa: E402
 from manip.rows import COLUMNS  # noqa: E402
+from manip.runs import RunResult  # noqa: E402
 from manip.scene import Scene, scene_path  # noqa: E402
 from manip.scene import load_scene as _load_scene  # noqa: E402
 from manip.settings import ControlSettings  # noqa: E402
@@ -83,15 +84,18 @@ def check_path(scene: Scene, angles, bases=None, substeps: int = 4) -> tuple[int
     base on a rail its place at each state (T + 1, 2) (default: the scene's base throughout).
     Every motion between two states is checked at its end and `substeps` - 1 states between
     (angles and base straight between them), the start too: every link against every ellipse
-    and wall, the envelope, and two links touching. Returns (collided_at, self_collided_at),
-    the first state that touched (0: the start, t: the motion into state t) or -1. Dense
+    and wall, the envelope, and two links touching; in a moving scene state t is at time t
+    [time] step, and each obstacle and wall is tested where it is at each state's time.
+    Returns (collided_at, self_collided_at), the first state that touched (0: the start, t:
+    the motion into state t) or -1. Dense
     enough substeps are the caller's to choose for a path whose states lie far apart."""
     import numpy as np
 
     angles = np.asarray(angles, float)
     bases = np.broadcast_to(scene.base, (len(angles), 2)) if bases is None else np.asarray(bases, float)
     tol = rail_tolerance(scene) if scene.rail is not None else None
-    return verify_moving(scene, bases, angles, substeps, rail_tol=tol)
+    world = SceneBatch([scene]).world if scene.moving else None
+    return verify_moving(scene, bases, angles, substeps, rail_tol=tol, world=world)
 
 
 def run_variant(

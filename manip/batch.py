@@ -8,11 +8,14 @@ so kernels loop over a scene's own items only. Names follow Scene's, one level u
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
 import warp as wp
 
+from manip.kernels.world import World, make_world
+from manip.motion import point_speed
 from manip.scene import Scene
 
 
@@ -85,3 +88,59 @@ class SceneBatch:
         self.grid_shape_np = np.array([s.grid_shape for s in self.scenes], np.int32)
         self.grid_shape = wp.array(self.grid_shape_np, dtype=wp.vec2i, device=d)
         """grid nodes along x and y (nscene, 2)"""
+
+    @functools.cached_property
+    def moving(self) -> np.ndarray:
+        """(nscene,) bool: whether anything in each scene moves"""
+        return np.array([s.moving for s in self.scenes], bool)
+
+    @functools.cached_property
+    def world(self) -> World:
+        """How each scene's obstacles and walls move, as the kernels read it (kernels/world.py);
+        the pads are each thing's speed bound times the scene's time step (manip/motion.py)."""
+        n, nob, nw = self.nscene, self.nobstacle_max, self.nwall_max
+        z2 = lambda width: np.zeros((n, width, 2))  # noqa: E731
+        a = {
+            "moving": self.moving.astype(np.int32),
+            "time_step": np.array([s.time_step for s in self.scenes]),
+            "center0": self.obstacle_center.numpy().copy(),
+            "angle0": self.obstacle_angle.numpy().copy(),
+            "velocity": z2(nob),
+            "spin": np.zeros((n, nob)),
+            "pivot": z2(nob),
+            "key_first": np.zeros((n, nob), np.int32),
+            "key_count": np.zeros((n, nob), np.int32),
+            "obstacle_pad": np.zeros((n, nob)),
+            "wall_start0": self.wall_start.numpy().copy(),
+            "wall_end0": self.wall_end.numpy().copy(),
+            "wall_velocity": z2(nw),
+            "wall_spin": np.zeros((n, nw)),
+            "wall_pivot": z2(nw),
+            "wall_pad": np.zeros((n, nw)),
+        }
+        keys = []
+        for sceneid, sc in enumerate(self.scenes):
+            m = sc.motion
+            rows = []
+            if m is not None:
+                no, nws = sc.nobstacle, sc.nwall
+                a["velocity"][sceneid, :no] = m.obstacle_velocity
+                a["spin"][sceneid, :no] = m.obstacle_spin
+                a["pivot"][sceneid, :no] = m.obstacle_pivot
+                a["wall_velocity"][sceneid, :nws] = m.wall_velocity
+                a["wall_spin"][sceneid, :nws] = m.wall_spin
+                a["wall_pivot"][sceneid, :nws] = m.wall_pivot
+                ob_speed, wall_speed = point_speed(sc)
+                a["obstacle_pad"][sceneid, :no] = ob_speed * sc.time_step
+                a["wall_pad"][sceneid, :nws] = wall_speed * sc.time_step
+                for o, path in enumerate(m.obstacle_path):
+                    if path is not None:
+                        a["key_first"][sceneid, o] = len(rows)
+                        a["key_count"][sceneid, o] = len(path)
+                        rows.extend(path)
+            keys.append(rows)
+        a["key"] = np.zeros((n, max(1, max(len(r) for r in keys)), 4))
+        for sceneid, rows in enumerate(keys):
+            if rows:
+                a["key"][sceneid, : len(rows)] = rows
+        return make_world(self.device, **a)

@@ -235,6 +235,8 @@ def cmd_batch(args) -> int:
         raise BadInput("batch: give scene files, folders or globs, or --random N")
     if args.random is not None and args.scenes:
         raise BadInput("batch: give scene files or --random N, not both")
+    if args.moving and args.random is None:
+        raise BadInput("--moving: needs --random N (a scene file says how its own obstacles move)")
     records = None
     if args.records:
         records = Path(args.records)
@@ -248,7 +250,7 @@ def cmd_batch(args) -> int:
     changes = _overrides(args)
     if args.random is not None:
         total = args.random
-        scenes = RandomFields(args.seed, total, changes, args.random_start)  # made where it runs
+        scenes = RandomFields(args.seed, total, changes, args.random_start, args.moving)  # made where it runs
     else:
         paths = expand_paths(args.scenes)
         if not paths:

@@ -142,6 +142,11 @@ def parser() -> argparse.ArgumentParser:
         default="route",
         help="the random fields' start: the route zigzag (default) or the fold at the base",
     )
+    b.add_argument(
+        "--moving",
+        action="store_true",
+        help="the random fields' obstacles drift (manip.generate.drifting)",
+    )
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
     _add_method_flags(b, "every scene")
     b.add_argument(

@@ -16,8 +16,6 @@ Modes (ControlSettings.mode; docs/method.md, The controller):
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
 import time
 from collections.abc import Iterator, Sequence
 
@@ -26,8 +24,9 @@ import warp as wp
 
 from manip import fmath, geometry, interrupt, progress
 from manip.batch import SceneBatch
-from manip.field import Field, FieldSettings
+from manip.field import Field
 from manip.field import launch_pool as _executor
+from manip.kernels import check as check_kernels
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
 from manip.kernels import verify as verify_kernels
@@ -40,25 +39,10 @@ from manip.kernels.types import (
     Scratch,
     State,
 )
-from manip.scene import Scene
+from manip.runs import NO_START, STATUS, Frame, RunResult, no_start_result
 from manip.settings import ControlSettings, option_data, options
 from manip.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.StartError)
-
-NO_START = 7
-"""status of a scene for which no collision-free default start could be laid (`no_start`): set
-here, never by a kernel (they advance RUNNING scenes alone); its run has no increment"""
-
-STATUS = {
-    NO_START: "no start",
-    control_kernels.RUNNING: "running",
-    control_kernels.REACHED: "reached",
-    control_kernels.STALLED: "stalled",
-    control_kernels.BUDGET: "budget",
-    control_kernels.UNREACHABLE: "unreachable",
-    control_kernels.NO_DIRECTION: "no direction",
-    control_kernels.FROZEN: "frozen",
-}
-"""Why a scene stopped."""
+from manip.world import WorldField
 
 
 def _struct(cls, **fields):
@@ -69,81 +53,6 @@ def _struct(cls, **fields):
     return out
 
 
-@dataclasses.dataclass
-class Frame:
-    """One watched scene after one increment."""
-
-    sceneid: int
-    increment: int
-    angle: np.ndarray
-    """absolute link angles (nlink,) [rad]"""
-    joint: np.ndarray
-    """joint positions, base first (nlink + 1, 2) [units]"""
-    clearance: float
-    """smallest exact link clearance at the start of the increment [units]"""
-    corrections: int
-    """soft-contact corrections in the increment (ELLIPSE, BACK or projection)"""
-    scale: float
-    """safety-net factor applied to the increment (1: untouched)"""
-    status: str
-    moved_links: int = 0
-    """bit k set: the soft-contact layer moved link k in this increment (links >= 30: bit 30)"""
-    margin: float = 0.0
-    """largest margin in use in the increment (eq 13 in paper mode) [units]"""
-
-
-@dataclasses.dataclass
-class RunResult:
-    """How one scene's run ended."""
-
-    scene: Scene
-    status: str
-    reached: bool
-    collided: bool
-    """from the exact verifier (kernels/verify.py), at every increment and between"""
-    collided_at: int
-    """first increment whose motion touched something, -1 if none"""
-    self_collided: bool
-    """from the exact verifier: two links of the arm touched (non-neighbours within a 1e-9
-    share of their lengths, neighbours folded onto each other), at the start or at any
-    increment and between; `self_collision` keeps links apart, else it is only reported"""
-    self_collided_at: int
-    """first increment whose motion had two links touching (0: the start), -1 if none"""
-    increments: int
-    tip_error: float
-    """final tip-to-goal distance [units]"""
-    min_clearance: float
-    """smallest exact clearance of any link over the run [units]; 0 after a collision"""
-    corrections: int
-    net_scaled: int
-    """increments the safety net scaled down"""
-    initial: np.ndarray
-    angles: np.ndarray | None = None
-    """(T + 1, nlink) history when kept"""
-    clearance: np.ndarray | None = None
-    corrections_per_increment: np.ndarray | None = None
-    moved_links: np.ndarray | None = None
-    """(T,) bit masks of the links the soft-contact layer moved, when kept"""
-    margin: np.ndarray | None = None
-    """(T,) largest margin in use per increment, when kept [units]"""
-    planned: str = ""
-    """the planned route or field variant the run followed ('' for the scene's own field)"""
-    stage: str = ""
-    """the method's stage whose run this is (manip/method.py); '' outside a method"""
-    stage_s: dict = dataclasses.field(default_factory=dict)
-    """this scene's share of each stage's wall time, by stage name [s]"""
-    infeasible_gap: float | None = None
-    """status 'infeasible': how far the tip's reachable set stays from the goal tolerance [units]"""
-    settings_json: str = ""
-    """JSON of every setting the run used (the record's `settings`); set by manip.method.solve"""
-    field_iterations: int = 0
-    """iterations the scene's own field received"""
-    field_s: float = 0.0
-    """the scene's share of the field solve's wall time [s]"""
-    run_s: float = 0.0
-    """the scene's share of the run's wall time, every stage [s]"""
-
-
 _CONTROLLER_MODEL = (
     "obstacle_rotation",
     "step",
@@ -152,8 +61,12 @@ _CONTROLLER_MODEL = (
     "approach_radius",
     "reach",
     "net_floor",
+    "world",
 )
 """Model's arrays that the controller makes; the others are the SceneBatch's"""
+_MOVING_MODEL = ("obstacle_center", "obstacle_angle", "obstacle_rotation", "wall_start", "wall_end")
+"""Model's arrays that a moving batch's increments rewrite (kernels/world.py `place`): the
+controller's own copies"""
 _BATCH_MODEL = tuple(name for name in Model.vars if name not in _CONTROLLER_MODEL)
 
 
@@ -289,7 +202,7 @@ class Controller:
         if opt.enabled(EnableBit.STRIDE):  # `substeps` states per this much turn [rad]
             unit = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
             turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        self.check = verify_kernels.check_state(batch, rt.substeps, turn_unit=turn_unit)
+        self.check = check_kernels.check_state(batch, rt.substeps, turn_unit=turn_unit)
         """the exact check's inputs and scratch (kernels/verify.py), made once a batch; its
         `self_collided_at` (nscene,) is each run's first self-contact (0: the start)"""
         verify_kernels.check_start(self.check, self.angle)
@@ -299,11 +212,22 @@ class Controller:
         self.executor = _executor(rt.threads)
         self.net_floor = wp.array(0.5 * np.array([sc.margin[0] for sc in scenes]), dtype=wp.float64, device=d)
         """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
-        self.model = _struct(
-            Model,
+        self.world = batch.world
+        """how the obstacles and walls move (kernels/world.py)"""
+        self.moving = bool(batch.moving.any())
+        model_arrays = {
             **{name: getattr(batch, name) for name in _BATCH_MODEL},
             **{name: getattr(self, name) for name in _CONTROLLER_MODEL},
-        )
+        }
+        self._world_field = None
+        self._option_data = None
+        if self.moving:
+            model_arrays.update({name: wp.clone(model_arrays[name]) for name in _MOVING_MODEL})
+            if settings.refresh > 0:
+                self.runtime = dataclasses.replace(self.runtime, chunk=settings.refresh)
+                self._world_field = WorldField(field, rt.threads, d)
+                self.phi, self.phi_nlane = self._world_field.field.phi_lane, self._world_field.field.nlane
+        self.model = _struct(Model, **model_arrays)
         """the scenes and their control numbers as the kernels read them (kernels/types.py)"""
         self.state = _struct(State, **{name: getattr(self, name) for name in State.vars})
         """each scene's run so far, the arrays above (kernels/types.py)"""
@@ -355,7 +279,9 @@ class Controller:
         if dynamic:
             self.claims.zero_()
 
-        opt = option_data(self.option, self.limits)
+        if self._option_data is None or self._option_data[0] != (self.option, self.limits):
+            self._option_data = ((self.option, self.limits), option_data(self.option, self.limits))
+        opt = self._option_data[1]  # made again only where a caller replaced option or limits
         kernel = control_kernels.increment_kernel(self.field.dtype, self.option.contact)
 
         def increment(start, count):
@@ -388,6 +314,11 @@ class Controller:
         Returns (increments before the chunk, increments done in it), both (nscene,).
         """
         before = self.increments.numpy().copy()  # .numpy() is a view on CPU
+        if self._world_field is not None and before.any():
+            self._world_field.refresh(before, self.status.numpy() == control_kernels.RUNNING)
+            depth = self.best_depth.numpy().copy()
+            depth[self._world_field.refreshed] = float(control_kernels.RESET_DEPTH)
+            self.best_depth.assign(depth)
         wp.copy(self.angle_before, self.angle)
         wp.copy(self.increments_before, self.increments)
         self._launch()
@@ -527,73 +458,3 @@ class Controller:
                 )
             )
         return out
-
-
-def no_start_result(scene: Scene, initial: np.ndarray, history: bool = False) -> RunResult:
-    """The result of a scene for which no default start could be laid: no run, no collision,
-    no tip error or clearance (nan); `initial` the stand-in angles, the one state of a history."""
-    return RunResult(
-        scene=scene,
-        status=STATUS[NO_START],
-        reached=False,
-        collided=False,
-        collided_at=-1,
-        self_collided=False,
-        self_collided_at=-1,
-        increments=0,
-        tip_error=math.nan,
-        min_clearance=math.nan,
-        corrections=0,
-        net_scaled=0,
-        initial=initial,
-        angles=initial[None].copy() if history else None,
-        clearance=np.zeros(0) if history else None,
-        corrections_per_increment=np.zeros(0, np.int32) if history else None,
-        moved_links=np.zeros(0, np.int32) if history else None,
-        margin=np.zeros(0) if history else None,
-    )
-
-
-@dataclasses.dataclass
-class BatchRun:
-    """Results of a batch's run (manip.method.solve's `MethodRun`), with timings."""
-
-    results: list[RunResult]
-    field: Field
-    field_s: float
-    run_s: float
-    field_settings: FieldSettings
-    control: ControlSettings
-
-    def settings_json(self) -> str:
-        return json.dumps(
-            {"field": dataclasses.asdict(self.field_settings), "control": self.control.to_json()},
-            sort_keys=True,
-        )
-
-
-def frames_of(result: RunResult, sceneid: int) -> Iterator[Frame]:
-    """The Frames of a finished run from its kept history (a planned run's, replayed; the
-    safety net's scale is not kept: nan)."""
-    sc = result.scene
-    count = len(result.angles) - 1
-    for t, angle in enumerate(result.angles):
-        yield Frame(
-            sceneid=sceneid,
-            increment=t,
-            angle=np.array(angle),
-            joint=geometry.chain_joints(sc.base, sc.link_length, np.asarray(angle)),
-            clearance=float(result.clearance[t - 1]) if t else np.nan,
-            corrections=int(result.corrections_per_increment[t - 1]) if t else 0,
-            scale=np.nan if t else 1.0,
-            status=result.status if t == count and t else "running",
-            moved_links=int(result.moved_links[t - 1]) if t else 0,
-            margin=float(result.margin[t - 1]) if t else 0.0,
-        )
-
-
-def without_history(r: RunResult) -> RunResult:
-    """The result without its per-increment history (what a batch keeps of unwatched scenes)."""
-    return dataclasses.replace(
-        r, angles=None, clearance=None, corrections_per_increment=None, moved_links=None, margin=None
-    )

@@ -2,7 +2,8 @@
 
 `draw_scene(ax, scene)`: the true obstacles, walls, envelope, base and goal; `draw_run(ax, run,
 sceneid)`: a kept run over its field's depth (manip.field.field_depth), a few poses pale to dark,
-the tip path and the verifier's verdict; `save(fig, out)`. Nothing here picks a backend: a tool
+the tip path and the verifier's verdict; `draw_moving(axes, result)`: a moving scene's run
+over time, the world at each panel's time; `save(fig, out)`. Nothing here picks a backend: a tool
 that writes files chooses Agg before it imports pyplot.
 """
 
@@ -13,7 +14,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from manip import geometry
+from manip import geometry, motion
 from manip.field import field_depth
 
 
@@ -65,6 +66,24 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
     if res.stage and res.stage not in ("paper", "settle"):
         state += f"\n{res.stage} stage" + (f" ({res.planned})" if res.planned else "")
     ax.set_title(f"{title or f'{scene.name} ({run.control.mode})'}\n{state}", fontsize=9)
+
+
+def draw_moving(axes, result, panels: int | None = None) -> None:
+    """A moving scene's kept run over time, one panel an axis of `axes`: the world where it is
+    at that panel's state (manip.motion.scene_at), the arm there, its earlier poses pale and the
+    tip's path so far; states evenly spaced from the start to the end."""
+    sc = result.scene
+    angles = result.angles
+    panels = len(axes) if panels is None else panels
+    joints = geometry.chain_joints(sc.base, sc.link_length, angles)
+    idx = np.unique(np.linspace(0, len(angles) - 1, panels).astype(int))
+    for ax, i in zip(axes, idx, strict=False):
+        draw_scene(ax, motion.scene_at(sc, i * sc.time_step))
+        for j in idx[idx < i]:
+            ax.plot(joints[j, :, 0], joints[j, :, 1], "-", color="0.75", lw=1)
+        ax.plot(joints[: i + 1, -1, 0], joints[: i + 1, -1, 1], "-", color="orange", lw=1)
+        ax.plot(joints[i, :, 0], joints[i, :, 1], "-o", color="tab:red", lw=1.5, ms=2)
+        ax.set_title(f"t = {i * sc.time_step:.2f} s (increment {i})", fontsize=8)
 
 
 def save(fig, out, dpi: int = 110) -> None:

@@ -30,7 +30,6 @@ import warp as wp
 from tqdm import tqdm
 
 from manip import interrupt
-from manip.control import RunResult
 from manip.distributed import BatchStopped, DaskChunks, process_peak_rss_mib
 from manip.field import FieldMemoryError, FieldSettings, memory_limit
 from manip.generate import RandomFields
@@ -38,6 +37,7 @@ from manip.kernels import field as field_kernels
 from manip.method import Method, method
 from manip.record import record_arrays, save_npz_atomic
 from manip.rows import COLUMNS, make_scenes, run_chunk, scene_key
+from manip.runs import RunResult
 from manip.scene import Scene, scene_path
 from manip.table import table_writer
 

@@ -409,18 +409,59 @@ def horn(n: int) -> Scene:
     return parse_scene(horn_toml(n), f"<horn n={n}>")
 
 
+DRIFT_SPEED = 0.02
+"""`drifting`'s speed bound: this share of the envelope's longer side a second"""
+
+
+def drifting(scene: Scene, speed: float | None = None) -> Scene:
+    """A random field whose obstacles drift: each a constant velocity, direction uniform, speed
+    ~ U[0, speed] (default DRIFT_SPEED x max(W, H) a second), drawn from its own stream (seed
+    and 1, so the static field is the same). An obstacle whose straight drift would ever cover
+    the base or the goal (its strip, grown by 5 %, meets them) is drawn again, up to 10 times,
+    then kept still. The scene's text gets each velocity and reads back as the Scene returned."""
+    seed = int(scene.name.rsplit("_", 1)[-1])
+    rng = np.random.default_rng([seed, 1])
+    bound = DRIFT_SPEED * float(max(scene.envelope_size)) if speed is None else float(speed)
+    far = 1e4 * float(max(scene.envelope_size)) / max(bound, 1e-9)  # a time past every meeting [s]
+    velocities = []
+    for c, r, a in zip(scene.obstacle_center, scene.obstacle_radii, scene.obstacle_angle, strict=True):
+        v = np.zeros(2)
+        for _ in range(10):
+            heading, size = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(0.0, bound)
+            trial = size * np.array([math.cos(heading), math.sin(heading)])
+            ends = (scene.base, scene.goal)
+            covers = any(geometry.segment_hits_ellipse(p, p - far * trial, c, 1.05 * r, a) for p in ends)
+            if not covers:
+                v = trial
+                break
+        velocities.append(v)
+    head, *tables = scene.text.split("[[obstacle]]\n")
+    text = head
+    for table, v in zip(tables, velocities, strict=True):
+        lines = table.split("\n")
+        at = next(k for k, line in enumerate(lines) if line.startswith("angle = "))
+        lines.insert(at + 1, f"velocity = {toml_point(v)}")
+        text += "[[obstacle]]\n" + "\n".join(lines)
+    text = text.replace('note = "random obstacle field', 'note = "random obstacle field, drifting', 1)
+    moved = parse_scene(text, scene.source)
+    return dataclasses.replace(moved, source=scene.source)
+
+
 class RandomFields(Sequence):
-    """`count` random fields, seeds `seed`.., written with `start` (`RANDOM_STARTS`), each with
+    """`count` random fields, seeds `seed`.., written with `start` (`RANDOM_STARTS`), drifting
+    where `moving` (`drifting`), each with
     the scene settings `changes` applied: a sequence of callables that make the scene
     (`random_scene(seed + i, start=start).replace(**changes)`). A slice is another RandomFields,
     a few numbers however many scenes it names, so a batch's share can be sent to another
     process and made there."""
 
-    def __init__(self, seed: int, count: int, changes: dict | None = None, start: str = "route"):
+    def __init__(
+        self, seed: int, count: int, changes: dict | None = None, start: str = "route", moving: bool = False
+    ):
         if start not in RANDOM_STARTS:
             raise ValueError(f"start must be one of {RANDOM_STARTS}, got {start!r}")
         self.seed, self.count, self.changes = int(seed), int(count), dict(changes or {})
-        self.start = start
+        self.start, self.moving = start, bool(moving)
 
     def __len__(self) -> int:
         return self.count
@@ -430,25 +471,30 @@ class RandomFields(Sequence):
             start, stop, step = index.indices(self.count)
             if step != 1:
                 raise ValueError("RandomFields slices take step 1")
-            return RandomFields(self.seed + start, max(0, stop - start), self.changes, self.start)
+            count = max(0, stop - start)
+            return RandomFields(self.seed + start, count, self.changes, self.start, self.moving)
         if index < 0:
             index += self.count
         if not 0 <= index < self.count:
             raise IndexError(index)
-        return functools.partial(_random_with, self.seed + index, self.changes, self.start)
+        return functools.partial(_random_with, self.seed + index, self.changes, self.start, self.moving)
 
     def scenes(self) -> list[Scene]:
         """Every scene, made together (`random_scenes_made`): the same scenes as calling each item."""
         made = random_scenes_made(range(self.seed, self.seed + self.count), start=self.start)
+        if self.moving:
+            made = [drifting(scene) for scene in made]
         return [scene.replace(**self.changes) if self.changes else scene for scene in made]
 
     def __repr__(self) -> str:
         return (
             f"RandomFields(seed={self.seed}, count={self.count}, changes={self.changes},"
-            f" start={self.start!r})"
+            f" start={self.start!r}, moving={self.moving})"
         )
 
 
-def _random_with(seed: int, changes: dict, start: str = "route") -> Scene:
+def _random_with(seed: int, changes: dict, start: str = "route", moving: bool = False) -> Scene:
     scene = random_scene(seed, start=start)
+    if moving:
+        scene = drifting(scene)
     return scene.replace(**changes) if changes else scene

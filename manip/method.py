@@ -31,7 +31,7 @@
   run a stage made (the planner and the shape planner keep the earlier run where they find
   nothing), its `stage` then the last stage that ran on the scene. A scene that gives no start
   gets the default start in each variant's own field; where none can be laid in its own field,
-  its result has status `no start` and no run (`manip.control.no_start_result`).
+  its result has status `no start` and no run (`manip.runs.no_start_result`).
 - `paper`: the method as docs/method.md reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
@@ -62,18 +62,13 @@ import numpy as np
 
 from manip import METHOD_NAMES, progress
 from manip.batch import SceneBatch
-from manip.control import (
-    BatchRun,
-    Controller,
-    ControlSettings,
-    frames_of,
-    without_history,
-)
+from manip.control import Controller, ControlSettings
 from manip.field import FieldSettings, solve_field
 from manip.plan import PlanSettings
 from manip.rail import RailSettings
 from manip.rail import frames as rail_frames
 from manip.rail import without_history as rail_without_history
+from manip.runs import BatchRun, frames_of, without_history
 from manip.scene import Scene, SceneError
 from manip.shape import ShapeSettings
 from manip.stages import ControlStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant

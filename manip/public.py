@@ -22,8 +22,9 @@ PUBLIC: dict[str, tuple[str, ...]] = {
     "manip.batch": ("SceneBatch",),
     "manip.generate": (
         "RANDOM_STARTS", "RandomFields", "horn", "horn_toml", "mirror", "random_scene", "random_scene_toml",
-        "random_scenes_made",
+        "random_scenes_made", "drifting", "DRIFT_SPEED",
     ),
+    "manip.motion": ("TIME_STEP", "Motion", "obstacle_pose", "wall_pose", "scene_at", "point_speed"),
     "manip.hairpin": ("HAIRPIN_STARTS", "hairpin", "hairpin_lengths", "hairpin_toml"),
     "manip.geometry": (
         "chain_collision", "chain_joints", "chain_self_contact", "chains_clear", "point_segment_distance",
@@ -40,7 +41,7 @@ PUBLIC: dict[str, tuple[str, ...]] = {
     "manip.record": ("load_record", "record_arrays", "save_npz_atomic"),
     "manip.table": ("TableError", "read_table"),
     "manip.report": ("ReportError", "can_plot", "plot_reach", "reach", "stage_time", "summary"),
-    "manip.drawing": ("draw_run", "draw_scene", "save"),
+    "manip.drawing": ("draw_run", "draw_scene", "draw_moving", "save"),
     "manip.viewer": ("RunViewer",),
     "manip.cli": ("main",),
 }  # fmt: skip

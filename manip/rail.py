@@ -20,7 +20,7 @@ The planner (`plan_rail`) moves the arm the way a snake-arm robot on an insertio
   at the rail's end, where insertion stops;
 - every state and `RailSettings.substeps - 1` states between (angles and base straight from
   the last state: the run record's motion model) checked by the exact verifier for a moving
-  base (kernels/verify.py `verify_moving`: obstacles, walls, the envelope but for the rail,
+  base (kernels/verify_path.py `verify_moving`: obstacles, walls, the envelope but for the rail,
   and self-contact as a collision); the first path of the family with none is taken.
 
 `run_rail` makes the run: the insertion's states, then, where insertion stopped short of the
@@ -42,12 +42,13 @@ import numpy as np
 
 from manip import fmath, geometry
 from manip.batch import SceneBatch
-from manip.control import Controller, RunResult, frames_of
-from manip.control import without_history as _without_controller_history
+from manip.control import Controller
 from manip.field import solve_field
 from manip.geometry import rail_tolerance
 from manip.insertion import insertion
-from manip.kernels.verify import verify_moving
+from manip.kernels.verify_path import verify_moving
+from manip.runs import RunResult, frames_of
+from manip.runs import without_history as _without_controller_history
 from manip.scene import Scene
 from manip.shape import path_problems
 from manip.tip_path import TipPath, tip_paths
@@ -317,13 +318,13 @@ def _unit(scene: Scene) -> np.ndarray:
 
 
 def without_history(r: RailResult) -> RailResult:
-    """A RailResult without its per-state arrays (manip.control.without_history, and the base
+    """A RailResult without its per-state arrays (manip.runs.without_history, and the base
     and insertion)."""
     return dataclasses.replace(_without_controller_history(r), base=None, rail_s=None)
 
 
 def frames(result: RailResult, sceneid: int):
-    """The Frames of a rail run (manip.control.frames_of with the base of each state)."""
+    """The Frames of a rail run (manip.runs.frames_of with the base of each state)."""
     for t, frame in enumerate(frames_of(result, sceneid)):
         base = result.base[t]
         yield dataclasses.replace(

@@ -9,9 +9,10 @@ method's stage whose run this is), stage_s (JSON: the scene's share of each stag
 [s]), infeasible_gap (status infeasible: how far the tip's reachable set stays from the goal;
 NaN otherwise), self_collided and self_collided_at (two links of the arm touched, from the
 exact verifier, and the first increment they did: 0 the start, -1 never); with a base on a rail
-(docs/rail.md) `base` (T+1, 2), the base at every state, and `insertion` (T+1,), its insertion.
+(docs/rail.md) `base` (T+1, 2), the base at every state, and `insertion` (T+1,), its insertion;
+in a moving scene (docs/scene.md, Moving scenes) `time` (T+1,) [s], each state's time.
 Motion between two recorded states is the straight line in absolute link angles (and the base
-along its rail); that is what the verifier checked.
+along its rail, and time); that is what the verifier checked.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 from manip import geometry
 
 if TYPE_CHECKING:
-    from manip.control import RunResult
+    from manip.runs import RunResult
 
 
 def record_arrays(
@@ -41,10 +42,12 @@ def record_arrays(
     base = getattr(result, "base", None)  # a base on a rail (manip.rail.RailResult): per state
     base = np.broadcast_to(sc.base, (len(result.angles), 2)) if base is None else np.asarray(base, np.float64)
     rail = {} if sc.rail is None else {"base": base, "insertion": np.asarray(result.rail_s, np.float64)}
+    moving = {} if not sc.moving else {"time": np.arange(len(result.angles)) * sc.time_step}
     return {
         "angles": np.asarray(result.angles, np.float64),
         "joints": geometry.chain_joints(base, sc.link_length, result.angles),
         **rail,
+        **moving,
         "reached": np.bool_(result.reached),
         "collided": np.bool_(result.collided),
         "scene": np.str_(sc.text),

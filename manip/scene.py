@@ -18,6 +18,7 @@ import numpy as np
 
 from manip import geometry
 from manip.geometry import RAIL_TOL
+from manip.motion import TIME_STEP, Motion, parse_motion
 
 GOAL_VALUE = -(2.0**126)
 """Dirichlet value held at the goal cell (paper §1.3)."""
@@ -29,12 +30,12 @@ DEFAULTS = {
 """The paper's settings, used where a scene is silent (docs/method.md, Our reading of the paper)."""
 
 _KEYS = {
-    "": {"name", "note", "envelope", "arm", "goal", "obstacle", "wall", "field", "control"},
+    "": {"name", "note", "envelope", "arm", "goal", "obstacle", "wall", "field", "control", "time"},
     "envelope": {"size"},
     "arm": {"base", "links", "initial", "rail"},
     "goal": {"position", "tolerance"},
-    "obstacle": {"center", "radii", "angle"},
-    "wall": {"points"},
+    "obstacle": {"center", "radii", "angle", "velocity", "spin", "pivot", "path"},
+    "wall": {"points", "velocity", "spin", "pivot"},
     "field": {"grid", "iterations"},
     "control": {"step", "margin", "control_points"},
 }
@@ -102,6 +103,18 @@ class Scene:
     """control points per link (eq 6)"""
     rail: np.ndarray | None = None
     """the base's rail (2, 2) [units]: its start and end (docs/rail.md), or None for a fixed base"""
+    motion: Motion | None = None
+    """how the obstacles and walls move (manip/motion.py), or None where nothing moves; the
+    arrays above are the world at t = 0"""
+
+    @property
+    def moving(self) -> bool:
+        return self.motion is not None
+
+    @property
+    def time_step(self) -> float:
+        """scene seconds per increment [s] (`[time] step`)"""
+        return self.motion.time_step if self.motion is not None else TIME_STEP
 
     @property
     def nlink(self) -> int:
@@ -249,7 +262,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
         radii[k] = _vector(source, f"{key}.radii", ob["radii"], 2, positive=True)
         angle[k] = _number(source, f"{key}.angle", ob.get("angle", 0.0))
 
-    starts, ends = [], []
+    starts, ends, wall_points = [], [], []
     for k, wall in enumerate(_table_list(source, doc, "wall")):
         key = f"wall[{k}].points"
         pts = wall["points"]
@@ -261,6 +274,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
                 raise SceneError(source, key, f"points {i} and {i + 1} coincide (zero-length)")
         starts.extend(pts[:-1])
         ends.extend(pts[1:])
+        wall_points.append((wall, pts))
     wall_start = np.array(starts, float).reshape(-1, 2)
     wall_end = np.array(ends, float).reshape(-1, 2)
 
@@ -294,7 +308,12 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
             raise SceneError(source, "arm.initial", f"must list one angle per link ({len(link_length)})")
         initial = _vector(source, "arm.initial", initial, len(link_length))
 
+    motion = parse_motion(
+        source, doc, obstacles, wall_points, center, angle, radii, (_number, _vector, SceneError)
+    )
     rail = None
+    if "rail" in arm and motion is not None:
+        raise SceneError(source, "arm.rail", "a base on a rail does not combine with moving obstacles")
     if "rail" in arm:
         rail = _rail(source, arm["rail"], base, size)
         heading = math.atan2(*(rail[1] - rail[0])[::-1])
@@ -330,6 +349,7 @@ def parse_scene(text: str, source: str, default_name: str = "scene") -> Scene:
         margin=(float(margin[0]), float(margin[1])),
         control_points=control_points,
         rail=rail,
+        motion=motion,
     )
     check_placement(scene)
     check_start_crossing(scene)

@@ -114,6 +114,10 @@ class ControlSettings:
     """default start where a scene gives none: 'along' (default; crosses itself), 'route' (a
     zigzag laid along the route, the default method's), 'across' or 'sawtooth'
     (manip/start.py `default_start`)"""
+    refresh: int = 25
+    """moving scenes: increments between looks at the world (the launches are this long): a
+    scene's field is solved again where something in it has moved a grid cell since its last
+    solve (docs/method.md, Moving obstacles); 0: the field of t = 0 throughout"""
     chunk: int = 256
     """increments per kernel launch"""
     threads: int | None = None
@@ -140,8 +144,10 @@ class ControlSettings:
         for name in ("back_limit", "sweeps", "advance", "stall", "budget", "substeps", "chunk"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 problems.append(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        if not isinstance(self.freeze, int) or isinstance(self.freeze, bool) or self.freeze < 0:
-            problems.append(f"freeze must be an integer >= 0, got {self.freeze!r}")
+        for name in ("freeze", "refresh"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                problems.append(f"{name} must be an integer >= 0, got {v!r}")
         if not (isinstance(self.shake_grow, int | float) and 1.0 <= self.shake_grow <= 10.0):
             problems.append(f"shake_grow must be a number in [1, 10], got {self.shake_grow!r}")
         if not (isinstance(self.stride, int | float) and 1.0 <= self.stride <= 16.0):

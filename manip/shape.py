@@ -222,11 +222,12 @@ class Checker:
         import warp as wp
 
         from manip.batch import SceneBatch
+        from manip.kernels import check as check_kernels
         from manip.kernels import verify as verify_kernels
 
         self.wp, self.vk = wp, verify_kernels
         self.batch = SceneBatch([scene], device)
-        self.chk = verify_kernels.check_state(self.batch, substeps)
+        self.chk = check_kernels.check_state(self.batch, substeps)
         self.chunk = chunk
         self.states = 0
         """states checked so far (sub-states not counted)"""
@@ -376,9 +377,13 @@ def _clearances(ctl, states: np.ndarray) -> np.ndarray:
 
         def repeated(cls, struct):
             copy = cls()
-            for name in cls.vars:
+            for name, var in cls.vars.items():
                 a = getattr(struct, name)
-                setattr(copy, name, wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d))
+                if isinstance(a, wp.array):
+                    a = wp.array(np.repeat(a.numpy(), m, axis=0), dtype=a.dtype, device=d)
+                else:  # a struct within (Model.world)
+                    a = repeated(var.type, a)
+                setattr(copy, name, a)
             return copy
 
         out = wp.zeros(m, dtype=wp.float64, device=d)
@@ -439,8 +444,9 @@ def finish(
     state; without, no history and the least clearance found exactly without computing each
     (`_least_clearance`)."""
     from manip.batch import SceneBatch
-    from manip.control import Controller, without_history
+    from manip.control import Controller
     from manip.field import solve_field
+    from manip.runs import without_history
 
     batch = SceneBatch([scene], device)
     field = solve_field(batch, field_settings)

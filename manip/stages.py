@@ -16,11 +16,12 @@ import numpy as np
 
 from manip import geometry, interrupt
 from manip.batch import SceneBatch
-from manip.control import Controller, ControlSettings, RunResult, without_history
+from manip.control import Controller, ControlSettings
 from manip.field import FieldSettings, solve_field
 from manip.kernels.stop import REACHED, RUNNING
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.rail import RailSettings, run_rail
+from manip.runs import RunResult, without_history
 from manip.scene import Scene
 from manip.shape import ShapeSettings, finish, plan_shape
 
@@ -77,8 +78,9 @@ class Stage:
 
     def takes(self, result: RunResult) -> bool:
         """Whether this stage takes a scene whose run so far is `result`: a fixed-base stage
-        takes the runs that ended without reaching (stalled, frozen, out of budget)."""
-        return not result.reached and result.status in ("stalled", "frozen", "budget")
+        takes the runs that ended without reaching (stalled, frozen, out of budget, struck by
+        a moving obstacle)."""
+        return not result.reached and result.status in ("stalled", "frozen", "budget", "struck")
 
     def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
         """Each open scene's new run (None: it keeps the run it had) and its share of the
@@ -115,7 +117,10 @@ class ShapeStage(Stage):
     """The shape planner, one scene at a time (`_shape`)."""
 
     def takes(self, result: RunResult) -> bool:
-        # keeps links apart: also the scenes reached only by crossing them
+        # keeps links apart: also the scenes reached only by crossing them; plans for a
+        # static world only
+        if result.scene.moving:
+            return False
         return super().takes(result) or (result.reached and result.self_collided)
 
     def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
@@ -130,7 +135,11 @@ class ShapeStage(Stage):
 
 @dataclasses.dataclass(frozen=True)
 class PlanStage(Stage):
-    """The planner (`plan_scenes`): every scene's route fields of one round in one batch."""
+    """The planner (`plan_scenes`): every scene's route fields of one round in one batch; a
+    static world's scenes only."""
+
+    def takes(self, result: RunResult) -> bool:
+        return not result.scene.moving and super().takes(result)
 
     def run(self, open: Open) -> tuple[list[RunResult | None], list[float]]:
         ts = time.perf_counter()

@@ -2,7 +2,8 @@
 
 Entity paths, per watched scene under `scenes/<name>/`:
 - `world/...` (static): envelope, true obstacles as closed strips, walls, goal, and the
-  margin ellipses at the scene's minimum and maximum margin;
+  margin ellipses at the scene's minimum and maximum margin; in a moving scene the obstacles
+  and walls on the `step` timeline instead, where they are at each increment;
 - `arm/links`, `arm/joints`, `arm/tip` on the `step` sequence timeline (one per increment),
   and `arm/moved`: the links the soft-contact layer moved in that increment, highlighted;
 - `world/margin`: the margin ellipses at the margin in use, logged when it changes (eq 13);
@@ -23,7 +24,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from manip import geometry
+from manip import geometry, motion
 from manip.field import field_depth
 from manip.kernels import MASK_BITS
 
@@ -133,7 +134,7 @@ class RunViewer:
         box = _flip([[0, 0], [w, 0], [w, hh], [0, hh], [0, 0]], hh)
         log(f"{root}/world/envelope", rr.LineStrips2D([box], colors=[0, 0, 0]), static=True)
         shapes = list(zip(sc.obstacle_center, sc.obstacle_radii, sc.obstacle_angle, strict=True))
-        if shapes:
+        if shapes and not sc.moving:  # a moving scene's obstacles and walls: per step (`_send_world`)
             strips = [_flip(_ellipse(c, r, a), hh) for c, r, a in shapes]
             log(
                 f"{root}/world/obstacles",
@@ -147,7 +148,7 @@ class RunViewer:
                     rr.LineStrips2D(grown, colors=[160, 160, 220], radii=0.3),
                     static=True,
                 )
-        if sc.nwall:
+        if sc.nwall and not sc.moving:
             walls = [_flip([a, b], hh) for a, b in zip(sc.wall_start, sc.wall_end, strict=True)]
             log(f"{root}/world/walls", rr.LineStrips2D(walls, colors=[40, 40, 40], radii=1.0), static=True)
         if sc.rail is not None:  # a base on a rail (docs/rail.md): the segment it slides along
@@ -265,6 +266,8 @@ class RunViewer:
                     radii=np.full(len(grown), 0.5),
                 ).partition(nobs),
             )
+        if sc.moving:
+            self._send_world(root, sc, steps, hh)
         send(f"{root}/scalars/margin", rr.Scalars.columns(scalars=np.asarray(margin, np.float64)))
         distance = np.linalg.norm(raw[:, -1] - sc.goal, axis=1)
         send(f"{root}/scalars/tip_distance", rr.Scalars.columns(scalars=distance))
@@ -277,6 +280,42 @@ class RunViewer:
                 columns=rr.Scalars.columns(scalars=np.minimum(clear[finite], 1e6)),
             )
         send(f"{root}/scalars/corrections", rr.Scalars.columns(scalars=np.asarray(corrections, np.float64)))
+
+    def _send_world(self, root: str, sc, steps: np.ndarray, hh: float) -> None:
+        """A moving scene's obstacles and walls where they are at each of the steps (step k at
+        k [time] step seconds), on the `step` timeline."""
+        rec = self.rec
+        index = [rr.TimeColumn("step", sequence=steps)]
+        nt = len(steps)
+        if sc.nobstacle:
+            strips = []
+            for k in steps:
+                center, angle = motion.obstacle_pose(sc, float(k) * sc.time_step)
+                strips += [
+                    _flip(_ellipse(c, r, a, 48), hh)
+                    for c, r, a in zip(center, sc.obstacle_radii, angle, strict=True)
+                ]
+            grey = np.tile(np.array([[80, 80, 80, 255]], np.uint8), (len(strips), 1))
+            rec.send_columns(
+                f"{root}/world/obstacles",
+                indexes=index,
+                columns=rr.LineStrips2D.columns(
+                    strips=np.array(strips), colors=grey, radii=np.full(len(strips), 1.0)
+                ).partition(np.full(nt, sc.nobstacle, np.int64)),
+            )
+        if sc.nwall:
+            walls = []
+            for k in steps:
+                start, end = motion.wall_pose(sc, float(k) * sc.time_step)
+                walls += [_flip([a, b], hh) for a, b in zip(start, end, strict=True)]
+            dark = np.tile(np.array([[40, 40, 40, 255]], np.uint8), (len(walls), 1))
+            rec.send_columns(
+                f"{root}/world/walls",
+                indexes=index,
+                columns=rr.LineStrips2D.columns(
+                    strips=np.array(walls), colors=dark, radii=np.full(len(walls), 1.0)
+                ).partition(np.full(nt, sc.nwall, np.int64)),
+            )
 
     def log_end(self, result) -> None:
         self.flush()

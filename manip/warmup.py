@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import warp as wp
 
-from manip.kernels import control, field, grid, reach, route, start, verify
+from manip.kernels import check, control, field, grid, reach, route, start, verify, verify_path, world
 from manip.kernels.types import Contact
 
 SLOW_S = 2.0
@@ -41,7 +41,7 @@ def kernel_modules(dtype: str = "float64", parts: tuple[str, ...] = ("field", "r
     if "run" in parts:
         kernels += [control.clearance_kernel(), route.route_kernel(dtype)]
         kernels += [control.increment_kernel(dtype, contact) for contact in Contact]
-        modules += [wp.get_module(verify.__name__), wp.get_module(reach.__name__)]
+        modules += [wp.get_module(m.__name__) for m in (verify, verify_path, check, world, reach)]
     return [k.module for k in kernels] + modules
 
 

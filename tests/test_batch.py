@@ -43,7 +43,10 @@ def _strip_time(rows):
 
 def test_folder_of_scenes_with_records(tmp_path, capsys):
     out, records = tmp_path / "r.csv", tmp_path / "records"
-    scenes = packaged_scene_path("example1").parent
+    scenes = tmp_path / "scenes"  # the packaged static scenes, as a folder of files
+    scenes.mkdir()
+    for name in ("example1", "example2", "example3", "hairpin"):
+        (scenes / f"{name}.toml").write_text(packaged_scene_path(name).read_text())
     args = ["batch", str(scenes), "--method", "paper", "--out", str(out), "--records", str(records)]
     assert main([*args, "--budget", "300"]) == 0
     summary = capsys.readouterr().out.strip().splitlines()[-1]
@@ -104,9 +107,7 @@ def test_batch_order_and_threads_change_no_bit():
     control = dataclasses.replace(preset_control("slide-shake"), budget=900)  # the random push included
     ref = solve(scenes, control, keep=True).results
     perm = np.random.default_rng(1).permutation(len(scenes))
-    shuffled = solve(
-        [scenes[i] for i in perm], dataclasses.replace(control, threads=1), keep=True
-    ).results
+    shuffled = solve([scenes[i] for i in perm], dataclasses.replace(control, threads=1), keep=True).results
     for j, i in enumerate(perm):
         np.testing.assert_array_equal(shuffled[j].angles, ref[i].angles)
         assert shuffled[j].min_clearance == ref[i].min_clearance

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 import warp as wp
+from manip.kernels import check as ck
 from manip.kernels import contact as contact_kernels
 from manip.kernels import geometry as geometry_kernels
 from manip.kernels import verify as vk
@@ -207,7 +208,7 @@ def _verify_path(batch, path, nsub, rotation=None, turn_unit=None):
     ns = batch.nscene
     collided = wp.full(ns, -1, dtype=wp.int32)
     vk.verify(
-        vk.check_state(batch, nsub, rotation, turn_unit),
+        ck.check_state(batch, nsub, rotation, turn_unit),
         wp.array(path[0], dtype=wp.float64),
         wp.array(np.ascontiguousarray(np.swapaxes(path[1:], 0, 1)), dtype=wp.float64),
         wp.full(ns, len(path) - 1, dtype=wp.int32),
@@ -226,7 +227,7 @@ def test_verifier_matches_numpy_geometry():
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
     scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
     batch = SceneBatch(scenes)
-    rotation = vk.obstacle_frames(batch)
+    rotation = ck.obstacle_frames(batch)
     nl = batch.nlink_max
     ns = len(scenes)
     nstate = 300
@@ -255,7 +256,7 @@ def test_verifier_matches_numpy_on_moving_chunks():
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
     scenes += [random_scene(seed) for seed in (3, 4, 6, 10, 11)]
     batch = SceneBatch(scenes)
-    rotation = vk.obstacle_frames(batch)
+    rotation = ck.obstacle_frames(batch)
     nl, ns, nsub, nstep = batch.nlink_max, len(scenes), 4, 3
     hits = 0
     for trial in range(150):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from manip import METHOD_NAMES
-from manip.control import STATUS
 from manip.method import preset_control, solve
+from manip.runs import STATUS
 from manip.scene import parse_scene
 
 

@@ -17,7 +17,9 @@ from manip.generate import random_scene
 from manip.hairpin import hairpin
 from manip.scene import GOAL_VALUE, load_scene, packaged_names, packaged_scene_path, parse_scene
 
-PACKAGED = [load_scene(packaged_scene_path(n)) for n in packaged_names()]
+_ALL = [load_scene(packaged_scene_path(n)) for n in packaged_names()]
+STATIC = [s for s in _ALL if not s.moving]  # example1, example2, example3, hairpin
+PACKAGED = STATIC + [s for s in _ALL if s.moving]
 EXACT = 1e-9  # relative: what a converged float64 solve must reproduce of exact data
 
 
@@ -242,7 +244,7 @@ def test_seven_alternating_sweeps_leave_no_free_cell_at_zero():
 
 # --- converged fields a user relies on ------------------------------------------------------------
 
-DESCENT_SCENES = PACKAGED + [hairpin(w, 0.7 * w) for w in (40, 50, 60, 80)] + [corridor_scene()]
+DESCENT_SCENES = STATIC + [hairpin(w, 0.7 * w) for w in (40, 50, 60, 80)] + [corridor_scene()]
 
 
 @pytest.mark.parametrize("scene", DESCENT_SCENES, ids=lambda s: s.name)

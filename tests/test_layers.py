@@ -103,15 +103,12 @@ def test_kernels_import_nothing_from_the_host_side():
 
 
 LINE_LIMIT = 600
-OVER_THE_LIMIT = {"kernels/verify.py"}
-"""the modules allowed over LINE_LIMIT lines"""
 
 
 def test_no_module_over_the_line_limit():
     lines = {str(f.relative_to(ROOT)): len(f.read_text().splitlines()) for f in _modules().values()}
-    over = {name: n for name, n in lines.items() if n > LINE_LIMIT and name not in OVER_THE_LIMIT}
+    over = {name: n for name, n in lines.items() if n > LINE_LIMIT}
     assert not over, f"over {LINE_LIMIT} lines: {over}"
-    assert OVER_THE_LIMIT <= lines.keys()
 
 
 def _api_page() -> dict[str, tuple[str, ...]]:

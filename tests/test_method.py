@@ -268,7 +268,6 @@ def test_presets_page_lists_the_presets():
     """docs/presets.md's table rows are PRESETS, item for item."""
     from pathlib import Path
 
-
     page = Path(__file__).parent.parent / "docs" / "presets.md"
     rows = {}
     for line in page.read_text().splitlines():

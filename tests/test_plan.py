@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from manip import geometry
-from manip.control import frames_of
 from manip.field import FieldSettings
 from manip.method import preset, preset_control, solve
 from manip.plan import PlanSettings, grown, route_field, tube
+from manip.runs import frames_of
 from manip.scene import load_scene, packaged_scene_path
 from manip.stages import plan_scene
 

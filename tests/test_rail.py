@@ -88,7 +88,7 @@ def _dense_numpy(sc, bases, angles, nsub):
 
 
 def test_moving_base_verifier_matches_numpy():
-    from manip.kernels.verify import verify_moving
+    from manip.kernels.verify_path import verify_moving
 
     from manip.rail import rail_tolerance
 

@@ -17,6 +17,8 @@ import math
 import numpy as np
 import pytest
 import warp as wp
+from manip.kernels import check as ck
+from manip.kernels import segments
 from manip.kernels import verify as vk
 
 from manip import geometry
@@ -45,7 +47,7 @@ def _kernel_start(scenes, angles) -> np.ndarray:
     a = np.zeros((batch.nscene, batch.nlink_max))
     for sceneid, x in enumerate(angles):
         a[sceneid, : len(x)] = x
-    chk = vk.check_state(batch, 1)
+    chk = ck.check_state(batch, 1)
     vk.check_start(chk, wp.array(a, dtype=wp.float64))
     return chk.self_collided_at.numpy().copy()
 
@@ -55,7 +57,7 @@ def _kernel_chunk(scenes, path, nsub, turn_unit=None):
     before it first: (collided_at, self_collided_at), each 1-based, -1 where none."""
     batch = SceneBatch(scenes)
     ns = batch.nscene
-    chk = vk.check_state(batch, nsub, turn_unit=turn_unit)
+    chk = ck.check_state(batch, nsub, turn_unit=turn_unit)
     collided = wp.full(ns, -1, dtype=wp.int32)
     vk.verify(
         chk,
@@ -152,7 +154,7 @@ def _distance_kernel(
     out: wp.array(dtype=wp.float64),
 ):
     i = wp.tid()
-    out[i] = vk.segment_distance(p[i], q[i], a[i], b[i])
+    out[i] = segments.segment_distance(p[i], q[i], a[i], b[i])
 
 
 def _segment_pairs(rng, n):

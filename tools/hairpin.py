@@ -112,11 +112,7 @@ def sweep(
     Returns (lengths, the run, reached-with-no-collision flags)."""
     lengths = lengths or [step * k for k in range(1, int(2 * width / step) + 1)]
     lengths, scenes, _ = scenes_for(width, lengths, start)
-    run = (
-        solve(scenes, method, keep=keep)
-        if method
-        else solve(scenes, preset(mode), keep=keep)
-    )
+    run = solve(scenes, method, keep=keep) if method else solve(scenes, preset(mode), keep=keep)
     return lengths, run, [r.reached and not r.collided for r in run.results]
 
 
