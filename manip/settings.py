@@ -114,7 +114,7 @@ class ControlSettings:
     """default start where a scene gives none: 'along' (default; crosses itself), 'route' (a
     zigzag laid along the route, the default method's), 'across' or 'sawtooth'
     (manip/start.py `default_start`)"""
-    refresh: int = 25
+    refresh: int = 50
     """moving scenes: increments between looks at the world (the launches are this long): a
     scene's field is solved again where something in it has moved a grid cell since its last
     solve (docs/method.md, Moving obstacles); 0: the field of t = 0 throughout"""

@@ -4,9 +4,11 @@ where they are at that moment (manip.drawing.draw_moving).
     pip install matplotlib
     python tools/plot_moving.py                               # the packaged moving scenes
     python tools/plot_moving.py gate wiper --panels 8 --out tools/figures/moving.png
+    python tools/plot_moving.py --drifting 11 41 --out tools/figures/struck.png  # two that end struck
 
 Each scene runs with the default method (`--method`, `--set KEY=VALUE` as in `manip run`); the
-row's title says how the run ended, from the exact verifier.
+row's title says how the run ended, from the exact verifier. `--drifting SEED...` draws random
+fields with drifting obstacles (`manip batch --random N --moving`'s) instead.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import warp as wp  # noqa: E402
 
 import manip  # noqa: E402
 from manip.drawing import draw_moving, save  # noqa: E402
+from manip.generate import drifting, random_scene  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -30,17 +33,20 @@ MOVING = ("gate", "crossing", "wiper", "example2_drift", "revolving_door")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", default=list(MOVING), help="moving scene files or packaged names")
+    ap.add_argument("--drifting", type=int, nargs="+", default=[], metavar="SEED", help="drifting fields")
     ap.add_argument("--panels", type=int, default=6)
     ap.add_argument("--method", default="default")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default="tools/figures/moving.png")
     args = ap.parse_args(argv)
-    fig, rows = plt.subplots(
-        len(args.scenes), args.panels, figsize=(2.2 * args.panels, 2.5 * len(args.scenes))
-    )
-    rows = [rows] if len(args.scenes) == 1 else rows
-    for axes, name in zip(rows, args.scenes, strict=True):
-        result = manip.run(manip.load_scene(name), args.method, args.set)
+    if args.drifting:
+        scenes = [drifting(random_scene(seed)) for seed in args.drifting]
+    else:
+        scenes = [manip.load_scene(name) for name in args.scenes]
+    fig, rows = plt.subplots(len(scenes), args.panels, figsize=(2.2 * args.panels, 2.5 * len(scenes)))
+    rows = [rows] if len(scenes) == 1 else rows
+    for axes, scene in zip(rows, scenes, strict=True):
+        result = manip.run(scene, args.method, args.set)
         draw_moving(axes, result)
         touched = "COLLIDED" if result.collided else "no collision"
         axes[0].set_ylabel(f"{result.scene.name}\n{result.status}, {touched}", fontsize=8)
