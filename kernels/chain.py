@@ -74,12 +74,11 @@ def chain_clearance(
     """Exact clearance of links first .. last - 1 at angles + t * delta; where band0 > 0, also
     the soft contacts (link, place along it, normal, clearance) closer than band0 + band1 * l_k.
     A moving obstacle's or wall's clearance is less its pad (kernels/world.py): what the link
-    keeps from it holds wherever it moves within the increment.
-    Obstacles farther than rch are bounded by rch, never computed: the ellipse's bounding
-    box grown by rch holds every point within rch of it. cached = 1: the state is `angle`
-    itself (t is not read) and scratch.direction holds (cos, sin) of its angles, so no sine or
-    cosine is computed. Joints 0 .. have already hold this state's (an earlier call at the same
-    t); joints up to last are computed. Returns the number of contacts."""
+    keeps from it holds wherever it moves within the increment. Obstacles farther than rch are
+    bounded by rch, never computed (the ellipse's box grown by rch holds every point within rch
+    of it). cached = 1: the state is `angle` itself and scratch.direction holds its links'
+    (cos, sin). Joints 0 .. have already hold this state's; joints up to last are computed.
+    Returns the number of contacts."""
     base = model.base
     link_length = model.link_length
     envelope_size = model.envelope_size

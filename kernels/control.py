@@ -2,7 +2,7 @@
 docs/method.md, The controller).
 
 One Warp thread advances one scene by up to `nstep` increments a launch (the settings'
-`chunk`, Runtime.chunk); a host loop (manip/control.py) launches again until every run
+`chunk`, Runtime.chunk); a host loop (manip/control/controller.py) launches again until every run
 stops, and turns the history into frames. This file is the increment's
 top level; each step is a pass in a file of its own:
 
@@ -70,6 +70,32 @@ __all__ = [
 ]
 
 
+@wp.func
+def begin_increment(
+    model: Model, opt: OptionData, state: State, scratch: Scratch, sceneid: int, n: int, it: int
+):
+    """Steps 0-1 of an increment: a moving scene's obstacles and walls placed where they are at
+    its start (kernels/world.py); the joints at the start (each link's (cos, sin) computed once a
+    launch, then kept). Returns (the tip, whether it is in the final approach, the shake window's
+    (shaking, window): shaking within the approach's radius too where `shake_near` is on)."""
+    if model.world.moving[sceneid] != 0:
+        t_now = wp.float64(state.increments[sceneid]) * model.world.time_step[sceneid]
+        world.place(
+            model.world, sceneid, model.nobstacle[sceneid], model.nwall[sceneid], t_now,
+            model.obstacle_center, model.obstacle_angle, model.obstacle_rotation,
+            model.wall_start, model.wall_end,
+        )  # fmt: skip
+    chain.start_joints(model, state, scratch, sceneid, n, it)
+    tip = scratch.joint[sceneid, n]
+    approach = False
+    if bit(opt.enable, wp.static(int(EnableBit.APPROACH))) == 1:
+        approach = wp.length(tip - model.goal[sceneid]) < model.approach_radius[sceneid]
+    shaking, window = propose.shake_window(opt, state, sceneid)
+    if shaking == 1 and bit(opt.enable, wp.static(int(EnableBit.SHAKE_NEAR))) == 1:
+        approach = False
+    return tip, approach, shaking, window
+
+
 @functools.cache
 def increment_kernel(scalar_name: str, layer: Contact):
     """The increment kernel for one field dtype and contact layer."""
@@ -110,7 +136,6 @@ def increment_kernel(scalar_name: str, layer: Contact):
         sceneid = int(order[slot])
         one = wp.float64(1.0)
         n = int(model.nlink[sceneid])
-        g = model.goal[sceneid]
         m_min = model.margin[sceneid][0]
         moving = model.world.moving[sceneid]
         done = int(0)
@@ -118,28 +143,12 @@ def increment_kernel(scalar_name: str, layer: Contact):
             if state.status[sceneid] != RUNNING:
                 break  # the host reads only the first out.done increments of a launch
 
-            # 0. A moving scene's obstacles and walls where they are at the increment's start.
-            if moving != 0:
-                t_now = wp.float64(state.increments[sceneid]) * model.world.time_step[sceneid]
-                world.place(
-                    model.world, sceneid, model.nobstacle[sceneid], model.nwall[sceneid], t_now,
-                    model.obstacle_center, model.obstacle_angle, model.obstacle_rotation,
-                    model.wall_start, model.wall_end,
-                )  # fmt: skip
-
-            # 1. Joints at the start; each link's (cos, sin) computed once a launch, then kept.
-            chain.start_joints(model, state, scratch, sceneid, n, it)
+            # 0-1. The world and the joints at the increment's start; approach; shake.
+            tip, approach, shaking, window = begin_increment(model, opt, state, scratch, sceneid, n, it)
             corrections = int(0)
             pulled = int(0)
             moved_links = int(0)
             margin_used = m_min
-            tip = scratch.joint[sceneid, n]
-            approach = False
-            if bit(opt.enable, wp.static(int(EnableBit.APPROACH))) == 1:
-                approach = wp.length(tip - g) < model.approach_radius[sceneid]
-            shaking, window = propose.shake_window(opt, state, sceneid)
-            if shaking == 1 and bit(opt.enable, wp.static(int(EnableBit.SHAKE_NEAR))) == 1:
-                approach = False  # shake within the final approach too
 
             # 2-3. The proposal; settling link by link with the paper's margins, ELLIPSE, BACK.
             if wp.static(slide):

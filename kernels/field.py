@@ -11,7 +11,7 @@ batch it is solved in.
 Stages, each a public host function:
 - `rasterize`: Dirichlet cells (envelope edge, inside ellipses, walls and sub-cell-thin
   ellipses that a grid edge would otherwise cross) held at 0, the goal cell at the caller's
-  value (manip.scene.GOAL_VALUE, -2^126).
+  value (manip.scene.files.GOAL_VALUE, -2^126).
 - `relax_fixed`: the paper's fixed sweep count, as in-place Gauss-Seidel sweeps that
   alternate +x+y, -x-y, +x-y, -x+y (docs/method.md, The field: a value crosses the grid within one sweep).
 - `relax_converge`: red-black SOR for the bulk until a lane's worst residual stops halving

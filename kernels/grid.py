@@ -125,7 +125,7 @@ def scene_geometry(scene, device: str = "cpu") -> tuple[wp.array, ...]:
 
 def batch_geometry(batch) -> list[wp.array]:
     """A CPU SceneBatch's obstacles and walls as the batched kernels take them: centres,
-    semi-axes, (cos, sin) of each angle (the host's NumPy values, as manip.geometry computes
+    semi-axes, (cos, sin) of each angle (the host's NumPy values, as manip.scene.geometry computes
     them), counts, wall starts, wall ends, counts."""
     angle = batch.obstacle_angle.numpy()
     rotation = wp.array(np.stack([np.cos(angle), np.sin(angle)], axis=-1), dtype=wp.vec2d, device="cpu")

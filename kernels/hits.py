@@ -1,6 +1,6 @@
 """Exact hit tests in the plane: a point in an ellipse, a segment against an ellipse, two
 segments, exact at every orientation. The field's rasterizer (kernels/field.py), the verifier
-and the grid, start, reach and lay kernels share them; manip.geometry holds the same tests in
+and the grid, start, reach and lay kernels share them; manip.scene.geometry holds the same tests in
 NumPy."""
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -23,7 +23,7 @@ def to_unit_disk(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.ve
 @wp.func
 def point_in_ellipse(p: wp.vec2d, center: wp.vec2d, radii: wp.vec2d, rotation: wp.vec2d):
     """p lies in the closed ellipse (rotation = (cos, sin) of its angle); the rasterizer's test,
-    shared with kernels/grid.py (manip.geometry.point_in_ellipse in NumPy)."""
+    shared with kernels/grid.py (manip.scene.geometry.point_in_ellipse in NumPy)."""
     q = to_unit_disk(p, center, radii, rotation)
     return wp.dot(q, q) <= wp.float64(1.0)
 
@@ -33,7 +33,7 @@ def segment_hits_ellipse(p: wp.vec2d, e: wp.vec2d, center: wp.vec2d, radii: wp.v
     """Segment pe meets the closed ellipse (rotation = (cos, sin) of its angle): exact at every
     orientation (the segment against the unit disk in the ellipse's own frame). The
     rasterizer's test, shared with the verifier and the start and reach kernels
-    (manip.geometry.segment_hits_ellipse in NumPy)."""
+    (manip.scene.geometry.segment_hits_ellipse in NumPy)."""
     a = to_unit_disk(p, center, radii, rotation)
     d = to_unit_disk(e, center, radii, rotation) - a
     dd = wp.dot(d, d)
@@ -63,7 +63,7 @@ def _in_box(a: wp.vec2d, b: wp.vec2d, c: wp.vec2d):
 def segment_hits_segment(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
     """The closed segments pq and ab share a point (orientation tests; touching counts). The
     rasterizer's test, shared with the verifier and the start kernels
-    (manip.geometry.segment_hits_segment in NumPy)."""
+    (manip.scene.geometry.segment_hits_segment in NumPy)."""
     zero = wp.float64(0.0)
     d1 = _orient(a, b, p)
     d2 = _orient(a, b, q)

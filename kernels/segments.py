@@ -1,5 +1,5 @@
 """Self-contact's exact tests, on two segments of one arm (kernels/verify.py, kernels/verify_path.py):
-segment distance, neighbours folded onto each other, boxes. manip/geometry.py holds the same
+segment distance, neighbours folded onto each other, boxes. manip/scene/geometry.py holds the same
 tests in NumPy, which the tests hold these to.
 """
 
@@ -13,7 +13,7 @@ from manip.kernels.hits import segment_hits_segment
 wp.set_module_options(MODULE_OPTIONS)
 
 SELF_CONTACT_TOL = wp.constant(wp.float64(1e-9))
-"""manip.geometry.SELF_CONTACT_TOL: links within this share of their summed lengths touch;
+"""manip.scene.geometry.SELF_CONTACT_TOL: links within this share of their summed lengths touch;
 neighbours within this many radians of folded onto each other"""
 PI = wp.constant(wp.float64(np.pi))
 
@@ -33,7 +33,7 @@ def point_segment_distance2(c: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
 @wp.func
 def segment_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
     """Euclidean distance between the closed segments pq and ab, 0 where they share a point
-    (manip.geometry.segment_distance)."""
+    (manip.scene.geometry.segment_distance)."""
     if segment_hits_segment(p, q, a, b):
         return wp.float64(0.0)
     d = wp.min(
@@ -46,7 +46,7 @@ def segment_distance(p: wp.vec2d, q: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
 @wp.func
 def turn_folds(turn_from: wp.float64, turn_to: wp.float64):
     """The turn between neighbouring links, moving straight from turn_from to turn_to [rad],
-    comes within SELF_CONTACT_TOL of an odd multiple of pi (manip.geometry.turn_folds)."""
+    comes within SELF_CONTACT_TOL of an odd multiple of pi (manip.scene.geometry.turn_folds)."""
     lo = wp.min(turn_from, turn_to) - SELF_CONTACT_TOL
     hi = wp.max(turn_from, turn_to) + SELF_CONTACT_TOL
     two_pi = wp.float64(2.0) * PI

@@ -1,20 +1,20 @@
-"""Start configurations (manip/start.py) in one thread a scene: the route zigzag and the folds.
+"""Start configurations (manip/control/start.py) in one thread a scene: the route zigzag and the folds.
 
-`lay_route`, the route zigzag (manip/start.py `lay_zigzag` along a grid route):
+`lay_route`, the route zigzag (manip/control/start.py `lay_zigzag` along a grid route):
 Link by link from the base: of the sampled headings, the one whose far joint stays farthest
 from the goal (grid route distance) while coming at least `advance` nearer, its turn from the
 link before less than `room`, keeping more than `gap` from the envelope, from every ellipse
 grown by `gap`, from every wall and from every earlier link but its neighbour; ties to the
 first heading. The gaps are tried roomiest first until one lays every link.
 
-`first_fold`, the fold search of `manip.start.default_start`: of candidate configurations in
+`first_fold`, the fold search of `manip.control.start.default_start`: of candidate configurations in
 order, the first that keeps a gap from everything (and, where asked, whose links keep it from
 each other and whose turns keep room from folded), else the first that touches nothing.
 
-Every test here is `manip.geometry`'s, operation for operation (the segment tests are
+Every test here is `manip.scene.geometry`'s, operation for operation (the segment tests are
 kernels/hits.py's, the rasterizer's, compiled here), in float64 with no fused multiply-adds
 (`fuse_fp` off), on the host's own cos/sin tables: the angles laid are those of
-`manip.start.lay_zigzag` bit for bit (tests/test_start.py compares them). Nothing here knows
+`manip.control.start.lay_zigzag` bit for bit (tests/test_start.py compares them). Nothing here knows
 files, viewers or the controller.
 """
 
@@ -37,7 +37,7 @@ _FAR_NONE = wp.constant(wp.float64(1.0e308))
 
 @wp.func
 def _wrap_turn(phi: wp.float64):
-    """`manip.geometry.wrap_turn`."""
+    """`manip.scene.geometry.wrap_turn`."""
     return phi - _TWO_PI * wp.floor((phi + _PI) / _TWO_PI)
 
 
@@ -51,7 +51,7 @@ def _steps_at(point: wp.vec2d, steps: wp.array3d(dtype=wp.int32), sid: int, shap
 
 @wp.func
 def _point_segment(pt: wp.vec2d, a: wp.vec2d, b: wp.vec2d):
-    """`manip.geometry.point_segment_distance`."""
+    """`manip.scene.geometry.point_segment_distance`."""
     d0 = b[0] - a[0]
     d1 = b[1] - a[1]
     dd = d0 * d0 + d1 * d1
@@ -87,7 +87,7 @@ def _clear(
     wall_end: wp.array2d(dtype=wp.vec2d),
     nwall: int,
 ):
-    """`manip.geometry.chains_clear` of one chain (joints[sid, 0..n])."""
+    """`manip.scene.geometry.chains_clear` of one chain (joints[sid, 0..n])."""
     for k in range(n + 1):
         x = joints[sid, k]
         if not (x[0] > gap and x[0] < size[0] - gap and x[1] > gap and x[1] < size[1] - gap):
@@ -142,7 +142,7 @@ def first_fold(
     roomy_out[sid] = -1
     clear_out[sid] = -1
     for c in range(ncandidate[sid]):
-        # `manip.geometry.chain_joints`: the steps summed from the base's origin, then the base
+        # `manip.scene.geometry.chain_joints`: the steps summed from the base's origin, then the base
         sx = zero
         sy = zero
         joints[sid, 0] = base[sid]
@@ -165,7 +165,7 @@ def first_fold(
             wall_start, wall_end, nw,
         )  # fmt: skip
         if apart[sid, c] != 0:
-            least = wp.float64(1.0e308)  # `manip.geometry.chain_gaps`: non-neighbours' least distance
+            least = wp.float64(1.0e308)  # `manip.scene.geometry.chain_gaps`: non-neighbours' least distance
             for i in range(n):
                 for j in range(i + 2, n):
                     p = joints[sid, i]

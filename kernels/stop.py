@@ -20,13 +20,13 @@ from manip.kernels.types import Model, OptionData, Out, Proposal, Scratch, State
 wp.set_module_options(MODULE_OPTIONS)
 
 RUNNING, REACHED, STALLED, BUDGET, UNREACHABLE, NO_DIRECTION, FROZEN = 0, 1, 2, 3, 4, 5, 6
-"""Scene status codes (manip/control.py names them)."""
+"""Scene status codes (manip/control/controller.py names them)."""
 STRUCK = 8
 """A moving scene's status where an obstacle or wall could reach the arm within the next
 increment wherever it moves (its clearance less the pad is 0 or less): the run ends at the last
 state the net proved clear (kernels/control.py)."""
 RESET_DEPTH = wp.constant(wp.float64(1e299))
-"""State.best_depth after a moving scene's field is re-solved (manip/control.py): the next
+"""State.best_depth after a moving scene's field is re-solved (manip/control/controller.py): the next
 increment's depth becomes the best without counting as progress, so the stall window counts
 progress in the current field."""
 

@@ -6,7 +6,7 @@ the increment once per contact layer and field dtype), which proposal, and the s
 (`EnableBit`, `DisableBit`) and numbers of an increment, read at run time, so the methods'
 stages share one compiled kernel. `Limits` says when a run stops and `Runtime` how it is
 computed; neither changes what an increment does. The host derives all three from the
-recorded settings (manip/control.py `options`).
+recorded settings (manip/control/controller.py `options`).
 """
 
 # No `from __future__ import annotations`: Warp reads struct field types from live annotations.
@@ -119,7 +119,7 @@ class Option:
     stride: float = 1.0
     net_room: float = 0.5
     start: str = "along"
-    """the default start's shape (manip/start.py `default_start`)"""
+    """the default start's shape (manip/control/start.py `default_start`)"""
 
     def enabled(self, bit: EnableBit) -> bool:
         return bool(self.enable & bit)

@@ -9,14 +9,14 @@ ellipse (segment against the unit disk in the ellipse's own frame: exact at ever
 orientation), any link meeting a wall segment (orientation tests, touching counts), any joint
 on or outside the envelope (the envelope is convex, so joints inside keep links inside).
 Self-contact, apart: two links of the arm that touch (`segment_distance`, exact, within
-SELF_CONTACT_TOL of their summed lengths; manip/geometry.py says why the tolerance), at the same
+SELF_CONTACT_TOL of their summed lengths; manip/scene/geometry.py says why the tolerance), at the same
 states, for every pair of non-neighbours whose boxes grown by their motion bound meet, and two
 neighbours whose turn passes an odd multiple of pi (folded onto each other: a collinear overlap)
 anywhere along the increment's straight motion, not only at its states. It is reported
 (`self_collided_at`), never acted on, and changes no obstacle verdict; `check_start` tests a
 run's start, which the launches' checks never see.
 It shares no geometry with the controller (kernels/geometry.py) on purpose; its two exact tests are the field
-rasterizer's (kernels/field.py), which the tests check against manip.geometry in NumPy.
+rasterizer's (kernels/field.py), which the tests check against manip.scene.geometry in NumPy.
 `check_scene` is the whole check of one scene's increments of a launch: the `_verify` kernel
 runs it for a batch, and the increment kernel calls it (this code, unchanged) right after each scene's
 increments, while their states are in cache. `Check` (kernels/check.py) holds what it reads

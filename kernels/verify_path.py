@@ -77,6 +77,78 @@ def _link_leaves(
     return False
 
 
+@wp.func
+def _link_hits(
+    p: wp.vec2d,
+    q: wp.vec2d,
+    obstacle_center: wp.array(dtype=wp.vec2d),
+    obstacle_radii: wp.array(dtype=wp.vec2d),
+    obstacle_rotation: wp.array(dtype=wp.vec2d),
+    wall_start: wp.array(dtype=wp.vec2d),
+    wall_end: wp.array(dtype=wp.vec2d),
+    world: World,
+    tau: wp.float64,
+):
+    """Whether link pq meets an ellipse or a wall segment where it is at time tau [s]."""
+    moving = world.moving[0]
+    bad = bool(False)
+    for o in range(obstacle_center.shape[0]):
+        c = obstacle_center[o]
+        rotation = obstacle_rotation[o]
+        if moving != 0:
+            pose = obstacle_pose(world, 0, o, tau)
+            c = wp.vec2d(pose[0], pose[1])
+            rotation = wp.vec2d(wp.cos(pose[2]), wp.sin(pose[2]))
+        if segment_hits_ellipse(p, q, c, obstacle_radii[o], rotation):
+            bad = True
+    for w in range(wall_start.shape[0]):
+        ws = wall_start[w]
+        we = wall_end[w]
+        if moving != 0:
+            ends = wall_pose(world, 0, w, tau)
+            ws = wp.vec2d(ends[0], ends[1])
+            we = wp.vec2d(ends[2], ends[3])
+        if segment_hits_segment(p, q, ws, we):
+            bad = True
+    return bad
+
+
+@wp.func
+def _links_touch_at(
+    angle: wp.array2d(dtype=wp.float64),
+    link_length: wp.array(dtype=wp.float64),
+    joint: wp.array2d(dtype=wp.vec2d),
+    tid: int,
+    t: int,
+    g: int,
+    last: int,
+):
+    """1 where two links of the state in joint[tid] touch, or (its increment's end state, or
+    the start) two neighbours fold onto each other along the straight motion from state t."""
+    n = link_length.shape[0]
+    touch = int(0)
+    if last != 0:
+        for k in range(n - 1):
+            r1 = angle[t, k + 1] - angle[t, k]
+            r0 = r1
+            if g > 0:
+                r1 = angle[t + 1, k + 1] - angle[t + 1, k]
+            if turn_folds(r0, r1):
+                touch = 1
+    for i in range(n):
+        if touch != 0:
+            break
+        p = joint[tid, i]
+        q = joint[tid, i + 1]
+        for j in range(i + 2, n):
+            c = joint[tid, j]
+            dd = joint[tid, j + 1]
+            if links_touch(p, q, c, dd, SELF_CONTACT_TOL * (link_length[i] + link_length[j])):
+                touch = 1
+                break
+    return touch
+
+
 @wp.kernel
 def _verify_moving(
     base: wp.array(dtype=wp.vec2d),  # (T + 1,) the base at each state
@@ -129,7 +201,6 @@ def _verify_moving(
         p = p + link_length[k] * wp.vec2d(wp.cos(a), wp.sin(a))
         joint[tid, k + 1] = p
     bad = int(0)
-    moving = world.moving[0]
     tau = wp.float64(0.0)  # the state's time [s]
     if g > 0:
         tau = (wp.float64(t) + f) * world.time_step[0]
@@ -140,48 +211,12 @@ def _verify_moving(
         q = joint[tid, k + 1]
         if _link_leaves(p, q, size, rail_a, rail_b, rail_tol, has_rail):
             bad = 1
-        for o in range(obstacle_center.shape[0]):
-            c = obstacle_center[o]
-            rotation = obstacle_rotation[o]
-            if moving != 0:
-                pose = obstacle_pose(world, 0, o, tau)
-                c = wp.vec2d(pose[0], pose[1])
-                rotation = wp.vec2d(wp.cos(pose[2]), wp.sin(pose[2]))
-            if segment_hits_ellipse(p, q, c, obstacle_radii[o], rotation):
-                bad = 1
-        for w in range(wall_start.shape[0]):
-            ws = wall_start[w]
-            we = wall_end[w]
-            if moving != 0:
-                ends = wall_pose(world, 0, w, tau)
-                ws = wp.vec2d(ends[0], ends[1])
-                we = wp.vec2d(ends[2], ends[3])
-            if segment_hits_segment(p, q, ws, we):
-                bad = 1
+        if _link_hits(
+            p, q, obstacle_center, obstacle_radii, obstacle_rotation, wall_start, wall_end, world, tau
+        ):
+            bad = 1
     touched_out[tid] = bad
-    touch = int(0)
-    # neighbours folded onto each other: along the increment's straight motion (its end state's
-    # thread), or at the start
-    if last != 0:
-        for k in range(n - 1):
-            r1 = angle[t, k + 1] - angle[t, k]
-            r0 = r1
-            if g > 0:
-                r1 = angle[t + 1, k + 1] - angle[t + 1, k]
-            if turn_folds(r0, r1):
-                touch = 1
-    for i in range(n):
-        if touch != 0:
-            break
-        p = joint[tid, i]
-        q = joint[tid, i + 1]
-        for j in range(i + 2, n):
-            c = joint[tid, j]
-            dd = joint[tid, j + 1]
-            if links_touch(p, q, c, dd, SELF_CONTACT_TOL * (link_length[i] + link_length[j])):
-                touch = 1
-                break
-    self_out[tid] = touch
+    self_out[tid] = _links_touch_at(angle, link_length, joint, tid, t, g, last)
 
 
 def verify_moving(
@@ -192,10 +227,10 @@ def verify_moving(
         1 states between (angles and base straight from the last state), the start too. The tests
         are this module's: every link against every true ellipse and wall segment, no point of the
         arm on or outside the envelope but on the rail (scene.rail, within rail_tol [units] of it:
-        the caller's, manip/rail.py `rail_tolerance`; required where the scene has a rail), and
+        the caller's, manip/planners/rail.py `rail_tolerance`; required where the scene has a rail), and
         self-contact (non-neighbours by exact segment distance, neighbours folding anywhere along
         the straight motion). The states are checked `per_launch` at a time. `world`: the scene's
-    `World` where its obstacles or walls move (a one-scene batch's, manip/batch.py): state t is
+    `World` where its obstacles or walls move (a one-scene batch's, manip/scene/arrays.py): state t is
     at time t [time] step and the states between at times between, each obstacle and wall tested
     where it is then; None: nothing moves. Returns (collided_at,
         self_collided_at): the first state index (0: the start, t: increment t) whose check

@@ -1,7 +1,7 @@
 """The moving world (docs/method.md, Moving obstacles): where each obstacle and wall is at a
 time, batched over scenes.
 
-`World` holds each scene's obstacles and walls at t = 0 and how they move (manip/motion.py
+`World` holds each scene's obstacles and walls at t = 0 and how they move (manip/scene/motion.py
 reads the same keys): a velocity v and spin w about a pivot p move a point x of the shape to
 p + v t + R(w t)(x - p); an obstacle with keyframes follows them straight, held outside them.
 `pad` is a bound on how far any point of an obstacle or wall moves in one increment
@@ -19,7 +19,7 @@ wp.set_module_options(MODULE_OPTIONS)
 
 @wp.struct
 class World:
-    """Each scene's moving things (nscene, ...), made once a batch (manip/control.py)."""
+    """Each scene's moving things (nscene, ...), made once a batch (manip/control/controller.py)."""
 
     moving: wp.array(dtype=wp.int32)  # 1 where something in the scene moves
     time_step: wp.array(dtype=wp.float64)  # scene seconds per increment [s]

@@ -8,14 +8,14 @@ The Python API (manip/api.py), loaded on first use so that `import manip` stays 
   (`Rows.to_arrow()` where pyarrow is installed);
 - `check_path(scene, angles)`: the exact verifier on any path (collisions and self-contact);
 - `run_variant(scenes, control, grow, grid, converge)`: one controller in one kind of field;
-- `manip.record.load_record(path)` reads a record back; `manip.viewer.RunViewer` writes Rerun
+- `manip.io.record.load_record(path)` reads a record back; `manip.io.viewer.RunViewer` writes Rerun
   recordings.
 """
 
 __version__ = "0.1.0"
 
 METHOD_NAMES = ("default", "paper", "settle")
-"""The methods of `--method` (manip/method.py); `default` is what a bare command uses. Named
+"""The methods of `--method` (manip/method/methods.py); `default` is what a bare command uses. Named
 here, where the command line's parser reads it without loading Warp."""
 
 __all__ = ["check_path", "evaluate", "load_scene", "random_scenes", "run", "run_variant", "save_record"]

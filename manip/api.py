@@ -17,33 +17,33 @@ from manip.quiet import init_warp
 
 init_warp()  # before the first kernel loads: as quiet as the command line without --verbose
 
-from manip.batch import SceneBatch  # noqa: E402
-from manip.evaluation import evaluate as _evaluate  # noqa: E402
-from manip.field import FieldSettings  # noqa: E402
-from manip.generate import random_scenes_made  # noqa: E402
-from manip.geometry import rail_tolerance  # noqa: E402
+from manip.batch.evaluation import evaluate as _evaluate  # noqa: E402
+from manip.batch.rows import COLUMNS  # noqa: E402
+from manip.control.runs import RunResult  # noqa: E402
+from manip.control.settings import ControlSettings  # noqa: E402
+from manip.control.start import no_start  # noqa: E402
+from manip.field.potential import FieldSettings  # noqa: E402
+from manip.io.record import record_arrays, save_npz_atomic  # noqa: E402
 from manip.kernels.verify_path import verify_moving  # noqa: E402
-from manip.method import Method, parse_set, solve  # noqa: E402
-from manip.method import method as _method  # noqa: E402
-from manip.record import record_arrays, save_npz_atomic  # noqa: E402
-from manip.rows import COLUMNS  # noqa: E402
-from manip.runs import RunResult  # noqa: E402
-from manip.scene import Scene, scene_path  # noqa: E402
-from manip.scene import load_scene as _load_scene  # noqa: E402
-from manip.settings import ControlSettings  # noqa: E402
-from manip.stages import Variant, run_variants  # noqa: E402
-from manip.start import no_start  # noqa: E402
+from manip.method.methods import Method, parse_set, solve  # noqa: E402
+from manip.method.methods import method as _method  # noqa: E402
+from manip.method.stages import Variant, run_variants  # noqa: E402
+from manip.scene.arrays import SceneBatch  # noqa: E402
+from manip.scene.files import Scene, scene_path  # noqa: E402
+from manip.scene.files import load_scene as _load_scene  # noqa: E402
+from manip.scene.generate import random_scenes_made  # noqa: E402
+from manip.scene.geometry import rail_tolerance  # noqa: E402
 
 
 def load_scene(path_or_name: str | Path) -> Scene:
     """A scene from a TOML file, or a packaged scene by name (`example1`, `example2`,
-    `example3`, `hairpin`). A bad file raises manip.scene.SceneError naming the key."""
+    `example3`, `hairpin`). A bad file raises manip.scene.files.SceneError naming the key."""
     return _load_scene(scene_path(path_or_name))
 
 
 def random_scenes(n: int, seed: int = 0) -> list[Scene]:
-    """n seeded random obstacle fields, seeds seed .. seed + n - 1 (manip.generate.random_scene),
-    made together (manip.generate.random_scenes_made)."""
+    """n seeded random obstacle fields, seeds seed .. seed + n - 1 (manip.scene.generate.random_scene),
+    made together (manip.scene.generate.random_scenes_made)."""
     return random_scenes_made(range(seed, seed + n))
 
 
@@ -72,7 +72,7 @@ def run(
     settings as a dict ({'stall': 1000}) or as `--set` items (['stall=1000']). The result holds
     the record's fields, its history included (`angles`), and saves with `save_record`. Where no
     collision-free default start can be laid (the scene gives none), raises
-    manip.start.StartError; `evaluate` gives such a scene a row with status 'no start'."""
+    manip.control.start.StartError; `evaluate` gives such a scene a row with status 'no start'."""
     run_ = solve([scene], _how(method, settings), field, device=device, keep=True)
     if run_.results[0].status == "no start":
         raise no_start(scene)
@@ -107,7 +107,7 @@ def run_variant(
     field: FieldSettings | None = None,
     device: str | None = None,
 ) -> list[RunResult]:
-    """One controller (manip.method.preset_control, varied with dataclasses.replace) on every
+    """One controller (manip.method.methods.preset_control, varied with dataclasses.replace) on every
     scene in one kind of field, as the default method's variants stage runs it: the field's
     ellipses grown by `grow` times the scene's largest margin, the grid `grid` times the
     scene's, the field solved to convergence with `converge`. The exact verifier and the safety

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from manip import progress, report
+from manip import progress
+from manip.batch import report
+from manip.batch.table import SUFFIXES, TableError, check_suffix, read_table
 from manip.cli_parser import BadInput, parser
-from manip.record import record_arrays, save_npz_atomic
-from manip.scene import SceneError, check_settings, load_scene, scene_path
-from manip.table import SUFFIXES, TableError, check_suffix, read_table
+from manip.io.record import record_arrays, save_npz_atomic
+from manip.scene.files import SceneError, check_settings, load_scene, scene_path
 
 EXIT_BAD_INPUT = 2
 
@@ -57,8 +58,8 @@ def _device(name: str) -> str:
 
 
 def cmd_field(args) -> int:
-    from manip.batch import SceneBatch
-    from manip.field import FieldMemoryError, FieldSettings, solve_field
+    from manip.field.potential import FieldMemoryError, FieldSettings, solve_field
+    from manip.scene.arrays import SceneBatch
 
     out = _check_out(args.out, ".npz")
     scene = _scene_from_args(args)
@@ -96,9 +97,9 @@ def cmd_field(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from manip.field import FieldMemoryError, FieldSettings
-    from manip.method import solve
-    from manip.start import StartError, no_start
+    from manip.control.start import StartError, no_start
+    from manip.field.potential import FieldMemoryError, FieldSettings
+    from manip.method.methods import solve
 
     out = _check_out(args.out, ".npz") if args.out else None
     rrd = _check_out(args.rerun, ".rrd", "--rerun") if args.rerun else None
@@ -110,7 +111,7 @@ def cmd_run(args) -> int:
     _load_kernels(args, ("field", "run"))
     viewer = None
     if rrd or args.spawn:
-        from manip import viewer as viewer_mod
+        from manip.io import viewer as viewer_mod
 
         viewer = viewer_mod.RunViewer(f"manip run {scene.name}", path=rrd, spawn=args.spawn)
     line = _ProgressLine(sys.stderr) if sys.stderr.isatty() else None
@@ -187,7 +188,7 @@ class _ProgressLine:
 
 
 def _method_from_args(args):
-    from manip.method import method, parse_set
+    from manip.method.methods import method, parse_set
 
     name = "settle" if args.settle_only else args.method
     if args.settle_only and args.method not in ("default", "settle"):
@@ -218,11 +219,11 @@ def _overrides(args) -> dict:
 
 
 def cmd_batch(args) -> int:
-    from manip.evaluation import evaluate, expand_paths
-    from manip.field import FieldMemoryError, FieldSettings
-    from manip.generate import RandomFields
-    from manip.rows import scene_key
-    from manip.start import StartError
+    from manip.batch.evaluation import evaluate, expand_paths
+    from manip.batch.rows import scene_key
+    from manip.control.start import StartError
+    from manip.field.potential import FieldMemoryError, FieldSettings
+    from manip.scene.generate import RandomFields
 
     out = _check_out(args.out, SUFFIXES)
     try:
@@ -261,7 +262,7 @@ def cmd_batch(args) -> int:
         total = len(scenes)
     chunk = args.chunk if not (rrd or args.spawn or records) else min(args.chunk, 250)
     if distributed is None:  # before anything is built: the chunks side by side must fit
-        from manip.evaluation import check_memory
+        from manip.batch.evaluation import check_memory
 
         try:
             check_memory(scenes, chunk, how, FieldSettings(dtype=args.dtype), device)
@@ -270,7 +271,7 @@ def cmd_batch(args) -> int:
             raise BadInput(f"{flags}: {err}") from None
     watch = None
     if rrd or args.spawn:
-        from manip import viewer as viewer_mod
+        from manip.io import viewer as viewer_mod
 
         watch = _watch_filter(args.watch or "failures")
         viewer = viewer_mod.RunViewer(f"manip batch ({how.name})", path=rrd, spawn=args.spawn)
@@ -288,7 +289,7 @@ def cmd_batch(args) -> int:
     closing = contextlib.ExitStack()  # the cluster's client, where there is one
     client = None
     if distributed is not None:
-        from manip import distributed as dist
+        from manip.batch import distributed as dist
 
         try:
             client = closing.enter_context(dist.connect(**distributed))
@@ -348,7 +349,7 @@ def _distributed_from_args(args) -> dict | None:
     for name, given in (("--records", args.records), ("--rerun", args.rerun), ("--spawn", args.spawn)):
         if given:
             raise BadInput(f"{flag}: {name} needs the runs in this process; run without {flag}")
-    from manip import distributed as dist  # the Dask extra's module, loaded only for it
+    from manip.batch import distributed as dist  # the Dask extra's module, loaded only for it
 
     if not dist.available():
         raise BadInput(f"{flag}: needs Dask distributed (pip install 'manip[distributed]')")
@@ -378,7 +379,7 @@ def _watch_filter(spec: str):
         raise BadInput("--watch: give indices, names or 'failures'")
     if items == ["failures"]:
         return lambda index, r: (not r.reached) or r.collided
-    from manip.rows import scene_key
+    from manip.batch.rows import scene_key
 
     indices = {int(x) for x in items if x.isdigit()}
     names = {x for x in items if not x.isdigit()}

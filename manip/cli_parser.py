@@ -145,7 +145,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--moving",
         action="store_true",
-        help="the random fields' obstacles drift (manip.generate.drifting)",
+        help="the random fields' obstacles drift (manip.scene.generate.drifting)",
     )
     b.add_argument("--records", help="folder for one run record per scene (<stem>.npz)")
     _add_method_flags(b, "every scene")

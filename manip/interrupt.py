@@ -1,7 +1,7 @@
 """The interrupt flag: Ctrl-C or SIGTERM ends a batch within a few seconds, whatever its chunk.
 
 Python runs signal handlers on the main thread only, while a batch's chunks run on threads of
-their own (manip/evaluation.py). Each batch has its own flag (a threading.Event), bound to the
+their own (manip/batch/evaluation.py). Each batch has its own flag (a threading.Event), bound to the
 threads that run its chunks (`bound`); on KeyboardInterrupt (the command line raises it for
 SIGTERM too) the batch sets it. The loops that can run long on those threads (scene generation
 a block of seeds at a time, every controller's chunk of increments, the stages' loops over

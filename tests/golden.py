@@ -45,8 +45,8 @@ def _sha(data: bytes) -> str:
 def golden_scenes() -> list:
     """The golden set's scenes, in order."""
     import manip
-    from manip.generate import horn, mirror
-    from manip.hairpin import hairpin
+    from manip.scene.generate import horn, mirror
+    from manip.scene.hairpin import hairpin
 
     examples = [manip.load_scene(f"example{k}") for k in (1, 2, 3)]
     hairpins = [hairpin(50.0, length, start) for start, length in HAIRPIN]
@@ -85,7 +85,7 @@ def entry(result) -> dict:
 
 def golden_runs() -> dict:
     """Run the golden set with the default method: {scene name: entry}, and the digest."""
-    from manip.method import solve
+    from manip.method.methods import solve
 
     scenes = golden_scenes()
     runs = {}

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import manip
-from manip.record import load_record
-from manip.rows import COLUMNS
+from manip.batch.rows import COLUMNS
+from manip.io.record import load_record
 
 
 def test_readme_example_runs(tmp_path):

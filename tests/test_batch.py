@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import rerun.chunk as rc
 
+from manip.batch.rows import COLUMNS
 from manip.cli import main
-from manip.generate import random_scene
-from manip.method import preset_control, solve
-from manip.record import load_record
-from manip.rows import COLUMNS
-from manip.scene import packaged_scene_path
+from manip.io.record import load_record
+from manip.method.methods import preset_control, solve
+from manip.scene.files import packaged_scene_path
+from manip.scene.generate import random_scene
 
 CONTRACT_COLUMNS = [
     "scene",
@@ -87,9 +87,9 @@ def test_random_batch_is_reproducible_and_order_free(tmp_path):
 
 
 def test_chunks_side_by_side_give_the_rows_of_one_chunk_at_a_time(tmp_path):
-    from manip.evaluation import chunk_lanes
-    from manip.field import FieldSettings
-    from manip.method import method
+    from manip.batch.evaluation import chunk_lanes
+    from manip.field.potential import FieldSettings
+    from manip.method.methods import method
 
     assert chunk_lanes(method("default"), FieldSettings(), "cpu") == (os.cpu_count() or 1)
     assert chunk_lanes(method("default", {"threads": 2}), FieldSettings(), "cpu") == 1
@@ -117,7 +117,7 @@ def test_batch_order_and_threads_change_no_bit():
 def test_random_fields_never_collide(mode):
     """The enhanced and the paper's method report no collision; re-checked in NumPy. Seed 687
     starts 0.066 from something: slide-persist's net floor is then half that."""
-    from manip import geometry
+    from manip.scene import geometry
 
     scenes = [random_scene(s, start="across") for s in [687, *range(100, 139)]]
     results = solve(scenes, dataclasses.replace(preset_control(mode), budget=1500), keep=True).results
@@ -249,7 +249,7 @@ def test_packaged_names_from_any_folder_and_empty_cells_for_no_collision(tmp_pat
 
 def test_summary_counts_each_outcome_apart():
     """A run that reached but collided counts as collided, never as reached."""
-    from manip.evaluation import Summary
+    from manip.batch.evaluation import Summary
 
     summary = Summary()
     rows = [
@@ -284,9 +284,9 @@ def test_progress_bar_counts_runs(tmp_path, capsys, monkeypatch):
 
 def test_field_bytes_do_not_wrap_at_the_largest_grid():
     """250 scenes on 4097 x 4097 grids: 64 GiB, past what int32 arithmetic can hold."""
-    from manip.batch import SceneBatch
-    from manip.field import field_bytes
-    from manip.scene import MAX_GRID
+    from manip.field.potential import field_bytes
+    from manip.scene.arrays import SceneBatch
+    from manip.scene.files import MAX_GRID
 
     scene = random_scene(0).replace(grid=MAX_GRID)
     nx, ny = scene.grid_shape
@@ -298,7 +298,7 @@ def test_field_bytes_do_not_wrap_at_the_largest_grid():
 def test_memory_guard_refuses_the_largest_grid_before_allocating(tmp_path, capsys):
     """`manip batch --random 1000 --grid 4096` at its real size: exit 2, one line, nothing written
     (the first chunk's 250 fields need about 64 GiB; the guard allows half the machine's memory)."""
-    from manip.field import memory_limit
+    from manip.field.potential import memory_limit
 
     if memory_limit() >= 64 * 2**30:
         pytest.skip("this machine has the memory for it")
@@ -324,8 +324,8 @@ collision-free default start can be laid"""
 
 
 def test_a_scene_with_no_start_is_a_row_and_the_batch_goes_on(tmp_path, capsys):
-    from manip.scene import load_scene
-    from manip.start import no_start
+    from manip.control.start import no_start
+    from manip.scene.files import load_scene
 
     tight = tmp_path / "tight.toml"
     tight.write_text(TIGHT)
@@ -406,11 +406,11 @@ def test_memory_guard_counts_the_chunk_before_anything_is_made(tmp_path, capsys)
 
 
 def test_memory_guard_counts_chunks_side_by_side(monkeypatch):
-    from manip import evaluation
-    from manip.field import FieldMemoryError, FieldSettings
-    from manip.generate import RandomFields
-    from manip.method import method
-    from manip.scene import load_scene
+    from manip.batch import evaluation
+    from manip.field.potential import FieldMemoryError, FieldSettings
+    from manip.method.methods import method
+    from manip.scene.files import load_scene
+    from manip.scene.generate import RandomFields
 
     how, fs = method("default"), FieldSettings()
     scenes = [load_scene(packaged_scene_path(n)) for n in ("example1", "example2", "example3")]

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from manip.cli import main
-from manip.record import load_record
-from manip.scene import GOAL_VALUE, packaged_scene_path
+from manip.io.record import load_record
+from manip.scene.files import GOAL_VALUE, packaged_scene_path
 
 
 def test_field_writes_the_contract_keys(tmp_path, capsys):
@@ -203,7 +203,7 @@ def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
     """A random field the fast and persistent passes miss (seed 155 from the "across" fold):
     `manip run` says which stage and field variant reached, the record says so too, and its
     replayed frames make a valid recording."""
-    from manip.generate import random_scene
+    from manip.scene.generate import random_scene
 
     scene = tmp_path / "s155.toml"
     scene.write_text(random_scene(155, start="across").text)
@@ -226,7 +226,7 @@ def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
 
 def test_run_says_where_both_outputs_went(tmp_path, capsys):
     """Settling alone reaches random field 1 cleanly."""
-    from manip.generate import random_scene
+    from manip.scene.generate import random_scene
 
     scene, out, rrd = tmp_path / "r1.toml", tmp_path / "r.npz", tmp_path / "r.rrd"
     scene.write_text(random_scene(1).text)
@@ -296,10 +296,10 @@ from manip.warmup import load_kernels
 load_kernels("float64", "cpu")
 print("LOADED", flush=True)
 wp.config.log_level = wp.LOG_INFO
-from manip.control import ControlSettings
-from manip.rows import route_measures
-from manip.generate import random_scene
-from manip.method import solve
+from manip.control.controller import ControlSettings
+from manip.batch.rows import route_measures
+from manip.scene.generate import random_scene
+from manip.method.methods import solve
 run = solve([random_scene(s) for s in range(3)], ControlSettings(budget=30))
 route_measures(run)
 print("DONE", flush=True)

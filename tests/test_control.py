@@ -1,9 +1,9 @@
-"""The controller (kernels/control.py, kernels/verify.py, manip/control.py) against oracles.
+"""The controller (kernels/control.py, kernels/verify.py, manip/control/controller.py) against oracles.
 
 - Exact clearances (segment to ellipse, segment to segment) against a dense NumPy sampling.
 - ELLIPSE's direction rule and detection in a case table: hit, miss, tangent, vertical,
   horizontal, rotated, and a segment that misses although its line cuts the ellipse.
-- The Warp verifier against manip.geometry on random motions.
+- The Warp verifier against manip.scene.geometry on random motions.
 - Properties: no increment of any example touches a true obstacle, re-checked here in NumPy
   at 8 sub-steps between increments; BACK keeps the tip near where settling put it; scenes in
   one batch equal each run alone; the thread count does not change a bit.
@@ -22,14 +22,14 @@ from manip.kernels import verify as vk
 from manip.kernels.claim import take
 from manip.kernels.types import DisableBit
 
-from manip import geometry
-from manip.batch import SceneBatch
-from manip.control import Controller, ControlSettings, default_start
-from manip.field import FieldSettings, solve_field
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.method import preset_control, solve
-from manip.scene import Scene, load_scene, packaged_scene_path, parse_scene
+from manip.control.controller import Controller, ControlSettings, default_start
+from manip.field.potential import FieldSettings, solve_field
+from manip.method.methods import preset_control, solve
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene, load_scene, packaged_scene_path, parse_scene
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 EXAMPLES = ["example1", "example2", "example3"]
 CLEARANCE_TOL = 1e-6  # relative, against a 400,000-point sampling of the ellipse
@@ -221,7 +221,7 @@ def _verify_path(batch, path, nsub, rotation=None, turn_unit=None):
 
 
 def test_verifier_matches_numpy_geometry():
-    """kernels/verify.py against manip.geometry on random states of Example 2, a hairpin and
+    """kernels/verify.py against manip.scene.geometry on random states of Example 2, a hairpin and
     five random fields (whose ellipses are rotated: the verifier's box reject is exercised)."""
     rng = np.random.default_rng(11)
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
@@ -250,7 +250,7 @@ def test_verifier_matches_numpy_geometry():
 
 def test_verifier_matches_numpy_on_moving_chunks():
     """Moving chunks (3 increments of up to 0.4 rad a link, 4 states each) against
-    manip.geometry at the same interpolated states: the same verdicts, and the same increment
+    manip.scene.geometry at the same interpolated states: the same verdicts, and the same increment
     named."""
     rng = np.random.default_rng(12)
     scenes = [load_scene(packaged_scene_path("example2")), hairpin(50, 50)]
@@ -394,7 +394,7 @@ def test_shared_counter_and_scene_major_field_change_nothing():
     """The running scenes taken one at a time by the threads from a shared counter, from a
     scene-major copy of the field (Controller.phi), against one thread's launch of them all
     from the lane view: the same runs, bit for bit, on scenes that stop at different times."""
-    from manip.generate import random_scene
+    from manip.scene.generate import random_scene
 
     scenes = [random_scene(s) for s in range(12)]
     control = dataclasses.replace(preset_control("slide"), chunk=64)

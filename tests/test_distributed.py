@@ -13,16 +13,16 @@ import time
 import numpy as np
 import pytest
 
+from manip.batch.evaluation import evaluate
 from manip.cli import main
-from manip.evaluation import evaluate
-from manip.generate import RandomFields
-from manip.method import PRESETS, method, parse_set
+from manip.method.methods import PRESETS, method, parse_set
+from manip.scene.generate import RandomFields
 
 distributed = pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from manip import distributed as dist  # noqa: E402
-from manip.table import read_table  # noqa: E402
+from manip.batch import distributed as dist  # noqa: E402
+from manip.batch.table import read_table  # noqa: E402
 
 NSCENE, CHUNK = 200, 20
 CONTROL = method("default", {**parse_set(PRESETS["slide"]), "budget": 400})

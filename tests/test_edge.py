@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from manip import METHOD_NAMES
-from manip.method import preset_control, solve
-from manip.runs import STATUS
-from manip.scene import parse_scene
+from manip.control.runs import STATUS
+from manip.method.methods import preset_control, solve
+from manip.scene.files import parse_scene
 
 
 def _scene(arm="", obstacles="", goal="[150.0, 150.0]", size="[200.0, 200.0]", extra="", base="[50.0, 50.0]"):
@@ -80,7 +80,7 @@ def test_goal_walled_off_ends_at_once():
 
 
 def test_every_method_name_builds_its_method():
-    from manip.method import method
+    from manip.method.methods import method
 
     assert [method(name).name for name in METHOD_NAMES] == list(METHOD_NAMES)
 
@@ -93,9 +93,9 @@ def test_no_nan_reaches_a_record():
 
 
 def test_a_field_too_big_for_memory_is_refused_clearly(monkeypatch, capsys):
-    import manip.field
+    import manip.field.potential
 
-    monkeypatch.setattr(manip.field, "memory_limit", lambda: 1 << 20)  # pretend 2 MiB of RAM
+    monkeypatch.setattr(manip.field.potential, "memory_limit", lambda: 1 << 20)  # pretend 2 MiB of RAM
     from manip.cli import main
 
     assert main(["run", "--grid", "400"]) == 2

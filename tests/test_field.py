@@ -3,9 +3,7 @@
 import numpy as np
 import pytest
 
-from manip import geometry
-from manip.batch import SceneBatch
-from manip.field import (
+from manip.field.potential import (
     Field,
     FieldSettings,
     descent_path,
@@ -13,9 +11,11 @@ from manip.field import (
     relax_field,
     solve_field,
 )
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.scene import GOAL_VALUE, load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import GOAL_VALUE, load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 _ALL = [load_scene(packaged_scene_path(n)) for n in packaged_names()]
 STATIC = [s for s in _ALL if not s.moving]  # example1, example2, example3, hairpin
@@ -45,7 +45,7 @@ base = [{length - 5.0}, {width / 2}]\nlinks = [{length}]\n[goal]\nposition = [5.
 
 
 def reference_fixed(scene):
-    """Held cells by the rule kernels/field.py documents, in NumPy via manip.geometry."""
+    """Held cells by the rule kernels/field.py documents, in NumPy via manip.scene.geometry."""
     nx, ny = scene.grid_shape
     h = scene.grid_spacing
     ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
@@ -320,9 +320,9 @@ def test_rasterizer_holds_the_ring_where_the_last_node_is_rounding_short_of_the_
     """Random field 10065 at grid 200: the last node along x lies 6e-14 inside the envelope's
     edge (the grid's shape rounds), yet the whole outer ring is held (about 1 in 10 random
     scenes is like this)."""
-    from manip.batch import SceneBatch
-    from manip.field import solve_field
-    from manip.generate import random_scene
+    from manip.field.potential import solve_field
+    from manip.scene.arrays import SceneBatch
+    from manip.scene.generate import random_scene
 
     scene = random_scene(10065).replace(grid=200)
     nx, _ = scene.grid_shape

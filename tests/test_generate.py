@@ -6,11 +6,11 @@ import pytest
 from manip.kernels.control import FOLD_LIMIT
 from manip.kernels.grid import grid_distances, grid_steps
 
-from manip import geometry
-from manip.control import default_start
-from manip.generate import grid_route_length, random_scene
-from manip.hairpin import hairpin
-from manip.start import ROUTE_ADVANCE, ROUTE_GAPS, free_nodes, route_distances, route_zigzag
+from manip.control.controller import default_start
+from manip.control.start import ROUTE_ADVANCE, ROUTE_GAPS, free_nodes, route_distances, route_zigzag
+from manip.scene import geometry
+from manip.scene.generate import grid_route_length, random_scene
+from manip.scene.hairpin import hairpin
 
 
 def _wavefront(free, start, end):
@@ -154,8 +154,8 @@ def test_the_route_zigzag_keeps_its_gap_and_goes_nearer_the_goal_every_link():
 def test_the_probe_is_what_parsing_its_text_gives():
     """The generator builds its probe Scene (links of 1, no start) without parsing its text;
     on 40 random draws, including no obstacles, it equals the parse, field for field."""
-    from manip import generate
-    from manip.scene import parse_scene
+    from manip.scene import generate
+    from manip.scene.files import parse_scene
 
     rng = np.random.default_rng(7)
     for seed in range(40):
@@ -190,7 +190,7 @@ def test_a_random_scene_is_what_reading_its_text_back_gives():
     """random_scene builds its Scene from the numbers it writes, checked as the loader checks a
     file; on seeds 0-29 it equals parse_scene of its own text, field for field (the same
     comparison holds on seeds 0-2999; too slow for the test suite)."""
-    from manip.scene import parse_scene
+    from manip.scene.files import parse_scene
 
     for seed in range(30):
         scene = random_scene(seed)
@@ -202,7 +202,7 @@ def test_the_generator_checks_a_start_as_the_loader_does():
     and a goal inside an obstacle, naming the key."""
     import dataclasses
 
-    from manip.scene import SceneError, check_placement
+    from manip.scene.files import SceneError, check_placement
 
     scene = random_scene(3)
     check_placement(scene)
@@ -216,13 +216,13 @@ def test_the_generator_checks_a_start_as_the_loader_does():
 
 @pytest.mark.parametrize("n", [10, 20, 50])
 def test_horn_is_ompls_channel(n):
-    """manip.generate.horn(n): OMPL's horn shifted by (1.1, 1.1): two polylines of n - 1
+    """manip.scene.generate.horn(n): OMPL's horn shifted by (1.1, 1.1): two polylines of n - 1
     segments 2e apart at the mouth, headings k pi / n, segment lengths (1 +- pi e) / n; the start
     along the channel touches nothing, and the goal is the tip of the arm laid straight left."""
     import math
 
-    from manip import geometry
-    from manip.generate import horn
+    from manip.scene import geometry
+    from manip.scene.generate import horn
 
     scene = horn(n)
     e, w = math.log(n) / n, 1.0 / n
@@ -247,7 +247,7 @@ def test_random_fields_are_made_with_the_start_asked_for(tmp_path):
     import pickle
 
     from manip.cli import main
-    from manip.generate import RandomFields
+    from manip.scene.generate import RandomFields
 
     for start in ("route", "across"):
         fields = RandomFields(3, 4, start=start)
@@ -266,7 +266,7 @@ def test_random_fields_are_made_with_the_start_asked_for(tmp_path):
 def test_random_fields_made_together_are_the_scenes_made_one_at_a_time():
     """`RandomFields.scenes` (one launch a search step for all the seeds still drawing) gives
     each seed's scene exactly: the same file, the same numbers; the changes applied to each."""
-    from manip.generate import RandomFields, random_scenes_made
+    from manip.scene.generate import RandomFields, random_scenes_made
 
     seeds = [*range(28, 36), 402, 433, 460]  # 31, 402, 433, 460: base and goal drawn again
     together = random_scenes_made(seeds)  # after no route or no fold (460: 15 rounds)

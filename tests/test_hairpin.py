@@ -1,5 +1,5 @@
 """The hairpin's turn-round bound (tools/hairpin_bound.py) and its zigzag starts
-(manip.hairpin.hairpin_zigzag)."""
+(manip.scene.hairpin.hairpin_zigzag)."""
 
 import importlib.util
 import math
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manip import geometry
-from manip.hairpin import HAIRPIN_STARTS, hairpin, hairpin_progress, hairpin_zigzag
+from manip.scene import geometry
+from manip.scene.hairpin import HAIRPIN_STARTS, hairpin, hairpin_progress, hairpin_zigzag
 
 ROOT = Path(__file__).resolve().parent.parent
 

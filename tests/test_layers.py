@@ -12,10 +12,15 @@ PACKAGES = {"manip": ROOT / "manip", "manip.kernels": ROOT / "kernels"}
 
 
 def _modules() -> dict[str, Path]:
+    """Module name -> file, for manip (its subpackages included) and manip.kernels."""
     out = {}
     for package, folder in PACKAGES.items():
-        for file in folder.glob("*.py"):
-            out[package if file.stem == "__init__" else f"{package}.{file.stem}"] = file
+        for file in folder.rglob("*.py"):
+            parts = file.relative_to(folder).with_suffix("").parts
+            if package == "manip" and parts[0] == "kernels":
+                continue
+            name = ".".join((package, *parts))
+            out[name.removesuffix(".__init__")] = file
     return out
 
 
@@ -161,8 +166,14 @@ def _private_uses(tree: ast.AST, public: dict[str, tuple[str, ...]]) -> list[str
 
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "manip":
-            if node.level or node.module not in public:
+            if node.level:
                 bad.append(node.module)
+                continue
+            if node.module not in public:  # a subpackage: only its public modules
+                names = [f"{node.module}.{a.name}" for a in node.names]
+                bad += [name for name in names if name not in public]
+                for a in node.names:
+                    bound[a.asname or a.name] = f"{node.module}.{a.name}"
                 continue
             for a in node.names:
                 check(node.module, a.name)
@@ -196,12 +207,13 @@ def test_tools_use_the_public_api_only():
 
 
 def test_the_public_api_check_finds_private_uses():
-    public = {"manip": ("run",), "manip.geometry": ("chain_joints",)}
+    public = {"manip": ("run",), "manip.scene.geometry": ("chain_joints",)}
     source = """
 import manip
 import manip.kernels.verify
-from manip import geometry, stages
-from manip.geometry import _inside, chain_joints
+from manip.scene import geometry
+from manip.method import stages
+from manip.scene.geometry import _inside, chain_joints
 from manip.kernels import verify
 geometry.chain_joints(0)
 geometry._private(0)
@@ -209,6 +221,27 @@ manip.run(0)
 manip.internal(0)
 """
     assert sorted(_private_uses(ast.parse(source), public)) == [
-        "manip.geometry._inside", "manip.geometry._private", "manip.internal", "manip.kernels",
-        "manip.kernels.verify", "manip.stages",
+        "manip.internal", "manip.kernels.verify", "manip.kernels.verify", "manip.method.stages",
+        "manip.scene.geometry._inside", "manip.scene.geometry._private",
     ]  # fmt: skip
+
+
+FUNCTION_LIMIT = 100
+
+
+def test_no_kernel_or_device_function_over_the_function_limit():
+    """Every @wp.kernel and @wp.func, nested ones included, fits on a screen or two."""
+    long = {}
+    for name, file in _modules().items():
+        for node in ast.walk(ast.parse(file.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(_is_warp(d) for d in node.decorator_list):
+                count = node.end_lineno - node.lineno + 1
+                if count > FUNCTION_LIMIT:
+                    long[f"{name}.{node.name}"] = count
+    assert not long, f"over {FUNCTION_LIMIT} lines: {long}"
+
+
+def _is_warp(decorator: ast.expr) -> bool:
+    """Whether a decorator is wp.kernel or wp.func (called with options or not)."""
+    target = decorator.func if isinstance(decorator, ast.Call) else decorator
+    return isinstance(target, ast.Attribute) and target.attr in ("kernel", "func")

@@ -1,4 +1,4 @@
-"""Methods (manip/method.py): the default's escalation, `--set`, and the paper's method kept as
+"""Methods (manip/method/methods.py): the default's escalation, `--set`, and the paper's method kept as
 it reads."""
 
 from __future__ import annotations
@@ -8,11 +8,20 @@ import dataclasses
 import numpy as np
 import pytest
 
-from manip import geometry
-from manip.field import FieldSettings
-from manip.generate import mirror, random_scene
-from manip.method import METHOD_NAMES, PERSIST, PRESETS, method, parse_set, preset, preset_control, solve
-from manip.scene import load_scene, packaged_scene_path, parse_scene
+from manip.field.potential import FieldSettings
+from manip.method.methods import (
+    METHOD_NAMES,
+    PERSIST,
+    PRESETS,
+    method,
+    parse_set,
+    preset,
+    preset_control,
+    solve,
+)
+from manip.scene import geometry
+from manip.scene.files import load_scene, packaged_scene_path, parse_scene
+from manip.scene.generate import mirror, random_scene
 
 
 def _same(a, b):
@@ -76,7 +85,7 @@ def test_mirror_image_reads_back_and_mirrors_back():
 
 def test_fast_stage_is_the_fast_controller_bit_for_bit():
     """Scenes the fast stage reaches come out exactly as the fast controller's own batch run."""
-    from manip.method import FAST
+    from manip.method.methods import FAST
 
     scenes = [random_scene(s) for s in range(16)]
     ref = solve(scenes, FAST, keep=True).results
@@ -104,8 +113,8 @@ def test_ending_beaten_variant_runs_changes_no_pick():
     """The variants stage ends a run once another run of its scene has reached cleanly (in its
     batch, or before it in fewer increments): each scene's pick is the same as with every run
     going on to its own end."""
-    from manip.method import VARIANT_FIELDS
-    from manip.stages import _pick, run_variants
+    from manip.method.methods import VARIANT_FIELDS
+    from manip.method.stages import _pick, run_variants
 
     scenes = [load_scene(packaged_scene_path("example2"))] + [
         random_scene(s, start="across") for s in (137, 155)
@@ -230,7 +239,7 @@ def test_set_values_reach_every_stage_and_are_checked():
 
 def _presets() -> dict:
     """What each preset's command line means, from the method's named controllers."""
-    from manip.method import FAST, PAPER, SETTLE, SLIDE
+    from manip.method.methods import FAST, PAPER, SETTLE, SLIDE
 
     apart = {"self_collision": False, "start": "along"}
     persist = dataclasses.replace(PERSIST, **apart)
@@ -252,7 +261,7 @@ def _presets() -> dict:
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_is_a_command_line(name):
-    from manip.plan import PlanSettings
+    from manip.planners.plan import PlanSettings
 
     assert set(PRESETS) == set(_presets())
     how = preset(name)
@@ -282,7 +291,7 @@ def test_presets_page_lists_the_presets():
 def test_the_rail_stage_takes_no_fixed_base():
     """Example 2's fast stage stalls; a rail stage after it leaves the scene as the fast stage
     left it (it moves only bases on a rail), and a method of the rail stage alone refuses it."""
-    from manip.scene import SceneError
+    from manip.scene.files import SceneError
 
     scene = load_scene(packaged_scene_path("example2"))
     run = solve([scene], method("default", parse_set(["stages=fast,rail"])))

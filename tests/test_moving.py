@@ -9,11 +9,11 @@ import warp as wp
 from manip.kernels import world as world_kernels
 
 import manip
-from manip import geometry, motion
-from manip.batch import SceneBatch
-from manip.generate import RandomFields, drifting, random_scene
-from manip.method import method, parse_set, solve
-from manip.scene import SceneError, load_scene, packaged_scene_path, parse_scene
+from manip.method.methods import method, parse_set, solve
+from manip.scene import geometry, motion
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import SceneError, load_scene, packaged_scene_path, parse_scene
+from manip.scene.generate import RandomFields, drifting, random_scene
 
 MOVING = ("crossing", "example2_drift", "gate", "revolving_door", "wiper")
 

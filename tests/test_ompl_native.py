@@ -1,4 +1,4 @@
-"""tools/ompl_native/plan.cpp's checker against manip.geometry, state by state, and its planner's
+"""tools/ompl_native/plan.cpp's checker against manip.scene.geometry, state by state, and its planner's
 paths against manip's exact verifier. Skipped where g++ or OMPL (libompl-dev) is missing."""
 
 import importlib.util
@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manip import geometry, load_scene
-from manip.generate import horn_toml, random_scene
-from manip.scene import parse_scene
+from manip import load_scene
+from manip.scene import geometry
+from manip.scene.files import parse_scene
+from manip.scene.generate import horn_toml, random_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("ompl_native_compare", ROOT / "tools/ompl_native/compare.py")
@@ -60,7 +61,7 @@ def _states(scene, rng, count=2000):
 
 
 def _expected(scene, angles, skin):
-    """The bits plan.cpp's --check gives, from manip.geometry: 1 envelope, 2 ellipse, 4 wall,
+    """The bits plan.cpp's --check gives, from manip.scene.geometry: 1 envelope, 2 ellipse, 4 wall,
     8 non-neighbour links, 16 folded neighbours."""
     joints = geometry.chain_joints(scene.base, scene.link_length, angles)
     p, q = joints[:, :-1], joints[:, 1:]

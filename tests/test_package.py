@@ -43,7 +43,9 @@ def test_installed_wheel_finds_packaged_scenes(wheel, tmp_path):
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
         check=True,
     )
-    code = "import manip.scene as s; print(s.packaged_names()); print(s.packaged_scene_path('example2'))"
+    code = (
+        "import manip.scene.files as s; print(s.packaged_names()); print(s.packaged_scene_path('example2'))"
+    )
     proc = subprocess.run(
         [sys.executable, "-I", "-c", f"import sys; sys.path.insert(0, {str(target)!r}); {code}"],
         capture_output=True,

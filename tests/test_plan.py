@@ -1,4 +1,4 @@
-"""manip/plan.py and the slide-route preset: the tube of a route field, the route field itself,
+"""manip/planners/plan.py and the slide-route preset: the tube of a route field, the route field itself,
 the planner's settings, and that slide-route is slide-persist-stride wherever the field's run
 reaches."""
 
@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from manip import geometry
-from manip.field import FieldSettings
-from manip.method import preset, preset_control, solve
-from manip.plan import PlanSettings, grown, route_field, tube
-from manip.runs import frames_of
-from manip.scene import load_scene, packaged_scene_path
-from manip.stages import plan_scene
+from manip.control.runs import frames_of
+from manip.field.potential import FieldSettings
+from manip.method.methods import preset, preset_control, solve
+from manip.method.stages import plan_scene
+from manip.planners.plan import PlanSettings, grown, route_field, tube
+from manip.scene import geometry
+from manip.scene.files import load_scene, packaged_scene_path
 
 
 def test_tube_holds_exactly_the_nodes_farther_than_the_width():
@@ -103,8 +103,8 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not()
     """Random field 155 from the "across" fold: slide-persist-stride stalls; the planner's first
     goal configuration (the roomiest gap, seed 0) gives a route field in which the same
     controller, from the same start, reaches it. Checked again here in NumPy at 8 sub-steps an increment."""
-    from manip.generate import random_scene
-    from manip.record import record_arrays
+    from manip.io.record import record_arrays
+    from manip.scene.generate import random_scene
 
     scene = random_scene(155, start="across")
     first = solve([scene], preset_control("slide-persist-stride")).results[0]
@@ -135,7 +135,7 @@ def test_slide_route_reaches_a_random_field_that_slide_persist_stride_does_not()
 
 @pytest.mark.parametrize("name", ["example3", "example2"])
 def test_laid_goal_configurations_are_clear_at_the_goal_and_the_smoothest_first(name):
-    from manip.plan import goal_configurations, laid_configurations
+    from manip.planners.plan import goal_configurations, laid_configurations
 
     scene = load_scene(packaged_scene_path(name))
     settings = PlanSettings()
@@ -160,7 +160,7 @@ def test_laid_goal_configurations_are_clear_at_the_goal_and_the_smoothest_first(
 
 
 def test_laid_configurations_are_none_where_the_arm_is_too_short():
-    from manip.plan import laid_configurations
+    from manip.planners.plan import laid_configurations
 
     scene = load_scene(packaged_scene_path("example1"))
     short = dataclasses.replace(scene, link_length=scene.link_length * 0.05)
@@ -171,10 +171,10 @@ def test_laid_configurations_are_none_where_the_arm_is_too_short():
 def test_plan_scenes_in_one_batch_plan_each_scene_as_alone(monkeypatch):
     """And ending a scene's route-field runs once one has reached changes no plan: alone, every
     run goes on to its own end."""
-    import manip.stages as stages
-    from manip.generate import random_scene
-    from manip.method import PERSIST
-    from manip.stages import plan_scenes
+    import manip.method.stages as stages
+    from manip.method.methods import PERSIST
+    from manip.method.stages import plan_scenes
+    from manip.scene.generate import random_scene
 
     scenes = [random_scene(s, start="across") for s in (423, 592, 440)]
     settings = PlanSettings()

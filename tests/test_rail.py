@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from manip.scene import SceneError, parse_scene
+from manip.scene.files import SceneError, parse_scene
 
 SCENE = """
 [envelope]
@@ -74,7 +74,7 @@ def test_start_off_the_rail_outside_refused():
 
 
 def _dense_numpy(sc, bases, angles, nsub):
-    from manip.rail import states_clear
+    from manip.planners.rail import states_clear
 
     f = np.arange(1, nsub + 1) / nsub
     a = angles[:-1, None] + f[None, :, None] * (angles[1:, None] - angles[:-1, None])
@@ -90,7 +90,7 @@ def _dense_numpy(sc, bases, angles, nsub):
 def test_moving_base_verifier_matches_numpy():
     from manip.kernels.verify_path import verify_moving
 
-    from manip.rail import rail_tolerance
+    from manip.planners.rail import rail_tolerance
 
     sc = scene()
     tol = rail_tolerance(sc)
@@ -115,9 +115,9 @@ def test_moving_base_verifier_matches_numpy():
 def test_follow_puts_every_joint_on_the_path_a_link_from_the_next():
     # an oracle for follow-the-leader: on a path that turns a right angle, every joint lies on
     # the path (not only near a vertex of it) and exactly a link from the next joint
-    from manip.geometry import point_segment_distance
-    from manip.insertion import _follow
-    from manip.tip_path import TipPath, resample
+    from manip.planners.insertion import _follow
+    from manip.planners.tip_path import TipPath, resample
+    from manip.scene.geometry import point_segment_distance
 
     pts = resample(np.array([[0.0, 0.0], [0.0, 100.0], [80.0, 100.0]]), 0.37)
     path = TipPath(pts, 0.37, 0.0, 0.0, "corner")
@@ -133,14 +133,14 @@ def test_follow_puts_every_joint_on_the_path_a_link_from_the_next():
 
 
 def test_rail_settings_refuse_bad_clearances():
-    from manip.rail import RailSettings
+    from manip.planners.rail import RailSettings
 
     with pytest.raises(ValueError, match="clearances"):
         RailSettings(clearances=("wide",))
 
 
 def test_only_the_rail_stage_moves_a_base_on_a_rail():
-    from manip.method import solve
+    from manip.method.methods import solve
 
     with pytest.raises(SceneError, match="arm.rail: a base on a rail moves only in the default"):
         solve([scene()], "paper")
@@ -149,8 +149,8 @@ def test_only_the_rail_stage_moves_a_base_on_a_rail():
 @pytest.mark.slow
 def test_hairpin_w50_links_of_90_reached_on_a_rail_and_every_state_rechecked():
     import manip
-    from manip import hairpin as generate_hairpin
-    from manip.record import record_arrays
+    from manip.io.record import record_arrays
+    from manip.scene import hairpin as generate_hairpin
 
     sc = generate_hairpin.hairpin(50.0, 90.0, rail=True)
     r = manip.run(sc, method="default")
@@ -172,8 +172,8 @@ def test_a_rail_run_through_the_command_line_writes_a_valid_recording_and_csv(tm
     import subprocess
     import sys
 
-    from manip import hairpin as generate_hairpin
     from manip.cli import main
+    from manip.scene import hairpin as generate_hairpin
 
     path = tmp_path / "rail.toml"
     path.write_text(generate_hairpin.hairpin_toml(50.0, 90.0, "default", True))

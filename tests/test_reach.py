@@ -1,16 +1,16 @@
 """kernels/reach.py: the reachable sets hold every joint of every collision-free configuration
-(soundness), exclude a goal out of reach, and guide manip/plan.py's search to a configuration."""
+(soundness), exclude a goal out of reach, and guide manip/planners/plan.py's search to a configuration."""
 
 import numpy as np
 import pytest
 from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
 
-from manip import geometry
-from manip.control import default_start
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.plan import guided
-from manip.scene import load_scene, packaged_scene_path
+from manip.control.controller import default_start
+from manip.planners.plan import guided
+from manip.scene import geometry
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 
 def test_sets_hold_every_joint_of_clear_configurations():
@@ -90,7 +90,7 @@ def test_walls_prune_only_links_that_must_cross_them():
     """A two-link arm beside a divider and a bent wall, every direction pair on a fine grid
     (links grazing the walls' ends among them): no clear configuration's joint is pruned,
     and a link from the base cannot reach across the divider."""
-    from manip.scene import parse_scene
+    from manip.scene.files import parse_scene
 
     scene = parse_scene(WALLED, "<walled>", "walled")
     th = np.linspace(-np.pi, np.pi, 900, endpoint=False)

@@ -6,9 +6,9 @@ import csv
 import numpy as np
 import pytest
 
+from manip.batch.rows import COLUMNS
+from manip.batch.table import TYPES, read_table, table_writer
 from manip.cli import main
-from manip.rows import COLUMNS
-from manip.table import TYPES, read_table, table_writer
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -37,7 +37,7 @@ def _rows():
                 "route_bend": "inf" if i == 3 else f"{10 + i:.6g}",
                 "method": "default",
                 "stage": ("settle", "ellipse", "back")[i % 3] if reached else "",
-                "stage_s": f"{i / 100:.6g}",  # a column manip.table does not know
+                "stage_s": f"{i / 100:.6g}",  # a column manip.batch.table does not know
                 "note": "",
             }
         )
@@ -91,9 +91,9 @@ def test_unknown_columns_take_their_type_from_the_rows(tmp_path):
 
 
 def test_row_groups_split_anywhere_hold_the_same_rows(tmp_path, monkeypatch):
-    import manip.table
+    import manip.batch.table
 
-    monkeypatch.setattr(manip.table, "ROW_GROUP", 7)
+    monkeypatch.setattr(manip.batch.table, "ROW_GROUP", 7)
     rows = _rows()
     with table_writer(tmp_path / "t.parquet", HAND_COLUMNS) as table:
         for start in range(0, len(rows), 25):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from manip.hairpin import hairpin, hairpin_toml
-from manip.scene import SceneError, load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.scene.files import SceneError, load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.scene.hairpin import hairpin, hairpin_toml
 
 VALID = """
 name = "t"
@@ -210,9 +210,9 @@ def test_valid_initial_configuration_is_accepted():
 def test_a_crossing_start_in_a_file_is_refused():
     """A random field's file with its start swapped for the "along" accordion (which crosses
     itself) is refused, naming the two links; the file as written reads back its own start."""
-    from manip import geometry
-    from manip.control import default_start
-    from manip.generate import random_scene
+    from manip.control.controller import default_start
+    from manip.scene import geometry
+    from manip.scene.generate import random_scene
 
     scene = random_scene(5)
     np.testing.assert_array_equal(parse_scene(scene.text, "<r>").initial, scene.initial)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from manip.scene import Scene, SceneError, packaged_scene_path, parse_scene
+from manip.scene.files import Scene, SceneError, packaged_scene_path, parse_scene
 
 BASE = tomllib.loads(packaged_scene_path("example2").read_text())
 BASE["wall"] = [{"points": [[10.0, 100.0], [100.0, 100.0]]}]

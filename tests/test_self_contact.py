@@ -1,4 +1,4 @@
-"""Self-contact: two links of one arm touching (kernels/verify.py, manip/geometry.py).
+"""Self-contact: two links of one arm touching (kernels/verify.py, manip/scene/geometry.py).
 
 - Hand-built chains in a case table (crossing, touching at a joint, collinear overlap, neighbours
   folded onto each other, near misses, the default start) against the verifier's kernel and the
@@ -21,13 +21,13 @@ from manip.kernels import check as ck
 from manip.kernels import segments
 from manip.kernels import verify as vk
 
-from manip import geometry
-from manip.batch import SceneBatch
-from manip.control import ControlSettings, default_start
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.method import preset_control, solve
-from manip.scene import load_scene, packaged_scene_path, parse_scene
+from manip.control.controller import ControlSettings, default_start
+from manip.method.methods import preset_control, solve
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import load_scene, packaged_scene_path, parse_scene
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 DIST_TOL = 1e-12  # absolute, kernel against NumPy (the same formulas; only rounding differs)
 
@@ -101,7 +101,7 @@ def test_hand_built_chains(links, angles, pairs):
     """The NumPy reference names exactly the touching pairs; the verifier's start test and its
     chunk test (a still motion: the state itself is tested) say touching exactly where some pair
     does, and the chunk's obstacle verdict is untouched (nothing else is in the envelope);
-    manip.geometry.chain_gaps finds no gap exactly where some pair touches."""
+    manip.scene.geometry.chain_gaps finds no gap exactly where some pair touches."""
     sc = _open_scene(links)
     angles = np.array(angles, float)
     got = geometry.self_contact_pairs(sc.base, sc.link_length, angles)
@@ -132,7 +132,7 @@ def test_the_default_start_crosses_itself():
 
 
 def test_fold_shape_names_each_fold_and_nothing_else():
-    from manip.start import FOLDS, _fold, fold_shape, start_shape
+    from manip.control.start import FOLDS, _fold, fold_shape, start_shape
 
     lengths = np.full(9, 10.0)
     for shape, openings in FOLDS.items():
@@ -332,7 +332,7 @@ def test_self_collision_keeps_links_apart_all_along_the_motion(stage):
     themselves."""
     from manip.kernels import control as ck
 
-    from manip.method import FAST, PERSIST
+    from manip.method.methods import FAST, PERSIST
 
     scenes = [random_scene(s) for s in range(12)]
     scenes += [load_scene(packaged_scene_path(n)) for n in ("example1", "example2")]

@@ -4,9 +4,9 @@ with self-contact counted) on a few scenes."""
 import importlib.util
 from pathlib import Path
 
-from manip import geometry
-from manip.generate import random_scene
-from manip.method import preset_control, solve
+from manip.method.methods import preset_control, solve
+from manip.scene import geometry
+from manip.scene.generate import random_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def test_self_contact_counts_are_the_runs_own():
     NumPy."""
     import dataclasses
 
-    from manip.control import default_start
+    from manip.control.controller import default_start
 
     tool = _tool("self_contact")
     scenes = []

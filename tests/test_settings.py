@@ -5,8 +5,8 @@ import dataclasses
 
 from manip.kernels.types import Limits, Option, OptionData
 
-from manip.method import FAST, PERSIST, preset_control
-from manip.settings import OPTION_DATA, option_data, options
+from manip.control.settings import OPTION_DATA, option_data, options
+from manip.method.methods import FAST, PERSIST, preset_control
 
 
 def test_every_kernel_option_is_read_from_one_named_setting():

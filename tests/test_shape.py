@@ -1,5 +1,5 @@
-"""The shape planner (manip/shape.py) and the default method's `shape` stage: OMPL's horn reached
-with no collision and no two links touching, checked here in NumPy (manip.geometry), apart from
+"""The shape planner (manip/planners/shape.py) and the default method's `shape` stage: OMPL's horn reached
+with no collision and no two links touching, checked here in NumPy (manip.scene.geometry), apart from
 the Warp verifier the planner uses; a scene the family cannot do is given up cleanly."""
 
 import dataclasses
@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from manip import geometry
-from manip.control import default_start
-from manip.generate import horn, random_scene
-from manip.method import method, solve
-from manip.shape import ShapeSettings, fit, goal_arcs, lay, plan_shape
+from manip.control.controller import default_start
+from manip.method.methods import method, solve
+from manip.planners.shape import ShapeSettings, fit, goal_arcs, lay, plan_shape
+from manip.scene import geometry
+from manip.scene.generate import horn, random_scene
 
 
 def _numpy_check(scene, angles: np.ndarray, nsub: int = 4, chunk: int = 2000):

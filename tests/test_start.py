@@ -1,4 +1,4 @@
-"""The start kernels (kernels/start.py) against their NumPy references in manip/start.py."""
+"""The start kernels (kernels/start.py) against their NumPy references in manip/control/start.py."""
 
 import math
 
@@ -6,10 +6,7 @@ import numpy as np
 import pytest
 from manip.kernels.grid import grid_distances
 
-from manip.generate import _route_from, grid_route_length, mirror, random_scene
-from manip.hairpin import hairpin
-from manip.scene import load_scene, packaged_scene_path
-from manip.start import (
+from manip.control.start import (
     FOLDS,
     default_start,
     fold_candidates,
@@ -19,6 +16,9 @@ from manip.start import (
     route_along,
     route_zigzag,
 )
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import _route_from, grid_route_length, mirror, random_scene
+from manip.scene.hairpin import hairpin
 
 
 def _scenes():
@@ -61,7 +61,7 @@ def test_the_fold_kernel_picks_the_numpy_fold_for_every_shape_and_direction():
 
 
 def test_fold_candidates_are_the_folds_one_by_one():
-    from manip.start import _fold
+    from manip.control.start import _fold
 
     scene = random_scene(5)
     angles, apart = fold_candidates(scene, np.array([1.0, 2.0]), "across")

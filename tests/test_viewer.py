@@ -1,4 +1,4 @@
-"""Rerun recordings (manip/viewer.py), read back with Rerun's own reader, headless."""
+"""Rerun recordings (manip/io/viewer.py), read back with Rerun's own reader, headless."""
 
 import collections
 import subprocess
@@ -7,7 +7,7 @@ import sys
 import rerun.chunk as rc
 
 from manip.cli import main
-from manip.record import load_record
+from manip.io.record import load_record
 
 
 def _rows(path):
@@ -41,8 +41,8 @@ def test_recording_has_the_scene_and_one_arm_frame_per_increment(tmp_path):
 
 def test_unwatched_run_imports_no_rerun():
     code = (
-        "import sys; from manip.method import preset_control, solve; from manip.scene import load_scene, "
-        "packaged_scene_path; import dataclasses; "
+        "import sys; from manip.method.methods import preset_control, solve; "
+        "from manip.scene.files import load_scene, packaged_scene_path; import dataclasses; "
         "solve([load_scene(packaged_scene_path('example2'))], "
         "dataclasses.replace(preset_control('paper'), budget=5)); "
         "print('rerun' in sys.modules)"

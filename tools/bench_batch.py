@@ -10,14 +10,14 @@
     python tools/bench_batch.py --sizes 10000 --workers 1,2   # `manip batch` here, on 1 and 2 Dask workers
     python tools/bench_batch.py --task-overhead   # Dask's cost per task against a scene's run time
 
-What runs is `manip batch`'s `--method NAME --set KEY=VALUE` (manip.method.method and
+What runs is `manip batch`'s `--method NAME --set KEY=VALUE` (manip.method.methods.method and
 parse_set; the presets as such items: docs/presets.md), default the default method. The
 controller hook (--self-all) reaches the method's first stage.
 
-Scenes: manip.generate.random_scene(seed), seeds 0.., generated before timing, 250 made
+Scenes: manip.scene.generate.random_scene(seed), seeds 0.., generated before timing, 250 made
 together (RandomFields.scenes, as `manip batch` makes them; the rate is reported on its own
 line, and with --generate-only against one scene at a time). Each batch size runs the first N scenes through
-`manip.method.solve` (fields + controllers + verifier) in chunks of at most 1000, as `manip
+`manip.method.methods.solve` (fields + controllers + verifier) in chunks of at most 1000, as `manip
 batch` does; a batch of 1 is timed over 50 single-scene runs. Speed-up is against batch 1 in the same
 command. Peak RSS (ru_maxrss) is read after every size. --self-all: the verifier's self-contact
 test keeps testing after a run's first contact (the cost a run that never touches itself pays;
@@ -48,8 +48,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import warp as wp
 
-from manip.generate import RandomFields, random_scene
-from manip.method import method, parse_set, solve
+from manip.method.methods import method, parse_set, solve
+from manip.scene.generate import RandomFields, random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -267,7 +267,7 @@ def distributed_rows(sizes, workers, flags: list[str], chunk: int, repeat: int) 
     import tempfile
     from pathlib import Path
 
-    from manip.table import read_table
+    from manip.batch.table import read_table
 
     arms = [("single process", None)] + [(f"{w} worker{'s' if w > 1 else ''}", w) for w in workers]
     print(
@@ -327,10 +327,10 @@ def task_overhead(how, chunks=(1, 10, 50, 250, 1000), ntask: int = 200) -> int:
     import tempfile
     from pathlib import Path
 
-    from manip import distributed as dist
-    from manip.evaluation import evaluate
-    from manip.field import FieldSettings
-    from manip.generate import RandomFields
+    from manip.batch import distributed as dist
+    from manip.batch.evaluation import evaluate
+    from manip.field.potential import FieldSettings
+    from manip.scene.generate import RandomFields
 
     one_core = method(how.name, {**how.overrides, "threads": 1})
     n = 400

@@ -33,8 +33,8 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.method import PRESETS, preset, preset_control, solve
-from manip.scene import load_scene, packaged_scene_path
+from manip.method.methods import PRESETS, preset, preset_control, solve
+from manip.scene.files import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
@@ -59,7 +59,7 @@ def throughput(mode: str, n: int, increments: int) -> float:
 
 
 def ablate(n: int, mode: str = "slide") -> None:
-    from manip.generate import random_scene
+    from manip.scene.generate import random_scene
 
     scenes = [random_scene(seed) for seed in range(n)]
     few_points = [sc.replace(control_points=4) for sc in scenes]
@@ -95,8 +95,8 @@ def single(
     """One thread, random fields 0..n-1 (or 8 hairpins with links of `hairpin`) held running for
     `increments`, best of `rounds`: the steadiest figure this machine gives, for comparing a
     kernel before and after a change."""
-    from manip.generate import random_scene
-    from manip.hairpin import hairpin as hairpin_scene
+    from manip.scene.generate import random_scene
+    from manip.scene.hairpin import hairpin as hairpin_scene
 
     if hairpin is None:
         scenes = [random_scene(seed) for seed in range(n)]

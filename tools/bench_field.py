@@ -20,9 +20,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
-from manip.batch import SceneBatch
-from manip.field import Field, FieldSettings, rasterize_field, relax_field
-from manip.generate import random_scene
+from manip.field.potential import Field, FieldSettings, rasterize_field, relax_field
+from manip.scene.arrays import SceneBatch
+from manip.scene.generate import random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -3,7 +3,7 @@
     python tools/bench_moving.py                       # 200 random fields, 3 rounds
     python tools/bench_moving.py --count 1000 --rounds 1 --set refresh=5
 
-The same random fields (manip.generate.RandomFields, seeds 0..) run static and drifting
+The same random fields (manip.scene.generate.RandomFields, seeds 0..) run static and drifting
 (`manip batch --random N --moving`'s scenes) through the default method's first stage alone
 (`--set stages=fast`, plus any --set given), the drifting ones also with the field never
 re-solved (`refresh=0`, the field of t = 0 throughout) to show the field upkeep's share. Each
@@ -19,8 +19,8 @@ import time
 
 import warp as wp
 
-from manip.generate import RandomFields
-from manip.method import method, parse_set, solve
+from manip.method.methods import method, parse_set, solve
+from manip.scene.generate import RandomFields
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

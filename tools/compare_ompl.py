@@ -7,7 +7,7 @@
         --guided 2.5 --out /tmp/ompl_guided.json    # goal state from the reachable sets
 
 The peer plans over the chain's absolute link angles (a compound of SO2 spaces) with our
-exact collision model: links as segments against the true ellipses (manip.geometry), walls,
+exact collision model: links as segments against the true ellipses (manip.scene.geometry), walls,
 and joints inside the envelope; walls and the envelope edge get a skin of half the motion
 resolution, so the peer solves a slightly stricter problem (nothing else stops a
 link hopping across a zero-thickness wall while lying nearly parallel to it). Motions are
@@ -28,7 +28,7 @@ KinematicChain "horn" (demos/KinematicChainBenchmark.cpp rebuilt as `[[wall]]` p
 n links of 1/n, start and goal configurations as in the demo, our tip goal at the tip of its
 goal configuration; self-intersection is not checked here, as in the paper).
 Our rows: `slide` and `settle` (each scene alone, field included, warm kernel cache), and the
-default method (`manip.method.solve`, its shape stage included), whose rows count a run as solved
+default method (`manip.method.methods.solve`, its shape stage included), whose rows count a run as solved
 only where no two links touch either (the verifier's self-contact check, at every state and
 between), a stricter rule than the peer's here. Without the `ompl` package, or with
 `--planners ''`, only our rows are made.
@@ -104,9 +104,9 @@ margin = [0.004, 0.008]
 
 def problems(families: list[str], nrandom: int) -> list[tuple[str, str, str]]:
     """(family, name, scene TOML) for every problem."""
-    from manip.generate import random_scene_toml
-    from manip.hairpin import hairpin_toml
-    from manip.scene import packaged_scene_path
+    from manip.scene.files import packaged_scene_path
+    from manip.scene.generate import random_scene_toml
+    from manip.scene.hairpin import hairpin_toml
 
     out = []
     if "examples" in families:
@@ -128,7 +128,7 @@ def problems(families: list[str], nrandom: int) -> list[tuple[str, str, str]]:
 
 
 def _start_angles(scene) -> np.ndarray:
-    from manip.start import default_start
+    from manip.control.start import default_start
 
     if scene.initial is not None:
         return np.asarray(scene.initial, float)
@@ -136,7 +136,7 @@ def _start_angles(scene) -> np.ndarray:
 
 
 def _checker(scene, skin: float):
-    from manip import geometry
+    from manip.scene import geometry
 
     lengths = scene.link_length
     w, h = scene.envelope_size
@@ -167,10 +167,10 @@ def _checker(scene, skin: float):
 
 
 def _goal_pool(scene, valid, budget_s: float, rng: np.random.Generator, want: int = 50) -> list[np.ndarray]:
-    """Goal states for the peer (manip.plan's random samplers): analytic two-link solves
+    """Goal states for the peer (manip.planners.plan's random samplers): analytic two-link solves
     from random angles, then damped least squares from random valid states, which fills pools
     where the goal is deep in clutter; at most `want`, within `budget_s`."""
-    from manip.plan import dls_goal, two_link_goals
+    from manip.planners.plan import dls_goal, two_link_goals
 
     pool = []
     t0 = time.perf_counter()
@@ -188,7 +188,7 @@ def _goal_pool(scene, valid, budget_s: float, rng: np.random.Generator, want: in
 
 
 def _path_tip_length(scene, path_angles: np.ndarray) -> float:
-    from manip import geometry
+    from manip.scene import geometry
 
     tips = geometry.chain_joints(scene.base, scene.link_length, path_angles)[:, -1]
     return float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1)))
@@ -200,7 +200,7 @@ def _peer_worker(args) -> list[dict]:
     from ompl import geometric as og
     from ompl import util as ou
 
-    from manip.scene import parse_scene
+    from manip.scene.files import parse_scene
 
     ou.RNG.setSeed(seed + 1)
     ou.setLogLevel(ou.LOG_NONE)
@@ -214,8 +214,8 @@ def _peer_worker(args) -> list[dict]:
         valid_angles = _checker(scene, skin)
         start = _start_angles(scene)
         t0 = time.perf_counter()
-        if guided_gap > 0:  # one goal state from the reachable sets (manip/plan.py)
-            from manip.plan import grown, guided
+        if guided_gap > 0:  # one goal state from the reachable sets (manip/planners/plan.py)
+            from manip.planners.plan import grown, guided
 
             found, _ = guided(grown(scene, guided_gap), 2.0, 400, seed=seed)
             pool = [found] if found is not None and not isinstance(found, str) and valid_angles(found) else []
@@ -325,8 +325,8 @@ def _peer_worker(args) -> list[dict]:
 def ours(items, modes) -> list[dict]:
     """Our rows: each mode of `modes` (a controller preset, or `default`: the default method)
     on each scene alone, after a short warm-up run."""
-    from manip.method import method, preset, preset_control, solve
-    from manip.scene import parse_scene
+    from manip.method.methods import method, preset, preset_control, solve
+    from manip.scene.files import parse_scene
 
     rows = []
     for family, name, text in items:

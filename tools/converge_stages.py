@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import warp as wp
 
-from manip.batch import SceneBatch
-from manip.field import FieldSettings, solve_field
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.scene import load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.field.potential import FieldSettings, solve_field
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import load_scene, packaged_names, packaged_scene_path, parse_scene
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

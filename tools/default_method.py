@@ -7,11 +7,11 @@ the hairpin, random and held-out random fields, and batch throughput against the
     python tools/default_method.py --only throughput --rounds 3
 
 Prints markdown tables and writes tools/results/default_method.json:
-- examples 1-3 and their mirror images (manip.generate.mirror), each alone after a warm-up: the
+- examples 1-3 and their mirror images (manip.scene.generate.mirror), each alone after a warm-up: the
   stage that reached, increments, collisions (exact verifier), field + run time;
 - the hairpin at widths 40, 50, 60, 80: every link length 5, 10, ..., 2w, each alone (a length
   for which no default start exists is not run); the longest reached with no collision;
-- OMPL's horn (manip.generate.horn) for 10, 20, 30 and 50 links, each alone after a warm-up: the
+- OMPL's horn (manip.scene.generate.horn) for 10, 20, 30 and 50 links, each alone after a warm-up: the
   stage that reached, increments, collided, the first increment at which links touch each other
   (which OMPL's benchmark counts invalid; '-' where none do), the whole method's wall and CPU time
   and the shape stage's wall time, each the best of 3 runs;
@@ -37,11 +37,11 @@ import numpy as np
 import warp as wp
 
 from manip.cli import main as manip_main
-from manip.generate import RANDOM_STARTS, horn, mirror, random_scene
-from manip.hairpin import hairpin, hairpin_lengths
-from manip.method import method, solve
-from manip.scene import load_scene, packaged_scene_path
-from manip.start import StartError, start_shape
+from manip.control.start import StartError, start_shape
+from manip.method.methods import method, solve
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import RANDOM_STARTS, horn, mirror, random_scene
+from manip.scene.hairpin import hairpin, hairpin_lengths
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

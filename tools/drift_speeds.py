@@ -3,9 +3,9 @@
     python tools/drift_speeds.py                          # 200 fields, bounds 0.005 .. 0.02
     python tools/drift_speeds.py --count 1000 --bounds 0.01 0.02
 
-The same random fields (seeds 0..count-1) with their obstacles drifting (manip.generate.drifting)
+The same random fields (seeds 0..count-1) with their obstacles drifting (manip.scene.generate.drifting)
 at speeds up to each bound times the envelope's larger side a second (`manip batch --random N
---moving` draws up to manip.generate.DRIFT_SPEED, 0.02). Each row counts the runs by status,
+--moving` draws up to manip.scene.generate.DRIFT_SPEED, 0.02). Each row counts the runs by status,
 from the exact time-aware verifier: reached (no collision), struck (an obstacle was about to
 reach an arm that could not get out of its way; no collision), collided, the rest.
 """
@@ -18,8 +18,8 @@ import time
 
 import warp as wp
 
-from manip.generate import drifting, random_scene
-from manip.method import solve
+from manip.method.methods import solve
+from manip.scene.generate import drifting, random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

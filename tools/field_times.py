@@ -13,9 +13,9 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.batch import SceneBatch
-from manip.field import FieldSettings, solve_field
-from manip.scene import load_scene, packaged_scene_path
+from manip.field.potential import FieldSettings, solve_field
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import load_scene, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 PAPER_FIELD_S = {"example1": 0.54, "example2": 0.27, "example3": 0.83}

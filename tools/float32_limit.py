@@ -16,9 +16,9 @@ import argparse
 import numpy as np
 import warp as wp
 
-from manip.batch import SceneBatch
-from manip.field import FieldSettings, descent_path, field_depth, solve_field
-from manip.scene import parse_scene
+from manip.field.potential import FieldSettings, descent_path, field_depth, solve_field
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import parse_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 TINY32 = np.finfo(np.float32).tiny

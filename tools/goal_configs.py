@@ -15,10 +15,10 @@ found keeps g from the envelope and from round ellipses, less at the sharp ends 
 true scene is printed.
 Random samplers (--random-seconds): (a) random absolute angles for all links but the last two
 and an analytic two-link solve onto the goal; (b) damped least squares from random angles.
-Laid arms (--laid): the planner's search (manip.plan.laid_configurations, kernels/lay.py: one
+Laid arms (--laid): the planner's search (manip.planners.plan.laid_configurations, kernels/lay.py: one
 state per joint index and cell, the last two links solved onto the goal) in the same grown
 scene, timed in the same command as the reachable sets (the ratio compares like with like).
-Every candidate is checked exactly (manip.geometry.chain_collision); the tip must be within
+Every candidate is checked exactly (manip.scene.geometry.chain_collision); the tip must be within
 the scene's tolerance. A find proves a goal configuration exists.
 """
 
@@ -32,11 +32,11 @@ import time
 import numpy as np
 import warp as wp
 
-from manip import geometry
-from manip.field import launch_pool
-from manip.method import configuration_clearance
-from manip.plan import PlanSettings, dls_goal, grown, guided, laid_configurations, two_link_goals
-from manip.scene import load_scene, packaged_names, packaged_scene_path
+from manip.field.potential import launch_pool
+from manip.method.methods import configuration_clearance
+from manip.planners.plan import PlanSettings, dls_goal, grown, guided, laid_configurations, two_link_goals
+from manip.scene import geometry
+from manip.scene.files import load_scene, packaged_names, packaged_scene_path
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

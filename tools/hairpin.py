@@ -6,13 +6,13 @@
     python tools/hairpin.py --mode slide --start bay --lengths 50,55,60,65,70  # an experiment
     python tools/hairpin.py --method default --start zigzag-left --width 40 --width 50 --width 60 --width 80
 
-For each width and mode (a preset, `--mode`) or method (`--method`, manip.method.solve: the
+For each width and mode (a preset, `--mode`) or method (`--method`, manip.method.methods.solve: the
 default method is what `manip.run` runs), every link length 5, 10, ..., 2w runs in one batch;
 the longest that reached its goal with no collision is reported beside the paper's 35 (width
 50), the turn-round bound sqrt((w - 2c)^2 + (w - c)^2) at c = m_min (tools/hairpin_bound.py)
 and the geometric limit 2w, with the lengths that failed and those whose run had two links
 of the arm touch (`self_collided`). The starts (`--start`): the controller's (`default`), the
-zigzags of manip.hairpin.hairpin_zigzag written into the scene (`zigzag-left`: left of the
+zigzags of manip.scene.hairpin.hairpin_zigzag written into the scene (`zigzag-left`: left of the
 divider; `zigzag-bay`: out of the right corridor; `zigzag`: along the route as far as the arm
 needs, into the right corridor for long links), or `bay` (an experiment). A zigzag start
 exists only for some lengths; the others are left out and listed. With the default start and
@@ -37,11 +37,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from manip import geometry  # noqa: E402
-from manip.drawing import draw_run, save  # noqa: E402
-from manip.hairpin import HAIRPIN_STARTS, hairpin  # noqa: E402
-from manip.method import METHOD_NAMES, PRESETS, preset, solve  # noqa: E402
-from manip.record import record_arrays, save_npz_atomic  # noqa: E402
+from manip.io.drawing import draw_run, save  # noqa: E402
+from manip.io.record import record_arrays, save_npz_atomic  # noqa: E402
+from manip.method.methods import METHOD_NAMES, PRESETS, preset, solve  # noqa: E402
+from manip.scene import geometry  # noqa: E402
+from manip.scene.hairpin import HAIRPIN_STARTS, hairpin  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

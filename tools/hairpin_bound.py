@@ -10,7 +10,7 @@ L^2 <= (w - 2c)^2 + (w - c)^2 for clearance c from every wall and envelope edge.
 
 The check: one link's poses (proximal joint x, y on a grid of step h, angle theta in steps of
 d_theta) are free where both joints lie more than c inside the envelope and the link stays more
-than c from the divider (`manip.geometry.segment_distance`). A breadth-first search over
+than c from the divider (`manip.scene.geometry.segment_distance`). A breadth-first search over
 neighbouring free poses (one step in one of x, y, theta; theta wraps) from the link pointing up
 the left corridor finds whether it reaches the same segment pointing down (turned end over
 end: backward). The critical L, by bisection, is the longest for which it does.
@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from manip import geometry
+from manip.scene import geometry
 
 
 def formula(width: float, clearance: float) -> float:
@@ -75,7 +75,7 @@ class Grid:
 
 def divider_distance(p: np.ndarray, q: np.ndarray, width: float) -> np.ndarray:
     """Distance from segments pq (..., 2) to the divider, the segment from (w, 0) to (w, 6w):
-    `manip.geometry.segment_distance` specialised to a vertical segment (tests compare them)."""
+    `manip.scene.geometry.segment_distance` specialised to a vertical segment (tests compare them)."""
     top = 6.0 * width
 
     def to_divider(pt):  # a point's distance to the divider

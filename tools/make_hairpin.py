@@ -9,7 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from manip.hairpin import hairpin, hairpin_toml
+from manip.scene.hairpin import hairpin, hairpin_toml
 
 
 def main(argv=None) -> int:

@@ -19,8 +19,8 @@ import time
 import warp as wp
 
 import manip
-from manip.generate import RANDOM_STARTS, random_scene
-from manip.method import PERSIST, preset_control
+from manip.method.methods import PERSIST, preset_control
+from manip.scene.generate import RANDOM_STARTS, random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

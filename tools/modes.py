@@ -14,7 +14,7 @@ Prints markdown tables and writes tools/results/modes.json:
 - Fig. 9d's contrast: settling alone with a 100-iteration field;
 - hairpin (docs/hairpin.md) at widths 40, 50, 60, 80: every link length 5, 10, ... 2w in one batch;
   the longest that reached with no collision (and whether any shorter one failed);
-- random fields (manip.generate.random_scene, seeds 0..N-1): reach rate, collisions, stalls,
+- random fields (manip.scene.generate.random_scene, seeds 0..N-1): reach rate, collisions, stalls,
   median increments of the reached, runs/s of the whole batch.
 """
 
@@ -30,10 +30,10 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.generate import RANDOM_STARTS, random_scene
-from manip.hairpin import hairpin, hairpin_lengths
-from manip.method import PRESETS, preset, preset_control, solve
-from manip.scene import load_scene, packaged_scene_path
+from manip.method.methods import PRESETS, preset, preset_control, solve
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import RANDOM_STARTS, random_scene
+from manip.scene.hairpin import hairpin, hairpin_lengths
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

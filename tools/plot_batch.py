@@ -7,7 +7,7 @@
 Panels: reach rate (reached with no collision) against the narrowest clearance along the
 field's descent line (relative to the link length), the total turning along it, and the link
 count; one line per table (its `method` or `mode` column names it). Bins hold at least 20
-scenes each. The drawing is `manip.report.plot_reach`, which `manip report --plot` draws too.
+scenes each. The drawing is `manip.batch.report.plot_reach`, which `manip report --plot` draws too.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import argparse
 import pathlib
 import sys
 
-from manip.report import plot_reach
-from manip.table import read_table
+from manip.batch.report import plot_reach
+from manip.batch.table import read_table
 
 
 def main(argv=None) -> int:

@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from manip.batch import SceneBatch  # noqa: E402
-from manip.field import FieldSettings, descent_path, field_depth, solve_field  # noqa: E402
-from manip.scene import load_scene, packaged_scene_path  # noqa: E402
+from manip.field.potential import FieldSettings, descent_path, field_depth, solve_field  # noqa: E402
+from manip.scene.arrays import SceneBatch  # noqa: E402
+from manip.scene.files import load_scene, packaged_scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -3,9 +3,9 @@
     pip install -e ".[figures]"
     python tools/plot_goal.py example3 --mode slide --gap 2.5 --out tools/figures/example3_goal.png
 
-Left: the run (manip.drawing.draw_run). Middle: the cells joint n - 4 can occupy, from the
+Left: the run (manip.io.drawing.draw_run). Middle: the cells joint n - 4 can occupy, from the
 base and from the goal (kernels/reach.py, the scene grown by --gap), and their overlap.
-Right: the goal configuration laid inside those sets (manip/plan.py `guided`),
+Right: the goal configuration laid inside those sets (manip/planners/plan.py `guided`),
 checked exactly, with its exact clearance in the true scene.
 """
 
@@ -21,11 +21,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from manip import geometry  # noqa: E402
-from manip.drawing import draw_run, draw_scene, save  # noqa: E402
-from manip.method import PRESETS, configuration_clearance, preset, solve  # noqa: E402
-from manip.plan import grown, guided, reach_sets  # noqa: E402
-from manip.scene import load_scene, packaged_names, packaged_scene_path  # noqa: E402
+from manip.io.drawing import draw_run, draw_scene, save  # noqa: E402
+from manip.method.methods import PRESETS, configuration_clearance, preset, solve  # noqa: E402
+from manip.planners.plan import grown, guided, reach_sets  # noqa: E402
+from manip.scene import geometry  # noqa: E402
+from manip.scene.files import load_scene, packaged_names, packaged_scene_path  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -1,5 +1,5 @@
 """Draw moving scenes' runs over time: a row a scene, a panel a moment, the obstacles and walls
-where they are at that moment (manip.drawing.draw_moving).
+where they are at that moment (manip.io.drawing.draw_moving).
 
     pip install matplotlib
     python tools/plot_moving.py                               # the packaged moving scenes
@@ -22,8 +22,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import warp as wp  # noqa: E402
 
 import manip  # noqa: E402
-from manip.drawing import draw_moving, save  # noqa: E402
-from manip.generate import drifting, random_scene  # noqa: E402
+from manip.io.drawing import draw_moving, save  # noqa: E402
+from manip.scene.generate import drifting, random_scene  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -5,12 +5,12 @@
     python tools/plot_run.py example1 example2 example3 hairpin --method paper --method default
     python tools/plot_run.py random:144 random:190 --method default --out tools/figures/missed.png
 
-Scenes are files, packaged names, `mirror:NAME` (manip.generate.mirror), `random:SEED[:START]`
-(manip.generate.random_scene, START `route` or `across`),
-`horn:N` (manip.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.hairpin.hairpin; with
+Scenes are files, packaged names, `mirror:NAME` (manip.scene.generate.mirror), `random:SEED[:START]`
+(manip.scene.generate.random_scene, START `route` or `across`),
+`horn:N` (manip.scene.generate.horn, OMPL's horn) or `hairpin:W:L[:rail]` (manip.scene.hairpin.hairpin; with
 `rail`, its base on a rail). Rows
-are methods (`--method`, manip.method; `--set KEY=VALUE` as in `manip run`, e.g. `--set
-stages=fast,persist,variants`) or presets (`--mode`, manip.method.PRESETS).
+are methods (`--method`, manip.method.methods; `--set KEY=VALUE` as in `manip run`, e.g. `--set
+stages=fast,persist,variants`) or presets (`--mode`, manip.method.methods.PRESETS).
 
 One panel per scene: background ln(2^126 / |phi|) (the field the arm follows), obstacles as
 their true ellipses and walls, arm poses at evenly spaced increments (pale to dark), the tip
@@ -30,19 +30,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import warp as wp  # noqa: E402
 
-from manip.drawing import draw_run, save  # noqa: E402
-from manip.field import FieldSettings  # noqa: E402
-from manip.generate import horn, mirror, random_scene  # noqa: E402
-from manip.hairpin import hairpin  # noqa: E402
-from manip.method import METHOD_NAMES, PRESETS, method, parse_set, preset, solve  # noqa: E402
-from manip.scene import load_scene, packaged_names, scene_path  # noqa: E402
+from manip.field.potential import FieldSettings  # noqa: E402
+from manip.io.drawing import draw_run, save  # noqa: E402
+from manip.method.methods import METHOD_NAMES, PRESETS, method, parse_set, preset, solve  # noqa: E402
+from manip.scene.files import load_scene, packaged_names, scene_path  # noqa: E402
+from manip.scene.generate import horn, mirror, random_scene  # noqa: E402
+from manip.scene.hairpin import hairpin  # noqa: E402
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 
 
 def scene_of(spec: str):
     """A file, a packaged name, `mirror:NAME`, `random:SEED[:START]`, `horn:N` (OMPL's horn) or
-    `hairpin:W:L[:rail]` (manip.hairpin.hairpin)."""
+    `hairpin:W:L[:rail]` (manip.scene.hairpin.hairpin)."""
     if spec.startswith("mirror:"):
         return mirror(scene_of(spec.split(":", 1)[1]))
     if spec.startswith("random:"):

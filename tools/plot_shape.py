@@ -3,8 +3,8 @@
     pip install matplotlib
     python tools/plot_shape.py --links 50 --out tools/figures/horn_shape.png
 
-The default method on `manip.generate.horn(N)` (its shape stage reaches it), with the shape
-planner's legs (manip.shape.plan_shape from the scene's start, the path the run begins with):
+The default method on `manip.scene.generate.horn(N)` (its shape stage reaches it), with the shape
+planner's legs (manip.planners.shape.plan_shape from the scene's start, the path the run begins with):
 1. compress: the zigzag's amplitude growing on the channel's arc, the tip backing out along it;
 2. rotate: the compact bundle turned about the base (a zoom round the base);
 3. extend: the bundle opening straight out toward the goal;
@@ -27,10 +27,10 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from plot_run import draw_scene, save  # noqa: E402
 
-from manip import geometry  # noqa: E402
-from manip.generate import horn  # noqa: E402
-from manip.method import solve  # noqa: E402
-from manip.shape import plan_shape  # noqa: E402
+from manip.method.methods import solve  # noqa: E402
+from manip.planners.shape import plan_shape  # noqa: E402
+from manip.scene import geometry  # noqa: E402
+from manip.scene.generate import horn  # noqa: E402
 
 
 def draw_poses(ax, scene, angles, count: int, cmap) -> None:

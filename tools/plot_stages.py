@@ -5,7 +5,7 @@
 
 For each stage that some scene entered: the scenes it took and the scenes it reached (left,
 a log scale), and its seconds (right: the rows' `<stage>_s` shares of the stage's wall time
-summed, as `manip report` prints them, `manip.report.stage_time`).
+summed, as `manip report` prints them, `manip.batch.report.stage_time`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import argparse
 import pathlib
 import sys
 
-from manip.report import reach, stage_time
-from manip.table import read_table
+from manip.batch.report import reach, stage_time
+from manip.batch.table import read_table
 
 
 def main(argv=None) -> int:

@@ -4,11 +4,11 @@ link length, as a markdown table.
     python tools/rail.py                                   # width 50, L = 50, 60, ..., 100
     python tools/rail.py --widths 40 60 80 --lengths 0.9   # lengths as shares of 2w
 
-Each scene is `manip.hairpin.hairpin(w, L, rail=True)`: the rail runs straight down from the
+Each scene is `manip.scene.hairpin.hairpin(w, L, rail=True)`: the rail runs straight down from the
 base's place (25 s, 10 s) for the arm's length, the whole arm starts on it behind the envelope.
 `manip.run(scene, method="default")` runs it; collisions and self-contact are the exact
 verifier's (RunResult.collided, self_collided), and every recorded state is checked again in
-NumPy (manip.rail.states_clear, apart from the kernel). Time: the run's wall time on this
+NumPy (manip.planners.rail.states_clear, apart from the kernel). Time: the run's wall time on this
 machine, kernels already compiled.
 """
 
@@ -20,9 +20,9 @@ import time
 import warp as wp
 
 import manip
-from manip import hairpin as hairpins
-from manip.rail import states_clear
-from manip.record import record_arrays
+from manip.io.record import record_arrays
+from manip.planners.rail import states_clear
+from manip.scene import hairpin as hairpins
 
 
 def measure(width: float, length: float) -> dict:

@@ -4,9 +4,9 @@ compared by another.
     python tools/with_tree.py /work/main tools/same_runs.py --out /tmp/main.json   # the other tree
     python tools/same_runs.py --against /tmp/main.json                             # this tree
 
-Runs random fields (manip.generate.random_scene, seeds --seeds, default 0-299) and, with
---examples, the packaged scenes, with each --mode (a preset of manip.method.PRESETS, through
-`solve`; default slide-fast and paper) and each --method (manip.method.solve: `default`,
+Runs random fields (manip.scene.generate.random_scene, seeds --seeds, default 0-299) and, with
+--examples, the packaged scenes, with each --mode (a preset of manip.method.methods.PRESETS, through
+`solve`; default slide-fast and paper) and each --method (manip.method.methods.solve: `default`,
 `paper`, `settle`), random fields in batches of --chunk scenes, every history kept. Each run's
 digest: status, increments, collided, collided_at (the first touch), min_clearance and
 tip_error (as float reprs, which read back exactly), corrections, net_scaled, the stage and
@@ -29,9 +29,9 @@ import sys
 import numpy as np
 import warp as wp
 
-from manip.generate import random_scene
-from manip.method import METHOD_NAMES, PRESETS, method, preset, solve
-from manip.scene import load_scene, packaged_names, packaged_scene_path
+from manip.method.methods import METHOD_NAMES, PRESETS, method, preset, solve
+from manip.scene.files import load_scene, packaged_names, packaged_scene_path
+from manip.scene.generate import random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

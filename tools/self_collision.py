@@ -13,7 +13,7 @@ reached with no collision of either kind, obstacle collisions, runs in which two
 reached with self-contact ignored (the arm as lines that do not see each other); and the scenes
 reached one way only (on: no collision of either kind; off: self-contact ignored).
 The hairpin's row is the longest link reached with neither kind of collision.
---only cost: the time of an increment of the fast stage's controller (manip.method.FAST) with
+--only cost: the time of an increment of the fast stage's controller (manip.method.methods.FAST) with
 `self_collision` on against off, one thread, random fields 0..149 from their own start, each
 held running for 400 increments, alternating rounds, best of 6 each; the ratio is taken in the
 same process (the runs differ where links come near each other).
@@ -29,11 +29,11 @@ import pathlib
 
 import warp as wp
 
-from manip.generate import mirror, random_scene
-from manip.hairpin import hairpin, hairpin_lengths
-from manip.method import FAST, method, solve
-from manip.scene import load_scene, packaged_scene_path
-from manip.start import StartError
+from manip.control.start import StartError
+from manip.method.methods import FAST, method, solve
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import mirror, random_scene
+from manip.scene.hairpin import hairpin, hairpin_lengths
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

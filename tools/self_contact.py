@@ -3,7 +3,7 @@
     python tools/self_contact.py --mode slide-fast                 # seeds 0-999, 10000-10999, ...
     python tools/self_contact.py --mode paper --seeds 0-99 --held-out 10000-10099
 
-For each set (random fields manip.generate.random_scene(seed) over --seeds, the held-out seeds
+For each set (random fields manip.scene.generate.random_scene(seed) over --seeds, the held-out seeds
 --held-out, Examples 1-3, and the hairpin at width 50 with links of 5, 10, ..., 100), every scene
 is run with the mode (`solve`, in batches of --chunk) from its own start (random fields:
 the one in their file; the rest: the controller's default start). Self-contact comes from the
@@ -11,7 +11,7 @@ exact verifier (kernels/verify.py, RunResult.self_collided_at). Each run is coun
 start crosses itself ("start"); where its motion does (some increment's states, or a fold
 between them; the start's verdict is put aside for this, so a run whose start crosses is asked
 again from increment 1: "in motion"); either ("anywhere"); where its final state does ("end",
-the NumPy reference manip.geometry.chain_self_contact); where it reached its goal with
+the NumPy reference manip.scene.geometry.chain_self_contact); where it reached its goal with
 self-contact anywhere ("reached, touched"). And, for runs whose start crosses itself, how many
 ever come clear of themselves ("came clear": a kept state with no two links touching, by the
 NumPy reference) and how many of those touch again after the first clear state ("touched
@@ -29,11 +29,11 @@ import numpy as np
 import warp as wp
 
 import manip
-from manip import geometry
-from manip.generate import random_scene
-from manip.hairpin import hairpin
-from manip.method import PRESETS, preset, solve
-from manip.scene import load_scene, packaged_scene_path
+from manip.method.methods import PRESETS, preset, solve
+from manip.scene import geometry
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import random_scene
+from manip.scene.hairpin import hairpin
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -3,8 +3,8 @@ give up, and how often it finds a clear path anyway.
 
     python tools/shape_fields.py --seeds 0-99
 
-For each field (manip.generate.random_scene) and each start, the default start's two folds
-(manip.start.default_start, `along` and `across`), manip.shape.plan_shape from that start
+For each field (manip.scene.generate.random_scene) and each start, the default start's two folds
+(manip.control.start.default_start, `along` and `across`), manip.planners.shape.plan_shape from that start
 after a warm-up: its wall time (all fields, and those it gave up on), whether it found a
 clear path, and where it gave up (the last candidate's reason). Prints a markdown table.
 """
@@ -19,9 +19,9 @@ import time
 import numpy as np
 import warp as wp
 
-from manip.generate import horn, random_scene
-from manip.shape import plan_shape
-from manip.start import default_start
+from manip.control.start import default_start
+from manip.planners.shape import plan_shape
+from manip.scene.generate import horn, random_scene
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

@@ -6,8 +6,8 @@ reaches from it.
 
 For every scene (random fields with their written start removed, so the controller picks one;
 those where no fold touches nothing are left out and counted),
-`manip.start.default_start` with shape "along" (the accordion, the default) and "across" (a
-zigzag across the field's direction), each checked for self-contact (manip.geometry
+`manip.control.start.default_start` with shape "along" (the accordion, the default) and "across" (a
+zigzag across the field's direction), each checked for self-contact (manip.scene.geometry
 `chain_self_contact`: two non-neighbouring links touching, or neighbours folded onto each
 other), then the fast stage (`--set stages=fast`) from each start in one batch: reached with no
 obstacle collision, and reached with no self-contact anywhere in the run either.
@@ -20,12 +20,12 @@ import dataclasses
 
 import warp as wp
 
-from manip.generate import random_scene
-from manip.geometry import chain_self_contact
-from manip.hairpin import hairpin
-from manip.method import method, solve
-from manip.scene import load_scene, packaged_scene_path
-from manip.start import StartError
+from manip.control.start import StartError
+from manip.method.methods import method, solve
+from manip.scene.files import load_scene, packaged_scene_path
+from manip.scene.generate import random_scene
+from manip.scene.geometry import chain_self_contact
+from manip.scene.hairpin import hairpin
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or kernel-cache lines
 

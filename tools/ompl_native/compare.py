@@ -30,9 +30,9 @@ reached with no collision and no self-contact.
 
 Start: the scene's `arm.initial` if given, else the default run's start (its route zigzag or
 "across" fold); with self-contact on, a start whose links touch is replaced by the "across"
-fold (manip.start.default_start). Scenes: examples 1-3 and their mirror images
-(manip.generate.mirror), the hairpin, random fields (manip.random_scenes) and OMPL's horn at
-10, 20, 30, 50 links (manip.generate.horn_toml). Writes tools/results/ompl_native.json and
+fold (manip.control.start.default_start). Scenes: examples 1-3 and their mirror images
+(manip.scene.generate.mirror), the hairpin, random fields (manip.random_scenes) and OMPL's horn at
+10, 20, 30, 50 links (manip.scene.generate.horn_toml). Writes tools/results/ompl_native.json and
 tools/results/ompl_native.md.
 """
 
@@ -171,8 +171,8 @@ def recheck(scene, path, d: float, self_contact: bool = True) -> tuple[bool, str
 def scenes(names: list[str] | None, nrandom: int) -> list:
     """The compared scenes: examples and their mirrors, the hairpin, random fields, horns."""
     import manip
-    from manip.generate import horn_toml, mirror
-    from manip.scene import parse_scene
+    from manip.scene.files import parse_scene
+    from manip.scene.generate import horn_toml, mirror
 
     out = []
     for name in ("example1", "example2", "example3"):
@@ -210,8 +210,8 @@ def default_row(scene) -> dict:
 def start_of(scene, default_start, self_contact: bool = True) -> np.ndarray:
     """The planner's start: arm.initial, else the default run's, else the "across" fold; with
     self-contact on, the "across" fold where the chosen one has links touching."""
-    from manip.geometry import chain_self_contact
-    from manip.start import default_start as fold
+    from manip.control.start import default_start as fold
+    from manip.scene.geometry import chain_self_contact
 
     start = scene.initial if scene.initial is not None else default_start
     if start is None or (

@@ -6,19 +6,19 @@
 // SCENE is the text file tools/ompl_native/compare.py writes (`scene_text`): one keyword a
 // line (envelope, base, links, start, goal, ellipse, wall, spacing, goal_state).
 //
-// The model is manip/geometry.py's, in the same floating-point operations:
+// The model is manip/scene/geometry.py's, in the same floating-point operations:
 // - state: absolute link angles, a compound of SO2 spaces (weight 1 each);
 // - joints from the base by a running sum of l_k (cos, sin) theta_k, the base added last
-//   (manip.geometry.chain_joints);
+//   (manip.scene.geometry.chain_joints);
 // - every joint strictly inside [s, W - s] x [s, H - s];
 // - every link (segment) strictly outside every ellipse scaled about its centre by
 //   k = 1 + s / (its smallest semi-axis), the exact segment-against-unit-disk test in the
-//   ellipse's frame (manip.geometry.segment_hits_ellipse);
+//   ellipse's frame (manip.scene.geometry.segment_hits_ellipse);
 // - every link farther than s from every wall segment, touching by orientation tests
-//   (manip.geometry.segment_hits_segment, point_segment_distance);
+//   (manip.scene.geometry.segment_hits_segment, point_segment_distance);
 // - self-contact (on unless --no-self): two links i, j >= i + 2 touch where their exact
 //   segment distance is <= max(1e-9 (l_i + l_j), s); neighbours touch where their turn comes
-//   within 1e-9 rad of an odd multiple of pi (manip.geometry.self_contact_pairs, turn_folds).
+//   within 1e-9 rad of an odd multiple of pi (manip.scene.geometry.self_contact_pairs, turn_folds).
 // s is the skin: 0 gives manip's exact contact rules; the planner uses s = spacing / 2.
 //
 // Motion resolution, proven. Along a motion (each angle straight by its SO2 shortest
@@ -74,7 +74,7 @@ namespace og = ompl::geometric;
 
 static const double PI = M_PI;
 static const double TWO_PI = 2.0 * M_PI;
-static const double SELF_TOL = 1e-9;  // manip.geometry.SELF_CONTACT_TOL
+static const double SELF_TOL = 1e-9;  // manip.scene.geometry.SELF_CONTACT_TOL
 
 static double cpu_s()
 {
@@ -170,7 +170,7 @@ static Scene load_scene(const std::string &path)
     return s;
 }
 
-// ---- exact geometry (manip/geometry.py, operation for operation) ----
+// ---- exact geometry (manip/scene/geometry.py, operation for operation) ----
 
 static inline double orient(double ax, double ay, double bx, double by, double cx, double cy)
 {
@@ -212,7 +212,7 @@ static double segment_distance(double px, double py, double qx, double qy, doubl
                     std::min(point_segment_distance(ax, ay, px, py, qx, qy), point_segment_distance(bx, by, px, py, qx, qy)));
 }
 
-// the ends' four point-segment distances (manip.geometry.chains_clear's `near`)
+// the ends' four point-segment distances (manip.scene.geometry.chains_clear's `near`)
 static double ends_distance(double px, double py, double qx, double qy, double ax, double ay, double bx, double by)
 {
     return std::min(std::min(point_segment_distance(px, py, ax, ay, bx, by), point_segment_distance(qx, qy, ax, ay, bx, by)),

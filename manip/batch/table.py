@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip.record import atomic_file
+from manip.io.record import atomic_file
 
 SUFFIXES = (".csv", ".parquet")
 
@@ -115,7 +115,7 @@ def _cell(value, kind: str, column: str):
     except (TypeError, ValueError):
         raise ValueError(
             f"column {column}: {value!r} is not {kind} (its type came from the first rows; "
-            f"declare it in manip.table.TYPES)"
+            f"declare it in manip.batch.table.TYPES)"
         ) from None
     return str(value)
 

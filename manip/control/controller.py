@@ -3,7 +3,7 @@
 `Controller(batch, field, settings)` holds the state of every scene on the batch's device and
 advances all of them in chunks of increments (kernels/control.py), checks every chunk's motion
 with the exact verifier (kernels/verify.py), and yields `Frame`s for the scenes being watched.
-It knows nothing of files or viewers. Every run goes through `manip.method.solve`, which builds
+It knows nothing of files or viewers. Every run goes through `manip.method.methods.solve`, which builds
 the controllers a method's stages need.
 
 Modes (ControlSettings.mode; docs/method.md, The controller):
@@ -22,10 +22,13 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 import warp as wp
 
-from manip import fmath, geometry, interrupt, progress
-from manip.batch import SceneBatch
-from manip.field import Field
-from manip.field import launch_pool as _executor
+from manip import fmath, interrupt, progress
+from manip.control.runs import NO_START, STATUS, Frame, RunResult, no_start_result
+from manip.control.settings import ControlSettings, option_data, options
+from manip.control.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.controller.StartError)
+from manip.field.potential import Field
+from manip.field.potential import launch_pool as _executor
+from manip.field.world import WorldField
 from manip.kernels import check as check_kernels
 from manip.kernels import control as control_kernels
 from manip.kernels import field as field_kernels
@@ -39,10 +42,8 @@ from manip.kernels.types import (
     Scratch,
     State,
 )
-from manip.runs import NO_START, STATUS, Frame, RunResult, no_start_result
-from manip.settings import ControlSettings, option_data, options
-from manip.start import SHAPES, StartError, default_start, default_starts, no_start  # noqa: F401  (StartError: also manip.control.StartError)
-from manip.world import WorldField
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
 
 
 def _struct(cls, **fields):

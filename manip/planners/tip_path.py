@@ -1,4 +1,4 @@
-"""Tip paths for a base on a rail (manip/rail.py; docs/rail.md): the paths the tip leads the arm
+"""Tip paths for a base on a rail (manip/planners/rail.py; docs/rail.md): the paths the tip leads the arm
 along, from behind the rail's start, straight along the rail past the tip's start, then on to
 the goal.
 
@@ -18,8 +18,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from manip import fmath, geometry
-from manip.scene import Scene
+from manip import fmath
+from manip.scene import geometry
+from manip.scene.files import Scene
 
 
 def _clearance_at(scene: Scene, points: np.ndarray, ring: int = 256) -> np.ndarray:
@@ -224,7 +225,7 @@ class TipPath:
 def tip_paths(
     scene: Scene, offsets: tuple[float, ...], clearances: tuple[str, ...], ramp: float
 ) -> tuple[Iterator[TipPath] | None, str]:
-    """The family of tip paths (manip.rail.RailSettings `offsets`, `clearances`, `ramp`), each
+    """The family of tip paths (manip.planners.rail.RailSettings `offsets`, `clearances`, `ramp`), each
     made as it is asked for (None where there is none), and '' or why a clearance has none."""
     a, b = scene.rail
     u = (b - a) / np.hypot(*(b - a))

@@ -9,6 +9,7 @@ import dataclasses
 import enum
 import math
 
+from manip.control.start import SHAPES
 from manip.kernels.types import (
     Contact,
     DisableBit,
@@ -21,7 +22,6 @@ from manip.kernels.types import (
     Proposal,
     Runtime,
 )
-from manip.start import SHAPES
 
 GEOMETRY = {"settle": Contact.NONE, "paper": Contact.PAPER, "slide": Contact.SLIDE}
 PROPOSALS = ("settle", "descent", "follow")
@@ -113,7 +113,7 @@ class ControlSettings:
     start: str = "along"
     """default start where a scene gives none: 'along' (default; crosses itself), 'route' (a
     zigzag laid along the route, the default method's), 'across' or 'sawtooth'
-    (manip/start.py `default_start`)"""
+    (manip/control/start.py `default_start`)"""
     refresh: int = 50
     """moving scenes: increments between looks at the world (the launches are this long): a
     scene's field is solved again where something in it has moved a grid cell since its last

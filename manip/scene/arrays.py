@@ -15,8 +15,8 @@ import numpy as np
 import warp as wp
 
 from manip.kernels.world import World, make_world
-from manip.motion import point_speed
-from manip.scene import Scene
+from manip.scene.files import Scene
+from manip.scene.motion import point_speed
 
 
 class SceneBatch:
@@ -97,7 +97,7 @@ class SceneBatch:
     @functools.cached_property
     def world(self) -> World:
         """How each scene's obstacles and walls move, as the kernels read it (kernels/world.py);
-        the pads are each thing's speed bound times the scene's time step (manip/motion.py)."""
+        the pads are each thing's speed bound times the scene's time step (manip/scene/motion.py)."""
         n, nob, nw = self.nscene, self.nobstacle_max, self.nwall_max
         z2 = lambda width: np.zeros((n, width, 2))  # noqa: E731
         a = {

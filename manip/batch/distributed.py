@@ -3,7 +3,7 @@
 Each chunk of a batch is one task. A task carries the chunk's scenes as they are named, not
 made: random fields as a `RandomFields` slice (a first seed, a count, the scene changes and the start),
 made on the worker; scene files as their parsed Scenes (a few KB each). The worker runs the
-chunk through `manip.rows.run_chunk`, the function a local batch runs, and sends back
+chunk through `manip.batch.rows.run_chunk`, the function a local batch runs, and sends back
 its rows. The client takes the rows in chunk order and keeps at most `window` chunks
 submitted ahead of the first it has not yet handed on, so memory stays bounded however many
 scenes there are.
@@ -30,7 +30,7 @@ import time
 import uuid
 from collections.abc import Iterator, Sequence
 
-from manip.rows import run_chunk
+from manip.batch.rows import run_chunk
 
 QUIET = logging.CRITICAL
 """Dask's log level here and on LocalCluster workers: a lost worker is handled, not news, and a
@@ -186,7 +186,7 @@ def _worker_method(how, host_threads):
     from distributed import get_worker
     from distributed.comm import get_address_host
 
-    from manip.method import method
+    from manip.method.methods import method
 
     host = get_address_host(get_worker().address)
     return method(how.name, {**how.overrides, "threads": task_threads(host_threads.get(host, 1))})

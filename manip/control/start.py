@@ -12,12 +12,12 @@ import math
 
 import numpy as np
 
-from manip import geometry
-from manip.batch import SceneBatch
 from manip.kernels import control as control_kernels
 from manip.kernels import start as start_kernels
 from manip.kernels.grid import free_nodes_batch, grid_distances, grid_distances_batch
-from manip.scene import Scene
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene
 
 FOLDS = {
     "across": (0.97, 0.9, 0.75, 0.5, 0.3, 0.99, 0.995, 0.998),
@@ -260,7 +260,7 @@ def default_starts(scenes, descents, shape: str = "along") -> list:
 
 
 def fold_search(scene: Scene, descent: np.ndarray | None = None, shape: str = "along") -> np.ndarray | None:
-    """`default_start`'s fold, found in NumPy by `manip.geometry` (the reference its kernel is
+    """`default_start`'s fold, found in NumPy by `manip.scene.geometry` (the reference its kernel is
     tested against): the first roomy candidate, else the first clear one, else None."""
     angles, apart = fold_candidates(scene, descent, shape)
     m = 2.0 * scene.margin[1]

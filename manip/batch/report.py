@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip.record import atomic_file
+from manip.io.record import atomic_file
 
 NEEDED = ("scene", "reached", "collided")
 
@@ -74,7 +74,7 @@ def stage_time(columns: dict[str, np.ndarray], ok: np.ndarray) -> list[tuple[str
     """Where the default method's time went: for each stage with a `<stage>_s` column that some
     row entered, (stage, scenes that entered it, scenes it reached with no collision, seconds:
     the rows' shares of its wall time summed), in the order the default method runs them."""
-    from manip.method import DEFAULT_STAGES, STAGE_NAMES
+    from manip.method.methods import DEFAULT_STAGES, STAGE_NAMES
 
     out = []
     for st in (*DEFAULT_STAGES, *(x for x in STAGE_NAMES if x not in DEFAULT_STAGES)):

@@ -1,6 +1,6 @@
 """One chunk's run and its rows: the results table's columns (docs/csv.md), the environment
 measure along each field's descent line (kernels/route.py), and `run_chunk`, which a local batch
-(manip/evaluation.py) and a Dask worker (manip/distributed.py) both run."""
+(manip/batch/evaluation.py) and a Dask worker (manip/batch/distributed.py) both run."""
 
 from __future__ import annotations
 
@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from manip.field import FieldSettings, launch_pool
-from manip.generate import RandomFields
+from manip.field.potential import FieldSettings, launch_pool
 from manip.kernels import route as route_kernels
-from manip.method import STAGE_NAMES as STAGES
-from manip.method import Method, solve
-from manip.scene import Scene
+from manip.method.methods import STAGE_NAMES as STAGES
+from manip.method.methods import Method, solve
+from manip.scene.files import Scene
+from manip.scene.generate import RandomFields
 
 COLUMNS = [
     "scene", "links", "reached", "collided", "increments", "wall_s", "min_clearance", "tip_error",
@@ -39,7 +39,7 @@ the method, the scene's source, the planned route or field variant the run follo
 the scene's own field), the default method's stage whose run the row is, the scene's share of
 each stage's wall time (empty where the scene did not enter the stage), for status
 `infeasible` how far the tip's reachable set stays from the goal, the `--set` overrides as JSON
-(with `method` they give every setting: manip.method.method(method, overrides)), and
+(with `method` they give every setting: manip.method.methods.method(method, overrides)), and
 self-contact from the exact verifier: two links of the arm touched (1/0), and the first
 increment they did (0: the start; empty: never); for a base on a rail, the insertion at the
 end (the base's distance from the rail's start; empty without a rail)."""
@@ -134,7 +134,7 @@ def run_chunk(
     keep: bool = False,
 ):
     """One chunk in one batch a stage: (run, its rows). Callables among `scenes` are made first.
-    The same function runs a chunk here and on a Dask worker (manip/distributed.py)."""
+    The same function runs a chunk here and on a Dask worker (manip/batch/distributed.py)."""
     made = make_scenes(scenes)
     t0 = time.perf_counter()
     run = solve(made, how, field_settings, device=device, keep=keep)

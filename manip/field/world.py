@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from manip.batch import SceneBatch
-from manip.field import Field, FieldSettings, launch_pool
+from manip.field.potential import Field, FieldSettings, launch_pool
 from manip.kernels import field as field_kernels
 from manip.kernels import world as world_kernels
-from manip.scene import GOAL_VALUE
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import GOAL_VALUE
 
 
 class WorldField:

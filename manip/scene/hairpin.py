@@ -8,9 +8,9 @@ import math
 from collections.abc import Sequence
 
 from manip import fmath
-from manip.generate import toml_number, toml_point
-from manip.scene import Scene, parse_scene
-from manip.start import lay_zigzag
+from manip.control.start import lay_zigzag
+from manip.scene.files import Scene, parse_scene
+from manip.scene.generate import toml_number, toml_point
 
 HAIRPIN_STARTS = ("default", "zigzag", "zigzag-bay", "zigzag-left", "retracted")
 """the hairpin's starts: "default" writes none (the default method lays the route zigzag);
@@ -123,7 +123,7 @@ def hairpin_zigzag(
     """A start for the hairpin (`hairpin`) that stores the arm's length without a backward
     link: absolute link angles (nlink,), or None where none is found.
 
-    `manip.start.lay_zigzag` along the hairpin's route (`hairpin_progress`): link by link from
+    `manip.control.start.lay_zigzag` along the hairpin's route (`hairpin_progress`): link by link from
     the base, the direction whose far joint goes least far along while going at least L sin 10
     degrees further, keeping a gap g from the envelope, the divider and every earlier link but
     its neighbour. Up the left corridor that is a zigzag, each link tilted across the corridor
@@ -152,7 +152,7 @@ def hairpin_retracted(width: float, link_length: float):
     in backward links: absolute link angles (nlink,), or None.
 
     The arm is laid in a goal configuration (the planner's first, at its roomiest gap:
-    `manip.plan.goal_configurations`) and the default method, with the goal moved to
+    `manip.planners.plan.goal_configurations`) and the default method, with the goal moved to
     `RETRACT_TIP` (the left corridor's middle, 0.4 w below the divider's top), pulls the tip back;
     its last state is the start where every joint right of the divider's line lies more than
     m_min above the divider's top (the left corridor and the bay), else None. Every state of that
@@ -161,9 +161,9 @@ def hairpin_retracted(width: float, link_length: float):
     true goal is a separate run of whatever method is asked (it is not the retraction reversed)."""
     import numpy as np
 
-    from manip import geometry
-    from manip.method import solve
-    from manip.plan import PlanSettings, goal_configurations
+    from manip.method.methods import solve
+    from manip.planners.plan import PlanSettings, goal_configurations
+    from manip.scene import geometry
 
     scene = hairpin(width, link_length)
     laid = next(goal_configurations(scene, PlanSettings()), None)

@@ -1,5 +1,5 @@
 """What a run is: its `Frame`s, its `RunResult`, the statuses a run ends with (`STATUS`) and
-the helpers on results every stage shares. The controller (manip/control.py) makes them."""
+the helpers on results every stage shares. The controller (manip/control/controller.py) makes them."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from manip import geometry
-from manip.field import Field, FieldSettings
+from manip.control.settings import ControlSettings
+from manip.field.potential import Field, FieldSettings
 from manip.kernels import control as control_kernels
-from manip.scene import Scene
-from manip.settings import ControlSettings
+from manip.scene import geometry
+from manip.scene.files import Scene
 
 NO_START = 7
 """status of a scene for which no collision-free default start could be laid (`no_start`): set
@@ -94,13 +94,13 @@ class RunResult:
     planned: str = ""
     """the planned route or field variant the run followed ('' for the scene's own field)"""
     stage: str = ""
-    """the method's stage whose run this is (manip/method.py); '' outside a method"""
+    """the method's stage whose run this is (manip/method/methods.py); '' outside a method"""
     stage_s: dict = dataclasses.field(default_factory=dict)
     """this scene's share of each stage's wall time, by stage name [s]"""
     infeasible_gap: float | None = None
     """status 'infeasible': how far the tip's reachable set stays from the goal tolerance [units]"""
     settings_json: str = ""
-    """JSON of every setting the run used (the record's `settings`); set by manip.method.solve"""
+    """JSON of every setting the run used (the record's `settings`); set by manip.method.methods.solve"""
     field_iterations: int = 0
     """iterations the scene's own field received"""
     field_s: float = 0.0
@@ -136,7 +136,7 @@ def no_start_result(scene: Scene, initial: np.ndarray, history: bool = False) ->
 
 @dataclasses.dataclass
 class BatchRun:
-    """Results of a batch's run (manip.method.solve's `MethodRun`), with timings."""
+    """Results of a batch's run (manip.method.methods.solve's `MethodRun`), with timings."""
 
     results: list[RunResult]
     field: Field

@@ -1,5 +1,5 @@
 """Scene generators: random obstacle fields, mirror images, OMPL's horn (the hairpin benchmark:
-manip/hairpin.py).
+manip/scene/hairpin.py).
 
 Generators write TOML text and return the Scene that reading it back gives, so a generated
 scene's record carries a file that reproduces it. The hairpin is read back through the scene
@@ -17,11 +17,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import fmath, geometry, interrupt
-from manip.batch import SceneBatch
+from manip import fmath, interrupt
+from manip.control.start import default_starts, free_nodes, route_zigzags
 from manip.kernels.grid import free_nodes_batch, grid_distances_batch, grid_steps
-from manip.scene import DEFAULTS, Scene, SceneError, check_placement, parse_scene
-from manip.start import default_starts, free_nodes, route_zigzags
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import DEFAULTS, Scene, SceneError, check_placement, parse_scene
 
 
 def toml_number(x: float) -> str:
@@ -83,7 +84,7 @@ def _random_scene(seed: int, grid: int, nobstacle_max: int, size, start: str = "
     total is the larger of 1.5 x the straight base-goal distance and 1.1 x the measured route
     (`grid_route_length`). The start is written into the file (`arm.initial`), so every method
     starts from the same place: with `start` "route" (the default) the route zigzag
-    (`manip.start.route_zigzag`: the links laid along the route from the base in a zigzag that
+    (`manip.control.start.route_zigzag`: the links laid along the route from the base in a zigzag that
     does not cross itself) or, where none is laid, that "across" fold; with "across" the fold.
     The start changes nothing else in the scene.
     The same seed gives the same scene everywhere (NumPy's PCG64).
@@ -232,7 +233,7 @@ def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obst
     control = DEFAULTS["control"]
     return Scene(
         name=f"random_{seed:05d}",
-        note=f"random obstacle field, seed {seed} (manip.generate.random_scene_toml)",
+        note=f"random obstacle field, seed {seed} (manip.scene.generate.random_scene_toml)",
         source="<probe>",
         text=text,
         envelope_size=size,
@@ -257,7 +258,7 @@ def _probe_scene(seed, w, h, base, goal, nlink, center, radii, angle, grid, obst
 def _random_text(seed, w, h, base, goal, link, nlink, obstacles, grid, initial) -> str:
     start = "" if initial is None else f"initial = [{', '.join(toml_number(a) for a in initial)}]\n"
     return f"""name = "random_{seed:05d}"
-note = "random obstacle field, seed {seed} (manip.generate.random_scene_toml)"
+note = "random obstacle field, seed {seed} (manip.scene.generate.random_scene_toml)"
 
 [envelope]
 size = {toml_point((w, h))}

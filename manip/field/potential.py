@@ -19,9 +19,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
-from manip.batch import SceneBatch
 from manip.kernels import field as field_kernels
-from manip.scene import GOAL_VALUE
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import GOAL_VALUE
 
 DTYPES = tuple(field_kernels.NLANE)
 

@@ -26,10 +26,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip import geometry
+from manip.scene import geometry
 
 if TYPE_CHECKING:
-    from manip.runs import RunResult
+    from manip.control.runs import RunResult
 
 
 def record_arrays(
@@ -39,7 +39,7 @@ def record_arrays(
     if result.angles is None:
         raise ValueError("the run kept no history; run with keep=True")
     sc = result.scene
-    base = getattr(result, "base", None)  # a base on a rail (manip.rail.RailResult): per state
+    base = getattr(result, "base", None)  # a base on a rail (manip.planners.rail.RailResult): per state
     base = np.broadcast_to(sc.base, (len(result.angles), 2)) if base is None else np.asarray(base, np.float64)
     rail = {} if sc.rail is None else {"base": base, "insertion": np.asarray(result.rail_s, np.float64)}
     moving = {} if not sc.moving else {"time": np.arange(len(result.angles)) * sc.time_step}

@@ -18,7 +18,7 @@ The planner asks the arm's own question first and lets the controller move the a
    than w from a goal configuration's polyline held at 0, a tube round the configuration's
    shape, at the scene's grid and at `grids` multiples of it, w in `widths` grid cells. Its
    descent leads the tip along that shape; control points outside the tube feel no pull.
-3. The controller (manip.stages.plan_scene; the mode's own settings, slide-persist-stride for
+3. The controller (manip.method.stages.plan_scene; the mode's own settings, slide-persist-stride for
    slide-route) from the same start as the field's run, in every route field of a
    configuration, in one batch. The reached run with the fewest increments is the scene's
    result; the next configuration is searched only where none reached.
@@ -37,12 +37,13 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
-from manip import fmath, geometry
-from manip.batch import SceneBatch
-from manip.field import Field, launch_pool, rasterize_field, relax_field
+from manip import fmath
+from manip.field.potential import Field, launch_pool, rasterize_field, relax_field
 from manip.kernels.launch import launch_split
 from manip.kernels.reach import goal_excluded, goal_gap, reachable_cells
-from manip.scene import Scene
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene
 
 
 @dataclasses.dataclass(frozen=True)

@@ -39,7 +39,7 @@ import time
 import numpy as np
 
 from manip import fmath
-from manip.scene import Scene
+from manip.scene.files import Scene
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,9 +221,9 @@ class Checker:
     def __init__(self, scene: Scene, substeps: int, device=None, chunk: int = 512):
         import warp as wp
 
-        from manip.batch import SceneBatch
         from manip.kernels import check as check_kernels
         from manip.kernels import verify as verify_kernels
+        from manip.scene.arrays import SceneBatch
 
         self.wp, self.vk = wp, verify_kernels
         self.batch = SceneBatch([scene], device)
@@ -443,10 +443,10 @@ def finish(
     `start`. With `history`, the history kept, the path's clearances the exact ones of each
     state; without, no history and the least clearance found exactly without computing each
     (`_least_clearance`)."""
-    from manip.batch import SceneBatch
-    from manip.control import Controller
-    from manip.field import solve_field
-    from manip.runs import without_history
+    from manip.control.controller import Controller
+    from manip.control.runs import without_history
+    from manip.field.potential import solve_field
+    from manip.scene.arrays import SceneBatch
 
     batch = SceneBatch([scene], device)
     field = solve_field(batch, field_settings)

@@ -1,7 +1,7 @@
 """Matplotlib drawings of scenes and runs, for the figures the tools write (the `figures` extra).
 
 `draw_scene(ax, scene)`: the true obstacles, walls, envelope, base and goal; `draw_run(ax, run,
-sceneid)`: a kept run over its field's depth (manip.field.field_depth), a few poses pale to dark,
+sceneid)`: a kept run over its field's depth (manip.field.potential.field_depth), a few poses pale to dark,
 the tip path and the verifier's verdict; `draw_moving(axes, result)`: a moving scene's run
 over time, the world at each panel's time; `save(fig, out)`. Nothing here picks a backend: a tool
 that writes files chooses Agg before it imports pyplot.
@@ -14,8 +14,8 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from manip import geometry, motion
-from manip.field import field_depth
+from manip.field.potential import field_depth
+from manip.scene import geometry, motion
 
 
 def draw_scene(ax, scene) -> None:
@@ -70,7 +70,7 @@ def draw_run(ax, run, sceneid: int = 0, poses: int = 8, title: str | None = None
 
 def draw_moving(axes, result, panels: int | None = None) -> None:
     """A moving scene's kept run over time, one panel an axis of `axes`: the world where it is
-    at that panel's state (manip.motion.scene_at), the arm there, its earlier poses pale and the
+    at that panel's state (manip.scene.motion.scene_at), the arm there, its earlier poses pale and the
     tip's path so far; states evenly spaced from the start to the end."""
     sc = result.scene
     angles = result.angles

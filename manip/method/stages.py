@@ -1,10 +1,9 @@
-"""The stages of a method (manip/method.py) and what each runs: a controller in one or more
+"""The stages of a method (manip/method/methods.py) and what each runs: a controller in one or more
 kinds of field (`ControlStage`: fast, persist, variants), the shape planner (`ShapeStage`,
-manip/shape.py), the planner (`PlanStage`, manip/plan.py) and follow-the-leader insertion on a
-rail (`RailStage`, manip/rail.py). Every stage answers the same two calls: `takes(result)`,
-whether it takes a scene whose run so far is `result`, and `run(open)`, the new run of each
-scene it takes (None: the scene keeps its run) with its share of the stage's wall time.
-"""
+manip/planners/shape.py), the planner (`PlanStage`, manip/planners/plan.py) and follow-the-leader
+insertion on a rail (`RailStage`, manip/planners/rail.py). Every stage answers the same two calls:
+`takes(result)`, whether it takes a scene whose run so far is `result`, and `run(open)`, the new run
+of each scene it takes (None: the scene keeps its run) with its share of the stage's wall time."""
 
 from __future__ import annotations
 
@@ -14,16 +13,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from manip import geometry, interrupt
-from manip.batch import SceneBatch
-from manip.control import Controller, ControlSettings
-from manip.field import FieldSettings, solve_field
+from manip import interrupt
+from manip.control.controller import Controller, ControlSettings
+from manip.control.runs import RunResult, without_history
+from manip.field.potential import FieldSettings, solve_field
 from manip.kernels.stop import REACHED, RUNNING
-from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
-from manip.rail import RailSettings, run_rail
-from manip.runs import RunResult, without_history
-from manip.scene import Scene
-from manip.shape import ShapeSettings, finish, plan_shape
+from manip.planners.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
+from manip.planners.rail import RailSettings, run_rail
+from manip.planners.shape import ShapeSettings, finish, plan_shape
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +156,7 @@ class PlanStage(Stage):
 
 @dataclasses.dataclass(frozen=True)
 class RailStage(Stage):
-    """Follow-the-leader insertion (manip/rail.py), one scene at a time: the scenes whose base
+    """Follow-the-leader insertion (manip/planners/rail.py), one scene at a time: the scenes whose base
     slides on a rail, and only those (`solve`)."""
 
     def takes(self, result: RunResult) -> bool:
@@ -298,7 +298,7 @@ def plan_scene(
     settings: PlanSettings,
     device=None,
 ) -> Plan:
-    """Plan for one scene (manip/plan.py's docstring): goal configurations, route fields, the
+    """Plan for one scene (manip/planners/plan.py's docstring): goal configurations, route fields, the
     controller from `start` in each, until one reaches (`plan_scenes` of the one scene)."""
     return plan_scenes([scene], [start], control, field_settings, settings, device)[0]
 
@@ -312,7 +312,7 @@ def plan_scenes(
     device=None,
     chunk: int = 16,
 ) -> list[Plan]:
-    """Plan for many scenes, each as alone (manip/plan.py's docstring), `chunk` scenes at a time
+    """Plan for many scenes, each as alone (manip/planners/plan.py's docstring), `chunk` scenes at a time
     in rounds: a round takes the next goal configuration of every scene not yet reached and
     runs all their route fields as one controller batch (histories kept, so a chunk bounds the
     memory); the reached run with no collision and the fewest increments is a scene's result,

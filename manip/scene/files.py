@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from manip import geometry
-from manip.geometry import RAIL_TOL
-from manip.motion import TIME_STEP, Motion, parse_motion
+from manip.scene import geometry
+from manip.scene.geometry import RAIL_TOL
+from manip.scene.motion import TIME_STEP, Motion, parse_motion
 
 GOAL_VALUE = -(2.0**126)
 """Dirichlet value held at the goal cell (paper §1.3)."""
@@ -104,7 +104,7 @@ class Scene:
     rail: np.ndarray | None = None
     """the base's rail (2, 2) [units]: its start and end (docs/rail.md), or None for a fixed base"""
     motion: Motion | None = None
-    """how the obstacles and walls move (manip/motion.py), or None where nothing moves; the
+    """how the obstacles and walls move (manip/scene/motion.py), or None where nothing moves; the
     arrays above are the world at t = 0"""
 
     @property
@@ -362,7 +362,7 @@ def check_placement(scene: Scene) -> None:
     Raises SceneError naming the key. `parse_scene` runs them on every scene it builds. With a
     rail (docs/rail.md) the base may lie on the rail's part behind the envelope, the rail is
     checked free of every obstacle and wall, and the start's links on that part are the
-    rail's (manip.geometry.rail_state_problem)."""
+    rail's (manip.scene.geometry.rail_state_problem)."""
     if scene.rail is None:
         _check_point_free(scene, "arm.base", scene.base)
     else:

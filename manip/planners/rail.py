@@ -8,11 +8,11 @@ is the rail's; every other point of the arm must lie strictly inside the envelop
 The planner (`plan_rail`) moves the arm the way a snake-arm robot on an insertion axis moves:
 
 - a tip path from the rail's start along the rail, past the tip's start, then on to the goal
-  (manip/tip_path.py): the shortest grid path from the tip's start to the goal keeping a
+  (manip/planners/tip_path.py): the shortest grid path from the tip's start to the goal keeping a
   clearance (`route`), pushed toward the outside of its bends by a share of the room there
   (`offset`: 0 is the route itself; a link is a chord of the path, and a chord of a path that
   hugs the inside of a bend cuts across what it bends round);
-- follow-the-leader along it (manip/insertion.py): the tip advances along the path, every joint
+- follow-the-leader along it (manip/planners/insertion.py): the tip advances along the path, every joint
   lies on the path at chord l_k behind the next, so the base (joint 0) advances along the rail;
   the base's distance from the rail's start is the insertion s (`RailResult.rail_s`);
 - the states at tip advances fine enough that no link turns more than the scene's step between
@@ -25,10 +25,10 @@ The planner (`plan_rail`) moves the arm the way a snake-arm robot on an insertio
 
 `run_rail` makes the run: the insertion's states, then, where insertion stopped short of the
 goal with the whole arm inside the envelope, the controller from its last state with the base
-fixed where it stopped (a copy of the scene with that base and no rail), as manip/shape.py's
+fixed where it stopped (a copy of the scene with that base and no rail), as manip/planners/shape.py's
 `finish` does. Where no path is clear, the run is the path that went furthest before its first
 touch, up to its last clear state (and the controller from there where the arm is inside).
-`manip.geometry.rail_state_problem` and `states_clear` are the same tests in NumPy, apart from
+`manip.scene.geometry.rail_state_problem` and `states_clear` are the same tests in NumPy, apart from
 the kernel: the loader's check of a start, and the tests' independent check.
 """
 
@@ -40,18 +40,19 @@ import time
 
 import numpy as np
 
-from manip import fmath, geometry
-from manip.batch import SceneBatch
-from manip.control import Controller
-from manip.field import solve_field
-from manip.geometry import rail_tolerance
-from manip.insertion import insertion
+from manip import fmath
+from manip.control.controller import Controller
+from manip.control.runs import RunResult, frames_of
+from manip.control.runs import without_history as _without_controller_history
+from manip.field.potential import solve_field
 from manip.kernels.verify_path import verify_moving
-from manip.runs import RunResult, frames_of
-from manip.runs import without_history as _without_controller_history
-from manip.scene import Scene
-from manip.shape import path_problems
-from manip.tip_path import TipPath, tip_paths
+from manip.planners.insertion import insertion
+from manip.planners.shape import path_problems
+from manip.planners.tip_path import TipPath, tip_paths
+from manip.scene import geometry
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene
+from manip.scene.geometry import rail_tolerance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -318,13 +319,13 @@ def _unit(scene: Scene) -> np.ndarray:
 
 
 def without_history(r: RailResult) -> RailResult:
-    """A RailResult without its per-state arrays (manip.runs.without_history, and the base
+    """A RailResult without its per-state arrays (manip.control.runs.without_history, and the base
     and insertion)."""
     return dataclasses.replace(_without_controller_history(r), base=None, rail_s=None)
 
 
 def frames(result: RailResult, sceneid: int):
-    """The Frames of a rail run (manip.runs.frames_of with the base of each state)."""
+    """The Frames of a rail run (manip.control.runs.frames_of with the base of each state)."""
     for t, frame in enumerate(frames_of(result, sceneid)):
         base = result.base[t]
         yield dataclasses.replace(

@@ -24,9 +24,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from manip import geometry, motion
-from manip.field import field_depth
+from manip.field.potential import field_depth
 from manip.kernels import MASK_BITS
+from manip.scene import geometry, motion
 
 
 def _ellipse(center, radii, angle, n=96) -> np.ndarray:

@@ -4,7 +4,7 @@
   scenes that no earlier stage reached:
   1. `fast`: the slide controller at full speed (descent proposal, soft contacts, renorm,
      stride, freeze) in the scene's own field;
-  2. `shape`: the shape planner (manip/shape.py): the whole arm moved through zigzags laid
+  2. `shape`: the shape planner (manip/planners/shape.py): the whole arm moved through zigzags laid
      on arcs (compress, rotate, extend), every state checked exactly with self-contact as a
      collision, the persistent controller finishing the approach. It takes the scenes not
      reached and also the scenes reached only with two links touching, and replaces a result
@@ -17,13 +17,13 @@
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  5. `plan`: the planner (`plan_scenes` here, over manip/plan.py): goal configurations laid
+  5. `plan`: the planner (`plan_scenes` here, over manip/planners/plan.py): goal configurations laid
      link by link from the base (kernels/lay.py), route fields round them, the persistent
      controller in each, every scene's route fields of a round in one batch. Where no goal
      configuration is found and the reachable sets prove that none exists, the scene ends
      `infeasible`.
   6. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
-     alone (manip/rail.py): follow-the-leader insertion along a family of tip paths, each
+     alone (manip/planners/rail.py): follow-the-leader insertion along a family of tip paths, each
      checked exactly with a moving base, the persistent controller finishing from where the
      base stops. The other stages take only fixed bases.
   Every stage runs with the exact verifier and the safety net; a scene's result is one whole
@@ -31,12 +31,12 @@
   run a stage made (the planner and the shape planner keep the earlier run where they find
   nothing), its `stage` then the last stage that ran on the scene. A scene that gives no start
   gets the default start in each variant's own field; where none can be laid in its own field,
-  its result has status `no start` and no run (`manip.runs.no_start_result`).
+  its result has status `no start` and no run (`manip.control.runs.no_start_result`).
 - `paper`: the method as docs/method.md reads it (settling, margin ellipses, ELLIPSE, BACK, eq 13), plus
   the exact safety net.
 - `settle`: Graham's settling alone (paper Fig. 9d): no geometric layer.
 
-Every stage (manip/stages.py) answers the same two calls: `takes(result)`, whether it takes a
+Every stage (manip/method/stages.py) answers the same two calls: `takes(result)`, whether it takes a
 scene whose run so far is `result`, and `run(open)`, the new run of each scene it takes (or
 None: the scene keeps its run); `ControlStage` (fast, persist, variants), `ShapeStage`,
 `PlanStage` and `RailStage` implement them; `_solve_fixed` is one loop over the fixed-base
@@ -61,17 +61,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from manip import METHOD_NAMES, progress
-from manip.batch import SceneBatch
-from manip.control import Controller, ControlSettings
-from manip.field import FieldSettings, solve_field
-from manip.plan import PlanSettings
-from manip.rail import RailSettings
-from manip.rail import frames as rail_frames
-from manip.rail import without_history as rail_without_history
-from manip.runs import BatchRun, frames_of, without_history
-from manip.scene import Scene, SceneError
-from manip.shape import ShapeSettings
-from manip.stages import ControlStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant
+from manip.control.controller import Controller, ControlSettings
+from manip.control.runs import BatchRun, frames_of, without_history
+from manip.field.potential import FieldSettings, solve_field
+from manip.method.stages import ControlStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant
+from manip.planners.plan import PlanSettings
+from manip.planners.rail import RailSettings
+from manip.planners.rail import frames as rail_frames
+from manip.planners.rail import without_history as rail_without_history
+from manip.planners.shape import ShapeSettings
+from manip.scene.arrays import SceneBatch
+from manip.scene.files import Scene, SceneError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -532,7 +532,7 @@ What each is (docs/method.md, "Methods"; docs/results.md):
 - slide-follow: slide plus follow-the-leader, every joint pulled toward the tip's past path;
 - slide-explore: slide-follow with the shake after 200 increments, 400 long (chosen on random
   seeds 0-999, checked on seeds 10000-10999);
-- slide-route: slide-persist-stride, and where it does not reach, a planned route (manip/plan.py:
+- slide-route: slide-persist-stride, and where it does not reach, a planned route (manip/planners/plan.py:
   goal configurations from the reachable sets, a field restricted to a tube round each, the
   same controller from the same start in each); slow (a minute or more a planned scene);
 - slide-fast: slide that keeps full speed: the projected step scaled back to d_theta and

@@ -30,16 +30,16 @@ import warp as wp
 from tqdm import tqdm
 
 from manip import interrupt
-from manip.distributed import BatchStopped, DaskChunks, process_peak_rss_mib
-from manip.field import FieldMemoryError, FieldSettings, memory_limit
-from manip.generate import RandomFields
+from manip.batch.distributed import BatchStopped, DaskChunks, process_peak_rss_mib
+from manip.batch.rows import COLUMNS, make_scenes, run_chunk, scene_key
+from manip.batch.table import table_writer
+from manip.control.runs import RunResult
+from manip.field.potential import FieldMemoryError, FieldSettings, memory_limit
+from manip.io.record import record_arrays, save_npz_atomic
 from manip.kernels import field as field_kernels
-from manip.method import Method, method
-from manip.record import record_arrays, save_npz_atomic
-from manip.rows import COLUMNS, make_scenes, run_chunk, scene_key
-from manip.runs import RunResult
-from manip.scene import Scene, scene_path
-from manip.table import table_writer
+from manip.method.methods import Method, method
+from manip.scene.files import Scene, scene_path
+from manip.scene.generate import RandomFields
 
 OUTCOMES = (
     "reached", "collided", "stalled", "frozen", "budget", "unreachable", "infeasible", "no direction",
@@ -274,7 +274,7 @@ def evaluate(
 
     `scenes` may hold callables that make a scene (generated fields are made a chunk at a
     time). `on_chunk(run, results)` sees each finished chunk (the viewer uses it). With a
-    Dask `client`, the chunks run as tasks on its cluster (manip/distributed.py; `scenes` a
+    Dask `client`, the chunks run as tasks on its cluster (manip/batch/distributed.py; `scenes` a
     Sequence, no records or `on_chunk`), the rows the same and in the same order.
     `metadata` joins the settings in a Parquet file's metadata. `on_rows(rows)` sees each chunk's
     rows; `out` None writes no file."""

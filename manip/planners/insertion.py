@@ -1,8 +1,7 @@
-"""Follow-the-leader along a tip path (manip/tip_path.py) for a base on a rail (manip/rail.py;
-docs/rail.md): the tip advances along the path and every joint lies on the path at chord l_k
-behind the next, so the base (joint 0) advances along the rail. `insertion` makes the states at
-tip advances fine enough that no link turns more than a step between two.
-"""
+"""Follow-the-leader along a tip path (manip/planners/tip_path.py) for a base on a rail
+(manip/planners/rail.py; docs/rail.md): the tip advances along the path and every joint lies on the
+path at chord l_k behind the next, so the base (joint 0) advances along the rail. `insertion` makes
+the states at tip advances fine enough that no link turns more than a step between two."""
 
 from __future__ import annotations
 
@@ -11,8 +10,8 @@ import math
 import numpy as np
 
 from manip import fmath
-from manip.scene import Scene
-from manip.tip_path import TipPath
+from manip.planners.tip_path import TipPath
+from manip.scene.files import Scene
 
 
 def follow(path: TipPath, link_length: np.ndarray, tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

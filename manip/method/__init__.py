@@ -1,0 +1,1 @@
+"""The methods (`methods`: presets, `solve`) and the default method's stages (`stages`)."""
