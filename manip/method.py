@@ -17,12 +17,17 @@
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  5. `plan`: the planner (`plan_scenes` here, over manip/plan.py): goal configurations laid
+  5. `sweep`: moving scenes only: the persistent controller in fields solved once for a static
+     world in which each moving ellipse lies where it is at t = 0 and at SWEEP_COPIES later
+     times up to a horizon (`SWEEPS`: 8 to 256 s), all in one batch, so the route keeps off
+     where the obstacles are going; the controller, the net and the verifier see the world as it
+     moves; the reached run with the fewest increments is kept;
+  6. `plan`: the planner (`plan_scenes` here, over manip/plan.py): goal configurations laid
      link by link from the base (kernels/lay.py), route fields round them, the persistent
      controller in each, every scene's route fields of a round in one batch. Where no goal
      configuration is found and the reachable sets prove that none exists, the scene ends
      `infeasible`.
-  6. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
+  7. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
      alone (manip/rail.py): follow-the-leader insertion along a family of tip paths, each
      checked exactly with a moving base, the persistent controller finishing from where the
      base stops. The other stages take only fixed bases.
@@ -38,7 +43,7 @@
 
 Every stage (manip/stages.py) answers the same two calls: `takes(result)`, whether it takes a
 scene whose run so far is `result`, and `run(open)`, the new run of each scene it takes (or
-None: the scene keeps its run); `ControlStage` (fast, persist, variants), `ShapeStage`,
+None: the scene keeps its run); `ControlStage` (fast, persist, variants; `MovingStage`, sweep), `ShapeStage`,
 `PlanStage` and `RailStage` implement them; `_solve_fixed` is one loop over the fixed-base
 stages, and `solve` gives the rail scenes to the rail stage through the same call.
 `method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
@@ -71,7 +76,7 @@ from manip.rail import without_history as rail_without_history
 from manip.runs import BatchRun, frames_of, without_history
 from manip.scene import Scene, SceneError
 from manip.shape import ShapeSettings
-from manip.stages import ControlStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant
+from manip.stages import ControlStage, MovingStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,9 +144,15 @@ VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
-STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail")
+SWEEPS = (8.0, 16.0, 32.0, 64.0, 128.0, 256.0)
+"""the sweep stage's horizons [s] (`Variant.sweep`): each a field of a moving scene solved with
+its moving ellipses laid where they are at t = 0 and at SWEEP_COPIES (8) more times up to the
+horizon. Chosen on drifting random fields 0-399 (`manip batch --random 400 --moving`): horizons
+of 4-16 s reach 7 more scenes, 8-64 s 13, 8-256 s 17; copies dense enough to cover each path
+(up to 64) reach fewer than the 8 (docs/results.md)"""
+STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail", "sweep")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
-DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan", "rail")
+DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "sweep", "plan", "rail")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 6.6 ms a random field from its
 `across` start, 0.9 ms from the accordion, whose fold has links touching), so it runs right
@@ -157,6 +168,7 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
         "fast": ControlStage("fast", (Variant(fast),)),
         "persist": ControlStage("persist", (Variant(persist),)),
         "variants": ControlStage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
+        "sweep": MovingStage("sweep", tuple(Variant(persist, sweep=t) for t in SWEEPS)),
         "plan": PlanStage("plan", (Variant(persist),), PlanSettings()),
         "shape": ShapeStage("shape", (Variant(persist),), shape=ShapeSettings()),
         "rail": RailStage("rail", (Variant(persist),), rail=RailSettings()),

@@ -25,7 +25,7 @@ COLUMNS = [
     "status", "collided_at", "corrections", "net_scaled", "field_iterations",
     "route_arrived", "route_length", "route_clearance", "route_turning", "route_bend",
     "method", "source", "planned", "stage", "fast_s", "persist_s", "variants_s", "plan_s", "shape_s",
-    "rail_s",
+    "rail_s", "sweep_s",
     "infeasible_gap",
     "set",
     "self_collided", "self_collided_at",

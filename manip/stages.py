@@ -19,6 +19,7 @@ from manip.batch import SceneBatch
 from manip.control import Controller, ControlSettings
 from manip.field import FieldSettings, solve_field
 from manip.kernels.stop import REACHED, RUNNING
+from manip.motion import obstacle_pose, scene_at
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.rail import RailSettings, run_rail
 from manip.runs import RunResult, without_history
@@ -38,12 +39,18 @@ class Variant:
     """field and controller: the scene's grid times this"""
     converge: bool = False
     """solve the field to convergence"""
+    sweep: float = 0.0
+    """field only, moving scenes: each moving ellipse laid where it is at SWEEP_COPIES + 1
+    times evenly over [0, sweep] seconds (the region it passes through), and the field solved
+    once for that static world; the controller, the net and the verifier see the world as it
+    moves. 0: the scene's own field, re-solved as it moves"""
 
     @property
     def label(self) -> str:
         parts = [f"grown {self.grow:g} m_max"] if self.grow else []
         parts += [f"grid x{self.grid}"] if self.grid != 1 else []
         parts += ["converged"] if self.converge else []
+        parts += [f"swept {self.sweep:g} s"] if self.sweep else []
         return ", ".join(parts) or "scene's field"
 
 
@@ -113,6 +120,14 @@ class ControlStage(Stage):
 
 
 @dataclasses.dataclass(frozen=True)
+class MovingStage(ControlStage):
+    """A ControlStage for moving scenes only (static scenes never enter it)."""
+
+    def takes(self, result: RunResult) -> bool:
+        return result.scene.moving and super().takes(result)
+
+
+@dataclasses.dataclass(frozen=True)
 class ShapeStage(Stage):
     """The shape planner, one scene at a time (`_shape`)."""
 
@@ -174,6 +189,36 @@ class RailStage(Stage):
         return runs, seconds
 
 
+SWEEP_COPIES = 8
+"""a swept variant's copies of each moving ellipse past the one at t = 0 (`Variant.sweep`)"""
+
+
+def _swept_for_field(scene: Scene, sweep: float) -> Scene:
+    """The static scene whose field a swept variant solves: each moving ellipse at t = 0 and at
+    SWEEP_COPIES more times evenly to `sweep` seconds, a copy that would cover the base or the
+    goal left out; walls where they are at t = 0."""
+    if not sweep or not scene.moving:
+        return scene
+    moves = scene.motion.obstacle_moves
+    centers, radii, angles = [scene.obstacle_center], [scene.obstacle_radii], [scene.obstacle_angle]
+    for k in range(1, SWEEP_COPIES + 1):
+        c, a = obstacle_pose(scene, sweep * k / SWEEP_COPIES)
+        r = scene.obstacle_radii
+        covers = geometry.point_in_ellipse(scene.base, c, r, a) | geometry.point_in_ellipse(
+            scene.goal, c, r, a
+        )
+        keep = moves & ~covers
+        centers.append(c[keep])
+        radii.append(r[keep])
+        angles.append(a[keep])
+    return dataclasses.replace(
+        scene_at(scene, 0.0),
+        obstacle_center=np.concatenate(centers),
+        obstacle_radii=np.concatenate(radii),
+        obstacle_angle=np.concatenate(angles),
+    )
+
+
 def _grown_for_field(scene: Scene, grow: float) -> Scene:
     """The scene whose field a grown variant solves: each ellipse grown by grow x m_max, except
     one that would then cover the base or the goal."""
@@ -210,7 +255,10 @@ def run_variants(
     for (control, converge), v_ids in groups.items():
         items = [(v_id, i) for v_id in v_ids for i in range(len(scenes))]
         true = [scenes[i].replace(grid=scenes[i].grid * variants[v].grid) for v, i in items]
-        grown = [_grown_for_field(s, variants[v].grow) for s, (v, _) in zip(true, items, strict=True)]
+        grown = [
+            _swept_for_field(_grown_for_field(s, variants[v].grow), variants[v].sweep)
+            for s, (v, _) in zip(true, items, strict=True)
+        ]
         batch = SceneBatch(true, device)
         fs = dataclasses.replace(field_settings, converge=field_settings.converge or converge)
         field = solve_field(SceneBatch(grown, device), fs)

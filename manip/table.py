@@ -54,6 +54,7 @@ TYPES = {
     "plan_s": "float64",
     "shape_s": "float64",
     "rail_s": "float64",
+    "sweep_s": "float64",
     "infeasible_gap": "float64",
     "set": "string",
     "self_collided": "int64",

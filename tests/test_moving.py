@@ -2,6 +2,7 @@
 pads, the time-aware verifier, the field that follows the world, and the packaged scenes."""
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -12,8 +13,9 @@ import manip
 from manip import geometry, motion
 from manip.batch import SceneBatch
 from manip.generate import RandomFields, drifting, random_scene
-from manip.method import method, parse_set, solve
+from manip.method import SWEEPS, method, parse_set, solve
 from manip.scene import SceneError, load_scene, packaged_scene_path, parse_scene
+from manip.stages import SWEEP_COPIES, _swept_for_field
 
 MOVING = ("crossing", "example2_drift", "gate", "revolving_door", "wiper")
 
@@ -286,3 +288,39 @@ def test_drifting_random_fields_keep_their_static_field_and_never_cover_base_or_
             assert not geometry.point_in_ellipse(p, center, moved.obstacle_radii, angle).any()
     fields = RandomFields(11, 2, moving=True)
     assert fields[0]().text == moved.text and fields[:1].scenes()[0].text == moved.text
+
+
+def test_a_swept_field_lays_each_moving_ellipse_where_it_will_be():
+    moved = drifting(random_scene(11))
+    swept = _swept_for_field(moved, 16.0)
+    assert not swept.moving
+    n = moved.nobstacle
+    np.testing.assert_array_equal(swept.obstacle_center[:n], moved.obstacle_center)
+    laid = swept.obstacle_center[n:]
+    moves = moved.motion.obstacle_moves
+    want = [
+        motion.obstacle_pose(moved, 16.0 * k / SWEEP_COPIES)[0][moves] for k in range(1, SWEEP_COPIES + 1)
+    ]
+    np.testing.assert_allclose(laid, np.concatenate(want))  # drifting never covers base or goal
+    for p in (moved.base, moved.goal):
+        assert not geometry.point_in_ellipse(
+            p, swept.obstacle_center, swept.obstacle_radii, swept.obstacle_angle
+        ).any()
+    static = random_scene(11)
+    assert _swept_for_field(static, 16.0) is static and _swept_for_field(moved, 0.0) is moved
+
+
+def test_the_sweep_stage_takes_moving_scenes_only():
+    (stage,) = [st for st in method().stages if st.name == "sweep"]
+    assert [v.sweep for v in stage.variants] == list(SWEEPS)
+    for sc, takes in ((random_scene(11), False), (drifting(random_scene(11)), True)):
+        assert stage.takes(types.SimpleNamespace(scene=sc, reached=False, status="struck")) is takes
+        assert stage.takes(types.SimpleNamespace(scene=sc, reached=True, status="reached")) is False
+
+
+def test_a_drifting_field_the_earlier_stages_leave_struck_is_reached_in_a_swept_field():
+    sc = drifting(random_scene(116))
+    r = manip.run(sc)
+    assert r.reached and not r.collided and not r.self_collided
+    assert r.stage == "sweep" and r.planned.startswith("swept ")
+    assert manip.check_path(sc, r.angles) == (-1, -1)
