@@ -13,15 +13,15 @@
      cannot be the first stage;
   3. `persist`: the slide controller that keeps trying (random pushes out of local minima,
      longer stall window) in the same field;
-  4. `variants`: the persistent controller in cheap field variants, all in one batch: fields
+  4. `sweep`: moving scenes only: the persistent controller in fields in which each moving
+     ellipse has SWEEP_COPIES copies where it will be up to a horizon later (`SWEEPS`: 8 to
+     256 s), moving with it, re-solved as the world moves, all in one batch, so the route keeps
+     off where the obstacles are going; the controller, the net and the verifier see the world
+     as it is; the reached run with the fewest increments is kept;
+  5. `variants`: the persistent controller in cheap field variants, all in one batch: fields
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  5. `sweep`: moving scenes only: the persistent controller in fields solved once for a static
-     world in which each moving ellipse lies where it is at t = 0 and at SWEEP_COPIES later
-     times up to a horizon (`SWEEPS`: 8 to 256 s), all in one batch, so the route keeps off
-     where the obstacles are going; the controller, the net and the verifier see the world as it
-     moves; the reached run with the fewest increments is kept;
   6. `plan`: the planner (`plan_scenes` here, over manip/plan.py): goal configurations laid
      link by link from the base (kernels/lay.py), route fields round them, the persistent
      controller in each, every scene's route fields of a round in one batch. Where no goal
@@ -145,14 +145,14 @@ that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converg
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
 SWEEPS = (8.0, 16.0, 32.0, 64.0, 128.0, 256.0)
-"""the sweep stage's horizons [s] (`Variant.sweep`): each a field of a moving scene solved with
-its moving ellipses laid where they are at t = 0 and at SWEEP_COPIES (8) more times up to the
-horizon. Chosen on drifting random fields 0-399 (`manip batch --random 400 --moving`): horizons
-of 4-16 s reach 7 more scenes, 8-64 s 13, 8-256 s 17; copies dense enough to cover each path
-(up to 64) reach fewer than the 8 (docs/results.md)"""
+"""the sweep stage's horizons [s] (`Variant.sweep`): each a field of a moving scene with its
+moving ellipses copied SWEEP_COPIES (16) times where they will be up to that long after, the
+copies moving with the world. Chosen on drifting random fields 0-399 (`manip batch --random
+400 --moving`, docs/results.md): copies that stay where they will be at 0-256 s (a static
+field) reach fewer (372 against 377), as do 8 copies (376) and horizons 4-512 s (376)"""
 STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail", "sweep")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
-DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "sweep", "plan", "rail")
+DEFAULT_STAGES = ("fast", "shape", "persist", "sweep", "variants", "plan", "rail")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 6.6 ms a random field from its
 `across` start, 0.9 ms from the accordion, whose fold has links touching), so it runs right

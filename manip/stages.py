@@ -19,7 +19,7 @@ from manip.batch import SceneBatch
 from manip.control import Controller, ControlSettings
 from manip.field import FieldSettings, solve_field
 from manip.kernels.stop import REACHED, RUNNING
-from manip.motion import obstacle_pose, scene_at
+from manip.motion import obstacle_pose
 from manip.plan import PlanSettings, goal_configurations, infeasible_gap, route_field
 from manip.rail import RailSettings, run_rail
 from manip.runs import RunResult, without_history
@@ -40,10 +40,10 @@ class Variant:
     converge: bool = False
     """solve the field to convergence"""
     sweep: float = 0.0
-    """field only, moving scenes: each moving ellipse laid where it is at SWEEP_COPIES + 1
-    times evenly over [0, sweep] seconds (the region it passes through), and the field solved
-    once for that static world; the controller, the net and the verifier see the world as it
-    moves. 0: the scene's own field, re-solved as it moves"""
+    """field only, moving scenes: with each moving ellipse, SWEEP_COPIES copies of it where it
+    will be up to `sweep` seconds later, moving with it (`_swept_for_field`): the field keeps
+    the route off where the obstacles are going; the controller, the net and the verifier see
+    the world as it is. 0: the scene's own field"""
 
     @property
     def label(self) -> str:
@@ -189,33 +189,49 @@ class RailStage(Stage):
         return runs, seconds
 
 
-SWEEP_COPIES = 8
-"""a swept variant's copies of each moving ellipse past the one at t = 0 (`Variant.sweep`)"""
+SWEEP_COPIES = 16
+"""a swept variant's copies of each moving ellipse (`Variant.sweep`)"""
 
 
 def _swept_for_field(scene: Scene, sweep: float) -> Scene:
-    """The static scene whose field a swept variant solves: each moving ellipse at t = 0 and at
-    SWEEP_COPIES more times evenly to `sweep` seconds, a copy that would cover the base or the
-    goal left out; walls where they are at t = 0."""
+    """The scene whose field a swept variant solves: each moving ellipse and SWEEP_COPIES
+    copies of it, copy k at every time t where the ellipse will be at t + k sweep /
+    SWEEP_COPIES (its velocity and spin, its pivot moved on by its velocity times that, its
+    keyframes that much earlier). The copies move with the world, so the field re-solved as it
+    moves (manip/world.py) keeps the region each ellipse passes through over the next `sweep`
+    seconds; walls are not copied."""
     if not sweep or not scene.moving:
         return scene
-    moves = scene.motion.obstacle_moves
+    m = scene.motion
+    idx = np.flatnonzero(m.obstacle_moves)
     centers, radii, angles = [scene.obstacle_center], [scene.obstacle_radii], [scene.obstacle_angle]
+    velocity, spin, pivot = [m.obstacle_velocity], [m.obstacle_spin], [m.obstacle_pivot]
+    paths = list(m.obstacle_path)
     for k in range(1, SWEEP_COPIES + 1):
-        c, a = obstacle_pose(scene, sweep * k / SWEEP_COPIES)
-        r = scene.obstacle_radii
-        covers = geometry.point_in_ellipse(scene.base, c, r, a) | geometry.point_in_ellipse(
-            scene.goal, c, r, a
-        )
-        keep = moves & ~covers
-        centers.append(c[keep])
-        radii.append(r[keep])
-        angles.append(a[keep])
+        tau = sweep * k / SWEEP_COPIES
+        c, a = obstacle_pose(scene, tau)
+        centers.append(c[idx])
+        radii.append(scene.obstacle_radii[idx])
+        angles.append(a[idx])
+        velocity.append(m.obstacle_velocity[idx])
+        spin.append(m.obstacle_spin[idx])
+        pivot.append(m.obstacle_pivot[idx] + m.obstacle_velocity[idx] * tau)
+        for o in idx:
+            path = m.obstacle_path[o]
+            paths.append(None if path is None else path - np.array([tau, 0.0, 0.0, 0.0]))
+    motion = dataclasses.replace(
+        m,
+        obstacle_velocity=np.concatenate(velocity),
+        obstacle_spin=np.concatenate(spin),
+        obstacle_pivot=np.concatenate(pivot),
+        obstacle_path=tuple(paths),
+    )
     return dataclasses.replace(
-        scene_at(scene, 0.0),
+        scene,
         obstacle_center=np.concatenate(centers),
         obstacle_radii=np.concatenate(radii),
         obstacle_angle=np.concatenate(angles),
+        motion=motion,
     )
 
 

@@ -216,7 +216,7 @@ def test_run_default_says_which_stage_reached_and_records_it(tmp_path, capsys):
         assert bool(d["reached"]) and not bool(d["collided"]) and str(d["method"]) == "default"
         settings = json.loads(str(d["settings"]))
         names = [st["name"] for st in settings["stages"]]
-        assert names == ["fast", "shape", "persist", "variants", "sweep", "plan", "rail"]
+        assert names == ["fast", "shape", "persist", "sweep", "variants", "plan", "rail"]
         stage_s = json.loads(str(d["stage_s"]))
         assert set(stage_s) == {"fast", "shape", "persist", "variants"}
     verify = [sys.executable, "-m", "rerun", "rrd", "verify", str(rrd)]

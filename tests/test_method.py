@@ -110,8 +110,8 @@ def test_ending_beaten_variant_runs_changes_no_pick():
     scenes = [load_scene(packaged_scene_path("example2"))] + [
         random_scene(s, start="across") for s in (137, 155)
     ]
-    stage = method("default").stages[3]
-    assert stage.name == "variants" and len(stage.variants) == len(VARIANT_FIELDS)
+    (stage,) = [st for st in method("default").stages if st.name == "variants"]
+    assert len(stage.variants) == len(VARIANT_FIELDS)
     picks, ended = [], []
     for beaten in (False, True):
         runs = run_variants(scenes, stage.variants, FieldSettings(), "cpu", set(), beaten=beaten)

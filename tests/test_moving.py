@@ -290,22 +290,26 @@ def test_drifting_random_fields_keep_their_static_field_and_never_cover_base_or_
     assert fields[0]().text == moved.text and fields[:1].scenes()[0].text == moved.text
 
 
-def test_a_swept_field_lays_each_moving_ellipse_where_it_will_be():
+def test_a_swept_field_lays_copies_of_each_moving_ellipse_where_it_will_be():
     moved = drifting(random_scene(11))
     swept = _swept_for_field(moved, 16.0)
-    assert not swept.moving
-    n = moved.nobstacle
-    np.testing.assert_array_equal(swept.obstacle_center[:n], moved.obstacle_center)
-    laid = swept.obstacle_center[n:]
-    moves = moved.motion.obstacle_moves
-    want = [
-        motion.obstacle_pose(moved, 16.0 * k / SWEEP_COPIES)[0][moves] for k in range(1, SWEEP_COPIES + 1)
-    ]
-    np.testing.assert_allclose(laid, np.concatenate(want))  # drifting never covers base or goal
-    for p in (moved.base, moved.goal):
-        assert not geometry.point_in_ellipse(
-            p, swept.obstacle_center, swept.obstacle_radii, swept.obstacle_angle
-        ).any()
+    n, moves = moved.nobstacle, moved.motion.obstacle_moves
+    assert swept.moving and swept.nobstacle == n + SWEEP_COPIES * int(moves.sum())
+    for t in (0.0, 3.7, 40.0):
+        here, _ = motion.obstacle_pose(swept, t)
+        np.testing.assert_allclose(here[:n], motion.obstacle_pose(moved, t)[0])
+        want = [
+            motion.obstacle_pose(moved, t + 16.0 * k / SWEEP_COPIES)[0][moves]
+            for k in range(1, SWEEP_COPIES + 1)
+        ]
+        np.testing.assert_allclose(here[n:], np.concatenate(want), atol=1e-9)
+    spun = load_scene(packaged_scene_path("wiper"))  # a spin about a pivot
+    laid = _swept_for_field(spun, 4.0)
+    k = SWEEP_COPIES // 2
+    c, a = motion.obstacle_pose(laid, 1.5)
+    c0, a0 = motion.obstacle_pose(spun, 1.5 + 4.0 * k / SWEEP_COPIES)
+    o = spun.nobstacle + (k - 1) * int(spun.motion.obstacle_moves.sum())
+    np.testing.assert_allclose(c[o], c0[np.flatnonzero(spun.motion.obstacle_moves)[0]], atol=1e-9)
     static = random_scene(11)
     assert _swept_for_field(static, 16.0) is static and _swept_for_field(moved, 0.0) is moved
 
