@@ -2,6 +2,7 @@
 pads, the time-aware verifier, the field that follows the world, and the packaged scenes."""
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -9,7 +10,8 @@ import warp as wp
 from manip.kernels import world as world_kernels
 
 import manip
-from manip.method.methods import method, parse_set, solve
+from manip.method.methods import SWEEPS, method, parse_set, solve
+from manip.method.stages import SWEEP_COPIES, _swept_for_field
 from manip.scene import geometry, motion
 from manip.scene.arrays import SceneBatch
 from manip.scene.files import SceneError, load_scene, packaged_scene_path, parse_scene
@@ -286,3 +288,43 @@ def test_drifting_random_fields_keep_their_static_field_and_never_cover_base_or_
             assert not geometry.point_in_ellipse(p, center, moved.obstacle_radii, angle).any()
     fields = RandomFields(11, 2, moving=True)
     assert fields[0]().text == moved.text and fields[:1].scenes()[0].text == moved.text
+
+
+def test_a_swept_field_lays_copies_of_each_moving_ellipse_where_it_will_be():
+    moved = drifting(random_scene(11))
+    swept = _swept_for_field(moved, 16.0)
+    n, moves = moved.nobstacle, moved.motion.obstacle_moves
+    assert swept.moving and swept.nobstacle == n + SWEEP_COPIES * int(moves.sum())
+    for t in (0.0, 3.7, 40.0):
+        here, _ = motion.obstacle_pose(swept, t)
+        np.testing.assert_allclose(here[:n], motion.obstacle_pose(moved, t)[0])
+        want = [
+            motion.obstacle_pose(moved, t + 16.0 * k / SWEEP_COPIES)[0][moves]
+            for k in range(1, SWEEP_COPIES + 1)
+        ]
+        np.testing.assert_allclose(here[n:], np.concatenate(want), atol=1e-9)
+    spun = load_scene(packaged_scene_path("wiper"))  # a spin about a pivot
+    laid = _swept_for_field(spun, 4.0)
+    k = SWEEP_COPIES // 2
+    c, a = motion.obstacle_pose(laid, 1.5)
+    c0, a0 = motion.obstacle_pose(spun, 1.5 + 4.0 * k / SWEEP_COPIES)
+    o = spun.nobstacle + (k - 1) * int(spun.motion.obstacle_moves.sum())
+    np.testing.assert_allclose(c[o], c0[np.flatnonzero(spun.motion.obstacle_moves)[0]], atol=1e-9)
+    static = random_scene(11)
+    assert _swept_for_field(static, 16.0) is static and _swept_for_field(moved, 0.0) is moved
+
+
+def test_the_sweep_stage_takes_moving_scenes_only():
+    (stage,) = [st for st in method().stages if st.name == "sweep"]
+    assert [v.sweep for v in stage.variants] == list(SWEEPS)
+    for sc, takes in ((random_scene(11), False), (drifting(random_scene(11)), True)):
+        assert stage.takes(types.SimpleNamespace(scene=sc, reached=False, status="struck")) is takes
+        assert stage.takes(types.SimpleNamespace(scene=sc, reached=True, status="reached")) is False
+
+
+def test_a_drifting_field_the_earlier_stages_leave_struck_is_reached_in_a_swept_field():
+    sc = drifting(random_scene(116))
+    r = manip.run(sc)
+    assert r.reached and not r.collided and not r.self_collided
+    assert r.stage == "sweep" and r.planned.startswith("swept ")
+    assert manip.check_path(sc, r.angles) == (-1, -1)

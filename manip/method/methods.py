@@ -13,16 +13,21 @@
      cannot be the first stage;
   3. `persist`: the slide controller that keeps trying (random pushes out of local minima,
      longer stall window) in the same field;
-  4. `variants`: the persistent controller in cheap field variants, all in one batch: fields
+  4. `sweep`: moving scenes only: the persistent controller in fields in which each moving
+     ellipse has SWEEP_COPIES copies where it will be up to a horizon later (`SWEEPS`: 8 to
+     256 s), moving with it, re-solved as the world moves, all in one batch, so the route keeps
+     off where the obstacles are going; the controller, the net and the verifier see the world
+     as it is; the reached run with the fewest increments is kept;
+  5. `variants`: the persistent controller in cheap field variants, all in one batch: fields
      whose obstacles are grown by multiples of the largest margin (so the route avoids gaps
      the arm cannot pass), on twice the grid, converged or not; the reached run with the
      fewest increments is kept;
-  5. `plan`: the planner (`plan_scenes` here, over manip/planners/plan.py): goal configurations laid
+  6. `plan`: the planner (`plan_scenes` here, over manip/planners/plan.py): goal configurations laid
      link by link from the base (kernels/lay.py), route fields round them, the persistent
      controller in each, every scene's route fields of a round in one batch. Where no goal
      configuration is found and the reachable sets prove that none exists, the scene ends
      `infeasible`.
-  6. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
+  7. `rail`: a scene whose base slides on a rail (`arm.rail`, docs/rail.md) is this stage's
      alone (manip/planners/rail.py): follow-the-leader insertion along a family of tip paths, each
      checked exactly with a moving base, the persistent controller finishing from where the
      base stops. The other stages take only fixed bases.
@@ -38,7 +43,7 @@
 
 Every stage (manip/method/stages.py) answers the same two calls: `takes(result)`, whether it takes a
 scene whose run so far is `result`, and `run(open)`, the new run of each scene it takes (or
-None: the scene keeps its run); `ControlStage` (fast, persist, variants), `ShapeStage`,
+None: the scene keeps its run); `ControlStage` (fast, persist, variants; `MovingStage`, sweep), `ShapeStage`,
 `PlanStage` and `RailStage` implement them; `_solve_fixed` is one loop over the fixed-base
 stages, and `solve` gives the rail scenes to the rail stage through the same call.
 `method(name, overrides)` builds a `Method`; `overrides` sets any `ControlSettings` field in
@@ -64,7 +69,16 @@ from manip import METHOD_NAMES, progress
 from manip.control.controller import Controller, ControlSettings
 from manip.control.runs import BatchRun, frames_of, without_history
 from manip.field.potential import FieldSettings, solve_field
-from manip.method.stages import ControlStage, Open, PlanStage, RailStage, ShapeStage, Stage, Variant
+from manip.method.stages import (
+    ControlStage,
+    MovingStage,
+    Open,
+    PlanStage,
+    RailStage,
+    ShapeStage,
+    Stage,
+    Variant,
+)
 from manip.planners.plan import PlanSettings
 from manip.planners.rail import RailSettings
 from manip.planners.rail import frames as rail_frames
@@ -139,9 +153,15 @@ VARIANT_FIELDS = ((2.0, 2, True), (1.0, 2, False), (0.0, 2, True))
 that reaches every scene the full grid of grow {0, 1, 2} x grid {1, 2} x converged {no, yes}
 reaches after the persistent pass (a greedy cover), and checked on held-out seeds 10000-10999
 (docs/results.md)"""
-STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail")
+SWEEPS = (8.0, 16.0, 32.0, 64.0, 128.0, 256.0)
+"""the sweep stage's horizons [s] (`Variant.sweep`): each a field of a moving scene with its
+moving ellipses copied SWEEP_COPIES (16) times where they will be up to that long after, the
+copies moving with the world. Chosen on drifting random fields 0-399 (`manip batch --random
+400 --moving`, docs/results.md): copies that stay where they will be at 0-256 s (a static
+field) reach fewer (372 against 377), as do 8 copies (376) and horizons 4-512 s (376)"""
+STAGE_NAMES = ("fast", "persist", "variants", "plan", "shape", "rail", "sweep")
 """the stages `--set stages=...` may name (in any order; the CSV's `<stage>_s` columns in this one)"""
-DEFAULT_STAGES = ("fast", "shape", "persist", "variants", "plan", "rail")
+DEFAULT_STAGES = ("fast", "shape", "persist", "sweep", "variants", "plan", "rail")
 """the stages the default method runs. The shape stage gives up cheaply where its family does
 not apply (docs/method.md, tools/shape_fields.py: a median of 6.6 ms a random field from its
 `across` start, 0.9 ms from the accordion, whose fold has links touching), so it runs right
@@ -157,6 +177,7 @@ def _default_stages(overrides: dict) -> dict[str, Stage]:
         "fast": ControlStage("fast", (Variant(fast),)),
         "persist": ControlStage("persist", (Variant(persist),)),
         "variants": ControlStage("variants", tuple(Variant(persist, g, m, c) for g, m, c in VARIANT_FIELDS)),
+        "sweep": MovingStage("sweep", tuple(Variant(persist, sweep=t) for t in SWEEPS)),
         "plan": PlanStage("plan", (Variant(persist),), PlanSettings()),
         "shape": ShapeStage("shape", (Variant(persist),), shape=ShapeSettings()),
         "rail": RailStage("rail", (Variant(persist),), rail=RailSettings()),

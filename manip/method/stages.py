@@ -24,6 +24,7 @@ from manip.planners.shape import ShapeSettings, finish, plan_shape
 from manip.scene import geometry
 from manip.scene.arrays import SceneBatch
 from manip.scene.files import Scene
+from manip.scene.motion import obstacle_pose
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,12 +39,18 @@ class Variant:
     """field and controller: the scene's grid times this"""
     converge: bool = False
     """solve the field to convergence"""
+    sweep: float = 0.0
+    """field only, moving scenes: with each moving ellipse, SWEEP_COPIES copies of it where it
+    will be up to `sweep` seconds later, moving with it (`_swept_for_field`): the field keeps
+    the route off where the obstacles are going; the controller, the net and the verifier see
+    the world as it is. 0: the scene's own field"""
 
     @property
     def label(self) -> str:
         parts = [f"grown {self.grow:g} m_max"] if self.grow else []
         parts += [f"grid x{self.grid}"] if self.grid != 1 else []
         parts += ["converged"] if self.converge else []
+        parts += [f"swept {self.sweep:g} s"] if self.sweep else []
         return ", ".join(parts) or "scene's field"
 
 
@@ -113,6 +120,14 @@ class ControlStage(Stage):
 
 
 @dataclasses.dataclass(frozen=True)
+class MovingStage(ControlStage):
+    """A ControlStage for moving scenes only (static scenes never enter it)."""
+
+    def takes(self, result: RunResult) -> bool:
+        return result.scene.moving and super().takes(result)
+
+
+@dataclasses.dataclass(frozen=True)
 class ShapeStage(Stage):
     """The shape planner, one scene at a time (`_shape`)."""
 
@@ -174,6 +189,52 @@ class RailStage(Stage):
         return runs, seconds
 
 
+SWEEP_COPIES = 16
+"""a swept variant's copies of each moving ellipse (`Variant.sweep`)"""
+
+
+def _swept_for_field(scene: Scene, sweep: float) -> Scene:
+    """The scene whose field a swept variant solves: each moving ellipse and SWEEP_COPIES
+    copies of it, copy k at every time t where the ellipse will be at t + k sweep /
+    SWEEP_COPIES (its velocity and spin, its pivot moved on by its velocity times that, its
+    keyframes that much earlier). The copies move with the world, so the field re-solved as it
+    moves (manip/world.py) keeps the region each ellipse passes through over the next `sweep`
+    seconds; walls are not copied."""
+    if not sweep or not scene.moving:
+        return scene
+    m = scene.motion
+    idx = np.flatnonzero(m.obstacle_moves)
+    centers, radii, angles = [scene.obstacle_center], [scene.obstacle_radii], [scene.obstacle_angle]
+    velocity, spin, pivot = [m.obstacle_velocity], [m.obstacle_spin], [m.obstacle_pivot]
+    paths = list(m.obstacle_path)
+    for k in range(1, SWEEP_COPIES + 1):
+        tau = sweep * k / SWEEP_COPIES
+        c, a = obstacle_pose(scene, tau)
+        centers.append(c[idx])
+        radii.append(scene.obstacle_radii[idx])
+        angles.append(a[idx])
+        velocity.append(m.obstacle_velocity[idx])
+        spin.append(m.obstacle_spin[idx])
+        pivot.append(m.obstacle_pivot[idx] + m.obstacle_velocity[idx] * tau)
+        for o in idx:
+            path = m.obstacle_path[o]
+            paths.append(None if path is None else path - np.array([tau, 0.0, 0.0, 0.0]))
+    motion = dataclasses.replace(
+        m,
+        obstacle_velocity=np.concatenate(velocity),
+        obstacle_spin=np.concatenate(spin),
+        obstacle_pivot=np.concatenate(pivot),
+        obstacle_path=tuple(paths),
+    )
+    return dataclasses.replace(
+        scene,
+        obstacle_center=np.concatenate(centers),
+        obstacle_radii=np.concatenate(radii),
+        obstacle_angle=np.concatenate(angles),
+        motion=motion,
+    )
+
+
 def _grown_for_field(scene: Scene, grow: float) -> Scene:
     """The scene whose field a grown variant solves: each ellipse grown by grow x m_max, except
     one that would then cover the base or the goal."""
@@ -210,7 +271,10 @@ def run_variants(
     for (control, converge), v_ids in groups.items():
         items = [(v_id, i) for v_id in v_ids for i in range(len(scenes))]
         true = [scenes[i].replace(grid=scenes[i].grid * variants[v].grid) for v, i in items]
-        grown = [_grown_for_field(s, variants[v].grow) for s, (v, _) in zip(true, items, strict=True)]
+        grown = [
+            _swept_for_field(_grown_for_field(s, variants[v].grow), variants[v].sweep)
+            for s, (v, _) in zip(true, items, strict=True)
+        ]
         batch = SceneBatch(true, device)
         fs = dataclasses.replace(field_settings, converge=field_settings.converge or converge)
         field = solve_field(SceneBatch(grown, device), fs)
