@@ -22,6 +22,11 @@ from manip.kernels.types import DisableBit, EnableBit, Model, OptionData, Scratc
 
 wp.set_module_options(MODULE_OPTIONS)
 
+MOVING_FLOOR_SHARE = wp.constant(wp.float64(1e-3))
+"""The least share of its floor the net keeps in a moving scene: the floor falls to half the worst
+clearance, so that a link an obstacle came near may still move, but never below this share of
+the static floor, so that no link creeps toward a wall or the envelope by halves until a
+rounding makes it touch."""
 MOVING_ADVANCE = wp.constant(16)
 """Advancement steps an increment at least in a moving scene: a link an obstacle came near
 starts with little room, and each step away from it doubles the room about (the step from t is
@@ -171,8 +176,9 @@ def advance(
 ):
     """The safety net: how far along the increment's straight path (0 .. 1) the arm may go.
     `worst`: the least link clearance at the increment's start; in a moving scene (clearances
-    less the pads, kernels/chain.py) the floor is at most half of it, so a link an obstacle
-    came near may still move (away, as the contacts push it). Returns the scale."""
+    less the pads, kernels/chain.py) the floor is at most half of it (and at least
+    MOVING_FLOOR_SHARE of the static floor), so a link an obstacle came near may still move
+    (away, as the contacts push it). Returns the scale."""
     zero = wp.float64(0.0)
     one = wp.float64(1.0)
     net_floor = model.net_floor
@@ -193,7 +199,7 @@ def advance(
     t = wp.float64(0.0)
     floor = net_floor[sceneid]
     if model.world.moving[sceneid] != 0:
-        floor = wp.min(floor, wp.float64(0.5) * worst)
+        floor = wp.max(wp.min(floor, wp.float64(0.5) * worst), MOVING_FLOOR_SHARE * floor)
         nadvance = wp.max(nadvance, MOVING_ADVANCE)
     for k in range(n):
         clearance_t[sceneid, k] = zero

@@ -328,3 +328,14 @@ def test_a_drifting_field_the_earlier_stages_leave_struck_is_reached_in_a_swept_
     assert r.reached and not r.collided and not r.self_collided
     assert r.stage == "sweep" and r.planned.startswith("swept ")
     assert manip.check_path(sc, r.angles) == (-1, -1)
+
+
+@pytest.mark.parametrize("seed", [48, 200])
+def test_the_net_keeps_a_floor_in_a_moving_scene(seed):
+    """Settling as the proposal pushes these drifting fields' arms against the envelope: the net's
+    floor, halved toward a near obstacle, keeps a share of itself, so no link creeps by halves
+    until a rounding makes it touch."""
+    sc = RandomFields(seed, 1, moving=True)[0]()
+    run = solve([sc], method("default", parse_set(["stages=fast", "proposal=settle"])), keep=True).results[0]
+    assert not run.collided, (run.status, run.collided_at)
+    assert manip.check_path(sc, run.angles) == (-1, -1)
