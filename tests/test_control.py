@@ -248,6 +248,7 @@ def test_verifier_matches_numpy_geometry():
             assert got[sceneid] == want, (trial, sceneid)
 
 
+@pytest.mark.slow
 def test_verifier_matches_numpy_on_moving_chunks():
     """Moving chunks (3 increments of up to 0.4 rad a link, 4 states each) against
     manip.scene.geometry at the same interpolated states: the same verdicts, and the same increment
@@ -479,6 +480,7 @@ def test_full_room_net_keeps_every_clearance_above_the_floor():
             ControlSettings(mode="slide", net_room=bad)
 
 
+@pytest.mark.slow
 def test_check_in_the_increment_launch_finds_what_the_verifier_kernel_finds():
     """Each scene's chunk is checked in the increment's own launch, right after its increments
     (kernels/verify.py check_scene), in chunks of 4 (a check that missed a chunk's end would

@@ -208,7 +208,7 @@ def _solve_each(scenes, settings, device="cpu"):
     return [solve_field(SceneBatch([s], device), settings) for s in scenes]
 
 
-@pytest.mark.parametrize("converge", [False, True])
+@pytest.mark.parametrize("converge", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_batch_equals_each_alone(converge, device):
     """Mixed sizes, counts and grids in one batch, in two orders: bit-identical to alone."""
     scenes = PACKAGED + [random_scene(s) for s in range(13)] + [hairpin(60, 40), corridor_scene()]

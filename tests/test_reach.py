@@ -13,6 +13,7 @@ from manip.scene.generate import random_scene
 from manip.scene.hairpin import hairpin
 
 
+@pytest.mark.slow
 def test_sets_hold_every_joint_of_clear_configurations():
     rng = np.random.default_rng(2)
     for scene, cell, nangle, spread in [

@@ -180,6 +180,7 @@ def _sampled_distance(p, q, a, b, nsample):
     return np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(-1)).min()
 
 
+@pytest.mark.slow
 def test_segment_distance_against_a_brute_force_sampler():
     """Exact segment distance (NumPy and kernel) against points sampled along both segments: the
     sampled minimum is never below it and at most half a sample spacing of each segment above."""
@@ -222,6 +223,7 @@ def _numpy_self_contact_at(scene, path, nsub, unit=0.0):
     return -1
 
 
+@pytest.mark.slow
 def test_verifier_matches_numpy_on_moving_chunks():
     """Random chains in Example 2, hairpins (15 and 60 links: the broad phase's blocks of 8) and
     random fields, 3 increments of random turns a chunk: the kernel names the same first

@@ -43,6 +43,7 @@ def test_the_route_zigzag_kernel_lays_the_numpy_angles_bit_for_bit():
     assert laid >= 40  # the comparison saw real zigzags
 
 
+@pytest.mark.slow
 def test_the_fold_kernel_picks_the_numpy_fold_for_every_shape_and_direction():
     rng = np.random.default_rng(3)
     fallbacks = 0
