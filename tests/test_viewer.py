@@ -70,3 +70,15 @@ def test_batch_recording_has_every_increment_and_is_timed_apart(tmp_path, capsys
         assert rows[f"{root}/{name}"] == nframe, name
     assert rows[f"{root}/scalars/clearance"] == nframe - 1  # none at the start
     assert not any(p.startswith(f"{root}/arm") for p in static)
+
+
+def test_a_moving_scene_s_obstacles_and_walls_are_sent_at_every_step(tmp_path):
+    rrd, out = tmp_path / "g.rrd", tmp_path / "g.npz"
+    args = ["run", "gate", "--set", "stages=fast", "--budget", "60", "--rerun", str(rrd), "--out", str(out)]
+    assert main(args) == 1  # not there yet: the gate opens at t = 4 s, increment 100
+    rows, static = _rows(rrd)
+    nframe = len(load_record(out)["angles"])
+    assert nframe == 61
+    for name in ("world/obstacles", "world/walls"):
+        path = f"/scenes/gate/{name}"
+        assert rows[path] == nframe and path not in static, name
