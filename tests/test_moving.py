@@ -1,6 +1,7 @@
 """Moving obstacles and walls (docs/method.md, Moving obstacles): the scene keys, the poses, the
 pads, the time-aware verifier, the field that follows the world, and the packaged scenes."""
 
+import csv
 import math
 import types
 
@@ -10,6 +11,7 @@ import warp as wp
 from manip.kernels import world as world_kernels
 
 import manip
+from manip.cli import main
 from manip.method.methods import SWEEPS, method, parse_set, solve
 from manip.method.stages import SWEEP_COPIES, _swept_for_field
 from manip.scene import geometry, motion
@@ -339,3 +341,24 @@ def test_the_net_keeps_a_floor_in_a_moving_scene(seed):
     run = solve([sc], method("default", parse_set(["stages=fast", "proposal=settle"])), keep=True).results[0]
     assert not run.collided, (run.status, run.collided_at)
     assert manip.check_path(sc, run.angles) == (-1, -1)
+
+
+# The command line
+
+
+def test_batch_moving_runs_drifting_random_fields(tmp_path, capsys):
+    out = tmp_path / "m.csv"
+    assert main(["batch", "--random", "3", "--seed", "11", "--moving", "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert [r["scene"] for r in rows] == ["random_00011", "random_00012", "random_00013"]
+    assert all(r["collided"] in ("0", "False") for r in rows)
+    assert {r["status"] for r in rows} <= {"reached", "struck"}
+    assert "reached without collision" in capsys.readouterr().out
+
+
+def test_moving_without_random_is_bad_input(tmp_path, capsys):
+    out = tmp_path / "m.csv"
+    assert main(["batch", "example1", "--moving", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--moving" in err[0] and "--random" in err[0]
+    assert not out.exists()
