@@ -5,7 +5,8 @@ Progress is the tip a quarter cell nearer the goal than ever, or 0.02 nats deepe
 (a route distance: in a hairpin the tip must first move away). A run stops as reached (the tip
 within the goal's tolerance), without direction (nothing pulls), out of budget, stalled (no
 progress for the stall window) or frozen (at rest for `freeze` increments); a moving scene
-never stops for want of direction (it waits), and stops as struck (kernels/control.py).
+never stops for want of direction or as frozen (it waits), and stops as struck
+(kernels/control.py).
 """
 
 # No `from __future__ import annotations`: Warp reads closure types from live annotations.
@@ -152,10 +153,11 @@ def stop_func(scalar_name: str):
                 best_at[sceneid] = tcount
             elif tcount - best_at[sceneid] >= stall_window:
                 status[sceneid] = STALLED
-            if freeze > 0 and status[sceneid] == RUNNING:
+            if freeze > 0 and status[sceneid] == RUNNING and model.world.moving[sceneid] == 0:
                 # Frozen: for `freeze` increments without progress no angle has left d_theta
                 # (one step's largest turn: a descent at rest zig-zags by up to that) of the
-                # anchor, the angles when the arm last made progress or moved that far.
+                # anchor, the angles when the arm last made progress or moved that far. (An arm
+                # at rest in a moving scene may be waiting for a gap: not frozen.)
                 far = zero
                 for k in range(n):
                     far = wp.max(far, wp.abs(angle[sceneid, k] - anchor[sceneid, k]))

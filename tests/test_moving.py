@@ -2,6 +2,7 @@
 pads, the time-aware verifier, the field that follows the world, and the packaged scenes."""
 
 import csv
+import dataclasses
 import math
 import types
 
@@ -12,7 +13,9 @@ from manip.kernels import world as world_kernels
 
 import manip
 from manip.cli import main
-from manip.method.methods import SWEEPS, method, parse_set, solve
+from manip.control.controller import Controller
+from manip.field.potential import FieldSettings, solve_field
+from manip.method.methods import SWEEPS, method, parse_set, preset_control, solve
 from manip.method.stages import SWEEP_COPIES, _swept_for_field
 from manip.scene import geometry, motion
 from manip.scene.arrays import SceneBatch
@@ -362,3 +365,25 @@ def test_moving_without_random_is_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--moving" in err[0] and "--random" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("refresh", [10, 500])
+def test_a_moving_batch_s_launches_are_its_refresh_long_and_their_history_holds_them(refresh):
+    """A moving batch's launches run `refresh` increments, longer or shorter than `chunk` (256),
+    and the launch's history arrays are made that long."""
+    sc = load_scene(packaged_scene_path("gate"))
+    batch = SceneBatch([sc])
+    settings = dataclasses.replace(preset_control("slide-fast"), refresh=refresh)
+    ctl = Controller(batch, solve_field(batch, FieldSettings()), settings)
+    assert ctl.runtime.chunk == refresh and ctl.angle_out.shape[1] == refresh
+    before, done = ctl.advance()
+    assert before[0] == 0 and done[0] == refresh
+
+
+def test_an_arm_waiting_at_rest_for_a_gap_is_not_frozen():
+    """The fast stage stops an arm at rest for 200 increments (`freeze`) in a static scene; behind
+    the gate, whose field is not solved again before increment 500, the arm waits at rest longer
+    and then goes through."""
+    sc = load_scene(packaged_scene_path("gate"))
+    run = solve([sc], method("default", parse_set(["stages=fast", "refresh=500"])), keep=True).results[0]
+    assert run.reached and not run.collided and run.increments > 500

@@ -86,38 +86,50 @@ class Controller:
         self.settings = settings
         self.option, self.limits, self.runtime = options(settings)
         """what an increment does, when a run stops, how it is computed (kernels/types.py); a
-        caller may replace them before `run`"""
-        opt, rt = self.option, self.runtime
-        n = batch.nscene
-        d = batch.device
-        nl = batch.nlink_max
-        scenes = batch.scenes
+        caller may replace them before `run` (a chunk no longer than the one made for)"""
+        self.moving = bool(batch.moving.any())
+        if self.moving and settings.refresh > 0:  # a moving world is looked at every `refresh`
+            self.runtime = dataclasses.replace(self.runtime, chunk=settings.refresh)
+        self.executor = _executor(self.runtime.threads)
+        self._lay_starts(initial)
+        self._start_state()
+        self._scene_numbers()
+        self._scratch_arrays()
+        self._out_arrays(self.runtime.chunk)
+        self._check_arrays()
+        self._structs()
 
-        # Start: the caller's, the scene's own, or the default start (`settings.start`).
+    def _lay_starts(self, initial) -> None:
+        """Each scene's start: the caller's, the scene's own, or the default start
+        (`settings.start`), every default start of the batch laid in one launch."""
+        scenes, n = self.batch.scenes, self.batch.nscene
         starts = [initial[sceneid] if initial is not None else None for sceneid in range(n)]
         starts = [sc.initial if given is None else given for sc, given in zip(scenes, starts, strict=True)]
         laid = [sceneid for sceneid, given in enumerate(starts) if given is None]
         self.no_start = []
         """scenes for which no default start could be laid: status 'no start', never advanced
         (their angles all 0, a stand-in no result reads)"""
-        if laid:  # every default start of the batch, each search in one launch for them all
-            _, grad = field.sample(np.array([[sc.base + 1e-9] for sc in scenes]))  # every scene's row
-            made = default_starts([scenes[k] for k in laid], [-grad[k, 0] for k in laid], opt.start)
+        if laid:
+            _, grad = self.field.sample(np.array([[sc.base + 1e-9] for sc in scenes]))  # every scene's row
+            made = default_starts([scenes[k] for k in laid], [-grad[k, 0] for k in laid], self.option.start)
             for k, given in zip(laid, made, strict=True):
                 if given is None:
                     self.no_start.append(k)
                     given = np.zeros(scenes[k].nlink)
                 starts[k] = given
-        starts = [np.asarray(given, np.float64) for given in starts]
-        self.initial = starts
-        angle = np.zeros((n, nl))
-        for sceneid, a in enumerate(starts):
+        self.initial = [np.asarray(given, np.float64) for given in starts]
+        angle = np.zeros((n, self.batch.nlink_max))
+        for sceneid, a in enumerate(self.initial):
             angle[sceneid, : len(a)] = a
-        self.angle = wp.array(angle, dtype=wp.float64, device=d)
+        self.angle = wp.array(angle, dtype=wp.float64, device=self.batch.device)
         """absolute link angles (nscene, nlink_max) [rad]"""
 
+    def _start_state(self) -> None:
+        """Each run's state at its start: reached or unreachable already, best so far, totals."""
+        scenes, n, d = self.batch.scenes, self.batch.nscene, self.batch.device
+        angle = self.angle.numpy()
         status = np.zeros(n, np.int32)
-        lengths = np.zeros((n, nl))
+        lengths = np.zeros((n, self.batch.nlink_max))
         for sceneid, sc in enumerate(scenes):
             lengths[sceneid, : sc.nlink] = sc.link_length
         # zero-length padding adds exact zeros: each tip is the one of its own chain, bit for bit
@@ -144,28 +156,43 @@ class Controller:
         self.total_scaled = wp.zeros(n, dtype=wp.int32, device=d)
         """each run's soft-contact corrections and net-scaled increments so far"""
 
+    def _scene_numbers(self) -> None:
+        """The control numbers of each scene the kernels read: step, margins, control points,
+        the final approach's radius, the exact-clearance reach, the net's floor."""
+        scenes, d, opt = self.batch.scenes, self.batch.device, self.option
         self.step = wp.array([sc.step for sc in scenes], dtype=wp.float64, device=d)
         self.margin = wp.array(np.array([sc.margin for sc in scenes]), dtype=wp.vec2d, device=d)
         self.control_points = wp.array([sc.control_points for sc in scenes], dtype=wp.int32, device=d)
-        approach = opt.approach * batch.grid_spacing_np
+        approach = opt.approach * self.batch.grid_spacing_np
         self.approach_radius = wp.array(approach, dtype=wp.float64, device=d)
         biggest_turn = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
+        reach = np.array([sc.link_length.sum() for sc in scenes])
         self.reach = wp.array(
             3.0 * np.array([sc.margin[1] for sc in scenes]) + 2.5 * biggest_turn * reach,
             dtype=wp.float64,
             device=d,
         )
         """distance within which clearances are computed exactly [units]; beyond it a bound"""
+        self.net_floor = wp.array(0.5 * np.array([sc.margin[0] for sc in scenes]), dtype=wp.float64, device=d)
+        """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
+        self.obstacle_rotation = field_kernels.obstacle_rotations(self.batch)
+        """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
+        self.world = self.batch.world
+        """how the obstacles and walls move (kernels/world.py)"""
 
+    def _scratch_arrays(self) -> None:
+        """The increment's scratch (kernels/types.py Scratch), made once a batch."""
+        n, nl, d, opt = self.batch.nscene, self.batch.nlink_max, self.batch.device, self.option
+        ncontact = control_kernels.NCONTACT_MAX
         self.joint = wp.zeros((n, nl + 1), dtype=wp.vec2d, device=d)
         self.delta = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.direction = wp.zeros((n, nl), dtype=wp.vec2d, device=d)
         """(cos, sin) of each link's angle, the kernel's cache within a chunk"""
         self.link_clearance = wp.zeros((n, nl), dtype=wp.float64, device=d)
         self.clearance_t = wp.zeros((n, nl), dtype=wp.float64, device=d)
-        self.contact_link = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.int32, device=d)
-        self.contact_geom = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec4d, device=d)
-        self.contact_other = wp.zeros((n, control_kernels.NCONTACT_MAX), dtype=wp.vec2d, device=d)
+        self.contact_link = wp.zeros((n, ncontact), dtype=wp.int32, device=d)
+        self.contact_geom = wp.zeros((n, ncontact), dtype=wp.vec4d, device=d)
+        self.contact_other = wp.zeros((n, ncontact), dtype=wp.vec2d, device=d)
         """self-contact: each contact's other link (-1 none, -2 a fold) and place along it"""
         npair = nl * nl if opt.enabled(EnableBit.SELF_CONTACT) else 1
         self.pair_dist = wp.zeros((n, npair), dtype=wp.float64, device=d)
@@ -178,7 +205,15 @@ class Controller:
         self.tip_path = wp.zeros((n, npath), dtype=wp.vec2d, device=d)
         """the tip's past path, a ring of NPATH points (follow proposal) [units]"""
         self.tip_count = wp.zeros(n, dtype=wp.int32, device=d)
-        c = rt.chunk
+        self.order = wp.zeros(n, dtype=wp.int32, device=d)
+        """the running scenes' ids, first, for each chunk's launch"""
+        self.claims = wp.zeros(1, dtype=wp.int32, device=d)
+        """the shared counter the threads take scenes from (kernels/claim.py)"""
+
+    def _out_arrays(self, c: int) -> None:
+        """A launch's per-increment history (kernels/types.py Out), for launches of c increments
+        at most."""
+        n, nl, d = self.batch.nscene, self.batch.nlink_max, self.batch.device
         self.angle_out = wp.zeros((n, c, nl), dtype=wp.float64, device=d)
         self.clearance_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         self.corrections_out = wp.zeros((n, c), dtype=wp.int32, device=d)
@@ -188,45 +223,42 @@ class Controller:
         self.margin_out = wp.zeros((n, c), dtype=wp.float64, device=d)
         """largest margin in use in each increment (eq 13 in paper mode) [units]"""
         self.done = wp.zeros(n, dtype=wp.int32, device=d)
-        self.phi = field_kernels.scene_major(field.dtype, field.phi_lane, n, _executor(rt.threads), d)
-        """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
-        samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
-        self.phi_nlane = 1
-        """scenes a group of `phi` holds (`field.phi_lane` with `field.nlane` works the same)"""
-        self.order = wp.zeros(n, dtype=wp.int32, device=d)
-        """the running scenes' ids, first, for each chunk's launch"""
-        self.claims = wp.zeros(1, dtype=wp.int32, device=d)
-        """the shared counter the threads take scenes from (kernels/claim.py)"""
-        self.obstacle_rotation = field_kernels.obstacle_rotations(batch)
-        """(cos, sin) of each obstacle's angle (nscene, nobstacle_max), once per batch"""
+
+    def _check_arrays(self) -> None:
+        """The exact check's inputs and scratch, and the run's start checked for self-contact."""
+        scenes, n, d, opt = self.batch.scenes, self.batch.nscene, self.batch.device, self.option
         turn_unit = None
         if opt.enabled(EnableBit.STRIDE):  # `substeps` states per this much turn [rad]
             unit = np.array([sc.step * max(1.0, opt.cap) for sc in scenes])
             turn_unit = wp.array(unit, dtype=wp.float64, device=d)
-        self.check = check_kernels.check_state(batch, rt.substeps, turn_unit=turn_unit)
+        self.check = check_kernels.check_state(self.batch, self.runtime.substeps, turn_unit=turn_unit)
         """the exact check's inputs and scratch (kernels/verify.py), made once a batch; its
         `self_collided_at` (nscene,) is each run's first self-contact (0: the start)"""
         verify_kernels.check_start(self.check, self.angle)
         self.angle_before = wp.zeros_like(self.angle)
         self.increments_before = wp.zeros_like(self.increments)
         self.collided_at = wp.full(n, -1, dtype=wp.int32, device=d)
-        self.executor = _executor(rt.threads)
-        self.net_floor = wp.array(0.5 * np.array([sc.margin[0] for sc in scenes]), dtype=wp.float64, device=d)
-        """the safety net's floor: no link's clearance falls to it (`ControlSettings.floor`)"""
-        self.world = batch.world
-        """how the obstacles and walls move (kernels/world.py)"""
-        self.moving = bool(batch.moving.any())
+
+    def _structs(self) -> None:
+        """The kernels' structs over the arrays above (kernels/types.py): the field each scene
+        samples (a moving batch's own, kept where the world is), the model (a moving batch's own
+        copies of the obstacle and wall arrays its increments rewrite), state, scratch, out."""
+        n, d = self.batch.nscene, self.batch.device
+        self.phi = field_kernels.scene_major(self.field.dtype, self.field.phi_lane, n, self.executor, d)
+        """the field, each scene's values contiguous (nscene, nx_max, ny_max, 1): the increment
+        samples one scene for a whole chunk, so its values stay in cache (the lane view mixes 8)"""
+        self.phi_nlane = 1
+        """scenes a group of `phi` holds (`field.phi_lane` with `field.nlane` works the same)"""
         model_arrays = {
-            **{name: getattr(batch, name) for name in _BATCH_MODEL},
+            **{name: getattr(self.batch, name) for name in _BATCH_MODEL},
             **{name: getattr(self, name) for name in _CONTROLLER_MODEL},
         }
         self._world_field = None
         self._option_data = None
         if self.moving:
             model_arrays.update({name: wp.clone(model_arrays[name]) for name in _MOVING_MODEL})
-            if settings.refresh > 0:
-                self.runtime = dataclasses.replace(self.runtime, chunk=settings.refresh)
-                self._world_field = WorldField(field, rt.threads, d)
+            if self.settings.refresh > 0:
+                self._world_field = WorldField(self.field, self.runtime.threads, d)
                 self.phi, self.phi_nlane = self._world_field.field.phi_lane, self._world_field.field.nlane
         self.model = _struct(Model, **model_arrays)
         """the scenes and their control numbers as the kernels read them (kernels/types.py)"""
@@ -236,7 +268,7 @@ class Controller:
         outs = {name: getattr(self, f"{name}_out") for name in Out.vars if name != "done"}
         self.out = _struct(Out, **outs, done=self.done)
         """the chunk's per-increment history, the arrays above"""
-        if opt.floor == Floor.START:
+        if self.option.floor == Floor.START:
             floor = np.minimum(self.net_floor.numpy(), 0.5 * self.start_clearance())
             self.net_floor.assign(floor)
 
@@ -294,7 +326,7 @@ class Controller:
                     self.phi,
                     self.phi_nlane,
                     opt,
-                    self.runtime.chunk,
+                    min(self.runtime.chunk, self.angle_out.shape[1]),
                     self.order,
                     start,
                     self.claims,
