@@ -467,16 +467,27 @@ def obstacle_rotations(batch) -> wp.array:
 
 
 def rasterize(
-    dtype, batch, phi_lane, free_lane, goal_value: float, executor, device, active=None, keep: bool = False
+    dtype,
+    batch,
+    phi_lane,
+    free_lane,
+    goal_value: float,
+    executor,
+    device,
+    active=None,
+    keep: bool = False,
+    rotation=None,
 ) -> None:
     """Write Dirichlet data and free-cell flags for every scene of the batch (or those where
     `active` (nscene,) int32 is 1); the goal cell is held at goal_value. keep: a cell free
-    before and now keeps its value (a warm start), else free cells start at 0.
+    before and now keeps its value (a warm start), else free cells start at 0. rotation: the
+    obstacles' (cos, sin) where the caller has them (`obstacle_rotations` of the batch).
 
     phi_lane, free_lane: (ngroup, nx_max, ny_max, nlane) views of the field to write.
     """
     ngroup, nx_max, _, nlane = phi_lane.shape
-    rotation = obstacle_rotations(batch)
+    if rotation is None:
+        rotation = obstacle_rotations(batch)
     if active is None:
         active = wp.ones(batch.nscene, dtype=wp.int32, device=device)
     launch_split(

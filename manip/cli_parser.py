@@ -77,26 +77,24 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{self.prog}: {message}")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
+def _int_at_least(low: int):
+    """An argparse type: an integer >= low, anything else one message."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+        return value
+
+    return parse
 
 
-def _count(text: str) -> int:
-    """An integer >= 1 (a count: scenes, a chunk, workers, increments); 0 and below get the
-    one message."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+_seed = _int_at_least(0)
+_count = _int_at_least(1)
+"""an integer >= 1 (a count: scenes, a chunk, workers, increments)"""
 
 
 def _integer(text: str) -> int:
@@ -135,7 +133,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("scenes", nargs="*", help="scene files, folders (their *.toml) or globs")
     b.add_argument("--out", required=True, help="results table: .csv, or .parquet (needs pyarrow)")
     b.add_argument("--random", type=_count, help="run N random obstacle fields instead")
-    b.add_argument("--seed", type=_positive_int, default=0, help="first random seed (default 0)")
+    b.add_argument("--seed", type=_seed, default=0, help="first random seed (default 0)")
     b.add_argument(
         "--random-start",
         choices=("route", "across"),

@@ -48,6 +48,8 @@ class WorldField:
         self._sweeps = np.zeros(nslot, np.int32)
         self._sweeps[:n] = [s.iterations if field.settings.iterations is None else field.settings.iterations
                             for s in self.batch.scenes]  # fmt: skip
+        self.lane_sweeps = wp.zeros((self.field.ngroup, self.field.nlane), dtype=wp.int32, device=d)
+        """each lane's sweeps at a refresh: its scene's where it is solved again, else 0"""
 
     def refresh(self, increments: np.ndarray, running: np.ndarray) -> None:
         """Solve again, where the world is after their `increments` (nscene,), the fields of the
@@ -67,9 +69,10 @@ class WorldField:
         executor = launch_pool(self.threads)
         converge = self.settings.converge
         field_kernels.rasterize(
-            f.dtype, b, f.phi_lane, f.free_lane, GOAL_VALUE, executor, d, active=self.active, keep=converge
-        )
-        sweeps = np.where(np.arange(len(self._sweeps)) < b.nscene, self._sweeps, 0)
+            f.dtype, b, f.phi_lane, f.free_lane, GOAL_VALUE, executor, d,
+            active=self.active, keep=converge, rotation=self.rotation,
+        )  # fmt: skip
+        sweeps = self._sweeps.copy()
         sweeps[: b.nscene] *= act
-        lane_sweeps = wp.array(sweeps.reshape(f.ngroup, f.nlane), dtype=wp.int32, device=d)
-        field_kernels.relax_fixed(f.dtype, f.phi, f.free, f.group_shape, lane_sweeps, executor, d)
+        self.lane_sweeps.assign(sweeps.reshape(f.ngroup, f.nlane))
+        field_kernels.relax_fixed(f.dtype, f.phi, f.free, f.group_shape, self.lane_sweeps, executor, d)

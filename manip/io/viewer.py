@@ -284,38 +284,31 @@ class RunViewer:
     def _send_world(self, root: str, sc, steps: np.ndarray, hh: float) -> None:
         """A moving scene's obstacles and walls where they are at each of the steps (step k at
         k [time] step seconds), on the `step` timeline."""
-        rec = self.rec
-        index = [rr.TimeColumn("step", sequence=steps)]
-        nt = len(steps)
+        times = [float(k) * sc.time_step for k in steps]
         if sc.nobstacle:
             strips = []
-            for k in steps:
-                center, angle = motion.obstacle_pose(sc, float(k) * sc.time_step)
-                strips += [
-                    _flip(_ellipse(c, r, a, 48), hh)
-                    for c, r, a in zip(center, sc.obstacle_radii, angle, strict=True)
-                ]
-            grey = np.tile(np.array([[80, 80, 80, 255]], np.uint8), (len(strips), 1))
-            rec.send_columns(
-                f"{root}/world/obstacles",
-                indexes=index,
-                columns=rr.LineStrips2D.columns(
-                    strips=np.array(strips), colors=grey, radii=np.full(len(strips), 1.0)
-                ).partition(np.full(nt, sc.nobstacle, np.int64)),
-            )
+            for t in times:
+                center, angle = motion.obstacle_pose(sc, t)
+                shapes = zip(center, sc.obstacle_radii, angle, strict=True)
+                strips += [_flip(_ellipse(c, r, a, 48), hh) for c, r, a in shapes]
+            self._send_strips(f"{root}/world/obstacles", steps, strips, sc.nobstacle, 80)
         if sc.nwall:
             walls = []
-            for k in steps:
-                start, end = motion.wall_pose(sc, float(k) * sc.time_step)
+            for t in times:
+                start, end = motion.wall_pose(sc, t)
                 walls += [_flip([a, b], hh) for a, b in zip(start, end, strict=True)]
-            dark = np.tile(np.array([[40, 40, 40, 255]], np.uint8), (len(walls), 1))
-            rec.send_columns(
-                f"{root}/world/walls",
-                indexes=index,
-                columns=rr.LineStrips2D.columns(
-                    strips=np.array(walls), colors=dark, radii=np.full(len(walls), 1.0)
-                ).partition(np.full(nt, sc.nwall, np.int64)),
-            )
+            self._send_strips(f"{root}/world/walls", steps, walls, sc.nwall, 40)
+
+    def _send_strips(self, path: str, steps: np.ndarray, strips: list, per_step: int, grey: int) -> None:
+        """Line strips, `per_step` of them at each of the steps, grey, on the `step` timeline."""
+        colors = np.tile(np.array([[grey, grey, grey, 255]], np.uint8), (len(strips), 1))
+        self.rec.send_columns(
+            path,
+            indexes=[rr.TimeColumn("step", sequence=steps)],
+            columns=rr.LineStrips2D.columns(
+                strips=np.array(strips), colors=colors, radii=np.full(len(strips), 1.0)
+            ).partition(np.full(len(steps), per_step, np.int64)),
+        )
 
     def log_end(self, result) -> None:
         self.flush()
